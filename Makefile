@@ -1,0 +1,36 @@
+# philc: the two commands of the README's Quickstart.
+#   make run   - set up .venv, install philc, run the main job
+#   make test  - set up .venv, install philc with its test extras, run the tests
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+
+.PHONY: run test bench lint clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --upgrade pip
+
+$(VENV)/.stamp-run: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install -e .
+	touch $@
+
+$(VENV)/.stamp-test: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install -e '.[test]'
+	touch $@
+
+run: $(VENV)/.stamp-run
+	$(BIN)/python examples/learn_arm.py
+
+test: $(VENV)/.stamp-test
+	$(BIN)/python -m pytest -q
+
+bench: $(VENV)/.stamp-test
+	$(BIN)/python benchmarks/bench_simulate.py
+
+lint: $(VENV)/.stamp-test
+	$(BIN)/python -m pip install -q 'ruff>=0.5'
+	$(BIN)/python -m ruff check src tests benchmarks examples
+
+clean:
+	rm -rf $(VENV) .pytest_cache .hypothesis

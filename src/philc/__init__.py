@@ -1,0 +1,42 @@
+"""philc: learning control of port-Hamiltonian systems by variational symmetry.
+
+Importing philc switches JAX to double precision (``jax_enable_x64``), so every array it
+computes with is float64. Set it yourself before importing JAX code of your own if you build
+Hamiltonians in a separate process.
+"""
+
+import jax as _jax
+
+_jax.config.update("jax_enable_x64", True)
+
+from . import errors  # noqa: E402
+from .signals import TimeGrid, inner, norm, reverse, window  # noqa: E402
+from .simulation import Trajectory, simulate, simulate_batch  # noqa: E402
+from .systems import (  # noqa: E402
+    PortHamiltonianSystem,
+    TwoLinkArm,
+    linear_port_hamiltonian,
+    mass_spring_damper,
+    mass_spring_damper_chain,
+    pd_feedback,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "errors",
+    "TimeGrid",
+    "inner",
+    "norm",
+    "reverse",
+    "window",
+    "Trajectory",
+    "simulate",
+    "simulate_batch",
+    "PortHamiltonianSystem",
+    "TwoLinkArm",
+    "linear_port_hamiltonian",
+    "mass_spring_damper",
+    "mass_spring_damper_chain",
+    "pd_feedback",
+]

@@ -1,0 +1,278 @@
+r"""Cost functionals Γ(u, y) on a time grid, with their L2 gradients.
+
+Every term gives its value and its gradients :math:`\Gamma_y, \Gamma_u` as Riesz representers for
+the grid's inner product (:func:`philc.signals.inner`), i.e. signals with
+:math:`\frac{d}{ds}\Gamma(u, y + s\,v)|_{s=0} = \langle \Gamma_y, v\rangle` — exactly, on the grid.
+These are the signals the learning law (6) uses.
+
+=================  ===============================================  ======================================
+term               value                                             gradient
+=================  ===============================================  ======================================
+:class:`Tracking`  :math:`\tfrac12 k\|y - y_d\|^2` (8)                :math:`\Gamma_y = k(y - y_d)`
+:class:`ViaPoints` :math:`\tfrac12 k_d\|F(y - y_d)\|^2`               :math:`\Gamma_y = k_d F^2 (y - y_d)`
+:class:`TimeSymmetry` :math:`\tfrac12 k_t\|y - \mathcal{R}y\|^2`      :math:`\Gamma_y = 2k_t(y - \mathcal{R}y)`
+:class:`InputEnergy` :math:`\tfrac12 k_u\|u\|^2`                     :math:`\Gamma_u = k_u u`
+=================  ===============================================  ======================================
+
+The time-symmetry gradient uses that :math:`\mathcal{R}` is a self-adjoint involution:
+:math:`(I - \mathcal{R})^*(I - \mathcal{R}) = 2(I - \mathcal{R})`. For an indicator window
+:math:`F^2 = F`, so the via-point gradient is the paper's :math:`k_d F(y - y_d)` in (12).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from . import _validate as v
+from .errors import InvalidArgumentError
+from .signals import TimeGrid, inner, reverse, window
+
+__all__ = [
+    "CostTerm",
+    "Tracking",
+    "ViaPoints",
+    "TimeSymmetry",
+    "InputEnergy",
+    "Cost",
+    "CostValue",
+]
+
+
+class CostTerm(Protocol):
+    """What every cost term provides."""
+
+    name: str
+
+    def value(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> float: ...
+    def grad_y(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray: ...
+    def grad_u(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray: ...
+
+
+def _ref(name: str, value: object) -> np.ndarray:
+    arr = v.finite_array(name, value)
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2:
+        raise InvalidArgumentError(f"`{name}` must be a signal of shape (N + 1, m); got {arr.shape}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _match(name: str, ref: np.ndarray, y: np.ndarray) -> None:
+    if ref.shape != y.shape:
+        raise InvalidArgumentError(
+            f"`{name}` has shape {ref.shape} but the output has shape {y.shape}"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class Tracking:
+    r"""Tracking cost :math:`\tfrac12 k\|y - y_d\|^2_{L^2}` (8).
+
+    Parameters
+    ----------
+    reference : array_like (N + 1, m)
+        The desired output :math:`y_d` on the grid.
+    weight : float
+        k >= 0 (1 in the paper).
+    """
+
+    reference: np.ndarray
+    weight: float = 1.0
+    name: str = field(default="tracking", init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "reference", _ref("reference", self.reference))
+        object.__setattr__(self, "weight", v.nonnegative("weight", self.weight))
+
+    def _e(self, y: np.ndarray) -> np.ndarray:
+        _match("reference", self.reference, y)
+        return y - self.reference
+
+    def value(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> float:
+        e = self._e(y)
+        return 0.5 * self.weight * inner(grid, e, e)
+
+    def grad_y(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return self.weight * self._e(y)
+
+    def grad_u(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return np.zeros_like(u)
+
+
+@dataclass(frozen=True, eq=False)
+class ViaPoints:
+    r"""Via-point cost :math:`\tfrac12 k_d\|F(t)(y - y_d)\|^2_{L^2}`, the first term of (10).
+
+    Parameters
+    ----------
+    reference : array_like (N + 1, m)
+        The 'virtual' desired output; only its values where F != 0 matter.
+    window : array_like (N + 1,)
+        The window F(t) (an indicator from :func:`philc.signals.window`, or any weight).
+    weight : float
+        :math:`k_d \ge 0`.
+    """
+
+    reference: np.ndarray
+    window: np.ndarray
+    weight: float = 1.0
+    name: str = field(default="via_points", init=False)
+
+    def __post_init__(self) -> None:
+        ref = _ref("reference", self.reference)
+        F = v.finite_array("window", self.window, (ref.shape[0],))
+        F.setflags(write=False)
+        object.__setattr__(self, "reference", ref)
+        object.__setattr__(self, "window", F)
+        object.__setattr__(self, "weight", v.nonnegative("weight", self.weight))
+
+    @classmethod
+    def from_points(
+        cls,
+        grid: TimeGrid,
+        times: object,
+        values: object,
+        half_width: float,
+        weight: float = 1.0,
+    ) -> ViaPoints:
+        """Build from via-point times :math:`t_i`, values :math:`y_d(t_i)` (shape (n, m)) and
+        the window half-width (F = 1 on :math:`[t_i - \\epsilon, t_i + \\epsilon]`, clipped)."""
+        ts = v.finite_array("times", times, (None,))
+        vals = v.finite_array("values", values)
+        vals = vals[:, None] if vals.ndim == 1 else vals
+        if vals.ndim != 2 or vals.shape[0] != ts.size:
+            raise InvalidArgumentError(
+                f"`values` must have one row per via-point time ({ts.size}); got shape {vals.shape}"
+            )
+        F = window(grid, ts, half_width)
+        nearest = np.argmin(np.abs(grid.t[:, None] - ts[None, :]), axis=1)
+        return cls(vals[nearest], F, weight)
+
+    def value(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> float:
+        _match("reference", self.reference, y)
+        e = self.window[:, None] * (y - self.reference)
+        return 0.5 * self.weight * inner(grid, e, e)
+
+    def grad_y(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+        _match("reference", self.reference, y)
+        return self.weight * self.window[:, None] ** 2 * (y - self.reference)
+
+    def grad_u(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return np.zeros_like(u)
+
+
+@dataclass(frozen=True, eq=False)
+class TimeSymmetry:
+    r"""Time-symmetry cost :math:`\tfrac12 k_t\|y - \mathcal{R}(y)\|^2_{L^2}`, a term of (10)."""
+
+    weight: float = 1.0
+    name: str = field(default="time_symmetry", init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "weight", v.nonnegative("weight", self.weight))
+
+    def value(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> float:
+        e = y - reverse(y)
+        return 0.5 * self.weight * inner(grid, e, e)
+
+    def grad_y(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return 2.0 * self.weight * (y - reverse(y))
+
+    def grad_u(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return np.zeros_like(u)
+
+
+@dataclass(frozen=True, eq=False)
+class InputEnergy:
+    r"""Input-energy cost :math:`\tfrac12 k_u\|u\|^2_{L^2}`, a term of (10)."""
+
+    weight: float = 1.0
+    name: str = field(default="input_energy", init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "weight", v.nonnegative("weight", self.weight))
+
+    def value(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> float:
+        return 0.5 * self.weight * inner(grid, u, u)
+
+    def grad_y(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return np.zeros_like(y)
+
+    def grad_u(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return self.weight * u
+
+
+@dataclass(frozen=True)
+class CostValue(Mapping[str, float]):
+    """A cost's total and its parts by term name (a read-only mapping of the parts)."""
+
+    total: float
+    parts: dict[str, float]
+
+    def __getitem__(self, key: str) -> float:
+        return self.parts[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.parts)
+
+    def __len__(self) -> int:
+        return len(self.parts)
+
+    def __float__(self) -> float:
+        return self.total
+
+
+class Cost:
+    r"""A sum of cost terms, :math:`\Gamma = \sum_j \Gamma_j`, e.g. (10).
+
+    Parameters
+    ----------
+    *terms : CostTerm
+        Each with a distinct ``name``.
+
+    Examples
+    --------
+    >>> cost = Cost(ViaPoints(yd, F, 100.0), TimeSymmetry(10.0), InputEnergy(1e-3))  # doctest: +SKIP
+    """
+
+    def __init__(self, *terms: CostTerm) -> None:
+        if not terms:
+            raise InvalidArgumentError("`Cost` needs at least one term; got none")
+        names = [getattr(t, "name", None) for t in terms]
+        for t in terms:
+            if not all(hasattr(t, a) for a in ("name", "value", "grad_y", "grad_u")):
+                raise InvalidArgumentError(
+                    f"cost terms must have name, value, grad_y and grad_u; got {type(t).__name__}"
+                )
+        if len(set(names)) != len(names):
+            raise InvalidArgumentError(f"cost term names must be distinct; got {names}")
+        self.terms: tuple[CostTerm, ...] = tuple(terms)
+
+    def _check(self, grid: TimeGrid, u: object, y: object) -> tuple[np.ndarray, np.ndarray]:
+        ua = v.finite_array("u", u, (grid.n_nodes, None))
+        ya = v.finite_array("y", y, (grid.n_nodes, None))
+        return ua, ya
+
+    def value(self, grid: TimeGrid, u: object, y: object) -> CostValue:
+        """The total and each term's value."""
+        ua, ya = self._check(grid, u, y)
+        parts = {t.name: float(t.value(grid, ua, ya)) for t in self.terms}
+        return CostValue(float(sum(parts.values())), parts)
+
+    def grad_y(self, grid: TimeGrid, u: object, y: object) -> np.ndarray:
+        r""":math:`\Gamma_y`, the L2 gradient with respect to the output."""
+        ua, ya = self._check(grid, u, y)
+        return sum(t.grad_y(grid, ua, ya) for t in self.terms)  # type: ignore[return-value]
+
+    def grad_u(self, grid: TimeGrid, u: object, y: object) -> np.ndarray:
+        r""":math:`\Gamma_u`, the L2 gradient with respect to the input (direct part only)."""
+        ua, ya = self._check(grid, u, y)
+        return sum(t.grad_u(grid, ua, ya) for t in self.terms)  # type: ignore[return-value]
+
+    def __repr__(self) -> str:
+        return "Cost(" + ", ".join(f"{t.name}" for t in self.terms) + ")"

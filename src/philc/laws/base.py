@@ -1,0 +1,104 @@
+"""The stepping interface every learning law follows, and learning gains.
+
+A law is a small state machine. The driver (a scheduler, or a person at a test rig) asks it
+for the next input with :meth:`Law.next_input`, runs that input on the plant for one period,
+and hands the measured trial back with :meth:`Law.observe`::
+
+    while not done:
+        request = law.next_input()          # Request(u, kind), kind "nominal" or "probe"
+        trial = plant.run(request.u)        # or: apply request.u on the rig, measure y
+        law.observe(trial)                  # anything with a .y attribute of shape (N + 1, m)
+
+A law whose update needs an extra experiment (the paper's law needs one probe per update)
+asks for it; a law that needs none only asks for nominal trials.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal, Protocol, runtime_checkable
+
+import numpy as np
+
+from .. import _validate as v
+from ..errors import InvalidArgumentError
+
+__all__ = ["Request", "Law", "GainSchedule", "as_gain"]
+
+TrialKind = Literal["nominal", "probe"]
+
+
+@dataclass(frozen=True)
+class Request:
+    """The input a law asks to be applied next, and what kind of trial it is."""
+
+    u: np.ndarray
+    kind: TrialKind
+
+
+@runtime_checkable
+class Law(Protocol):
+    """A learning law behind the stepping interface."""
+
+    @property
+    def u(self) -> np.ndarray:
+        """The current nominal input."""
+        ...
+
+    @property
+    def iteration(self) -> int:
+        """Number of completed updates."""
+        ...
+
+    def next_input(self) -> Request: ...
+
+    def observe(self, trial: object) -> None: ...
+
+
+class GainSchedule:
+    r"""A learning gain K(i) >= 0: a constant, one value per channel, or a schedule i -> K.
+
+    Parameters
+    ----------
+    gain : float, array_like (m,), or callable
+        A scalar, a per-channel vector, or ``gain(i)`` returning either for update i
+        (i = 0, 1, ...).
+    n_channels : int
+        m, to check per-channel gains.
+    """
+
+    def __init__(self, gain: float | object | Callable[[int], object], n_channels: int) -> None:
+        self.n_channels = v.positive_int("n_channels", n_channels)
+        if callable(gain):
+            self._fn: Callable[[int], object] | None = gain
+            self._const = None
+        else:
+            self._fn = None
+            self._const = self._check(gain, None)
+
+    def _check(self, value: object, i: int | None) -> np.ndarray:
+        where = "`gain`" if i is None else f"`gain({i})`"
+        try:
+            arr = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InvalidArgumentError(f"{where} must be a number or an array; got {value!r}") from None
+        if arr.ndim > 1 or (arr.ndim == 1 and arr.shape != (self.n_channels,)):
+            raise InvalidArgumentError(
+                f"{where} must be a scalar or one value per channel ({self.n_channels}); "
+                f"got shape {arr.shape}"
+            )
+        if not np.all(np.isfinite(arr)) or np.any(arr < 0):
+            raise InvalidArgumentError(f"{where} must be finite and non-negative; got {arr.tolist()}")
+        return arr
+
+    def __call__(self, i: int) -> np.ndarray:
+        """K(i) as a scalar array or a (m,) array, broadcastable against (N + 1, m) signals."""
+        if self._fn is None:
+            return self._const  # type: ignore[return-value]
+        return self._check(self._fn(i), i)
+
+
+def as_gain(gain: object, n_channels: int) -> GainSchedule:
+    """Return ``gain`` as a :class:`GainSchedule` (unchanged if it already is one)."""
+    return gain if isinstance(gain, GainSchedule) else GainSchedule(gain, n_channels)

@@ -1,0 +1,118 @@
+r"""The paper's learning law: gradient descent with the gradient measured by experiment.
+
+Law (6) with the adjoint term measured through variational symmetry (4). One update takes two
+trials. With :math:`\Gamma_y, \Gamma_u` the L2 gradients of the cost at the nominal trial,
+
+.. math::
+
+    \text{nominal (period 2i):}\quad & \bar u^{(2i)} \;\to\; y^{(2i)} \\
+    \text{probe (period 2i+1):}\quad & \bar u^{(2i+1)} = \bar u^{(2i)} + \epsilon\,\mathcal{R}\,\Gamma_y(\bar u^{(2i)}, y^{(2i)})
+        \;\to\; y^{(2i+1)} \\
+    \text{update:}\quad & \bar u^{(2i+2)} = \bar u^{(2i)} - K(i)\Big(\Gamma_u + \mathcal{R}\,\frac{y^{(2i+1)} - y^{(2i)}}{\epsilon}\Big).
+
+With :math:`\Gamma = \tfrac12\|y - y_d\|^2` and :math:`\epsilon = 1` this is law (9); with cost (10)
+and :math:`\epsilon = 1` it is law (12), since :math:`\Gamma_u = k_u \bar u` gives
+:math:`\bar u(1 - k_u K) - K\mathcal{R}(y^{(2i+1)} - y^{(2i)})`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .. import _validate as v
+from ..costs import Cost
+from ..errors import InvalidArgumentError
+from ..signals import TimeGrid, reverse
+from .base import GainSchedule, Request, as_gain
+
+__all__ = ["VariationalSymmetryLaw"]
+
+
+class VariationalSymmetryLaw:
+    r"""Law (6) with the adjoint measured by a time-reversed probe trial (laws (9), (12)).
+
+    Parameters
+    ----------
+    cost : Cost
+    grid : TimeGrid
+    u0 : array_like (N + 1, m)
+        The first nominal input.
+    gain : float, array_like (m,), callable or GainSchedule
+        The learning gain K(i) >= 0.
+    eps : float
+        Probe scale :math:`\epsilon > 0`; 1 is the paper's law.
+    """
+
+    def __init__(
+        self,
+        cost: Cost,
+        grid: TimeGrid,
+        u0: object,
+        gain: float | object | Callable[[int], Any] | GainSchedule,
+        eps: float = 1.0,
+    ) -> None:
+        if not isinstance(cost, Cost):
+            raise InvalidArgumentError(f"`cost` must be a philc Cost; got {type(cost).__name__}")
+        if not isinstance(grid, TimeGrid):
+            raise InvalidArgumentError(f"`grid` must be a TimeGrid; got {type(grid).__name__}")
+        self.cost = cost
+        self.grid = grid
+        self._u = v.finite_array("u0", u0, (grid.n_nodes, None)).copy()
+        self.n_channels = self._u.shape[1]
+        self.gain = as_gain(gain, self.n_channels)
+        self.eps = v.positive("eps", eps)
+        self._iteration = 0
+        self._y_nominal: np.ndarray | None = None
+        self._last_gradient: np.ndarray | None = None
+
+    @property
+    def u(self) -> np.ndarray:
+        """The current nominal input :math:`\\bar u^{(2i)}` (a copy)."""
+        return self._u.copy()
+
+    @property
+    def iteration(self) -> int:
+        """Number of completed updates i."""
+        return self._iteration
+
+    @property
+    def expects(self) -> str:
+        """The kind of trial the law waits for: "nominal" or "probe"."""
+        return "nominal" if self._y_nominal is None else "probe"
+
+    @property
+    def last_gradient(self) -> np.ndarray | None:
+        r"""The measured gradient :math:`\Gamma_u + d\Sigma^*\Gamma_y` of the last update."""
+        return None if self._last_gradient is None else self._last_gradient.copy()
+
+    def next_input(self) -> Request:
+        """The nominal input, or, after a nominal trial, the probe input."""
+        if self._y_nominal is None:
+            return Request(self._u.copy(), "nominal")
+        gy = self.cost.grad_y(self.grid, self._u, self._y_nominal)
+        return Request(self._u + self.eps * reverse(gy), "probe")
+
+    def _measured(self, trial: object) -> np.ndarray:
+        y = getattr(trial, "y", None)
+        if y is None:
+            raise InvalidArgumentError(
+                f"`trial` must have a `.y` output signal; got {type(trial).__name__}"
+            )
+        return v.finite_array("trial.y", y, self._u.shape)
+
+    def observe(self, trial: object) -> None:
+        """Take the measured trial of the kind :attr:`expects`; update after a probe."""
+        y = self._measured(trial)
+        if self._y_nominal is None:
+            self._y_nominal = y.copy()
+            return
+        grad = self.cost.grad_u(self.grid, self._u, self._y_nominal) + reverse(
+            y - self._y_nominal
+        ) / self.eps
+        self._u = self._u - self.gain(self._iteration) * grad
+        self._last_gradient = grad
+        self._y_nominal = None
+        self._iteration += 1

@@ -1,0 +1,103 @@
+r"""The :class:`Plant` protocol: what a learning scheduler needs from a plant.
+
+A plant runs one period of length L on its time grid from wherever its state is, rests with
+u = 0 until :math:`\|x - x_*\| \le b` (7), and can be reset. A simulated model, a MuJoCo model and
+a user's hardware are all plants; the learning code never knows which.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from ..signals import TimeGrid
+
+__all__ = ["Plant", "Trial", "RestResult"]
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One period measured on a plant.
+
+    Attributes
+    ----------
+    t0 : float
+        Absolute start time of the period, t0(i).
+    t : ndarray (N + 1,)
+        Node times relative to t0.
+    u : ndarray (N + 1, m)
+        The input applied.
+    y : ndarray (N + 1, m)
+        The measured output.
+    x : ndarray (N + 1, n) or None
+        The state, where observable.
+    """
+
+    t0: float
+    t: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+    x: np.ndarray | None = None
+
+    @property
+    def x_end(self) -> np.ndarray | None:
+        """The state at the end of the period, where observable."""
+        return None if self.x is None else self.x[-1]
+
+
+@dataclass(frozen=True)
+class RestResult:
+    r"""The waiting step (b) of the repetitive scheme.
+
+    Attributes
+    ----------
+    delta_t : float
+        :math:`\Delta t = \tau - t_L`, the excess time until the ball was reached (or the
+        maximum wait, if it was not).
+    reached : bool
+        Whether :math:`\|x(\tau) - x_*\| \le b` was reached within the maximum wait.
+    x : ndarray or None
+        The state at :math:`\tau`, where observable.
+    distance : float
+        :math:`\|x(\tau) - x_*\|` at the end of the wait (nan where not observable).
+    """
+
+    delta_t: float
+    reached: bool
+    x: np.ndarray | None
+    distance: float
+
+
+@runtime_checkable
+class Plant(Protocol):
+    """A plant that runs periods, rests and resets.
+
+    Attributes
+    ----------
+    grid : TimeGrid
+        The time grid of one period.
+    n_inputs : int
+        Number of input (and output) channels m.
+    time : float
+        The plant's current absolute time.
+    """
+
+    grid: TimeGrid
+    n_inputs: int
+
+    @property
+    def time(self) -> float: ...
+
+    def run(self, u: np.ndarray) -> Trial:
+        """Apply ``u`` (N + 1, m) for one period from the current state; return the trial."""
+        ...
+
+    def rest(self, b: float, max_wait: float) -> RestResult:
+        """Apply u = 0 until the state is within ``b`` of the rest point, at most ``max_wait`` s."""
+        ...
+
+    def reset(self, x0: np.ndarray | None = None) -> None:
+        """Put the plant back to ``x0`` (its initial state when None) at time 0."""
+        ...

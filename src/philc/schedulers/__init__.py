@@ -1,0 +1,7 @@
+"""Schedulers: the repetitive scheme and reset-based ILC."""
+
+from .history import History, TrialRecord
+from .ilc import run_ilc
+from .repetitive import run_repetitive
+
+__all__ = ["History", "TrialRecord", "run_ilc", "run_repetitive"]

@@ -1,0 +1,114 @@
+"""The record of a learning run: one :class:`TrialRecord` per period."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..signals import TimeGrid
+
+__all__ = ["TrialRecord", "History"]
+
+
+@dataclass(frozen=True)
+class TrialRecord:
+    r"""One period of a learning run.
+
+    Attributes
+    ----------
+    index : int
+        Period number i, from 1 (as in the paper's figures).
+    kind : str
+        "nominal" or "probe".
+    t0 : float
+        Absolute start time :math:`t_0(i)`.
+    cost : float
+        The cost Γ of this trial's (u, y).
+    parts : dict
+        The cost's terms by name.
+    delta_t : float
+        :math:`\Delta t(i)`, the waiting time after the period (0 for reset-based ILC).
+    reached : bool
+        Whether the wait ended inside the ball (True for reset-based ILC).
+    u, y : ndarray (N + 1, m)
+        The applied input and the measured output.
+    x_start, x_end : ndarray (n,) or None
+        The state at the start and at the end of the period, where observable.
+    """
+
+    index: int
+    kind: str
+    t0: float
+    cost: float
+    parts: dict[str, float]
+    delta_t: float
+    reached: bool
+    u: np.ndarray
+    y: np.ndarray
+    x_start: np.ndarray | None = None
+    x_end: np.ndarray | None = None
+
+
+@dataclass
+class History:
+    """All periods of a run, in order, and the law's input after the last one.
+
+    Attributes
+    ----------
+    grid : TimeGrid
+    records : list of TrialRecord
+    final_input : ndarray or None
+        The law's nominal input after the last completed update.
+    """
+
+    grid: TimeGrid
+    records: list[TrialRecord] = field(default_factory=list)
+    final_input: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.records)
+
+    def __getitem__(self, i: int) -> TrialRecord:
+        return self.records[i]
+
+    def append(self, record: TrialRecord) -> None:
+        """Add one period's record."""
+        self.records.append(record)
+
+    @property
+    def costs(self) -> np.ndarray:
+        """The cost of every trial, in order."""
+        return np.array([r.cost for r in self.records])
+
+    @property
+    def kinds(self) -> list[str]:
+        """The kind of every trial."""
+        return [r.kind for r in self.records]
+
+    @property
+    def delta_t(self) -> np.ndarray:
+        r""":math:`\Delta t(i)` of every trial."""
+        return np.array([r.delta_t for r in self.records])
+
+    @property
+    def nominal(self) -> list[TrialRecord]:
+        """The nominal trials only."""
+        return [r for r in self.records if r.kind == "nominal"]
+
+    @property
+    def nominal_costs(self) -> np.ndarray:
+        """The cost of each nominal trial: one per update of the law."""
+        return np.array([r.cost for r in self.nominal])
+
+    @property
+    def final_cost(self) -> float:
+        """The cost of the last nominal trial (nan if there is none)."""
+        c = self.nominal_costs
+        return float(c[-1]) if c.size else float("nan")
+
+    @property
+    def monotone(self) -> bool:
+        """Whether the nominal cost never increased from one update to the next."""
+        c = self.nominal_costs
+        return bool(np.all(np.diff(c) <= 0.0))

@@ -1,0 +1,75 @@
+r"""The repetitive scheme of Section III.A: learning periods separated by waits.
+
+Step 0: start at a stationary state, :math:`t_0(1) = 0`.
+Step i: (a) one learning trial on :math:`[t_0(i), t_L(i)]`, :math:`t_L(i) = t_0(i) + L`;
+(b) u = 0 from :math:`t_L(i)` until the smallest :math:`\tau \ge t_L(i)` with
+:math:`\|x(\tau)\| \le b` (7); :math:`\Delta t(i) = \tau - t_L(i)`, :math:`t_0(i + 1) = \tau`.
+There is no reset: each trial starts where the wait ended.
+"""
+
+from __future__ import annotations
+
+from ..costs import Cost
+from ..laws.base import Law
+from ..plants.base import Plant
+from .. import _validate as v
+from ._drive import OnRecord, check_common, drive
+from .history import History
+
+__all__ = ["run_repetitive"]
+
+
+def run_repetitive(
+    plant: Plant,
+    law: Law,
+    cost: Cost,
+    periods: int,
+    b: float,
+    max_wait: float = 20.0,
+    *,
+    on_record: OnRecord | None = None,
+    divergence_factor: float = 1e6,
+    history: History | None = None,
+) -> History:
+    r"""Run the repetitive scheme for ``periods`` periods (each one trial, nominal or probe).
+
+    Parameters
+    ----------
+    plant : Plant
+        Taken from its current state (Step 0 assumes it is stationary: call
+        ``plant.reset(x0)`` first for a fresh run).
+    law : Law
+    cost : Cost
+        Scores every trial (recorded; the law uses its own cost for its gradients).
+    periods : int
+        Number of periods (trials), >= 1. An update of the paper's law takes two.
+    b : float
+        Radius of the ball in (7), > 0.
+    max_wait : float
+        Longest wait after a period, in seconds, > 0. A wait that reaches it is recorded with
+        ``reached = False`` and the next period starts from where the plant is.
+    on_record : callable, optional
+        Called with each :class:`TrialRecord` as soon as its period (and wait) is complete,
+        e.g. to write it to disk.
+    divergence_factor : float
+        Stop with :class:`~philc.errors.DivergenceError` when a nominal cost exceeds this
+        multiple of the first nominal cost, or is not finite.
+    history : History, optional
+        A history to continue (its records are kept and numbering goes on).
+
+    Returns
+    -------
+    History
+
+    Raises
+    ------
+    SimulationError
+        If a trial's state becomes non-finite; ``.history`` holds every completed period.
+    DivergenceError
+        As above; ``.history`` holds every completed period.
+    """
+    n = check_common(plant, law, cost, periods)
+    b = v.positive("b", b)
+    max_wait = v.positive("max_wait", max_wait)
+    factor = v.positive("divergence_factor", divergence_factor)
+    return drive(plant, law, cost, n, lambda: plant.rest(b, max_wait), on_record, factor, history)

@@ -1,0 +1,180 @@
+r"""Fixed-step simulation on a :class:`~philc.signals.TimeGrid`.
+
+Classical fourth-order Runge–Kutta with the input linearly interpolated inside each step
+(the convention of :mod:`philc.signals`): with :math:`h = \Delta t`,
+
+.. math::
+
+    k_1 = f(x_k, u_k),\; k_2 = f(x_k + \tfrac h2 k_1, \tfrac{u_k + u_{k+1}}2),\;
+    k_3 = f(x_k + \tfrac h2 k_2, \tfrac{u_k + u_{k+1}}2),\; k_4 = f(x_k + h k_3, u_{k+1}),
+
+    x_{k+1} = x_k + \tfrac h6 (k_1 + 2k_2 + 2k_3 + k_4),
+
+and the output is taken at the nodes, :math:`y_k = -\nabla_u H(x_k, u_k)`. The loop is a
+``jax.lax.scan``, jit-compiled once per (system, dt) and cached on the system; batches use
+``jax.vmap``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _validate as v
+from .errors import InvalidArgumentError, SimulationError
+from .signals import TimeGrid
+from .systems.porthamiltonian import PortHamiltonianSystem
+
+__all__ = ["Trajectory", "simulate", "simulate_batch", "rollout"]
+
+_UNROLL = 8
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A simulated trial: node times and the state, input and output signals.
+
+    Attributes
+    ----------
+    t : ndarray (N + 1,)
+    x : ndarray (N + 1, n), or (B, N + 1, n) for a batch
+    u : ndarray (N + 1, m), or (B, N + 1, m)
+    y : ndarray (N + 1, m), or (B, N + 1, m)
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+
+
+def rollout(
+    system: PortHamiltonianSystem, dt: float, x0: jax.Array, u: jax.Array
+) -> tuple[jax.Array, jax.Array]:
+    """The discretised map (x0, u) -> (x, y) as a pure JAX function (for jit, vmap, vjp).
+
+    Parameters
+    ----------
+    system : PortHamiltonianSystem
+    dt : float
+        Step; ``u`` has N + 1 rows and the result N + 1 nodes.
+    x0 : (n,) array
+    u : (N + 1, m) array
+
+    Returns
+    -------
+    x : (N + 1, n) array
+    y : (N + 1, m) array
+    """
+    f = system.dynamics
+    h = dt
+
+    def step(x: jax.Array, uu: tuple[jax.Array, jax.Array]) -> tuple[jax.Array, jax.Array]:
+        u0, u1 = uu
+        um = 0.5 * (u0 + u1)
+        k1 = f(x, u0)
+        k2 = f(x + 0.5 * h * k1, um)
+        k3 = f(x + 0.5 * h * k2, um)
+        k4 = f(x + h * k3, u1)
+        x_next = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return x_next, x_next
+
+    _, xs = jax.lax.scan(step, x0, (u[:-1], u[1:]), unroll=_UNROLL)
+    x = jnp.concatenate([x0[None, :], xs], axis=0)
+    y = jax.vmap(system.output)(x, u)
+    return x, y
+
+
+def _compiled(system: PortHamiltonianSystem, dt: float, batched: bool):  # noqa: ANN202
+    key = ("rollout-batch" if batched else "rollout", dt)
+    if key not in system._cache:
+
+        def fn(x0: jax.Array, u: jax.Array) -> tuple[jax.Array, jax.Array]:
+            return rollout(system, dt, x0, u)
+
+        system._cache[key] = jax.jit(jax.vmap(fn) if batched else fn)
+    return system._cache[key]
+
+
+def _first_nonfinite(x: np.ndarray, dt: float) -> float | None:
+    bad = ~np.all(np.isfinite(x), axis=-1)
+    if not bad.any():
+        return None
+    return float(np.argmax(bad) * dt)
+
+
+def simulate(system: PortHamiltonianSystem, grid: TimeGrid, u: object, x0: object) -> Trajectory:
+    """Simulate one trial of ``system`` on ``grid`` from ``x0`` under the input ``u``.
+
+    Parameters
+    ----------
+    system : PortHamiltonianSystem
+    grid : TimeGrid
+    u : array_like, shape (N + 1, n_inputs)
+        The input at the nodes (linearly interpolated in between).
+    x0 : array_like, shape (n_states,)
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    InvalidArgumentError
+        For a malformed or non-finite ``u`` or ``x0`` (before simulating).
+    SimulationError
+        If the state becomes non-finite; ``.time`` is the first such node time.
+    """
+    if not isinstance(system, PortHamiltonianSystem):
+        raise InvalidArgumentError(
+            f"`system` must be a PortHamiltonianSystem; got {type(system).__name__}"
+        )
+    ua = grid.check("u", u, system.n_inputs)
+    xa = v.finite_array("x0", x0, (system.n_states,))
+    x, y = _compiled(system, grid.dt, batched=False)(xa, ua)
+    x, y = np.asarray(x), np.asarray(y)
+    t_bad = _first_nonfinite(x, grid.dt)
+    if t_bad is not None:
+        raise SimulationError(
+            f"the state of {system.name} became non-finite at t = {t_bad:.6g} s", time=t_bad
+        )
+    return Trajectory(grid.t, x, ua, y)
+
+
+def simulate_batch(
+    system: PortHamiltonianSystem, grid: TimeGrid, u: object, x0: object
+) -> Trajectory:
+    """Simulate B trials at once (``jax.vmap``).
+
+    Parameters
+    ----------
+    u : array_like, shape (B, N + 1, n_inputs)
+    x0 : array_like, shape (n_states,) (shared) or (B, n_states)
+
+    Returns
+    -------
+    Trajectory
+        With a leading batch axis on x, u and y.
+    """
+    ua = v.finite_array("u", u, (None, grid.n_nodes, system.n_inputs))
+    B = ua.shape[0]
+    xa = v.finite_array("x0", x0)
+    if xa.shape == (system.n_states,):
+        xa = np.broadcast_to(xa, (B, system.n_states))
+    elif xa.shape != (B, system.n_states):
+        raise InvalidArgumentError(
+            f"`x0` must have shape ({system.n_states},) or ({B}, {system.n_states}); got {xa.shape}"
+        )
+    x, y = _compiled(system, grid.dt, batched=True)(xa, ua)
+    x, y = np.asarray(x), np.asarray(y)
+    for b in range(B):
+        t_bad = _first_nonfinite(x[b], grid.dt)
+        if t_bad is not None:
+            raise SimulationError(
+                f"trial {b} of the batch: the state became non-finite at t = {t_bad:.6g} s",
+                time=t_bad,
+            )
+    return Trajectory(grid.t, x, ua, y)

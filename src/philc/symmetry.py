@@ -1,0 +1,195 @@
+r"""Variational symmetry (Theorem 1) and the two adjoints of the input–output map.
+
+For the discretised map :math:`\Sigma: u \mapsto y` from a fixed :math:`x_0`, philc provides
+
+* :func:`model_adjoint`: :math:`(d\Sigma(u))^* w`, the exact adjoint of the discretised
+  linearisation for the grid's inner product :math:`\langle a, b\rangle = a^\top W b`
+  (W the trapezoid weights): :math:`W^{-1} (\partial y / \partial u)^\top W w`, computed by a JAX
+  VJP. It needs the model and is the test oracle.
+* :func:`experiment_adjoint`: the same quantity measured by the plant itself, (4):
+
+  .. math:: (d\Sigma(u))^* w \approx \mathcal{R}\big(\Sigma(u + \epsilon\mathcal{R} w) - \Sigma(u)\big)/\epsilon,
+
+  exact for linear systems that satisfy Theorem 1 and first-order accurate in :math:`\epsilon`
+  along time-symmetric trajectories of mechanical systems.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _validate as v
+from .errors import InvalidArgumentError
+from .signals import TimeGrid, reverse
+from .simulation import rollout
+from .systems.porthamiltonian import PortHamiltonianSystem
+
+__all__ = [
+    "SymmetryDefects",
+    "mechanical_T",
+    "theorem1_defects",
+    "experiment_adjoint",
+    "model_adjoint",
+]
+
+
+def mechanical_T(n_dof: int) -> np.ndarray:
+    r"""The matrix :math:`T = \operatorname{diag}(I_{n}, -I_{n})` for x = (q, p)."""
+    n = v.positive_int("n_dof", n_dof)
+    return np.diag(np.concatenate([np.ones(n), -np.ones(n)]))
+
+
+@dataclass(frozen=True)
+class SymmetryDefects:
+    r"""Sizes (Frobenius norms) of the residuals of Theorem 1's conditions (2).
+
+    Attributes
+    ----------
+    J : float
+        :math:`\|J + T J T^{-1}\|_F`.
+    R : float
+        :math:`\|R - T R T^{-1}\|_F`.
+    hessian : ndarray
+        :math:`\|\mathcal{H} - \hat T \mathcal{H} \hat T^{-1}\|_F` with
+        :math:`\mathcal{H} = \partial^2 H/\partial(x,u)^2`, :math:`\hat T = \operatorname{diag}(T, I)`,
+        one value per evaluated state (shape (K,); K = 1 for a single state).
+    hessian_scale : ndarray
+        :math:`\|\mathcal{H}\|_F` at the same states, to judge the defect relatively.
+    """
+
+    J: float
+    R: float
+    hessian: np.ndarray
+    hessian_scale: np.ndarray
+
+    @property
+    def max_relative_hessian(self) -> float:
+        """max over states of hessian / max(hessian_scale, 1e-300)."""
+        return float(np.max(self.hessian / np.maximum(self.hessian_scale, 1e-300)))
+
+    def satisfied(self, rtol: float = 1e-9) -> bool:
+        """Whether all three hold: J and R defects <= rtol (absolute), Hessian defect <= rtol relative."""
+        return self.J <= rtol and self.R <= rtol and self.max_relative_hessian <= rtol
+
+
+def theorem1_defects(
+    system: PortHamiltonianSystem, T: object, x: object, u: object
+) -> SymmetryDefects:
+    r"""Evaluate Theorem 1's conditions (2) for a given T at one state or along a trajectory.
+
+    Parameters
+    ----------
+    system : PortHamiltonianSystem
+    T : array_like (n, n)
+        Nonsingular candidate matrix.
+    x : array_like (n,) or (K, n)
+        State(s).
+    u : array_like (m,) or (K, m)
+        Input(s), matched to ``x``.
+
+    Returns
+    -------
+    SymmetryDefects
+    """
+    n, m = system.n_states, system.n_inputs
+    Ta = v.finite_array("T", T, (n, n))
+    if abs(np.linalg.det(Ta)) < 1e-12 * max(1.0, np.max(np.abs(Ta))) ** n:
+        raise InvalidArgumentError("`T` must be nonsingular")
+    Tinv = np.linalg.inv(Ta)
+    xa = v.finite_array("x", x)
+    ua = v.finite_array("u", u)
+    xa = xa[None, :] if xa.ndim == 1 else xa
+    ua = ua[None, :] if ua.ndim == 1 else ua
+    if xa.ndim != 2 or xa.shape[1] != n or ua.shape != (xa.shape[0], m):
+        raise InvalidArgumentError(
+            f"`x` and `u` must have shapes (n,)/(m,) or (K, {n})/(K, {m}); got {xa.shape} and {ua.shape}"
+        )
+    dJ = float(np.linalg.norm(system.J + Ta @ system.J @ Tinv))
+    dR = float(np.linalg.norm(system.R - Ta @ system.R @ Tinv))
+    That = np.eye(n + m)
+    That[:n, :n] = Ta
+    Thinv = np.linalg.inv(That)
+    key = ("hessian-batch",)
+    if key not in system._cache:
+        system._cache[key] = jax.jit(jax.vmap(system.hessian))
+    Hs = np.asarray(system._cache[key](xa, ua))
+    resid = Hs - That[None] @ Hs @ Thinv[None]
+    return SymmetryDefects(
+        dJ, dR, np.linalg.norm(resid, axis=(1, 2)), np.linalg.norm(Hs, axis=(1, 2))
+    )
+
+
+def experiment_adjoint(
+    run: Callable[[np.ndarray], np.ndarray],
+    u: object,
+    w: object,
+    eps: float = 1.0,
+    y: np.ndarray | None = None,
+) -> np.ndarray:
+    r"""Measure :math:`(d\Sigma(u))^* w` by experiment: :math:`\mathcal{R}(\Sigma(u + \epsilon\mathcal{R}w) - \Sigma(u))/\epsilon`.
+
+    Parameters
+    ----------
+    run : callable
+        ``run(u) -> y``: one trial of the plant from the same initial state each time.
+    u : array_like (N + 1, m)
+        The nominal input.
+    w : array_like (N + 1, m)
+        The output-space direction (for a gradient, :math:`\partial\Gamma/\partial y`).
+    eps : float
+        Probe scale :math:`\epsilon > 0` (the paper's value is 1).
+    y : ndarray, optional
+        :math:`\Sigma(u)` if already measured; otherwise one extra trial is run.
+
+    Returns
+    -------
+    ndarray (N + 1, m)
+    """
+    e = v.positive("eps", eps)
+    ua = v.finite_array("u", u, (None, None))
+    wa = v.finite_array("w", w, ua.shape)
+    y0 = np.asarray(run(ua)) if y is None else v.finite_array("y", y, ua.shape)
+    y1 = np.asarray(run(ua + e * reverse(wa)))
+    return reverse(y1 - y0) / e
+
+
+def model_adjoint(
+    system: PortHamiltonianSystem, grid: TimeGrid, x0: object, u: object, w: object
+) -> np.ndarray:
+    r"""The exact adjoint of the discretised linearisation, for the grid's inner product.
+
+    .. math:: (d\Sigma(u))^* w = W^{-1}\,\Big(\frac{\partial y}{\partial u}\Big)^\top W\,w,
+
+    computed by a JAX vector–Jacobian product of :func:`~philc.simulation.rollout`;
+    W = diag(trapezoid weights), so that :math:`\langle d\Sigma\,v, w\rangle = \langle v, d\Sigma^* w\rangle`
+    holds exactly on the grid.
+
+    Parameters
+    ----------
+    system, grid
+    x0 : array_like (n,)
+    u, w : array_like (N + 1, m)
+
+    Returns
+    -------
+    ndarray (N + 1, m)
+    """
+    ua = grid.check("u", u, system.n_inputs)
+    wa = grid.check("w", w, system.n_inputs)
+    xa = v.finite_array("x0", x0, (system.n_states,))
+    key = ("vjp", grid.dt)
+    if key not in system._cache:
+
+        def vjp(x0_: jax.Array, u_: jax.Array, ct: jax.Array) -> jax.Array:
+            _, pullback = jax.vjp(lambda uu: rollout(system, grid.dt, x0_, uu)[1], u_)
+            return pullback(ct)[0]
+
+        system._cache[key] = jax.jit(vjp)
+    W = grid.weights[:, None]
+    g = np.asarray(system._cache[key](xa, ua, jnp.asarray(W * wa)))
+    return g / W

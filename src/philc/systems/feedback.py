@@ -1,0 +1,126 @@
+r"""PD pre-feedback as a generalised canonical transformation.
+
+For a mechanical port-Hamiltonian system with :math:`x = (q, p)`,
+:math:`J = \begin{pmatrix} 0 & I \\ -I & 0 \end{pmatrix}`, dissipation only on p, and the input
+entering as a generalised force (:math:`H(x, u) = H_0(x) - q^\top u`), the pre-feedback
+
+.. math:: u = \bar u - K_P q - K_D \dot q + \partial V/\partial q^\top
+
+gives again a port-Hamiltonian system in the new input :math:`\bar u`:
+
+.. math::
+
+    H_{cl}(x, \bar u) = H(x, \bar u) + \tfrac12 q^\top K_P q - V(q), \qquad
+    R_{cl} = R + \begin{pmatrix} 0 & 0 \\ 0 & K_D \end{pmatrix},
+
+with the same J and the same output y = q (Section IV of the paper). :math:`K_D` enters R because
+:math:`\dot q = \partial H / \partial p^\top`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import _validate as v
+from ..errors import InvalidArgumentError, StructureError
+from .porthamiltonian import STRUCTURE_RTOL, PortHamiltonianSystem
+
+__all__ = ["pd_feedback", "gain_matrix"]
+
+
+def gain_matrix(name: str, value: object, n: int) -> np.ndarray:
+    """A symmetric PSD gain as an (n, n) matrix from a scalar, a vector (diagonal) or a matrix."""
+    arr = v.finite_array(name, value)
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    if arr.ndim == 1:
+        if arr.shape != (n,):
+            raise InvalidArgumentError(f"`{name}` must have {n} diagonal entries; got {arr.shape[0]}")
+        arr = np.diag(arr)
+    if arr.shape != (n, n):
+        raise InvalidArgumentError(
+            f"`{name}` must be a scalar, a vector of {n} or an ({n}, {n}) matrix; got shape {arr.shape}"
+        )
+    if np.max(np.abs(arr - arr.T)) > STRUCTURE_RTOL * max(1.0, np.max(np.abs(arr))):
+        raise InvalidArgumentError(f"`{name}` must be symmetric")
+    if np.min(np.linalg.eigvalsh(arr)) < -STRUCTURE_RTOL * max(1.0, np.max(np.abs(arr))):
+        raise InvalidArgumentError(
+            f"`{name}` must be non-negative (positive semi-definite); got eigenvalues "
+            f"{np.linalg.eigvalsh(arr).round(6).tolist()}"
+        )
+    return arr
+
+
+def _check_mechanical(system: PortHamiltonianSystem) -> int:
+    n, m = system.n_states, system.n_inputs
+    if n != 2 * m:
+        raise StructureError(
+            f"PD pre-feedback needs x = (q, p) with one input per q: n_states = 2 n_inputs; "
+            f"got n_states={n}, n_inputs={m}"
+        )
+    canonical = np.block([[np.zeros((m, m)), np.eye(m)], [-np.eye(m), np.zeros((m, m))]])
+    if np.max(np.abs(system.J - canonical)) > STRUCTURE_RTOL:
+        raise StructureError("PD pre-feedback needs the canonical J = [[0, I], [-I, 0]]")
+    if np.max(np.abs(system.R[:m, :])) > STRUCTURE_RTOL:
+        raise StructureError("PD pre-feedback needs dissipation on p only (R[:m, :] = 0)")
+    # The input must be a generalised force on q: d2H/du dx = [-I, 0], d2H/du2 = 0.
+    rng = np.random.default_rng(0)
+    for x, u in ((np.zeros(n), np.zeros(m)), (rng.normal(size=n), rng.normal(size=m))):
+        hess = system.hessian_at(x, u)
+        coupling = hess[n:, :n]
+        want = np.hstack([-np.eye(m), np.zeros((m, m))])
+        if np.max(np.abs(coupling - want)) > 1e-8 or np.max(np.abs(hess[n:, n:])) > 1e-8:
+            raise StructureError(
+                "PD pre-feedback needs the input to enter as a generalised force, "
+                "H(x, u) = H0(x) - q^T u"
+            )
+    return m
+
+
+def pd_feedback(
+    system: PortHamiltonianSystem,
+    KP: object,
+    KD: object,
+    potential: Callable[[jax.Array], jax.Array] | None = None,
+) -> PortHamiltonianSystem:
+    r"""Close the loop :math:`u = \bar u - K_P q - K_D \dot q + \partial V / \partial q^\top`.
+
+    Parameters
+    ----------
+    system : PortHamiltonianSystem
+        A mechanical system (see the module docstring for the structure it must have).
+    KP, KD : float, array_like (n_dof,) or (n_dof, n_dof)
+        Symmetric positive semi-definite stiffness and damping gains.
+    potential : callable, optional
+        The potential energy V(q) to cancel (gravity compensation); None for none.
+
+    Returns
+    -------
+    PortHamiltonianSystem
+        The closed loop with :math:`H_{cl} = H + \tfrac12 q^\top K_P q - V(q)` and
+        :math:`R_{cl} = R + \operatorname{diag}(0, K_D)`, input :math:`\bar u`, output y = q.
+    """
+    m = _check_mechanical(system)
+    kp = gain_matrix("KP", KP, m)
+    kd = gain_matrix("KD", KD, m)
+    base = system.hamiltonian
+    diagonal = bool(np.all(kp == np.diag(np.diag(kp))))
+    kp_diag = np.diag(kp).copy()
+
+    def stiffness(q: jax.Array) -> jax.Array:
+        # elementwise for a diagonal KP: one fused kernel instead of two small dots
+        return 0.5 * jnp.sum(kp_diag * q * q) if diagonal else 0.5 * q @ (kp @ q)
+
+    def hamiltonian(x: jax.Array, u: jax.Array) -> jax.Array:
+        q = x[:m]
+        h = base(x, u) + stiffness(q)
+        return h - potential(q) if potential is not None else h
+
+    R = system.R + np.block([[np.zeros((m, m)), np.zeros((m, m))], [np.zeros((m, m)), kd]])
+    return PortHamiltonianSystem(
+        hamiltonian, system.J, R, system.n_states, m, name=f"{system.name} + PD"
+    )

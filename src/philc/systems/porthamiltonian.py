@@ -1,0 +1,176 @@
+r"""Port-Hamiltonian systems with dissipation, equation (1) of the paper.
+
+.. math::
+
+    \dot x = (J - R)\,\frac{\partial H(x, u)}{\partial x}^\top, \qquad
+    y = -\frac{\partial H(x, u)}{\partial u}^\top,
+
+with :math:`J = -J^\top` and :math:`R = R^\top \succeq 0` constant. The dynamics, the output and
+the Hessian :math:`\partial^2 H / \partial (x, u)^2` are derived from ``hamiltonian`` by JAX
+automatic differentiation, in float64 (``import philc`` enables ``jax_enable_x64``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import _validate as v
+from ..errors import InvalidArgumentError, StructureError
+
+__all__ = ["PortHamiltonianSystem", "STRUCTURE_RTOL"]
+
+#: Relative tolerance of the structure checks: ``|J + J^T|_max <= STRUCTURE_RTOL * max(1, |J|_max)``,
+#: likewise for the symmetry of R, and ``lambda_min(R) >= -STRUCTURE_RTOL * max(1, |R|_max)``.
+#: 1e-10 admits matrices assembled in floating point and rejects any real structural error.
+STRUCTURE_RTOL = 1e-10
+
+Hamiltonian = Callable[[jax.Array, jax.Array], jax.Array]
+
+
+def _scale(a: np.ndarray) -> float:
+    return max(1.0, float(np.max(np.abs(a)))) if a.size else 1.0
+
+
+def _check_structure(J: np.ndarray, R: np.ndarray, n: int) -> None:
+    for name, mat in (("J", J), ("R", R)):
+        if mat.shape != (n, n):
+            raise StructureError(
+                f"`{name}` must have shape (n_states, n_states) = ({n}, {n}); got {mat.shape}"
+            )
+    skew = float(np.max(np.abs(J + J.T)))
+    if skew > STRUCTURE_RTOL * _scale(J):
+        raise StructureError(f"`J` must be skew-symmetric (J = -J^T); max |J + J^T| = {skew:.3g}")
+    asym = float(np.max(np.abs(R - R.T)))
+    if asym > STRUCTURE_RTOL * _scale(R):
+        raise StructureError(f"`R` must be symmetric (R = R^T); max |R - R^T| = {asym:.3g}")
+    lam = float(np.min(np.linalg.eigvalsh(0.5 * (R + R.T))))
+    if lam < -STRUCTURE_RTOL * _scale(R):
+        raise StructureError(
+            f"`R` must be positive semi-definite; its smallest eigenvalue is {lam:.6g}"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class PortHamiltonianSystem:
+    r"""A port-Hamiltonian system with dissipation and a controlled Hamiltonian H(x, u).
+
+    Parameters
+    ----------
+    hamiltonian : callable
+        ``hamiltonian(x, u) -> scalar``, a pure function written with ``jax.numpy``;
+        ``x`` has shape (n_states,), ``u`` shape (n_inputs,).
+    J : array_like, shape (n_states, n_states)
+        Constant skew-symmetric structure matrix.
+    R : array_like, shape (n_states, n_states)
+        Constant symmetric positive semi-definite dissipation matrix.
+    n_states, n_inputs : int
+        Dimensions of x and u. The output y = -dH/du has n_inputs channels.
+    name : str, optional
+        A label used in messages and plots.
+
+    Raises
+    ------
+    StructureError
+        If J is not skew-symmetric, R not symmetric or not PSD (tolerance
+        :data:`STRUCTURE_RTOL`), or their shapes disagree with n_states.
+    InvalidArgumentError
+        If ``hamiltonian`` does not map (n_states,), (n_inputs,) arrays to a scalar.
+
+    Notes
+    -----
+    Instances compare and hash by identity, so compiled simulators can be cached per system.
+    """
+
+    hamiltonian: Hamiltonian
+    J: np.ndarray
+    R: np.ndarray
+    n_states: int
+    n_inputs: int
+    name: str = "port-Hamiltonian system"
+    _cache: dict = field(default_factory=dict, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not callable(self.hamiltonian):
+            raise InvalidArgumentError(
+                f"`hamiltonian` must be a callable H(x, u); got {type(self.hamiltonian).__name__}"
+            )
+        n = v.positive_int("n_states", self.n_states)
+        m = v.positive_int("n_inputs", self.n_inputs)
+        J = v.finite_array("J", self.J, (None, None))
+        R = v.finite_array("R", self.R, (None, None))
+        _check_structure(J, R, n)
+        J.setflags(write=False)
+        R.setflags(write=False)
+        object.__setattr__(self, "J", J)
+        object.__setattr__(self, "R", R)
+        self._check_hamiltonian(n, m)
+
+    def _check_hamiltonian(self, n: int, m: int) -> None:
+        x = jax.ShapeDtypeStruct((n,), jnp.float64)
+        u = jax.ShapeDtypeStruct((m,), jnp.float64)
+        try:
+            out = jax.eval_shape(self.hamiltonian, x, u)
+        except Exception as exc:  # noqa: BLE001 - any failure means a malformed H
+            raise InvalidArgumentError(
+                f"`hamiltonian` failed on x of shape ({n},) and u of shape ({m},): {exc}"
+            ) from exc
+        if getattr(out, "shape", None) != ():
+            raise InvalidArgumentError(
+                f"`hamiltonian` must return a scalar for x of shape ({n},) and u of shape ({m},);"
+                f" got shape {getattr(out, 'shape', type(out))}"
+            )
+
+    # -- derived maps (pure JAX; usable inside jit/vmap/grad) ---------------------------------
+    def dynamics(self, x: jax.Array, u: jax.Array) -> jax.Array:
+        r"""The vector field :math:`(J - R)\,\nabla_x H(x, u)` of (1)."""
+        return jnp.dot(jax.grad(self.hamiltonian, argnums=0)(x, u), (self.J - self.R).T)
+
+    def output(self, x: jax.Array, u: jax.Array) -> jax.Array:
+        r"""The output :math:`y = -\nabla_u H(x, u)` of (1)."""
+        return -jax.grad(self.hamiltonian, argnums=1)(x, u)
+
+    def hessian(self, x: jax.Array, u: jax.Array) -> jax.Array:
+        r"""The Hessian :math:`\partial^2 H / \partial (x, u)^2`, shape (n + m, n + m)."""
+        n = self.n_states
+
+        def h(z: jax.Array) -> jax.Array:
+            return self.hamiltonian(z[:n], z[n:])
+
+        return jax.hessian(h)(jnp.concatenate([x, u]))
+
+    # -- numpy conveniences --------------------------------------------------------------------
+    def _jitted(self, key: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        if key not in self._cache:
+            self._cache[key] = jax.jit(fn)
+        return self._cache[key]
+
+    def _args(self, x: object, u: object) -> tuple[np.ndarray, np.ndarray]:
+        return (
+            v.finite_array("x", x, (self.n_states,)),
+            v.finite_array("u", u, (self.n_inputs,)),
+        )
+
+    def energy_at(self, x: object, u: object) -> float:
+        """H(x, u) as a float (validated, compiled)."""
+        return float(self._jitted("H", self.hamiltonian)(*self._args(x, u)))
+
+    def dynamics_at(self, x: object, u: object) -> np.ndarray:
+        """The vector field at (x, u) as a numpy array."""
+        return np.asarray(self._jitted("f", self.dynamics)(*self._args(x, u)))
+
+    def output_at(self, x: object, u: object) -> np.ndarray:
+        """The output y at (x, u) as a numpy array."""
+        return np.asarray(self._jitted("y", self.output)(*self._args(x, u)))
+
+    def hessian_at(self, x: object, u: object) -> np.ndarray:
+        """The Hessian of H at (x, u) as a numpy array."""
+        return np.asarray(self._jitted("hess", self.hessian)(*self._args(x, u)))
+
+    def __repr__(self) -> str:
+        return f"PortHamiltonianSystem(name={self.name!r}, n_states={self.n_states}, n_inputs={self.n_inputs})"
