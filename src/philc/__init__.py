@@ -10,6 +10,17 @@ import jax as _jax
 _jax.config.update("jax_enable_x64", True)
 
 from . import errors  # noqa: E402
+from .costs import Cost, CostValue, InputEnergy, TimeSymmetry, Tracking, ViaPoints  # noqa: E402
+from .laws import GainSchedule, Law, Request, VariationalSymmetryLaw  # noqa: E402
+from .plants import Plant, RestResult, SimulatedPlant, Trial  # noqa: E402
+from .schedulers import History, TrialRecord, run_ilc, run_repetitive  # noqa: E402
+from .symmetry import (  # noqa: E402
+    SymmetryDefects,
+    experiment_adjoint,
+    mechanical_T,
+    model_adjoint,
+    theorem1_defects,
+)
 from .signals import TimeGrid, inner, norm, reverse, window  # noqa: E402
 from .simulation import Trajectory, simulate, simulate_batch  # noqa: E402
 from .systems import (  # noqa: E402
@@ -25,6 +36,29 @@ __version__ = "0.1.0"
 
 __all__ = [
     "errors",
+    "Cost",
+    "CostValue",
+    "Tracking",
+    "ViaPoints",
+    "TimeSymmetry",
+    "InputEnergy",
+    "Law",
+    "Request",
+    "GainSchedule",
+    "VariationalSymmetryLaw",
+    "Plant",
+    "Trial",
+    "RestResult",
+    "SimulatedPlant",
+    "History",
+    "TrialRecord",
+    "run_repetitive",
+    "run_ilc",
+    "SymmetryDefects",
+    "mechanical_T",
+    "theorem1_defects",
+    "experiment_adjoint",
+    "model_adjoint",
     "TimeGrid",
     "inner",
     "norm",

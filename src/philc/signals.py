@@ -10,8 +10,18 @@ Everywhere in philc a signal is **linearly interpolated between nodes**:
 :math:`u(t_k + s\Delta t) = (1 - s)\,u_k + s\,u_{k+1}`, :math:`s \in [0, 1]`. This is the one
 convention under which the time reversal of the nodes, ``u[::-1]``, is exactly the time reversal
 :math:`\mathcal{R}` of the continuous signal (5); a zero-order hold is not reversal-symmetric.
-The integrator (:mod:`philc.simulate`) evaluates the input at the half step as the mean of the two
-neighbouring nodes, and the inner product below is the exact-for-linear trapezoid rule.
+The integrator (:mod:`philc.simulation`) evaluates the input at the half step as the mean of the
+two neighbouring nodes.
+
+Inner products
+--------------
+philc's inner product on signals is the trapezoid rule :math:`\langle a, b\rangle_W = a^\top W b`,
+:math:`W = \operatorname{diag}(w_k)` (:attr:`TimeGrid.weights`): costs are measured with it and
+their gradients are representers for it. For two piecewise-linear signals the exact integral of
+the product is :math:`a^\top M b` with the tridiagonal Gram ("mass") matrix of the hat functions,
+:math:`M = \tfrac{\Delta t}{6}\,\mathrm{tridiag}(1, 4, 1)` (2 instead of 4 at both ends); the
+two agree to :math:`O(\Delta t^2)`. ``inner(..., rule="piecewise-linear")`` gives the exact one,
+and :func:`philc.symmetry.model_adjoint` uses M for the input space by default (see there).
 """
 
 from __future__ import annotations
@@ -24,7 +34,7 @@ import numpy as np
 from . import _validate as v
 from .errors import InvalidArgumentError
 
-__all__ = ["TimeGrid", "reverse", "inner", "norm", "window"]
+__all__ = ["TimeGrid", "reverse", "inner", "norm", "window", "mass_matrix_banded"]
 
 _DIVIDE_RTOL = 1e-9
 
@@ -111,10 +121,34 @@ def reverse(u: np.ndarray) -> np.ndarray:
     return np.asarray(u)[::-1]
 
 
-def inner(grid: TimeGrid, a: np.ndarray, b: np.ndarray) -> float:
-    r"""The L2 inner product :math:`\langle a, b\rangle = \int_0^L a(t)^\top b(t)\,dt`.
+def mass_matrix_banded(grid: TimeGrid) -> np.ndarray:
+    r"""The hat-function Gram matrix M in the (3, N + 1) banded form of ``scipy.linalg.solve_banded``.
 
-    Trapezoid rule, exact for the piecewise-linear signals of the input convention.
+    :math:`M_{kk} = 4\Delta t/6` (:math:`2\Delta t/6` at both ends), :math:`M_{k,k\pm1} = \Delta t/6`,
+    so that :math:`\int_0^L a^\top b\,dt = a^\top M b` exactly for piecewise-linear a, b.
+    """
+    n, dt = grid.n_nodes, grid.dt
+    ab = np.zeros((3, n))
+    ab[0, 1:] = dt / 6.0
+    ab[2, :-1] = dt / 6.0
+    ab[1, :] = 4.0 * dt / 6.0
+    ab[1, 0] = ab[1, -1] = 2.0 * dt / 6.0
+    return ab
+
+
+def inner(
+    grid: TimeGrid, a: np.ndarray, b: np.ndarray, rule: str = "trapezoid"
+) -> float:
+    r"""The L2 inner product :math:`\langle a, b\rangle = \int_0^L a(t)^\top b(t)\,dt` on the grid.
+
+    Parameters
+    ----------
+    grid : TimeGrid
+    a, b : ndarray (N + 1,) or (N + 1, m)
+    rule : {"trapezoid", "piecewise-linear"}
+        "trapezoid" (default, philc's inner product): :math:`a^\top W b`, exact when the
+        integrand is piecewise linear, :math:`O(\Delta t^2)` for a product of signals.
+        "piecewise-linear": :math:`a^\top M b`, the exact integral for piecewise-linear a and b.
     """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
@@ -123,8 +157,18 @@ def inner(grid: TimeGrid, a: np.ndarray, b: np.ndarray) -> float:
             f"`a` and `b` must be signals of one shape on the grid ({grid.n_nodes} nodes); "
             f"got shapes {a.shape} and {b.shape}"
         )
-    prod = a * b if a.ndim == 1 else np.sum(a * b, axis=1)
-    return float(grid.weights @ prod)
+    if rule == "trapezoid":
+        prod = a * b if a.ndim == 1 else np.sum(a * b, axis=1)
+        return float(grid.weights @ prod)
+    if rule == "piecewise-linear":
+        a2, b2 = (a[:, None], b[:, None]) if a.ndim == 1 else (a, b)
+        dt = grid.dt
+        diag = np.sum(a2 * b2, axis=1)
+        off = np.sum(a2[1:] * b2[:-1] + a2[:-1] * b2[1:], axis=1)
+        return float(dt / 6.0 * (2.0 * (diag[1:].sum() + diag[:-1].sum()) + off.sum()))
+    raise InvalidArgumentError(
+        f"`rule` must be 'trapezoid' or 'piecewise-linear'; got {rule!r}"
+    )
 
 
 def norm(grid: TimeGrid, a: np.ndarray) -> float:

@@ -3,9 +3,8 @@ r"""Variational symmetry (Theorem 1) and the two adjoints of the input–output 
 For the discretised map :math:`\Sigma: u \mapsto y` from a fixed :math:`x_0`, philc provides
 
 * :func:`model_adjoint`: :math:`(d\Sigma(u))^* w`, the exact adjoint of the discretised
-  linearisation for the grid's inner product :math:`\langle a, b\rangle = a^\top W b`
-  (W the trapezoid weights): :math:`W^{-1} (\partial y / \partial u)^\top W w`, computed by a JAX
-  VJP. It needs the model and is the test oracle.
+  linearisation :math:`G = \partial y/\partial u`, computed by a JAX VJP. It needs the model
+  and is the test oracle.
 * :func:`experiment_adjoint`: the same quantity measured by the plant itself, (4):
 
   .. math:: (d\Sigma(u))^* w \approx \mathcal{R}\big(\Sigma(u + \epsilon\mathcal{R} w) - \Sigma(u)\big)/\epsilon,
@@ -18,14 +17,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+from scipy.linalg import solve_banded
 
 from . import _validate as v
 from .errors import InvalidArgumentError
-from .signals import TimeGrid, reverse
+from .signals import TimeGrid, mass_matrix_banded, reverse
 from .simulation import rollout
 from .systems.porthamiltonian import PortHamiltonianSystem
 
@@ -159,26 +160,49 @@ def experiment_adjoint(
 
 
 def model_adjoint(
-    system: PortHamiltonianSystem, grid: TimeGrid, x0: object, u: object, w: object
+    system: PortHamiltonianSystem,
+    grid: TimeGrid,
+    x0: object,
+    u: object,
+    w: object,
+    input_product: Literal["piecewise-linear", "trapezoid"] = "piecewise-linear",
 ) -> np.ndarray:
-    r"""The exact adjoint of the discretised linearisation, for the grid's inner product.
+    r"""The exact adjoint of the discretised linearisation :math:`G = \partial y / \partial u`.
 
-    .. math:: (d\Sigma(u))^* w = W^{-1}\,\Big(\frac{\partial y}{\partial u}\Big)^\top W\,w,
+    Outputs are measured with the trapezoid product :math:`\langle a, b\rangle_W`; the input
+    space's product is chosen by ``input_product``:
 
-    computed by a JAX vector–Jacobian product of :func:`~philc.simulation.rollout`;
-    W = diag(trapezoid weights), so that :math:`\langle d\Sigma\,v, w\rangle = \langle v, d\Sigma^* w\rangle`
-    holds exactly on the grid.
+    .. math::
+
+        \text{"piecewise-linear"}:\; (d\Sigma)^* w = M^{-1} G^\top W w, \qquad
+        \text{"trapezoid"}:\; (d\Sigma)^* w = W^{-1} G^\top W w,
+
+    so that :math:`\langle G v, w\rangle_W = \langle v, (d\Sigma)^* w\rangle` holds exactly on
+    the grid (``inner(..., rule=input_product)``). :math:`G^\top W w` is one JAX VJP of
+    :func:`~philc.simulation.rollout`.
+
+    The default matches the input convention (inputs are piecewise linear, M is their exact
+    Gram matrix) and approximates the continuous adjoint to :math:`O(\Delta t^2)` at every node,
+    as the experiment adjoint does. "trapezoid" is the exact gradient of a trapezoid-rule cost
+    for the lumped product; at the first node it differs from the continuous adjoint by
+    :math:`O(\Delta t)` (the half-hat at t = 0 has its mass off-centre), elsewhere by
+    :math:`O(\Delta t^2)`.
 
     Parameters
     ----------
     system, grid
     x0 : array_like (n,)
     u, w : array_like (N + 1, m)
+    input_product : {"piecewise-linear", "trapezoid"}
 
     Returns
     -------
     ndarray (N + 1, m)
     """
+    if input_product not in ("piecewise-linear", "trapezoid"):
+        raise InvalidArgumentError(
+            f"`input_product` must be 'piecewise-linear' or 'trapezoid'; got {input_product!r}"
+        )
     ua = grid.check("u", u, system.n_inputs)
     wa = grid.check("w", w, system.n_inputs)
     xa = v.finite_array("x0", x0, (system.n_states,))
@@ -192,4 +216,6 @@ def model_adjoint(
         system._cache[key] = jax.jit(vjp)
     W = grid.weights[:, None]
     g = np.asarray(system._cache[key](xa, ua, jnp.asarray(W * wa)))
-    return g / W
+    if input_product == "trapezoid":
+        return g / W
+    return solve_banded((1, 1), mass_matrix_banded(grid), g)

@@ -1,0 +1,18 @@
+"""Learn to track the paper's reference on the two-link arm, by experiment only (law (9))."""
+
+import numpy as np
+
+import philc
+from philc.experiments import tracking_reference
+
+arm = philc.TwoLinkArm()  # b1..b3 of the paper, friction D, PD gains KP, KD (NOTES.md)
+grid = philc.TimeGrid(L=4.0, dt=1e-3)
+cost = philc.Cost(philc.Tracking(tracking_reference(grid.t)))  # 1/2 ||y - y_d||^2
+plant = philc.SimulatedPlant(arm.closed_loop(), grid)  # the law sees only u -> y
+law = philc.VariationalSymmetryLaw(cost, grid, u0=grid.zeros(2), gain=120.0, eps=1.0)
+history = philc.run_repetitive(plant, law, cost, periods=200, b=0.05)
+
+c = history.nominal_costs
+print(f"nominal cost: period 1 {c[0]:.4g} -> period {len(history) - 1} {c[-1]:.3g}; "
+      f"monotone: {history.monotone}")
+print(f"last waits dt(i): {np.round(history.delta_t[-4:], 3)} s")

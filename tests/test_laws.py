@@ -1,0 +1,116 @@
+import numpy as np
+import pytest
+
+import philc
+from philc import Cost, InputEnergy, TimeSymmetry, Tracking, ViaPoints, VariationalSymmetryLaw
+from philc.errors import InvalidArgumentError
+from philc.experiments import tracking_reference
+from philc.laws import GainSchedule
+
+G = philc.TimeGrid(4.0, 1e-2)
+R = philc.reverse
+
+
+def _paper_run(cost, gain, periods, b):
+    plant = philc.SimulatedPlant(philc.TwoLinkArm().closed_loop(), G)
+    law = VariationalSymmetryLaw(cost, G, G.zeros(2), gain, eps=1.0)
+    return philc.run_repetitive(plant, law, cost, periods, b)
+
+
+def _transcribe(probe, update, periods, b):
+    """A direct transcription of the paper's two-line laws on a fresh plant."""
+    plant = philc.SimulatedPlant(philc.TwoLinkArm().closed_loop(), G)
+    ubar, inputs = G.zeros(2), []
+    for _ in range(periods // 2):
+        inputs.append(ubar)
+        y_n = plant.run(ubar).y
+        plant.rest(b, 20.0)
+        u_p = probe(ubar, y_n)
+        inputs.append(u_p)
+        y_p = plant.run(u_p).y
+        plant.rest(b, 20.0)
+        ubar = update(ubar, y_n, y_p)
+    return inputs
+
+
+def test_tracking_law_is_exactly_law_9():
+    yd = tracking_reference(G.t)
+    K = 120.0
+    hist = _paper_run(Cost(Tracking(yd)), K, 12, 0.05)
+    want = _transcribe(lambda u, y: u + R(y - yd), lambda u, yn, yp: u - K * R(yp - yn), 12, 0.05)
+    for rec, u in zip(hist.records, want, strict=True):
+        np.testing.assert_allclose(rec.u, u, rtol=0, atol=1e-12)
+
+
+def test_optimal_control_law_is_exactly_law_12():
+    kd, kt, ku, K = 100.0, 10.0, 1e-3, 2.0
+    vp = ViaPoints.from_points(G, [0.0, 2.0, 4.0], [[0, 0], [1, 1], [0, 0]], 0.1, kd)
+    F, yd = vp.window[:, None], vp.reference
+    cost = Cost(vp, TimeSymmetry(kt), InputEnergy(ku))
+    hist = _paper_run(cost, K, 12, 0.02)
+    want = _transcribe(
+        lambda u, y: u + R(kd * F * (y - yd) + 2 * kt * (y - R(y))),
+        lambda u, yn, yp: u * (1 - ku * K) - K * R(yp - yn),
+        12, 0.02,
+    )
+    for rec, u in zip(hist.records, want, strict=True):
+        np.testing.assert_allclose(rec.u, u, rtol=0, atol=1e-12)
+    assert hist.kinds == ["nominal", "probe"] * 6
+
+
+def test_probe_scale_does_not_change_a_linear_gradient(rng):
+    """For a linear plant the measured gradient is independent of eps (exact adjoint)."""
+    sys_ = philc.mass_spring_damper(1.0, 4.0, 0.5)
+    g = philc.TimeGrid(2.0, 1e-2)
+    yd = np.sin(np.pi * g.t)[:, None]
+    grads = []
+    for eps in (1.0, 0.01):
+        plant = philc.SimulatedPlant(sys_, g)
+        law = VariationalSymmetryLaw(Cost(Tracking(yd)), g, g.zeros(1), 1.0, eps=eps)
+        philc.run_ilc(plant, law, law.cost, 2)
+        grads.append(law.last_gradient)
+    np.testing.assert_allclose(grads[0], grads[1], rtol=0, atol=1e-10 * np.abs(grads[0]).max())
+
+
+def test_gain_schedule_per_channel_and_callable():
+    gs = GainSchedule([1.0, 2.0], 2)
+    np.testing.assert_array_equal(gs(5), [1.0, 2.0])
+    sched = GainSchedule(lambda i: 10.0 / (1 + i), 2)
+    assert float(sched(4)) == 2.0
+    with pytest.raises(InvalidArgumentError, match=r"`gain\(3\)` must be finite and non-negative"):
+        GainSchedule(lambda i: 1.0 - i, 2)(3)
+    with pytest.raises(InvalidArgumentError, match="`gain` must be finite and non-negative"):
+        GainSchedule(-1.0, 2)
+    with pytest.raises(InvalidArgumentError, match="one value per channel"):
+        GainSchedule([1.0, 2.0, 3.0], 2)
+
+
+def test_law_arguments_are_checked():
+    cost = Cost(Tracking(G.zeros(2)))
+    with pytest.raises(InvalidArgumentError, match="`eps` must be positive"):
+        VariationalSymmetryLaw(cost, G, G.zeros(2), 1.0, eps=0.0)
+    with pytest.raises(InvalidArgumentError, match="`eps` must be positive"):
+        VariationalSymmetryLaw(cost, G, G.zeros(2), 1.0, eps=-0.1)
+    with pytest.raises(InvalidArgumentError, match="`gain` must be finite and non-negative"):
+        VariationalSymmetryLaw(cost, G, G.zeros(2), -3.0)
+    with pytest.raises(InvalidArgumentError, match=r"`u0` must have shape"):
+        VariationalSymmetryLaw(cost, G, np.zeros((10, 2)), 1.0)
+    with pytest.raises(InvalidArgumentError, match="`cost` must be a philc Cost"):
+        VariationalSymmetryLaw(lambda u, y: 0.0, G, G.zeros(2), 1.0)
+    law = VariationalSymmetryLaw(cost, G, G.zeros(2), 1.0)
+    with pytest.raises(InvalidArgumentError, match="`trial.y` must have shape"):
+        law.observe(philc.Trial(0.0, G.t, G.zeros(2), G.zeros(1)))
+    with pytest.raises(InvalidArgumentError, match="must have a `.y`"):
+        law.observe(object())
+
+
+def test_stepping_interface_alternates():
+    cost = Cost(Tracking(np.ones((G.n_nodes, 2))))
+    law = VariationalSymmetryLaw(cost, G, G.zeros(2), 0.5)
+    assert law.next_input().kind == "nominal" and law.expects == "nominal"
+    law.observe(philc.Trial(0.0, G.t, G.zeros(2), G.zeros(2)))
+    req = law.next_input()
+    assert req.kind == "probe" and law.iteration == 0
+    np.testing.assert_allclose(req.u, -np.ones((G.n_nodes, 2)))  # u + R(y - yd)
+    law.observe(philc.Trial(0.0, G.t, req.u, G.zeros(2)))
+    assert law.iteration == 1 and law.expects == "nominal"

@@ -1,0 +1,104 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.integrate import simpson, solve_ivp
+
+import philc
+from philc.errors import InvalidArgumentError, SimulationError
+
+
+def _smooth_input(t):
+    return np.stack([2.0 * np.sin(1.3 * t) + 1.0 * np.cos(0.4 * t),
+                     1.5 * np.cos(2.1 * t) - 0.5 * np.sin(0.7 * t)], axis=-1)
+
+
+def test_rk4_matches_dop853_on_the_arm(arm_system, grid):
+    """RK4 at 1 ms against DOP853 (rtol 1e-10) with the same smooth input: max error <= 1e-5 rad."""
+    x0 = np.array([0.1, -0.2, 0.0, 0.0])
+    traj = philc.simulate(arm_system, grid, _smooth_input(grid.t), x0)
+    f = jax.jit(arm_system.dynamics)
+    sol = solve_ivp(lambda t, x: np.asarray(f(x, _smooth_input(t))), (0, grid.L), x0,
+                    method="DOP853", rtol=1e-10, atol=1e-12, t_eval=grid.t)
+    assert sol.success
+    err = np.max(np.abs(traj.y - sol.y[:2].T))
+    assert np.max(np.abs(traj.y)) > 0.05  # the test moves the arm
+    assert err <= 1e-5, err
+
+
+def test_energy_balance_of_the_closed_loop_arm(arm_system, grid):
+    r"""S(x(L)) - S(x(0)) = \int y'^T u dt - \int grad S^T R grad S dt, S = H(x, 0).
+
+    For H = S(x) - q^T u: dS/dt = q'^T u - grad_x H^T R grad_x H (exactly, pointwise), so the
+    balance holds to the accuracy of RK4 and of the quadrature. The simulated input is
+    piecewise linear (kinks at the nodes), so Simpson's rule is O(dt^2) here: ~1e-7 relative at
+    1 ms (measured 1.3e-7); the tolerance 1e-6 of the gross energy flow leaves a factor 7.
+    """
+    u = _smooth_input(grid.t)
+    traj = philc.simulate(arm_system, grid, u, np.zeros(4))
+    gradH = jax.jit(jax.vmap(jax.grad(arm_system.hamiltonian)))(traj.x, traj.u)
+    qdot = np.asarray(gradH)[:, 2:]  # q' = dH/dp
+    gH = np.asarray(gradH)
+    supplied = simpson(np.sum(qdot * u, axis=1), x=grid.t)
+    dissipated = simpson(np.einsum("ki,ij,kj->k", gH, arm_system.R, gH), x=grid.t)
+    S = jax.jit(lambda x: arm_system.hamiltonian(x, jnp.zeros(2)))
+    dS = float(S(traj.x[-1]) - S(traj.x[0]))
+    assert supplied > 0.1 and dissipated > 0.1
+    assert abs(dS - (supplied - dissipated)) <= 1e-6 * (supplied + dissipated)
+
+
+def test_batch_equals_single_runs(arm_system, rng):
+    g = philc.TimeGrid(1.0, 1e-2)
+    U = rng.normal(size=(3, g.n_nodes, 2))
+    X0 = rng.normal(size=(3, 4)) * 0.1
+    batch = philc.simulate_batch(arm_system, g, U, X0)
+    for b in range(3):
+        one = philc.simulate(arm_system, g, U[b], X0[b])
+        np.testing.assert_allclose(batch.y[b], one.y, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(batch.x[b], one.x, rtol=1e-13, atol=1e-13)
+    shared = philc.simulate_batch(arm_system, g, U, np.zeros(4))
+    assert shared.x.shape == (3, g.n_nodes, 4)
+
+
+def test_linear_msd_matches_matrix_exponential():
+    """The msd step response: RK4 at 1 ms is within 1e-9 of the exact solution (expm)."""
+    from scipy.linalg import expm
+
+    sys_ = philc.mass_spring_damper(1.0, 4.0, 0.4)
+    g = philc.TimeGrid(2.0, 1e-3)
+    u = np.ones((g.n_nodes, 1))
+    traj = philc.simulate(sys_, g, u, np.zeros(2))
+    # H = 1/2 x^T Q x - q u  =>  x' = A x + b u, A = (J - R) Q, b = -(J - R) e1
+    A = (sys_.J - sys_.R) @ np.diag([4.0, 1.0])
+    b = -(sys_.J - sys_.R) @ np.array([1.0, 0.0])
+    exact = np.array([np.linalg.solve(A, (expm(A * t) - np.eye(2)) @ b)[0] for t in g.t])
+    np.testing.assert_allclose(traj.y[:, 0], exact, atol=1e-9)
+
+
+def test_simulate_rejects_bad_input(arm_system, grid):
+    with pytest.raises(InvalidArgumentError, match=r"`u` must be a signal of shape"):
+        philc.simulate(arm_system, grid, np.zeros((grid.n_nodes, 3)), np.zeros(4))
+    with pytest.raises(InvalidArgumentError, match=r"`x0` must have shape \(4\)"):
+        philc.simulate(arm_system, grid, grid.zeros(2), np.zeros(2))
+    u = grid.zeros(2)
+    u[10, 0] = np.nan
+    with pytest.raises(InvalidArgumentError, match="`u` must be finite"):
+        philc.simulate(arm_system, grid, u, np.zeros(4))
+    with pytest.raises(InvalidArgumentError, match="`system` must be a PortHamiltonianSystem"):
+        philc.simulate("arm", grid, grid.zeros(2), np.zeros(4))
+
+
+def _unstable():
+    # H = -q^4 / 4 + p^2/2 - q u: q'' = q^3 blows up in finite time from q0 = 1 at t = sqrt(2)... ish
+    return philc.PortHamiltonianSystem(
+        lambda x, u: -0.25 * x[0] ** 4 + 0.5 * x[1] ** 2 - x[0] * u[0],
+        np.array([[0.0, 1.0], [-1.0, 0.0]]), np.zeros((2, 2)), 2, 1, name="blow-up",
+    )
+
+
+def test_non_finite_state_raises_with_time():
+    g = philc.TimeGrid(4.0, 1e-3)
+    with pytest.raises(SimulationError, match=r"became non-finite at t = ") as info:
+        philc.simulate(_unstable(), g, g.zeros(1), np.array([1.0, 0.0]))
+    # exact blow-up time of q'' = q^3, q(0) = 1, q'(0) = 0: int_1^inf dq / sqrt((q^4 - 1)/2) = 1.854
+    assert 1.5 < info.value.time < 2.0
