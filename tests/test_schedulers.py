@@ -1,0 +1,119 @@
+import numpy as np
+import pytest
+
+import philc
+from philc.errors import DivergenceError, InvalidArgumentError, SimulationError
+from philc.experiments import optimal_problem, tracking_problem
+
+
+@pytest.fixture(scope="module")
+def tracking_history():
+    return tracking_problem().run(200)
+
+
+@pytest.fixture(scope="module")
+def optimal_history():
+    return optimal_problem().run(100)
+
+
+def test_tracking_law_9_repetitive_200_periods(tracking_history):
+    h = tracking_history
+    c = h.nominal_costs
+    assert len(h) == 200 and c.size == 100
+    assert c[0] == pytest.approx(1.35, abs=0.01)
+    assert np.all(np.diff(c) < 0), "the nominal cost must decrease at every update"
+    assert c[-1] <= 5e-5
+
+
+def test_repetitive_timing_is_consistent(tracking_history):
+    """t0(i+1) = t0(i) + L + dt(i), and each trial starts where the last wait ended."""
+    h = tracking_history
+    L = h.grid.L
+    t0 = np.array([r.t0 for r in h.records])
+    np.testing.assert_allclose(np.diff(t0), L + h.delta_t[:-1], rtol=0, atol=1e-9)
+    assert h.records[0].t0 == 0.0 and h.records[0].delta_t >= 0
+    for r in h.records[1:]:
+        assert np.linalg.norm(r.x_start) <= 0.05 + 1e-12  # started inside the b-ball
+    # continuous reading of theta2_d does not end at rest: the arm needs a long settling wait
+    assert np.median(h.delta_t[-20:]) > 1.0
+
+
+def test_optimal_control_law_12_repetitive_100_periods(optimal_history):
+    h = optimal_history
+    c = h.nominal_costs
+    assert np.all(np.diff(c) < 0)
+    assert c[-1] <= 0.30
+    y = h.nominal[-1].y
+    assert np.max(np.abs(y - y[::-1])) <= 0.02  # time-symmetric
+    g = h.grid
+    mid = np.abs(g.t - g.L / 2) <= 0.1
+    # passes the via-point: both joints within 0.03 rad at one instant of its window
+    assert np.min(np.max(np.abs(y[mid] - [1.0, 1.0]), axis=1)) <= 0.03
+
+
+def test_ilc_resets_every_trial():
+    p = tracking_problem(dt=1e-2).with_(scheduler="ilc")
+    h = p.run(6)
+    for r in h.records:
+        np.testing.assert_array_equal(r.x_start, np.zeros(4))
+        assert r.delta_t == 0.0 and r.t0 == 0.0
+    assert np.all(np.diff(h.nominal_costs) < 0)
+
+
+def test_gain_above_stability_limit_is_detected():
+    p = tracking_problem(dt=1e-2, gain=5000.0)
+    with pytest.raises((DivergenceError, SimulationError)) as info:
+        p.run(60)
+    err = info.value
+    assert err.trial is not None and err.history is not None
+    assert len(err.history) == err.trial - (0 if isinstance(err, DivergenceError) else 1)
+    assert "period" in str(err)
+
+
+def test_non_finite_state_reports_trial_and_time_and_keeps_history():
+    sys_ = philc.PortHamiltonianSystem(
+        lambda x, u: -0.25 * x[0] ** 4 + 0.5 * x[1] ** 2 - x[0] * u[0],
+        np.array([[0.0, 1.0], [-1.0, 0.0]]), np.zeros((2, 2)), 2, 1,
+    )
+    g = philc.TimeGrid(1.0, 1e-3)
+    plant = philc.SimulatedPlant(sys_, g)
+    cost = philc.Cost(philc.Tracking(g.zeros(1)))
+
+    class Growing:  # u = 0, 0.5, 100: q'' = q^3 + u blows up in the third trial
+        def __init__(self):
+            self.k = 0
+            self.u = g.zeros(1)
+
+        def next_input(self):
+            self.k += 1
+            return philc.Request(np.full((g.n_nodes, 1), [0.0, 0.5, 100.0, 0.0, 0.0][self.k - 1]), "nominal")
+
+        def observe(self, trial):
+            pass
+
+    with pytest.raises(SimulationError, match=r"period 3 \(nominal trial.*non-finite at t = ") as info:
+        philc.run_ilc(plant, Growing(), cost, 5, divergence_factor=1e300)
+    assert info.value.trial == 3 and len(info.value.history) == 2 and info.value.time > 0
+
+
+def test_scheduler_arguments_are_checked():
+    p = tracking_problem(dt=1e-2)
+    plant, law = p.plant(), p.law()
+    with pytest.raises(InvalidArgumentError, match="`b` must be positive"):
+        philc.run_repetitive(plant, law, p.cost, 2, b=0.0)
+    with pytest.raises(InvalidArgumentError, match="`max_wait` must be positive"):
+        philc.run_repetitive(plant, law, p.cost, 2, b=0.1, max_wait=-1.0)
+    with pytest.raises(InvalidArgumentError, match="`periods` must be a positive integer"):
+        philc.run_repetitive(plant, law, p.cost, 0, b=0.1)
+    with pytest.raises(InvalidArgumentError, match="`plant` must implement"):
+        philc.run_repetitive(object(), law, p.cost, 2, b=0.1)
+    with pytest.raises(InvalidArgumentError, match="`b` must be positive"):
+        tracking_problem(b=-1.0)
+
+
+def test_on_record_sees_every_period_in_order():
+    p = tracking_problem(dt=1e-2)
+    seen = []
+    h = p.run(4, on_record=seen.append)
+    assert [r.index for r in seen] == [1, 2, 3, 4] and seen == h.records
+    assert h.final_input is not None and h.final_input.shape == (p.grid.n_nodes, 2)
