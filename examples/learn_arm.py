@@ -1,7 +1,5 @@
 """Learn to track the paper's reference on the two-link arm, by experiment only (law (9))."""
 
-import numpy as np
-
 import philc
 from philc.experiments import tracking_reference
 
@@ -13,6 +11,5 @@ law = philc.VariationalSymmetryLaw(cost, grid, u0=grid.zeros(2), gain=120.0, eps
 history = philc.run_repetitive(plant, law, cost, periods=200, b=0.05)
 
 c = history.nominal_costs
-print(f"nominal cost: period 1 {c[0]:.4g} -> period {len(history) - 1} {c[-1]:.3g}; "
-      f"monotone: {history.monotone}")
-print(f"last waits dt(i): {np.round(history.delta_t[-4:], 3)} s")
+print(f"cost {c[0]:.3g} -> {c[-1]:.3g}, monotone: {history.monotone}")
+print("last waits dt(i):", history.delta_t[-4:])

@@ -30,7 +30,9 @@ from .systems.porthamiltonian import PortHamiltonianSystem
 
 __all__ = ["Trajectory", "simulate", "simulate_batch", "rollout"]
 
-_UNROLL = 8
+# Unrolling 2 steps per loop iteration: measured best trade-off of run time (per-op dispatch
+# dominates on CPU) against compile time (which grows with the unrolled body).
+_UNROLL = 2
 
 
 @dataclass(frozen=True)

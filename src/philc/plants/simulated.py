@@ -15,8 +15,6 @@ from .base import RestResult, Trial
 
 __all__ = ["SimulatedPlant"]
 
-_REST_CHUNK = 1.0  # seconds simulated per call while waiting
-
 
 class SimulatedPlant:
     r"""A simulated plant: RK4 on the grid (:func:`philc.simulate`), state carried across calls.
@@ -61,9 +59,10 @@ class SimulatedPlant:
         if state_norm is not None and not callable(state_norm):
             raise InvalidArgumentError("`state_norm` must be a callable x -> float")
         self._norm = state_norm
-        steps = max(1, int(round(_REST_CHUNK / grid.dt)))
-        self._rest_grid = TimeGrid(steps * grid.dt, grid.dt)
-        self._rest_u = np.zeros((self._rest_grid.n_nodes, self.n_inputs))
+        # The wait is simulated one period-length chunk at a time: the same compiled rollout
+        # as the trials, so waiting costs no extra compilation.
+        self._rest_grid = grid
+        self._rest_u = np.zeros((grid.n_nodes, self.n_inputs))
         self.reset()
 
     @property

@@ -1,0 +1,119 @@
+"""Speed of one arm trial and of a whole learning run: philc against the usual alternatives.
+
+Prints one table; every row is the median of repeated runs in this process (these machines
+are shared and noisy, so compare the ratios, not the absolute numbers).
+
+    .venv/bin/python benchmarks/bench_simulate.py [--repeats 15]
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+
+import jax
+import numpy as np
+from scipy.integrate import solve_ivp
+
+import philc
+from philc.simulation import _compiled
+
+
+def _median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
+
+
+def _numpy_arm(arm: philc.TwoLinkArm):
+    b1, b2, b3 = arm.b1, arm.b2, arm.b3
+    damp = np.array(arm.friction) + np.array(arm.KD)
+    kp = np.array(arm.KP)
+
+    def f(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        q2, p1, p2 = x[1], x[2], x[3]
+        c, s = np.cos(q2), np.sin(q2)
+        m11, m12 = b1 + b2 + 2 * b3 * c, b2 + b3 * c
+        det = m11 * b2 - m12 * m12
+        v = np.array([(b2 * p1 - m12 * p2) / det, (m11 * p2 - m12 * p1) / det])
+        dT2 = -0.5 * (-2 * b3 * s * v[0] ** 2 - 2 * b3 * s * v[0] * v[1])
+        return np.concatenate([v, -np.array([0.0, dT2]) - kp * x[:2] + u - damp * v])
+
+    return f
+
+
+def _numpy_rk4(f, grid: philc.TimeGrid, u: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    h = grid.dt
+    x = np.empty((grid.n_nodes, x0.size))
+    x[0] = x0
+    for k in range(grid.n_steps):
+        um = 0.5 * (u[k] + u[k + 1])
+        k1 = f(x[k], u[k])
+        k2 = f(x[k] + 0.5 * h * k1, um)
+        k3 = f(x[k] + 0.5 * h * k2, um)
+        k4 = f(x[k] + h * k3, u[k + 1])
+        x[k + 1] = x[k] + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
+
+
+_FULL_RUN = (
+    "import time; t = time.perf_counter(); import philc;"
+    "from philc.experiments import tracking_problem;"
+    "h = tracking_problem().run(200); print(time.perf_counter() - t, h.final_cost)"
+)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=15)
+    args = ap.parse_args()
+    arm = philc.TwoLinkArm()
+    system = arm.closed_loop()
+    grid = philc.TimeGrid(4.0, 1e-3)
+    u = np.stack([np.sin(grid.t), 0.5 * np.cos(2 * grid.t)], axis=1)
+    x0 = np.zeros(4)
+
+    t = time.perf_counter()
+    philc.simulate(system, grid, u, x0)
+    compile_s = time.perf_counter() - t
+    rows: list[tuple[str, float]] = []
+    rows.append(("philc.simulate, one 4 s trial at 1 ms", _median_time(
+        lambda: philc.simulate(system, grid, u, x0), args.repeats)))
+    raw = _compiled(system, grid.dt, batched=False)
+    rows.append(("  of which the compiled RK4 scan", _median_time(
+        lambda: jax.block_until_ready(raw(x0, u)), args.repeats)))
+    f = jax.jit(system.dynamics)
+    f(x0, u[0])
+
+    def ivp() -> None:
+        solve_ivp(lambda tt, x: np.asarray(f(x, np.array([np.sin(tt), 0.5 * np.cos(2 * tt)]))),
+                  (0, grid.L), x0, method="RK45", rtol=1e-6, t_eval=grid.t)
+
+    rows.append(("scipy solve_ivp RK45 (rtol 1e-6), jitted vector field", _median_time(ivp, max(3, args.repeats // 5))))
+    fn = _numpy_arm(arm)
+    rows.append(("plain numpy RK4 loop", _median_time(lambda: _numpy_rk4(fn, grid, u, x0), 3)))
+    U = np.broadcast_to(u, (256, *u.shape)) * np.linspace(0.5, 1.5, 256)[:, None, None]
+    philc.simulate_batch(system, grid, U, x0)
+    batch = _median_time(lambda: philc.simulate_batch(system, grid, U, x0), max(3, args.repeats // 5))
+
+    out = subprocess.run([sys.executable, "-c", _FULL_RUN], capture_output=True, text=True, check=True)
+    full_s, final_cost = (float(s) for s in out.stdout.split())
+
+    base = rows[0][1]
+    print(f"{'what':58s} {'median':>12s} {'vs philc':>9s}")
+    for name, sec in rows:
+        print(f"{name:58s} {sec * 1e3:9.2f} ms {sec / base:8.1f}x")
+    print(f"{'philc.simulate_batch, 256 trials (per trial)':58s} {batch * 1e3:9.1f} ms"
+          f" ({batch / 256 * 1e3:.2f} ms per trial, {batch / 256 / base:.2f}x)")
+    print(f"{'first call (trace + compile + run)':58s} {compile_s:9.2f} s")
+    print(f"{'200-period tracking run, fresh process incl. import':58s} {full_s:9.2f} s"
+          f"  (final cost {final_cost:.3g})")
+
+
+if __name__ == "__main__":
+    main()
