@@ -82,37 +82,64 @@ def main() -> None:
     philc.simulate(system, grid, u, x0)
     compile_s = time.perf_counter() - t
     rows: list[tuple[str, float]] = []
-    rows.append(("philc.simulate, one 4 s trial at 1 ms", _median_time(
-        lambda: philc.simulate(system, grid, u, x0), args.repeats)))
+    rows.append(
+        (
+            "philc.simulate, one 4 s trial at 1 ms",
+            _median_time(lambda: philc.simulate(system, grid, u, x0), args.repeats),
+        )
+    )
     raw = _compiled(system, grid.dt, batched=False)
-    rows.append(("  of which the compiled RK4 scan", _median_time(
-        lambda: jax.block_until_ready(raw(x0, u)), args.repeats)))
+    rows.append(
+        (
+            "  of which the compiled RK4 scan",
+            _median_time(lambda: jax.block_until_ready(raw(x0, u)), args.repeats),
+        )
+    )
     f = jax.jit(system.dynamics)
     f(x0, u[0])
 
     def ivp() -> None:
-        solve_ivp(lambda tt, x: np.asarray(f(x, np.array([np.sin(tt), 0.5 * np.cos(2 * tt)]))),
-                  (0, grid.L), x0, method="RK45", rtol=1e-6, t_eval=grid.t)
+        solve_ivp(
+            lambda tt, x: np.asarray(f(x, np.array([np.sin(tt), 0.5 * np.cos(2 * tt)]))),
+            (0, grid.L),
+            x0,
+            method="RK45",
+            rtol=1e-6,
+            t_eval=grid.t,
+        )
 
-    rows.append(("scipy solve_ivp RK45 (rtol 1e-6), jitted vector field", _median_time(ivp, max(3, args.repeats // 5))))
+    rows.append(
+        (
+            "scipy solve_ivp RK45 (rtol 1e-6), jitted vector field",
+            _median_time(ivp, max(3, args.repeats // 5)),
+        )
+    )
     fn = _numpy_arm(arm)
     rows.append(("plain numpy RK4 loop", _median_time(lambda: _numpy_rk4(fn, grid, u, x0), 3)))
     U = np.broadcast_to(u, (256, *u.shape)) * np.linspace(0.5, 1.5, 256)[:, None, None]
     philc.simulate_batch(system, grid, U, x0)
-    batch = _median_time(lambda: philc.simulate_batch(system, grid, U, x0), max(3, args.repeats // 5))
+    batch = _median_time(
+        lambda: philc.simulate_batch(system, grid, U, x0), max(3, args.repeats // 5)
+    )
 
-    out = subprocess.run([sys.executable, "-c", _FULL_RUN], capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", _FULL_RUN], capture_output=True, text=True, check=True
+    )
     full_s, final_cost = (float(s) for s in out.stdout.split())
 
     base = rows[0][1]
     print(f"{'what':58s} {'median':>12s} {'vs philc':>9s}")
     for name, sec in rows:
         print(f"{name:58s} {sec * 1e3:9.2f} ms {sec / base:8.1f}x")
-    print(f"{'philc.simulate_batch, 256 trials (per trial)':58s} {batch * 1e3:9.1f} ms"
-          f" ({batch / 256 * 1e3:.2f} ms per trial, {batch / 256 / base:.2f}x)")
+    print(
+        f"{'philc.simulate_batch, 256 trials (per trial)':58s} {batch * 1e3:9.1f} ms"
+        f" ({batch / 256 * 1e3:.2f} ms per trial, {batch / 256 / base:.2f}x)"
+    )
     print(f"{'first call (trace + compile + run)':58s} {compile_s:9.2f} s")
-    print(f"{'200-period tracking run, fresh process incl. import':58s} {full_s:9.2f} s"
-          f"  (final cost {final_cost:.3g})")
+    print(
+        f"{'200-period tracking run, fresh process incl. import':58s} {full_s:9.2f} s"
+        f"  (final cost {final_cost:.3g})"
+    )
 
 
 if __name__ == "__main__":

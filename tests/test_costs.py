@@ -13,8 +13,13 @@ G = philc.TimeGrid(2.0, 0.01)
 def _terms(rng):
     yd = rng.normal(size=(G.n_nodes, 2))
     F = philc.window(G, [0.0, 1.0, 2.0], 0.1) * 1.0
-    return [Tracking(yd, 0.7), ViaPoints(yd, F, 3.0), ViaPoints(yd, rng.uniform(size=G.n_nodes), 2.0),
-            TimeSymmetry(1.5), InputEnergy(0.3)]
+    return [
+        Tracking(yd, 0.7),
+        ViaPoints(yd, F, 3.0),
+        ViaPoints(yd, rng.uniform(size=G.n_nodes), 2.0),
+        TimeSymmetry(1.5),
+        InputEnergy(0.3),
+    ]
 
 
 @settings(max_examples=25, deadline=None)
@@ -27,7 +32,10 @@ def test_gradients_match_central_differences(seed):
     for term in _terms(rng):
         cost = Cost(term)
         h = 1e-3
-        fd = (cost.value(G, u + h * du, y + h * dy).total - cost.value(G, u - h * du, y - h * dy).total) / (2 * h)
+        fd = (
+            cost.value(G, u + h * du, y + h * dy).total
+            - cost.value(G, u - h * du, y - h * dy).total
+        ) / (2 * h)
         an = philc.inner(G, cost.grad_u(G, u, y), du) + philc.inner(G, cost.grad_y(G, u, y), dy)
         assert fd == pytest.approx(an, rel=1e-9, abs=1e-12), term.name
 
@@ -66,7 +74,9 @@ def test_cost_errors_name_the_argument():
     with pytest.raises(InvalidArgumentError, match="`weight` must be non-negative"):
         TimeSymmetry(-1.0)
     with pytest.raises(InvalidArgumentError, match="`reference` has shape"):
-        Cost(Tracking(np.zeros((G.n_nodes, 2)))).value(G, np.zeros((G.n_nodes, 1)), np.zeros((G.n_nodes, 1)))
+        Cost(Tracking(np.zeros((G.n_nodes, 2)))).value(
+            G, np.zeros((G.n_nodes, 1)), np.zeros((G.n_nodes, 1))
+        )
     with pytest.raises(InvalidArgumentError, match="`values` must have one row per via-point"):
         ViaPoints.from_points(G, [0.0, 1.0], [[0, 0]], 0.1)
     with pytest.raises(InvalidArgumentError, match="`y` must be finite"):

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import philc
-from philc import Cost, InputEnergy, TimeSymmetry, Tracking, ViaPoints, VariationalSymmetryLaw
+from philc import Cost, InputEnergy, TimeSymmetry, Tracking, VariationalSymmetryLaw, ViaPoints
 from philc.errors import InvalidArgumentError
 from philc.experiments import tracking_reference
 from philc.laws import GainSchedule
@@ -51,7 +51,8 @@ def test_optimal_control_law_is_exactly_law_12():
     want = _transcribe(
         lambda u, y: u + R(kd * F * (y - yd) + 2 * kt * (y - R(y))),
         lambda u, yn, yp: u * (1 - ku * K) - K * R(yp - yn),
-        12, 0.02,
+        12,
+        0.02,
     )
     for rec, u in zip(hist.records, want, strict=True):
         np.testing.assert_allclose(rec.u, u, rtol=0, atol=1e-12)

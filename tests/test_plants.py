@@ -55,8 +55,9 @@ def test_run_carries_state_and_time():
 def test_custom_norm_and_rest_point():
     sys_ = philc.mass_spring_damper(1.0, 4.0, 1.0)
     g = philc.TimeGrid(1.0, 1e-3)
-    plant = philc.SimulatedPlant(sys_, g, x0=np.array([1.0, 0.0]), rest_point=np.zeros(2),
-                                 state_norm=lambda dx: abs(dx[0]))
+    plant = philc.SimulatedPlant(
+        sys_, g, x0=np.array([1.0, 0.0]), rest_point=np.zeros(2), state_norm=lambda dx: abs(dx[0])
+    )
     res = plant.rest(0.05, 20.0)
     assert res.reached and abs(plant.state[0]) <= 0.05
 

@@ -73,7 +73,10 @@ def test_gain_above_stability_limit_is_detected():
 def test_non_finite_state_reports_trial_and_time_and_keeps_history():
     sys_ = philc.PortHamiltonianSystem(
         lambda x, u: -0.25 * x[0] ** 4 + 0.5 * x[1] ** 2 - x[0] * u[0],
-        np.array([[0.0, 1.0], [-1.0, 0.0]]), np.zeros((2, 2)), 2, 1,
+        np.array([[0.0, 1.0], [-1.0, 0.0]]),
+        np.zeros((2, 2)),
+        2,
+        1,
     )
     g = philc.TimeGrid(1.0, 1e-3)
     plant = philc.SimulatedPlant(sys_, g)
@@ -86,12 +89,16 @@ def test_non_finite_state_reports_trial_and_time_and_keeps_history():
 
         def next_input(self):
             self.k += 1
-            return philc.Request(np.full((g.n_nodes, 1), [0.0, 0.5, 100.0, 0.0, 0.0][self.k - 1]), "nominal")
+            return philc.Request(
+                np.full((g.n_nodes, 1), [0.0, 0.5, 100.0, 0.0, 0.0][self.k - 1]), "nominal"
+            )
 
         def observe(self, trial):
             pass
 
-    with pytest.raises(SimulationError, match=r"period 3 \(nominal trial.*non-finite at t = ") as info:
+    with pytest.raises(
+        SimulationError, match=r"period 3 \(nominal trial.*non-finite at t = "
+    ) as info:
         philc.run_ilc(plant, Growing(), cost, 5, divergence_factor=1e300)
     assert info.value.trial == 3 and len(info.value.history) == 2 and info.value.time > 0
 

@@ -17,10 +17,15 @@ def test_grid_nodes_and_weights():
 
 @pytest.mark.parametrize(
     "L, dt, match",
-    [(0.0, 1e-3, "`L` must be positive"), (-1.0, 1e-3, "`L` must be positive"),
-     (4.0, 0.0, "`dt` must be positive"), (4.0, -1e-3, "`dt` must be positive"),
-     (4.0, 0.3, "`dt` must divide `L`"), (float("nan"), 0.1, "`L` must be finite"),
-     ("4", 0.1, "`L` must be a real number")],
+    [
+        (0.0, 1e-3, "`L` must be positive"),
+        (-1.0, 1e-3, "`L` must be positive"),
+        (4.0, 0.0, "`dt` must be positive"),
+        (4.0, -1e-3, "`dt` must be positive"),
+        (4.0, 0.3, "`dt` must divide `L`"),
+        (float("nan"), 0.1, "`L` must be finite"),
+        ("4", 0.1, "`L` must be a real number"),
+    ],
 )
 def test_grid_rejects_bad_arguments(L, dt, match):
     with pytest.raises(InvalidArgumentError, match=match):
@@ -79,7 +84,9 @@ def test_window_rejects_bad_arguments(times, hw, match):
 
 def test_grid_check_names_argument():
     g = TimeGrid(1.0, 0.1)
-    with pytest.raises(InvalidArgumentError, match=r"`u` must be a signal of shape .*\(11, 2\).*\(11, 3\)"):
+    with pytest.raises(
+        InvalidArgumentError, match=r"`u` must be a signal of shape .*\(11, 2\).*\(11, 3\)"
+    ):
         g.check("u", np.zeros((11, 3)), 2)
     bad = np.zeros((11, 2))
     bad[3, 1] = np.inf

@@ -9,8 +9,13 @@ from philc.errors import InvalidArgumentError, SimulationError
 
 
 def _smooth_input(t):
-    return np.stack([2.0 * np.sin(1.3 * t) + 1.0 * np.cos(0.4 * t),
-                     1.5 * np.cos(2.1 * t) - 0.5 * np.sin(0.7 * t)], axis=-1)
+    return np.stack(
+        [
+            2.0 * np.sin(1.3 * t) + 1.0 * np.cos(0.4 * t),
+            1.5 * np.cos(2.1 * t) - 0.5 * np.sin(0.7 * t),
+        ],
+        axis=-1,
+    )
 
 
 def test_rk4_matches_dop853_on_the_arm(arm_system, grid):
@@ -18,8 +23,15 @@ def test_rk4_matches_dop853_on_the_arm(arm_system, grid):
     x0 = np.array([0.1, -0.2, 0.0, 0.0])
     traj = philc.simulate(arm_system, grid, _smooth_input(grid.t), x0)
     f = jax.jit(arm_system.dynamics)
-    sol = solve_ivp(lambda t, x: np.asarray(f(x, _smooth_input(t))), (0, grid.L), x0,
-                    method="DOP853", rtol=1e-10, atol=1e-12, t_eval=grid.t)
+    sol = solve_ivp(
+        lambda t, x: np.asarray(f(x, _smooth_input(t))),
+        (0, grid.L),
+        x0,
+        method="DOP853",
+        rtol=1e-10,
+        atol=1e-12,
+        t_eval=grid.t,
+    )
     assert sol.success
     err = np.max(np.abs(traj.y - sol.y[:2].T))
     assert np.max(np.abs(traj.y)) > 0.05  # the test moves the arm
@@ -92,7 +104,11 @@ def _unstable():
     # H = -q^4 / 4 + p^2/2 - q u: q'' = q^3 blows up in finite time from q0 = 1 at t = sqrt(2)... ish
     return philc.PortHamiltonianSystem(
         lambda x, u: -0.25 * x[0] ** 4 + 0.5 * x[1] ** 2 - x[0] * u[0],
-        np.array([[0.0, 1.0], [-1.0, 0.0]]), np.zeros((2, 2)), 2, 1, name="blow-up",
+        np.array([[0.0, 1.0], [-1.0, 0.0]]),
+        np.zeros((2, 2)),
+        2,
+        1,
+        name="blow-up",
     )
 
 

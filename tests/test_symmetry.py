@@ -2,15 +2,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from conftest import smooth_signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import philc
+from philc.errors import InvalidArgumentError
 from philc.experiments import tracking_reference
 from philc.simulation import rollout
-from philc.errors import InvalidArgumentError
-
-from conftest import smooth_signal
 
 
 def _rel(a, b):
@@ -50,14 +49,20 @@ def test_theorem1_rejects_singular_T(arm_system):
 
 def test_msd_satisfies_theorem1_everywhere(rng):
     sys_ = philc.mass_spring_damper_chain([1.0, 2.0], [3.0, 1.0], [0.2, 0.1])
-    d = philc.theorem1_defects(sys_, philc.mechanical_T(2), rng.normal(size=(5, 4)), rng.normal(size=(5, 2)))
+    d = philc.theorem1_defects(
+        sys_, philc.mechanical_T(2), rng.normal(size=(5, 4)), rng.normal(size=(5, 2))
+    )
     assert d.satisfied(1e-14)
 
 
-@pytest.mark.parametrize("system", [
-    philc.mass_spring_damper(1.0, 4.0, 0.3),
-    philc.mass_spring_damper_chain([1.0, 0.5, 2.0], [2.0, 1.0, 3.0], [0.1, 0.3, 0.2]),
-], ids=["single", "chain3"])
+@pytest.mark.parametrize(
+    "system",
+    [
+        philc.mass_spring_damper(1.0, 4.0, 0.3),
+        philc.mass_spring_damper_chain([1.0, 0.5, 2.0], [2.0, 1.0, 3.0], [0.1, 0.3, 0.2]),
+    ],
+    ids=["single", "chain3"],
+)
 def test_experiment_adjoint_is_exact_for_msd(system, rng):
     """Linear and symmetric: R(Sigma(u + eps R w) - Sigma(u))/eps = dSigma^* w, any u, w, eps."""
     g = philc.TimeGrid(4.0, 1e-3)
@@ -85,7 +90,9 @@ def test_experiment_adjoint_along_time_symmetric_trajectory(arm, arm_system, gri
     assert np.max(np.abs(traj.y - traj.y[::-1])) < 1e-6  # the nominal trajectory is symmetric
     w = smooth_signal(grid, rng, 2, 6)
     model = philc.model_adjoint(arm_system, grid, np.zeros(4), u, w)
-    meas = philc.experiment_adjoint(_runner(arm_system, grid, np.zeros(4)), u, w, eps=1e-5, y=traj.y)
+    meas = philc.experiment_adjoint(
+        _runner(arm_system, grid, np.zeros(4)), u, w, eps=1e-5, y=traj.y
+    )
     assert _rel(meas, model) <= 1e-4
 
 
@@ -98,8 +105,12 @@ def test_experiment_adjoint_along_tracking_reference(arm, arm_system, grid, rng)
     traj = philc.simulate(arm_system, grid, u, np.zeros(4))
     w = traj.y - yd + 0.1 * smooth_signal(grid, rng, 2)
     model = philc.model_adjoint(arm_system, grid, np.zeros(4), u, w)
-    meas = philc.experiment_adjoint(_runner(arm_system, grid, np.zeros(4)), u, w, eps=1e-4, y=traj.y)
-    print(f"tracking reference: cosine {_cos(meas, model):.5f}, relative error {_rel(meas, model):.4f}")
+    meas = philc.experiment_adjoint(
+        _runner(arm_system, grid, np.zeros(4)), u, w, eps=1e-4, y=traj.y
+    )
+    print(
+        f"tracking reference: cosine {_cos(meas, model):.5f}, relative error {_rel(meas, model):.4f}"
+    )
     assert _cos(meas, model) >= 0.99
 
 
@@ -146,4 +157,6 @@ def test_experiment_adjoint_rejects_bad_arguments():
         philc.experiment_adjoint(lambda u: u, np.zeros((5, 1)), np.zeros((4, 1)))
     g = philc.TimeGrid(1.0, 0.1)
     with pytest.raises(InvalidArgumentError, match="`input_product`"):
-        philc.model_adjoint(_ARM.closed_loop(), g, np.zeros(4), g.zeros(2), g.zeros(2), input_product="l2")
+        philc.model_adjoint(
+            _ARM.closed_loop(), g, np.zeros(4), g.zeros(2), g.zeros(2), input_product="l2"
+        )

@@ -38,7 +38,9 @@ def test_structure_tolerance_admits_rounding():
 def test_hamiltonian_shape_errors():
     with pytest.raises(InvalidArgumentError, match="must return a scalar"):
         PortHamiltonianSystem(lambda x, u: x * u[0], J2, np.zeros((2, 2)), 2, 1)
-    with pytest.raises(InvalidArgumentError, match=r"failed on x of shape \(2,\) and u of shape \(3,\)"):
+    with pytest.raises(
+        InvalidArgumentError, match=r"failed on x of shape \(2,\) and u of shape \(3,\)"
+    ):
         PortHamiltonianSystem(lambda x, u: x @ u, J2, np.zeros((2, 2)), 2, 3)
     with pytest.raises(InvalidArgumentError, match="`n_inputs` must be a positive integer"):
         PortHamiltonianSystem(quad, J2, np.zeros((2, 2)), 2, 0)
@@ -55,8 +57,9 @@ def test_numpy_helpers_validate_shapes(arm_system):
 
 def _mass(arm, q):
     c = np.cos(q[1])
-    return np.array([[arm.b1 + arm.b2 + 2 * arm.b3 * c, arm.b2 + arm.b3 * c],
-                     [arm.b2 + arm.b3 * c, arm.b2]])
+    return np.array(
+        [[arm.b1 + arm.b2 + 2 * arm.b3 * c, arm.b2 + arm.b3 * c], [arm.b2 + arm.b3 * c, arm.b2]]
+    )
 
 
 def test_arm_dynamics_match_newton_euler_form(arm, rng):
@@ -71,8 +74,12 @@ def test_arm_dynamics_match_newton_euler_form(arm, rng):
         # p' = -dT/dq|_p - (D+KD) v - KP q + u-bar; dT/dq|_p = -1/2 v^T dM/dq v
         s = np.sin(q[1])
         dMdq2 = np.array([[-2 * arm.b3 * s, -arm.b3 * s], [-arm.b3 * s, 0.0]])
-        pdot = 0.5 * np.array([0.0, v @ dMdq2 @ v]) - (np.array(arm.friction) + arm.KD) * v \
-            - np.array(arm.KP) * q + ub
+        pdot = (
+            0.5 * np.array([0.0, v @ dMdq2 @ v])
+            - (np.array(arm.friction) + arm.KD) * v
+            - np.array(arm.KP) * q
+            + ub
+        )
         np.testing.assert_allclose(f[2:], pdot, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(sys_.output_at(x, ub), q, rtol=0, atol=0)
 
@@ -87,7 +94,9 @@ def test_arm_inverse_dynamics_inverts_dynamics(arm, rng):
         # p' = d/dt (M v) = M a + (dM/dt) v
         s = np.sin(q[k, 1])
         Mdot = np.array([[-2 * arm.b3 * s, -arm.b3 * s], [-arm.b3 * s, 0.0]]) * v[k, 1]
-        np.testing.assert_allclose(f[2:], _mass(arm, q[k]) @ a[k] + Mdot @ v[k], rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(
+            f[2:], _mass(arm, q[k]) @ a[k] + Mdot @ v[k], rtol=1e-10, atol=1e-10
+        )
 
 
 def test_pd_feedback_equals_explicit_feedback(arm, rng):
@@ -98,7 +107,9 @@ def test_pd_feedback_equals_explicit_feedback(arm, rng):
         x, ub = rng.normal(size=4), rng.normal(size=2)
         qdot = open_.dynamics_at(x, np.zeros(2))[:2]
         u = ub - KP * x[:2] - KD * qdot
-        np.testing.assert_allclose(closed.dynamics_at(x, ub), open_.dynamics_at(x, u), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(
+            closed.dynamics_at(x, ub), open_.dynamics_at(x, u), rtol=1e-12, atol=1e-12
+        )
 
 
 def test_pd_feedback_full_matrix_gains_and_potential(arm, rng):
@@ -137,7 +148,9 @@ def test_arm_hessian_by_autodiff_matches_finite_differences(arm_system, rng):
     g = jax.jit(jax.grad(lambda z: arm_system.hamiltonian(z[:4], z[4:])))
     z = np.concatenate([x, u])
     h = 1e-6
-    fd = np.stack([(np.asarray(g(z + h * e)) - np.asarray(g(z - h * e))) / (2 * h) for e in np.eye(6)])
+    fd = np.stack(
+        [(np.asarray(g(z + h * e)) - np.asarray(g(z - h * e))) / (2 * h) for e in np.eye(6)]
+    )
     np.testing.assert_allclose(H, fd, atol=1e-7)
 
 
@@ -147,9 +160,13 @@ def test_mass_spring_damper_chain_matches_matrix_form(rng):
     x, u = rng.normal(size=6), rng.normal(size=3)
     q, p = x[:3], x[3:]
     v = p / np.array(m)
-    spring = np.array([k[0] * q[0] - k[1] * (q[1] - q[0]),
-                       k[1] * (q[1] - q[0]) - k[2] * (q[2] - q[1]),
-                       k[2] * (q[2] - q[1])])
+    spring = np.array(
+        [
+            k[0] * q[0] - k[1] * (q[1] - q[0]),
+            k[1] * (q[1] - q[0]) - k[2] * (q[2] - q[1]),
+            k[2] * (q[2] - q[1]),
+        ]
+    )
     want = np.concatenate([v, -spring - np.array(c) * v + u])
     np.testing.assert_allclose(sys_.dynamics_at(x, u), want, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(sys_.output_at(x, u), q, atol=0)

@@ -14,6 +14,8 @@ from .costs import Cost, CostValue, InputEnergy, TimeSymmetry, Tracking, ViaPoin
 from .laws import GainSchedule, Law, Request, VariationalSymmetryLaw  # noqa: E402
 from .plants import Plant, RestResult, SimulatedPlant, Trial  # noqa: E402
 from .schedulers import History, TrialRecord, run_ilc, run_repetitive  # noqa: E402
+from .signals import TimeGrid, inner, norm, reverse, window  # noqa: E402
+from .simulation import Trajectory, simulate, simulate_batch  # noqa: E402
 from .symmetry import (  # noqa: E402
     SymmetryDefects,
     experiment_adjoint,
@@ -21,8 +23,6 @@ from .symmetry import (  # noqa: E402
     model_adjoint,
     theorem1_defects,
 )
-from .signals import TimeGrid, inner, norm, reverse, window  # noqa: E402
-from .simulation import Trajectory, simulate, simulate_batch  # noqa: E402
 from .systems import (  # noqa: E402
     PortHamiltonianSystem,
     TwoLinkArm,

@@ -55,9 +55,7 @@ def positive_int(name: str, value: object) -> int:
     return int(value)
 
 
-def finite_array(
-    name: str, value: object, shape: Sequence[int | None] | None = None
-) -> np.ndarray:
+def finite_array(name: str, value: object, shape: Sequence[int | None] | None = None) -> np.ndarray:
     """Return ``value`` as a finite float64 array of the given shape (None = any size).
 
     Raises

@@ -57,7 +57,9 @@ def _ref(name: str, value: object) -> np.ndarray:
     if arr.ndim == 1:
         arr = arr[:, None]
     if arr.ndim != 2:
-        raise InvalidArgumentError(f"`{name}` must be a signal of shape (N + 1, m); got {arr.shape}")
+        raise InvalidArgumentError(
+            f"`{name}` must be a signal of shape (N + 1, m); got {arr.shape}"
+        )
     arr.setflags(write=False)
     return arr
 

@@ -92,7 +92,9 @@ class TimeGrid:
         w[0] = w[-1] = 0.5 * self.dt
         return w
 
-    def sample(self, f: Callable[[np.ndarray], np.ndarray], n_channels: int | None = None) -> np.ndarray:
+    def sample(
+        self, f: Callable[[np.ndarray], np.ndarray], n_channels: int | None = None
+    ) -> np.ndarray:
         """Sample ``f(t)`` (vectorised over t, returning (N+1,) or (N+1, m)) as a signal."""
         out = np.asarray(f(self.t), dtype=np.float64)
         if out.ndim == 1:
@@ -136,9 +138,7 @@ def mass_matrix_banded(grid: TimeGrid) -> np.ndarray:
     return ab
 
 
-def inner(
-    grid: TimeGrid, a: np.ndarray, b: np.ndarray, rule: str = "trapezoid"
-) -> float:
+def inner(grid: TimeGrid, a: np.ndarray, b: np.ndarray, rule: str = "trapezoid") -> float:
     r"""The L2 inner product :math:`\langle a, b\rangle = \int_0^L a(t)^\top b(t)\,dt` on the grid.
 
     Parameters
@@ -166,9 +166,7 @@ def inner(
         diag = np.sum(a2 * b2, axis=1)
         off = np.sum(a2[1:] * b2[:-1] + a2[:-1] * b2[1:], axis=1)
         return float(dt / 6.0 * (2.0 * (diag[1:].sum() + diag[:-1].sum()) + off.sum()))
-    raise InvalidArgumentError(
-        f"`rule` must be 'trapezoid' or 'piecewise-linear'; got {rule!r}"
-    )
+    raise InvalidArgumentError(f"`rule` must be 'trapezoid' or 'piecewise-linear'; got {rule!r}")
 
 
 def norm(grid: TimeGrid, a: np.ndarray) -> float:

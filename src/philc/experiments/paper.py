@@ -109,7 +109,13 @@ def tracking_problem(
     grid = TimeGrid(L, dt)
     yd = tracking_reference(grid.t, L, variant)
     return Problem(
-        f"tracking ({variant})", arm or TwoLinkArm(), grid, Cost(Tracking(yd)), gain, eps, b,
+        f"tracking ({variant})",
+        arm or TwoLinkArm(),
+        grid,
+        Cost(Tracking(yd)),
+        gain,
+        eps,
+        b,
         periods=periods,
     )
 
@@ -137,4 +143,6 @@ def optimal_problem(
         TimeSymmetry(kt),
         InputEnergy(ku),
     )
-    return Problem("optimal control", arm or TwoLinkArm(), grid, cost, gain, eps, b, periods=periods)
+    return Problem(
+        "optimal control", arm or TwoLinkArm(), grid, cost, gain, eps, b, periods=periods
+    )

@@ -35,9 +35,7 @@ def tracking_reference(t: np.ndarray, L: float = 4.0, variant: str = "continuous
     variant : {"continuous", "literal", "rest-to-rest"}
     """
     if variant not in TRACKING_VARIANTS:
-        raise InvalidArgumentError(
-            f"`variant` must be one of {TRACKING_VARIANTS}; got {variant!r}"
-        )
+        raise InvalidArgumentError(f"`variant` must be one of {TRACKING_VARIANTS}; got {variant!r}")
     t = np.asarray(t, dtype=np.float64)
     th1 = 0.5 * np.sin(0.5 * np.pi * (t - 1.0)) + 0.5
     if variant == "rest-to-rest":

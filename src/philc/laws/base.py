@@ -82,14 +82,18 @@ class GainSchedule:
         try:
             arr = np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError):
-            raise InvalidArgumentError(f"{where} must be a number or an array; got {value!r}") from None
+            raise InvalidArgumentError(
+                f"{where} must be a number or an array; got {value!r}"
+            ) from None
         if arr.ndim > 1 or (arr.ndim == 1 and arr.shape != (self.n_channels,)):
             raise InvalidArgumentError(
                 f"{where} must be a scalar or one value per channel ({self.n_channels}); "
                 f"got shape {arr.shape}"
             )
         if not np.all(np.isfinite(arr)) or np.any(arr < 0):
-            raise InvalidArgumentError(f"{where} must be finite and non-negative; got {arr.tolist()}")
+            raise InvalidArgumentError(
+                f"{where} must be finite and non-negative; got {arr.tolist()}"
+            )
         return arr
 
     def __call__(self, i: int) -> np.ndarray:

@@ -109,9 +109,10 @@ class VariationalSymmetryLaw:
         if self._y_nominal is None:
             self._y_nominal = y.copy()
             return
-        grad = self.cost.grad_u(self.grid, self._u, self._y_nominal) + reverse(
-            y - self._y_nominal
-        ) / self.eps
+        grad = (
+            self.cost.grad_u(self.grid, self._u, self._y_nominal)
+            + reverse(y - self._y_nominal) / self.eps
+        )
         self._u = self._u - self.gain(self._iteration) * grad
         self._last_gradient = grad
         self._y_nominal = None

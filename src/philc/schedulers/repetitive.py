@@ -9,10 +9,10 @@ There is no reset: each trial starts where the wait ended.
 
 from __future__ import annotations
 
+from .. import _validate as v
 from ..costs import Cost
 from ..laws.base import Law
 from ..plants.base import Plant
-from .. import _validate as v
 from ._drive import OnRecord, check_common, drive
 from .history import History
 

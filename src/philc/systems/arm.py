@@ -135,8 +135,12 @@ class TwoLinkArm:
         c = np.cos(qa[..., 1])
         m12 = self.b2 + self.b3 * c
         M = np.stack(
-            [np.stack([self.b1 + self.b2 + 2 * self.b3 * c, m12], -1),
-             np.stack([m12, np.full_like(c, self.b2)], -1)], -2)
+            [
+                np.stack([self.b1 + self.b2 + 2 * self.b3 * c, m12], -1),
+                np.stack([m12, np.full_like(c, self.b2)], -1),
+            ],
+            -2,
+        )
         p = np.einsum("...ij,...j->...i", M, qd)
         return np.concatenate([qa, p], axis=-1)
 
@@ -157,8 +161,9 @@ class TwoLinkArm:
         -------
         ndarray, shape (K, 2)
         """
-        qa, qd, qdd = (v.finite_array(n, a, (None, 2)) for n, a in
-                       (("q", q), ("qdot", qdot), ("qddot", qddot)))
+        qa, qd, qdd = (
+            v.finite_array(n, a, (None, 2)) for n, a in (("q", q), ("qdot", qdot), ("qddot", qddot))
+        )
         if not (qa.shape == qd.shape == qdd.shape):
             raise InvalidArgumentError(
                 f"`q`, `qdot`, `qddot` must have one shape; got {qa.shape}, {qd.shape}, {qdd.shape}"

@@ -39,7 +39,9 @@ def gain_matrix(name: str, value: object, n: int) -> np.ndarray:
         arr = np.full(n, float(arr))
     if arr.ndim == 1:
         if arr.shape != (n,):
-            raise InvalidArgumentError(f"`{name}` must have {n} diagonal entries; got {arr.shape[0]}")
+            raise InvalidArgumentError(
+                f"`{name}` must have {n} diagonal entries; got {arr.shape[0]}"
+            )
         arr = np.diag(arr)
     if arr.shape != (n, n):
         raise InvalidArgumentError(

@@ -39,7 +39,9 @@ def linear_port_hamiltonian(
     Ga = v.finite_array("G", G, (None, None))
     n, m = Ga.shape
     if Qa.shape != (n, n):
-        raise StructureError(f"`Q` must have shape ({n}, {n}) to match `G` {Ga.shape}; got {Qa.shape}")
+        raise StructureError(
+            f"`Q` must have shape ({n}, {n}) to match `G` {Ga.shape}; got {Qa.shape}"
+        )
     if np.max(np.abs(Qa - Qa.T)) > STRUCTURE_RTOL * max(1.0, np.max(np.abs(Qa))):
         raise StructureError("`Q` must be symmetric")
     Qj, Gj = jnp.asarray(Qa), jnp.asarray(Ga)
