@@ -92,6 +92,11 @@ class SimulatedPlant:
         self._x = self.x0.copy()
         self._time = 0.0
 
+    def restore(self, x: object, time: float) -> None:
+        """Put the plant in state ``x`` at absolute time ``time`` (to resume a stored run)."""
+        self._x = v.finite_array("x", x, (self.system.n_states,)).copy()
+        self._time = v.nonnegative("time", time)
+
     def run(self, u: object) -> Trial:
         """One period under ``u`` from the current state."""
         traj = simulate(self.system, self.grid, u, self._x)

@@ -33,6 +33,13 @@ def check_common(plant: object, law: object, cost: object, periods: object) -> i
     return v.positive_int("periods", periods)
 
 
+def _state_after(plant: Plant, wait: RestResult | None) -> np.ndarray | None:
+    if wait is not None and wait.x is not None:
+        return np.asarray(wait.x)
+    state = getattr(plant, "state", None)
+    return None if state is None else np.asarray(state)
+
+
 def drive(
     plant: Plant,
     law: Law,
@@ -46,7 +53,8 @@ def drive(
     """Run ``periods`` trials; after each, call ``between`` (rest or reset)."""
     grid = plant.grid
     history = History(grid) if history is None else history
-    first_nominal: float | None = None
+    done = history.nominal_costs
+    first_nominal: float | None = float(done[0]) if done.size else None
     for _ in range(periods):
         index = len(history) + 1
         request = law.next_input()
@@ -77,6 +85,7 @@ def drive(
             y=np.asarray(trial.y),
             x_start=None if x_start is None else np.asarray(x_start),
             x_end=None if trial.x is None else np.asarray(trial.x[-1]),
+            x_after=_state_after(plant, wait),
         )
         history.append(record)
         history.final_input = law.u

@@ -35,6 +35,8 @@ class TrialRecord:
         The applied input and the measured output.
     x_start, x_end : ndarray (n,) or None
         The state at the start and at the end of the period, where observable.
+    x_after : ndarray (n,) or None
+        The state after the waiting step (or reset), where the next period starts.
     """
 
     index: int
@@ -48,6 +50,7 @@ class TrialRecord:
     y: np.ndarray
     x_start: np.ndarray | None = None
     x_end: np.ndarray | None = None
+    x_after: np.ndarray | None = None
 
 
 @dataclass
