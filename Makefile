@@ -20,7 +20,7 @@ $(VENV)/.stamp-test: pyproject.toml | $(BIN)/python
 	touch $@
 
 run: $(VENV)/.stamp-run
-	$(BIN)/python examples/learn_arm.py
+	$(BIN)/philc reproduce all --out results --force
 
 test: $(VENV)/.stamp-test
 	$(BIN)/python -m pytest -q

@@ -35,19 +35,19 @@ REQUIRED = object()
 
 DEFAULTS: dict[str, Any] = {
     "name": "run",
-    "plant": {
-        "model": "two-link-arm",  # or "mass-spring-damper"
-        # two-link-arm
-        "b1": 2.292, "b2": 0.600, "b3": 0.750, "friction": [0.5, 0.5],
-        # mass-spring-damper (a chain; one mass is the single system)
-        "masses": [1.0], "stiffnesses": [1.0], "dampings": [0.1],
-        "x0": None,  # zeros by default
-    },
+    "plant": {"model": "two-link-arm", "x0": None},  # x0 = None: zeros; see PLANT_DEFAULTS
     "feedback": {"KP": [20.0, 10.0], "KD": [12.0, 3.5]},
     "grid": {"L": 4.0, "dt": 1e-3},
     "cost": {},
     "law": {"kind": "variational-symmetry", "gain": 120.0, "gain_decay": 0.0, "eps": 1.0},
     "scheduler": {"kind": "repetitive", "b": 0.05, "max_wait": 20.0, "periods": 200},
+}
+
+#: The keys of [plant] by model, besides "model" and "x0".
+PLANT_DEFAULTS: dict[str, dict[str, Any]] = {
+    "two-link-arm": {"b1": 2.292, "b2": 0.600, "b3": 0.750, "friction": [0.5, 0.5]},
+    # a chain of masses: wall -k1- m1 -k2- m2 ..., each damped to ground; one mass = single msd
+    "mass-spring-damper": {"masses": [1.0], "stiffnesses": [1.0], "dampings": [0.1]},
 }
 
 COST_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -124,14 +124,26 @@ def resolve(raw: dict[str, Any], source: str = "<config>", text: str | None = No
         given = raw.get(table, {})
         if not isinstance(given, dict):
             raise ctx.error("", table, "must be a table")
-        cfg[table] = _merge(ctx, table, given, DEFAULTS[table])
+        defaults = DEFAULTS[table]
+        if table == "plant":
+            model = given.get("model", defaults["model"])
+            if model not in PLANT_DEFAULTS:
+                raise ctx.error(
+                    "plant", "model", f"must be one of {sorted(PLANT_DEFAULTS)}; got {model!r}"
+                )
+            defaults = {**defaults, **PLANT_DEFAULTS[model]}
+        cfg[table] = _merge(ctx, table, given, defaults)
     costs = raw.get("cost", {})
     if not isinstance(costs, dict) or not costs:
-        raise ctx.error("", "cost", f"needs at least one [cost.<term>] table, of {sorted(COST_DEFAULTS)}")
+        raise ctx.error(
+            "", "cost", f"needs at least one [cost.<term>] table, of {sorted(COST_DEFAULTS)}"
+        )
     cfg["cost"] = {}
     for term, given in costs.items():
         if term not in COST_DEFAULTS:
-            raise ctx.error(f"cost.{term}", None, f"unknown cost term; expected one of {sorted(COST_DEFAULTS)}")
+            raise ctx.error(
+                f"cost.{term}", None, f"unknown cost term; expected one of {sorted(COST_DEFAULTS)}"
+            )
         if not isinstance(given, dict):
             raise ctx.error("cost", term, "must be a table")
         cfg["cost"][term] = _merge(ctx, f"cost.{term}", given, COST_DEFAULTS[term])
@@ -139,8 +151,15 @@ def resolve(raw: dict[str, Any], source: str = "<config>", text: str | None = No
     return cfg
 
 
-def _number(ctx: _Ctx, table: str, key: str, value: Any, *, positive: bool = False,
-            nonnegative: bool = False) -> float:
+def _number(
+    ctx: _Ctx,
+    table: str,
+    key: str,
+    value: Any,
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise ctx.error(table, key, f"must be a finite number; got {value!r}")
     if positive and value <= 0:
@@ -150,8 +169,9 @@ def _number(ctx: _Ctx, table: str, key: str, value: Any, *, positive: bool = Fal
     return float(value)
 
 
-def _vector(ctx: _Ctx, table: str, key: str, value: Any, n: int | None = None,
-            nonnegative: bool = False) -> list[float]:
+def _vector(
+    ctx: _Ctx, table: str, key: str, value: Any, n: int | None = None, nonnegative: bool = False
+) -> list[float]:
     vals = value if isinstance(value, list) else [value]
     out = [_number(ctx, table, key, x, nonnegative=nonnegative) for x in vals]
     if n is not None and len(out) != n:
@@ -161,8 +181,6 @@ def _vector(ctx: _Ctx, table: str, key: str, value: Any, n: int | None = None,
 
 def _check_values(ctx: _Ctx, cfg: dict) -> None:
     p = cfg["plant"]
-    if p["model"] not in ("two-link-arm", "mass-spring-damper"):
-        raise ctx.error("plant", "model", f"must be 'two-link-arm' or 'mass-spring-damper'; got {p['model']!r}")
     if p["model"] == "two-link-arm":
         for k in ("b1", "b2"):
             _number(ctx, "plant", k, p[k], positive=True)
@@ -187,7 +205,9 @@ def _check_values(ctx: _Ctx, cfg: dict) -> None:
         raise ctx.error("law", "kind", f"must be 'variational-symmetry'; got {law['kind']!r}")
     gains = _vector(ctx, "law", "gain", law["gain"], nonnegative=True)
     if len(gains) not in (1, n_dof):
-        raise ctx.error("law", "gain", f"must be a number or {n_dof} per-channel values; got {len(gains)}")
+        raise ctx.error(
+            "law", "gain", f"must be a number or {n_dof} per-channel values; got {len(gains)}"
+        )
     _number(ctx, "law", "gain_decay", law["gain_decay"], nonnegative=True)
     _number(ctx, "law", "eps", law["eps"], positive=True)
     s = cfg["scheduler"]
@@ -203,20 +223,30 @@ def _check_values(ctx: _Ctx, cfg: dict) -> None:
         ref = cfg["cost"]["tracking"]["reference"]
         if isinstance(ref, str):
             if ref not in TRACKING_VARIANTS:
-                raise ctx.error("cost.tracking", "reference", f"must be one of {TRACKING_VARIANTS} or a table; got {ref!r}")
+                raise ctx.error(
+                    "cost.tracking",
+                    "reference",
+                    f"must be one of {TRACKING_VARIANTS} or a table; got {ref!r}",
+                )
         elif isinstance(ref, dict):
             if set(ref) != {"t", "values"}:
-                raise ctx.error("cost.tracking", "reference", "a table reference needs exactly `t` and `values`")
+                raise ctx.error(
+                    "cost.tracking", "reference", "a table reference needs exactly `t` and `values`"
+                )
         else:
             raise ctx.error("cost.tracking", "reference", f"must be a name or a table; got {ref!r}")
     if "via_points" in cfg["cost"]:
         vp = cfg["cost"]["via_points"]
         times = _vector(ctx, "cost.via_points", "times", vp["times"])
         if any(t < 0 or t > L for t in times):
-            raise ctx.error("cost.via_points", "times", f"must lie in [0, L] = [0, {L}]; got {times}")
+            raise ctx.error(
+                "cost.via_points", "times", f"must lie in [0, L] = [0, {L}]; got {times}"
+            )
         vals = vp["values"]
         if not isinstance(vals, list) or len(vals) != len(times):
-            raise ctx.error("cost.via_points", "values", f"must have one row per time ({len(times)})")
+            raise ctx.error(
+                "cost.via_points", "values", f"must have one row per time ({len(times)})"
+            )
         for row in vals:
             _vector(ctx, "cost.via_points", "values", row, n_dof)
         _number(ctx, "cost.via_points", "half_width", vp["half_width"], positive=True)
@@ -257,8 +287,9 @@ class Setup:
         decay = float(law["gain_decay"])
         sched = gain if decay == 0.0 else (lambda i: gain / (1.0 + i) ** decay)
         m = self.system.n_inputs
-        return VariationalSymmetryLaw(self.cost, self.grid, self.grid.zeros(m),
-                                      GainSchedule(sched, m), float(law["eps"]))
+        return VariationalSymmetryLaw(
+            self.cost, self.grid, self.grid.zeros(m), GainSchedule(sched, m), float(law["eps"])
+        )
 
 
 def _reference(grid: TimeGrid, ref: Any, m: int) -> np.ndarray:
@@ -276,7 +307,9 @@ def build(cfg: dict) -> Setup:
     p, fb = cfg["plant"], cfg["feedback"]
     arm = None
     if p["model"] == "two-link-arm":
-        arm = TwoLinkArm(p["b1"], p["b2"], p["b3"], tuple(p["friction"]), tuple(fb["KP"]), tuple(fb["KD"]))
+        arm = TwoLinkArm(
+            p["b1"], p["b2"], p["b3"], tuple(p["friction"]), tuple(fb["KP"]), tuple(fb["KD"])
+        )
         system = arm.closed_loop()
     else:
         open_ = mass_spring_damper_chain(p["masses"], p["stiffnesses"], p["dampings"])
@@ -288,7 +321,9 @@ def build(cfg: dict) -> Setup:
         if name == "tracking":
             terms.append(Tracking(_reference(grid, t["reference"], m), t["weight"]))
         elif name == "via_points":
-            terms.append(ViaPoints.from_points(grid, t["times"], t["values"], t["half_width"], t["weight"]))
+            terms.append(
+                ViaPoints.from_points(grid, t["times"], t["values"], t["half_width"], t["weight"])
+            )
         elif name == "time_symmetry":
             terms.append(TimeSymmetry(t["weight"]))
         else:

@@ -73,8 +73,12 @@ def _record_dataset(rec: TrialRecord, grid: TimeGrid) -> xr.Dataset:
         if val is not None:
             data[name] = (("state",), np.asarray(val))
     attrs: dict[str, Any] = {
-        "index": int(rec.index), "kind": rec.kind, "t0": float(rec.t0), "cost": float(rec.cost),
-        "delta_t": float(rec.delta_t), "reached": int(bool(rec.reached)),
+        "index": int(rec.index),
+        "kind": rec.kind,
+        "t0": float(rec.t0),
+        "cost": float(rec.cost),
+        "delta_t": float(rec.delta_t),
+        "reached": int(bool(rec.reached)),
         "cost_parts": json.dumps(rec.parts),
     }
     return xr.Dataset(data, coords={"time": grid.t}, attrs=attrs)
@@ -84,11 +88,18 @@ def _dataset_record(ds: xr.Dataset) -> TrialRecord:
     a = ds.attrs
     get = lambda n: np.asarray(ds[n].values) if n in ds else None  # noqa: E731
     return TrialRecord(
-        index=int(a["index"]), kind=str(a["kind"]), t0=float(a["t0"]), cost=float(a["cost"]),
+        index=int(a["index"]),
+        kind=str(a["kind"]),
+        t0=float(a["t0"]),
+        cost=float(a["cost"]),
         parts={k: float(v) for k, v in json.loads(a["cost_parts"]).items()},
-        delta_t=float(a["delta_t"]), reached=bool(int(a["reached"])),
-        u=np.asarray(ds["u"].values), y=np.asarray(ds["y"].values),
-        x_start=get("x_start"), x_end=get("x_end"), x_after=get("x_after"),
+        delta_t=float(a["delta_t"]),
+        reached=bool(int(a["reached"])),
+        u=np.asarray(ds["u"].values),
+        y=np.asarray(ds["y"].values),
+        x_start=get("x_start"),
+        x_end=get("x_end"),
+        x_after=get("x_after"),
     )
 
 
@@ -124,10 +135,14 @@ class RunStore:
                 (self.path / name).unlink(missing_ok=True)
         self.trials_dir.mkdir(parents=True, exist_ok=True)
         _atomic_write_bytes(self.path / "config.toml", tomli_w.dumps(_toml_safe(config)).encode())
-        self.write_meta({
-            "philc_version": version, "planned_periods": int(planned_periods),
-            "status": "running", "created": datetime.now(UTC).isoformat(timespec="seconds"),
-        })
+        self.write_meta(
+            {
+                "philc_version": version,
+                "planned_periods": int(planned_periods),
+                "status": "running",
+                "created": datetime.now(UTC).isoformat(timespec="seconds"),
+            }
+        )
 
     def read_meta(self) -> dict:
         """run.json as a dict."""
@@ -180,16 +195,26 @@ class RunStore:
 
     def write_final_input(self, u: np.ndarray, grid: TimeGrid) -> None:
         """Store the learned nominal input."""
-        ds = xr.Dataset({"u": (("time", "channel"), np.asarray(u))}, coords={"time": grid.t},
-                        attrs={"description": "learned nominal input u-bar after the last update"})
+        ds = xr.Dataset(
+            {"u": (("time", "channel"), np.asarray(u))},
+            coords={"time": grid.t},
+            attrs={"description": "learned nominal input u-bar after the last update"},
+        )
         _atomic_write_dataset(self.path / "final_input.nc", ds)
 
     def write_summary(self, history: History, config: dict) -> dict:
         """Write summary.json from the history; return it."""
         summary = {
             "periods": [
-                {"index": r.index, "kind": r.kind, "cost": r.cost, "delta_t": r.delta_t,
-                 "t0": r.t0, "reached": r.reached, "parts": r.parts}
+                {
+                    "index": r.index,
+                    "kind": r.kind,
+                    "cost": r.cost,
+                    "delta_t": r.delta_t,
+                    "t0": r.t0,
+                    "reached": r.reached,
+                    "parts": r.parts,
+                }
                 for r in history.records
             ],
             "final_cost": history.final_cost if history.nominal else None,

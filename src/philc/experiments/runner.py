@@ -13,10 +13,14 @@ from ..plants.base import Trial
 from ..schedulers import History, TrialRecord, run_ilc, run_repetitive
 from ..store import RunStore
 
-__all__ = ["PAPER_CONFIGS", "paper_config_path", "run_config", "resume_run"]
+__all__ = ["PAPER_CONFIGS", "paper_config_path", "run_config", "resume_run", "finish", "reproduce"]
 
 #: The configurations shipped with philc, by the name ``philc reproduce`` knows them.
-PAPER_CONFIGS = {"tracking": "tracking.toml", "optimal": "optimal.toml", "rest-to-rest": "rest_to_rest.toml"}
+PAPER_CONFIGS = {
+    "tracking": "tracking.toml",
+    "optimal": "optimal.toml",
+    "rest-to-rest": "rest_to_rest.toml",
+}
 
 
 def paper_config_path(name: str) -> Path:
@@ -33,8 +37,15 @@ class _Progress:
         from tqdm import tqdm
 
         on = sys.stderr.isatty() if enabled is None else enabled
-        self.bar = tqdm(total=total, initial=initial, desc=label, unit="period", disable=not on,
-                        file=sys.stderr, dynamic_ncols=True)
+        self.bar = tqdm(
+            total=total,
+            initial=initial,
+            desc=label,
+            unit="period",
+            disable=not on,
+            file=sys.stderr,
+            dynamic_ncols=True,
+        )
 
     def update(self, rec: TrialRecord) -> None:
         self.bar.set_postfix(cost=f"{rec.cost:.3g}", dt=f"{rec.delta_t:.3f}s", kind=rec.kind[0])
@@ -44,8 +55,9 @@ class _Progress:
         self.bar.close()
 
 
-def _execute(store: RunStore, setup: Setup, history: History | None, planned: int,
-             progress: bool | None) -> History:
+def _execute(
+    store: RunStore, setup: Setup, history: History | None, planned: int, progress: bool | None
+) -> History:
     cfg = setup.config
     s = cfg["scheduler"]
     done = 0 if history is None else len(history)
@@ -68,11 +80,20 @@ def _execute(store: RunStore, setup: Setup, history: History | None, planned: in
     try:
         if remaining > 0:
             if s["kind"] == "repetitive":
-                run_repetitive(plant, law, setup.cost, remaining, s["b"], s["max_wait"],
-                               on_record=on_record, history=hist)
+                run_repetitive(
+                    plant,
+                    law,
+                    setup.cost,
+                    remaining,
+                    s["b"],
+                    s["max_wait"],
+                    on_record=on_record,
+                    history=hist,
+                )
             else:
-                run_ilc(plant, law, setup.cost, remaining, setup.x0, on_record=on_record,
-                        history=hist)
+                run_ilc(
+                    plant, law, setup.cost, remaining, setup.x0, on_record=on_record, history=hist
+                )
     except SimulationError as exc:
         store.set_status("failed", error=str(exc))
         raise
@@ -99,8 +120,14 @@ def _replay(law: object, history: History) -> None:
         law.observe(Trial(rec.t0, history.grid.t, rec.u, rec.y))  # type: ignore[attr-defined]
 
 
-def run_config(config: dict | str | Path, out: str | Path, *, periods: int | None = None,
-               force: bool = False, progress: bool | None = None) -> History:
+def run_config(
+    config: dict | str | Path,
+    out: str | Path,
+    *,
+    periods: int | None = None,
+    force: bool = False,
+    progress: bool | None = None,
+) -> History:
     """Run a configuration (a resolved dict or a TOML path) into the run directory ``out``."""
     cfg = load(config) if isinstance(config, (str, Path)) else config
     if periods is not None:
@@ -125,3 +152,33 @@ def resume_run(out: str | Path, *, progress: bool | None = None) -> History:
     return _execute(store, setup, history, int(meta["planned_periods"]), progress)
 
 
+def finish(run_dir: str | Path, *, gifs: bool = True, figures: bool = True) -> list[Path]:
+    """Draw the figures (unless ``figures`` is False) and write ``report.md``; return the files."""
+    from ..plotting.run import draw_run
+    from ..report import write_report
+
+    files = draw_run(run_dir, gifs=gifs) if figures else []
+    return [*files, write_report(run_dir)]
+
+
+def reproduce(
+    name: str,
+    out: str | Path = "results",
+    *,
+    periods: int | None = None,
+    force: bool = False,
+    gifs: bool = True,
+    figures: bool = True,
+    progress: bool | None = None,
+) -> dict[str, Path]:
+    """Run the shipped configuration(s) ``name`` ("all" for every one) into ``out/<name>``."""
+    names = list(PAPER_CONFIGS) if name == "all" else [name]
+    for n in names:
+        paper_config_path(n)  # validates the name before anything runs
+    done: dict[str, Path] = {}
+    for n in names:
+        target = Path(out) / n
+        run_config(paper_config_path(n), target, periods=periods, force=force, progress=progress)
+        finish(target, gifs=gifs, figures=figures)
+        done[n] = target
+    return done

@@ -1,0 +1,178 @@
+"""``report.md`` for a stored run: parameters, the cost table, Δt, and where it differs from the paper."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .config import build
+from .schedulers.history import History
+from .store import RunStore
+
+__all__ = ["write_report", "run_metrics"]
+
+_PAPER_CLAIMS = {
+    "tracking": "cost decreasing monotonically (Fig. 7) and L + Δt(i) converging to 4 s after period 58 (Fig. 8)",
+    "via_points": "cost decreasing monotonically (Fig. 10) and Δt(i) becoming quite small (Fig. 11)",
+}
+
+
+def run_metrics(history: History, cfg: dict, setup=None) -> dict:  # noqa: ANN001
+    """The numbers the report states, as a dict (also for tests and notes)."""
+    setup = setup or build(cfg)
+    c = history.nominal_costs
+    dt = history.delta_t
+    out: dict = {
+        "periods": len(history),
+        "first_cost": float(history.costs[0]),
+        "final_cost": float(c[-1]) if c.size else float("nan"),
+        "monotone": history.monotone,
+        "delta_t_first": float(dt[0]),
+        "delta_t_second": float(dt[1]) if dt.size > 1 else float("nan"),
+        "delta_t_last": float(dt[-1]),
+        "delta_t_median_last20": float(np.median(dt[-20:])),
+        "reached_all": bool(all(r.reached for r in history.records)),
+    }
+    terms = {t.name: t for t in setup.cost.terms}
+    last = history.nominal[-1] if history.nominal else None
+    if last is not None and "via_points" in terms:
+        vp = terms["via_points"]
+        y, F, ref = last.y, np.asarray(vp.window) > 0, np.asarray(vp.reference)
+        times = cfg["cost"]["via_points"]["times"]
+        errs = []
+        for ti in times:
+            sel = F & (
+                np.abs(history.grid.t - ti) <= cfg["cost"]["via_points"]["half_width"] + 1e-12
+            )
+            errs.append(float(np.min(np.max(np.abs(y[sel] - ref[sel]), axis=1))))
+        out["via_point_errors"] = dict(zip([f"{t:g}" for t in times], errs, strict=True))
+        out["max_asymmetry"] = float(np.max(np.abs(y - y[::-1])))
+    if last is not None and last.x_end is not None:
+        xe = np.asarray(last.x_end)
+        n = xe.size // 2
+        out["end_state_norm"] = float(np.linalg.norm(xe))
+        out["end_q"] = xe[:n].tolist()
+        out["end_p"] = xe[n:].tolist()
+        if "tracking" in terms:
+            out["end_tracking_error"] = float(
+                np.max(np.abs(last.y[-1] - np.asarray(terms["tracking"].reference)[-1]))
+            )
+    return out
+
+
+def _cost_at(history: History, p: int) -> str:
+    if p > len(history):
+        return "–"
+    r = history.records[p - 1]
+    return f"{r.cost:.4g} ({r.kind})"
+
+
+def write_report(run_dir: str | Path) -> Path:
+    """Write ``report.md`` into the run directory from its stored trials; return its path."""
+    store = RunStore(run_dir)
+    cfg = store.read_config()
+    setup = build(cfg)
+    hist = store.load_history(setup.grid)
+    meta = store.read_meta()
+    m = run_metrics(hist, cfg, setup)
+    b = cfg["scheduler"]["b"]
+    lines = [
+        f"# philc run `{cfg['name']}`",
+        "",
+        f"philc {meta.get('philc_version')}, status **{meta.get('status')}**, "
+        f"{m['periods']} of {meta.get('planned_periods')} periods.",
+        "",
+        "## Parameters",
+        "",
+    ]
+    for table in ("plant", "feedback", "grid", "law", "scheduler"):
+        items = ", ".join(f"{k} = {v}" for k, v in cfg[table].items())
+        lines.append(f"- **{table}**: {items}")
+    for term, vals in cfg["cost"].items():
+        lines.append(f"- **cost.{term}**: " + ", ".join(f"{k} = {v}" for k, v in vals.items()))
+    lines += ["", "## Cost", "", "| period | cost (trial kind) |", "| --- | --- |"]
+    for p in sorted({1, 10, 50, 100, len(hist)}):
+        if p <= len(hist):
+            lines.append(f"| {p} | {_cost_at(hist, p)} |")
+    lines += [
+        "",
+        f"- Final nominal cost: **{m['final_cost']:.4g}** (first trial {m['first_cost']:.4g}).",
+        f"- Nominal cost monotonically non-increasing: **{'yes' if m['monotone'] else 'no'}**.",
+        "",
+        "## Waiting time Δt(i)",
+        "",
+        f"- Δt at the start: {m['delta_t_first']:.3f} s (period 1), {m['delta_t_second']:.3f} s (period 2); "
+        f"at the end: {m['delta_t_last']:.3f} s (median of the last 20 periods "
+        f"{m['delta_t_median_last20']:.3f} s). Resolution: dt = {setup.grid.dt:g} s.",
+        f"- Every wait reached the ball ‖x‖ ≤ b = {b:g}: {'yes' if m['reached_all'] else 'no'}.",
+    ]
+    if "end_state_norm" in m:
+        lines.append(
+            f"- State at the end of the last nominal period: ‖x(t_L)‖ = {m['end_state_norm']:.4g} "
+            f"(b = {b:g}); q = {np.round(m['end_q'], 4).tolist()}, p = {np.round(m['end_p'], 4).tolist()}."
+        )
+    if "via_point_errors" in m:
+        lines += [
+            "",
+            "## Trajectory generation",
+            "",
+            "- Via-point error (max over joints, best instant in each window): "
+            + ", ".join(f"t = {k} s: {v:.4f} rad" for k, v in m["via_point_errors"].items())
+            + ".",
+            f"- Time symmetry: max |y − 𝓡(y)| = {m['max_asymmetry']:.4f} rad.",
+        ]
+    lines += ["", "## Against the paper", ""] + _differences(cfg, m, b)
+    lines += ["", "## Figures", ""]
+    figs = sorted((store.path / "figures").glob("*.png")) + sorted(
+        (store.path / "figures").glob("*.gif")
+    )
+    for f in figs:
+        lines.append(f"![{f.stem}](figures/{f.name})")
+    path = store.path / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _differences(cfg: dict, m: dict, b: float) -> list[str]:
+    out = []
+    settled = m["delta_t_median_last20"]
+    if "tracking" in cfg["cost"]:
+        ref = cfg["cost"]["tracking"]["reference"]
+        out.append(f"The paper reports a {_PAPER_CLAIMS['tracking']}.")
+        if ref == "continuous":
+            out.append(
+                "Our continuous reading of the garbled θ2_d (NOTES.md) does not end at rest "
+                "(θ2_d(L) ≈ 0.854 rad, still moving), so the state at t_L cannot be inside the ball and "
+                f"Δt(i) settles at {settled:.3f} s — the free settling time of the PD loop — instead of 0. "
+                "This is a property of the reference, not of the learning law."
+            )
+        elif ref == "rest-to-rest":
+            verdict = "goes to 0" if settled <= setup_tol(cfg) else "does not go to 0"
+            out.append(
+                f"On the rest-to-rest reference (both joints at rest at t = 0 and t = L) Δt(i) {verdict}: "
+                f"median {settled:.3f} s over the last 20 periods."
+            )
+            if settled > setup_tol(cfg) and "end_state_norm" in m:
+                out.append(
+                    f"Measured why: at the end of the last nominal period ‖x(t_L)‖ = {m['end_state_norm']:.3g} > "
+                    f"b = {b:g}, and it is the momentum that is large (p = {np.round(m['end_p'], 3).tolist()}) while "
+                    f"the angles are close to the reference (max |q(L) − q_d(L)| = {m.get('end_tracking_error', float('nan')):.3g} rad). "
+                    "The tracking cost sees only q on [0, L]: an input change near t = L barely moves q before "
+                    "L but sets the momentum at L, so the plain law has no gradient that brings the arm to rest "
+                    "at the end of the period (NOTES.md). Theorem 3 assumes that learning achieves the tracking, "
+                    "including rest at t_L; the plain law does not learn that part within these periods."
+                )
+    if "via_points" in cfg["cost"]:
+        out.append(f"The paper reports a {_PAPER_CLAIMS['via_points']}.")
+        out.append(
+            f"Measured: Δt(i) falls from {m['delta_t_second']:.3f} s (period 2) to {m['delta_t_last']:.3f} s; "
+            f"the cost is {'monotone' if m['monotone'] else 'NOT monotone'}. The paper's ε = 1 probe is replaced by "
+            f"ε = {cfg['law']['eps']:g} (NOTES.md: the ε = 1 probe is strongly nonlinear for this problem)."
+        )
+    return out
+
+
+def setup_tol(cfg: dict) -> float:
+    """Δt counted as 0 when at most a few grid steps (5 dt)."""
+    return 5.0 * float(cfg["grid"]["dt"])

@@ -1,0 +1,201 @@
+"""End-to-end tests of the `philc` command on short runs with a coarse grid."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from philc.cli import main
+from philc.config import ConfigError, load
+from philc.experiments.runner import paper_config_path, run_config
+from philc.store import RunStore, open_run
+
+COARSE = """
+name = "{name}"
+[grid]
+L = 4.0
+dt = 0.01
+[cost.tracking]
+reference = "rest-to-rest"
+[law]
+gain = 120.0
+[scheduler]
+b = 0.05
+periods = {periods}
+"""
+
+
+def _config(tmp_path: Path, name="short", periods=6) -> Path:
+    path = tmp_path / f"{name}.toml"
+    path.write_text(COARSE.format(name=name, periods=periods))
+    return path
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "philc.cli", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+def test_run_writes_every_file_and_summary_matches_records(tmp_path):
+    out = tmp_path / "run"
+    assert main(["run", str(_config(tmp_path)), "--out", str(out)]) == 0
+    for name in ("config.toml", "run.json", "summary.json", "final_input.nc", "report.md"):
+        assert (out / name).stat().st_size > 0, name
+    summary = json.loads((out / "summary.json").read_text())
+    ds = open_run(out)
+    assert (
+        [p["index"] for p in summary["periods"]] == list(range(1, 7)) == ds["index"].values.tolist()
+    )
+    np.testing.assert_array_equal([p["cost"] for p in summary["periods"]], ds["cost"].values)
+    np.testing.assert_array_equal([p["delta_t"] for p in summary["periods"]], ds["delta_t"].values)
+    np.testing.assert_array_equal([p["t0"] for p in summary["periods"]], ds["t0"].values)
+    assert [p["kind"] for p in summary["periods"]] == ["nominal", "probe"] * 3
+    nominal = [p["cost"] for p in summary["periods"] if p["kind"] == "nominal"]
+    assert summary["final_cost"] == nominal[-1]
+    assert summary["monotone"] == bool(np.all(np.diff(nominal) <= 0))
+    assert (
+        summary["parameters"]["grid"]["dt"] == 0.01 and summary["parameters"]["law"]["eps"] == 1.0
+    )
+    figs = out / "figures"
+    for stem in (
+        "fig04_reference",
+        "fig05_periods_1_8",
+        "fig06_period_vs_reference",
+        "fig07_cost",
+        "fig08_delta_t",
+        "end_state",
+        "learned_input",
+    ):
+        for ext in ("png", "pdf"):
+            assert (figs / f"{stem}.{ext}").stat().st_size > 1000, stem
+    for gif in ("arm_first_nominal.gif", "arm_last_nominal.gif"):
+        assert (figs / gif).stat().st_size > 1000
+    with xr.open_dataset(out / "final_input.nc", engine="scipy") as fin:
+        assert fin["u"].shape == (401, 2)
+    report = (out / "report.md").read_text()
+    assert "| 1 |" in report and "Δt(i)" in report and "rest-to-rest" in report
+
+
+def test_reproduce_optimal_draws_its_figures(tmp_path):
+    assert (
+        main(["reproduce", "optimal", "--out", str(tmp_path), "--periods", "4", "--no-gifs"]) == 0
+    )
+    figs = tmp_path / "optimal" / "figures"
+    for stem in (
+        "fig09_theta1",
+        "fig09b_theta2",
+        "fig10_cost",
+        "fig11_delta_t",
+        "via_points",
+        "learned_input",
+    ):
+        assert (figs / f"{stem}.png").stat().st_size > 1000
+    report = (tmp_path / "optimal" / "report.md").read_text()
+    assert "Via-point error" in report and "max |y − 𝓡(y)|" in report
+
+
+def test_existing_run_is_not_overwritten_without_force(tmp_path, capsys):
+    cfg = _config(tmp_path)
+    out = tmp_path / "run"
+    assert main(["run", str(cfg), "--out", str(out), "--no-figures"]) == 0
+    before = (out / "summary.json").read_text()
+    assert main(["run", str(cfg), "--out", str(out), "--no-figures"]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert (out / "summary.json").read_text() == before
+    assert (
+        main(["run", str(cfg), "--out", str(out), "--no-figures", "--force", "--periods", "2"]) == 0
+    )
+    assert len(json.loads((out / "summary.json").read_text())["periods"]) == 2
+
+
+def test_kill_and_resume_is_bit_identical(tmp_path):
+    """SIGKILL a real `philc run` mid-way; `philc resume` ends with the uninterrupted history."""
+    cfg = _config(tmp_path, "long", periods=300)
+    out = tmp_path / "killed"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "philc.cli", "run", str(cfg), "--out", str(out), "--no-figures"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / "trials").glob("*.nc"))) < 20:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    kept = RunStore(out).trial_files()
+    assert 20 <= len(kept) < 300, "the kill must land mid-run"
+    partial = open_run(out)  # every finished trial is readable
+    assert partial.sizes["trial"] == len(kept)
+    assert json.loads((out / "run.json").read_text())["status"] == "running"
+
+    res = _cli("resume", str(out), "--no-figures")
+    assert res.returncode == 0, res.stderr
+    ref = tmp_path / "reference"
+    run_config(load(cfg), ref, progress=False)
+    a, b = open_run(out), open_run(ref)
+    assert a.sizes["trial"] == b.sizes["trial"] == 300
+    for var in ("u", "y", "cost", "delta_t", "t0", "x_after", "x_start", "x_end"):
+        np.testing.assert_array_equal(a[var].values, b[var].values, err_msg=var)
+    assert (a["kind"].values == b["kind"].values).all()
+    assert json.loads((out / "run.json").read_text())["status"] == "complete"
+
+
+def test_malformed_toml_names_the_file_and_line(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[grid]\nL = 4.0\ndt = = 0.01\n")
+    res = _cli("run", str(bad))
+    assert res.returncode == 2
+    assert "bad.toml" in res.stderr and "not valid TOML" in res.stderr and "line 3" in res.stderr
+
+
+def test_unknown_key_and_bad_value_name_key_file_and_line(tmp_path):
+    path = tmp_path / "typo.toml"
+    path.write_text('[cost.tracking]\nreference = "continuous"\n[law]\ngian = 3.0\n')
+    with pytest.raises(ConfigError, match=r"typo.toml: \[law\] gian \(line 4\): unknown key"):
+        load(path)
+    path.write_text("[cost.tracking]\n[scheduler]\nperiods = 10\nb = -0.1\n")
+    with pytest.raises(
+        ConfigError, match=r"\[scheduler\] b \(line 4\): must be positive; got -0.1"
+    ):
+        load(path)
+    path.write_text('[cost.tracking]\nreference = "sine"\n')
+    with pytest.raises(
+        ConfigError, match=r"\[cost.tracking\] reference \(line 2\): must be one of"
+    ):
+        load(path)
+    path.write_text("[grid]\ndt = 0.003\n[cost.tracking]\n")
+    with pytest.raises(ConfigError, match=r"\[grid\] dt \(line 2\): must divide L"):
+        load(path)
+    path.write_text("[cost.speed]\nweight = 1.0\n")
+    with pytest.raises(ConfigError, match=r"\[cost.speed\] \(line 1\): unknown cost term"):
+        load(path)
+    res = _cli("run", str(tmp_path / "missing.toml"))
+    assert res.returncode == 2 and "no such configuration file" in res.stderr
+
+
+def test_shipped_configs_are_the_documented_defaults():
+    t = load(paper_config_path("tracking"))
+    assert t["law"]["gain"] == 120.0 and t["law"]["eps"] == 1.0 and t["scheduler"]["b"] == 0.05
+    o = load(paper_config_path("optimal"))
+    assert (
+        o["cost"]["via_points"]["weight"] == 100.0
+        and o["law"]["eps"] == 0.1
+        and o["scheduler"]["b"] == 0.02
+    )
+    assert (
+        load(paper_config_path("rest-to-rest"))["cost"]["tracking"]["reference"] == "rest-to-rest"
+    )
+
+
+def test_help_on_every_command():
+    for cmd in ([], ["reproduce"], ["run"], ["resume"], ["plot"]):
+        res = _cli(*cmd, "--help")
+        assert res.returncode == 0 and "usage: philc" in res.stdout
