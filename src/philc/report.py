@@ -34,6 +34,12 @@ def run_metrics(history: History, cfg: dict, setup=None) -> dict:  # noqa: ANN00
         "delta_t_median_last20": float(np.median(dt[-20:])),
         "reached_all": bool(all(r.reached for r in history.records)),
     }
+    nominal = history.nominal
+    rises = [(nominal[k + 1].index, (c[k + 1] - c[k]) / c[k]) for k in range(c.size - 1) if c[k + 1] > c[k]]
+    out["cost_rises"] = len(rises)
+    if rises:
+        out["first_rise_period"], out["first_rise_relative"] = rises[0]
+        out["largest_rise_relative"] = max(r for _, r in rises)
     terms = {t.name: t for t in setup.cost.terms}
     last = history.nominal[-1] if history.nominal else None
     if last is not None and "via_points" in terms:
@@ -98,7 +104,8 @@ def write_report(run_dir: str | Path) -> Path:
     lines += [
         "",
         f"- Final nominal cost: **{m['final_cost']:.4g}** (first trial {m['first_cost']:.4g}).",
-        f"- Nominal cost monotonically non-increasing: **{'yes' if m['monotone'] else 'no'}**.",
+        f"- Nominal cost monotonically non-increasing: **{'yes' if m['monotone'] else 'no'}**."
+        + _rises(m),
         "",
         "## Waiting time Δt(i)",
         "",
@@ -132,6 +139,18 @@ def write_report(run_dir: str | Path) -> Path:
     path = store.path / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _rises(m: dict) -> str:
+    if m["monotone"]:
+        return ""
+    return (
+        f" It rose at {m['cost_rises']} updates, first at period {m['first_rise_period']} "
+        f"(by {m['first_rise_relative']:.2g} relative; largest rise {m['largest_rise_relative']:.2g}): "
+        "the measured gradient no longer gives descent there. Likely causes (NOTES.md; not isolated "
+        "by this run): the probe's nonlinearity and the two trials of a pair starting from different "
+        "points of the b-ball."
+    )
 
 
 def _differences(cfg: dict, m: dict, b: float) -> list[str]:
