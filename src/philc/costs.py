@@ -3,7 +3,8 @@ r"""Cost functionals Γ(u, y) on a time grid, with their L2 gradients.
 Every term gives its value and its gradients :math:`\Gamma_y, \Gamma_u` as Riesz representers for
 the grid's inner product (:func:`philc.signals.inner`), i.e. signals with
 :math:`\frac{d}{ds}\Gamma(u, y + s\,v)|_{s=0} = \langle \Gamma_y, v\rangle` — exactly, on the grid.
-These are the signals the learning law (6) uses.
+These are the signals the learning law (6) uses. Every term is quadratic, so its second
+derivatives are constant operators (``hess_y``, ``hess_u``), used by Gauss–Newton-type laws.
 
 =================  ===============================================  ======================================
 term               value                                             gradient
@@ -50,6 +51,8 @@ class CostTerm(Protocol):
     def value(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> float: ...
     def grad_y(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray: ...
     def grad_u(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray: ...
+    def hess_y(self, v: np.ndarray) -> np.ndarray: ...
+    def hess_u(self, v: np.ndarray) -> np.ndarray: ...
 
 
 def _ref(name: str, value: object) -> np.ndarray:
@@ -104,6 +107,12 @@ class Tracking:
 
     def grad_u(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
         return np.zeros_like(u)
+
+    def hess_y(self, v: np.ndarray) -> np.ndarray:
+        return self.weight * v
+
+    def hess_u(self, v: np.ndarray) -> np.ndarray:
+        return np.zeros_like(v)
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,6 +176,12 @@ class ViaPoints:
     def grad_u(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
         return np.zeros_like(u)
 
+    def hess_y(self, v: np.ndarray) -> np.ndarray:
+        return self.weight * self.window[:, None] ** 2 * v
+
+    def hess_u(self, v: np.ndarray) -> np.ndarray:
+        return np.zeros_like(v)
+
 
 @dataclass(frozen=True, eq=False)
 class TimeSymmetry:
@@ -188,6 +203,12 @@ class TimeSymmetry:
     def grad_u(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
         return np.zeros_like(u)
 
+    def hess_y(self, v: np.ndarray) -> np.ndarray:
+        return 2.0 * self.weight * (v - reverse(v))
+
+    def hess_u(self, v: np.ndarray) -> np.ndarray:
+        return np.zeros_like(v)
+
 
 @dataclass(frozen=True, eq=False)
 class InputEnergy:
@@ -207,6 +228,12 @@ class InputEnergy:
 
     def grad_u(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
         return self.weight * u
+
+    def hess_y(self, v: np.ndarray) -> np.ndarray:
+        return np.zeros_like(v)
+
+    def hess_u(self, v: np.ndarray) -> np.ndarray:
+        return self.weight * v
 
 
 @dataclass(frozen=True)
@@ -247,9 +274,12 @@ class Cost:
             raise InvalidArgumentError("`Cost` needs at least one term; got none")
         names = [getattr(t, "name", None) for t in terms]
         for t in terms:
-            if not all(hasattr(t, a) for a in ("name", "value", "grad_y", "grad_u")):
+            if not all(
+                hasattr(t, a) for a in ("name", "value", "grad_y", "grad_u", "hess_y", "hess_u")
+            ):
                 raise InvalidArgumentError(
-                    f"cost terms must have name, value, grad_y and grad_u; got {type(t).__name__}"
+                    "cost terms must have name, value, grad_y, grad_u, hess_y and hess_u; "
+                    f"got {type(t).__name__}"
                 )
         if len(set(names)) != len(names):
             raise InvalidArgumentError(f"cost term names must be distinct; got {names}")
@@ -275,6 +305,22 @@ class Cost:
         r""":math:`\Gamma_u`, the L2 gradient with respect to the input (direct part only)."""
         ua, ya = self._check(grid, u, y)
         return sum(t.grad_u(grid, ua, ya) for t in self.terms)  # type: ignore[return-value]
+
+    def hess_y(self, v: np.ndarray) -> np.ndarray:
+        r"""The (constant) second derivative in y applied to v: every term is quadratic."""
+        return sum(t.hess_y(np.asarray(v, dtype=float)) for t in self.terms)  # type: ignore[return-value]
+
+    def hess_u(self, v: np.ndarray) -> np.ndarray:
+        r"""The (constant) second derivative in u applied to v."""
+        return sum(t.hess_u(np.asarray(v, dtype=float)) for t in self.terms)  # type: ignore[return-value]
+
+    @property
+    def tracking_reference(self) -> np.ndarray | None:
+        """The reference of the tracking term, if the cost has one."""
+        for t in self.terms:
+            if isinstance(t, Tracking):
+                return np.asarray(t.reference)
+        return None
 
     def __repr__(self) -> str:
         return "Cost(" + ", ".join(f"{t.name}" for t in self.terms) + ")"

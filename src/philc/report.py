@@ -35,7 +35,11 @@ def run_metrics(history: History, cfg: dict, setup=None) -> dict:  # noqa: ANN00
         "reached_all": bool(all(r.reached for r in history.records)),
     }
     nominal = history.nominal
-    rises = [(nominal[k + 1].index, (c[k + 1] - c[k]) / c[k]) for k in range(c.size - 1) if c[k + 1] > c[k]]
+    rises = [
+        (nominal[k + 1].index, (c[k + 1] - c[k]) / c[k])
+        for k in range(c.size - 1)
+        if c[k + 1] > c[k]
+    ]
     out["cost_rises"] = len(rises)
     if rises:
         out["first_rise_period"], out["first_rise_relative"] = rises[0]

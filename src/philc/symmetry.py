@@ -20,14 +20,13 @@ from dataclasses import dataclass
 from typing import Literal
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 from scipy.linalg import solve_banded
 
 from . import _validate as v
+from . import linearize
 from .errors import InvalidArgumentError
 from .signals import TimeGrid, mass_matrix_banded, reverse
-from .simulation import rollout
 from .systems.porthamiltonian import PortHamiltonianSystem
 
 __all__ = [
@@ -203,19 +202,9 @@ def model_adjoint(
         raise InvalidArgumentError(
             f"`input_product` must be 'piecewise-linear' or 'trapezoid'; got {input_product!r}"
         )
-    ua = grid.check("u", u, system.n_inputs)
     wa = grid.check("w", w, system.n_inputs)
-    xa = v.finite_array("x0", x0, (system.n_states,))
-    key = ("vjp", grid.dt)
-    if key not in system._cache:
-
-        def vjp(x0_: jax.Array, u_: jax.Array, ct: jax.Array) -> jax.Array:
-            _, pullback = jax.vjp(lambda uu: rollout(system, grid.dt, x0_, uu)[1], u_)
-            return pullback(ct)[0]
-
-        system._cache[key] = jax.jit(vjp)
     W = grid.weights[:, None]
-    g = np.asarray(system._cache[key](xa, ua, jnp.asarray(W * wa)))
+    g = linearize.vjp(system, grid, x0, u, W * wa)
     if input_product == "trapezoid":
         return g / W
     return solve_banded((1, 1), mass_matrix_banded(grid), g)

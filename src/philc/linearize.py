@@ -1,0 +1,67 @@
+r"""The linearised input–output map of a model, :math:`G = \partial y / \partial u`, matrix-free.
+
+:func:`jvp` gives :math:`G v` and :func:`vjp` gives :math:`G^\top w` (plain Euclidean transpose
+of the discretised map; see :func:`philc.symmetry.model_adjoint` for the adjoint in the grid's
+inner products). Both are JAX transformations of :func:`philc.simulation.rollout`, compiled once
+per (system, dt) and cached on the system. They need the model: they are what the model-based
+baselines and the oracles use, never the paper's law.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _validate as v
+from .signals import TimeGrid
+from .simulation import rollout
+from .systems.porthamiltonian import PortHamiltonianSystem
+
+__all__ = ["jvp", "vjp", "output"]
+
+
+def _prep(system: PortHamiltonianSystem, grid: TimeGrid, x0: object, u: object):  # noqa: ANN202
+    return (v.finite_array("x0", x0, (system.n_states,)), grid.check("u", u, system.n_inputs))
+
+
+def output(system: PortHamiltonianSystem, grid: TimeGrid, x0: object, u: object) -> np.ndarray:
+    r""":math:`y = \Sigma(u)` of the model (no non-finite check; for optimisers)."""
+    xa, ua = _prep(system, grid, x0, u)
+    key = ("y-only", grid.dt)
+    if key not in system._cache:
+        system._cache[key] = jax.jit(lambda x0_, u_: rollout(system, grid.dt, x0_, u_)[1])
+    return np.asarray(system._cache[key](xa, ua))
+
+
+def jvp(
+    system: PortHamiltonianSystem, grid: TimeGrid, x0: object, u: object, du: object
+) -> np.ndarray:
+    r""":math:`G\,\delta u`: the output change of the linearised model along ``du``."""
+    xa, ua = _prep(system, grid, x0, u)
+    da = grid.check("du", du, system.n_inputs)
+    key = ("jvp", grid.dt)
+    if key not in system._cache:
+
+        def fn(x0_: jax.Array, u_: jax.Array, d_: jax.Array) -> jax.Array:
+            return jax.jvp(lambda uu: rollout(system, grid.dt, x0_, uu)[1], (u_,), (d_,))[1]
+
+        system._cache[key] = jax.jit(fn)
+    return np.asarray(system._cache[key](xa, ua, da))
+
+
+def vjp(
+    system: PortHamiltonianSystem, grid: TimeGrid, x0: object, u: object, w: object
+) -> np.ndarray:
+    r""":math:`G^\top w` (Euclidean): the pull-back of the output-space vector ``w``."""
+    xa, ua = _prep(system, grid, x0, u)
+    wa = grid.check("w", w, system.n_inputs)
+    key = ("vjp", grid.dt)
+    if key not in system._cache:
+
+        def fn(x0_: jax.Array, u_: jax.Array, ct: jax.Array) -> jax.Array:
+            _, pullback = jax.vjp(lambda uu: rollout(system, grid.dt, x0_, uu)[1], u_)
+            return pullback(ct)[0]
+
+        system._cache[key] = jax.jit(fn)
+    return np.asarray(system._cache[key](xa, ua, jnp.asarray(wa)))
