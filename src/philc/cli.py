@@ -122,6 +122,15 @@ def main(argv: list[str] | None = None) -> int:
             runner.run_config(cfg, out, periods=args.periods, force=args.force)
             runner.finish(out, gifs=gifs, figures=figures)
             print(f"{out}/report.md")
+        elif args.command == "compare":
+            from .experiments.compare import compare, table
+
+            out = args.out or Path("results") / (
+                f"compare-{args.problem}" + ("-mismatch" if args.mismatch else "")
+            )
+            data = compare(args.problem, periods=args.periods, mismatch=args.mismatch, out=out)
+            print(table(data))
+            print(f"\n{out}/compare.json")
         elif args.command == "resume":
             runner.resume_run(args.run_dir)
             runner.finish(args.run_dir, gifs=gifs, figures=figures)

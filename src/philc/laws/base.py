@@ -106,3 +106,47 @@ class GainSchedule:
 def as_gain(gain: object, n_channels: int) -> GainSchedule:
     """Return ``gain`` as a :class:`GainSchedule` (unchanged if it already is one)."""
     return gain if isinstance(gain, GainSchedule) else GainSchedule(gain, n_channels)
+
+
+class LawBase:
+    """Shared bookkeeping of the built-in laws (private to philc.laws): cost, grid, input.
+
+    Parameters
+    ----------
+    cost : Cost
+    grid : TimeGrid
+    u0 : array_like (N + 1, m)
+        The first nominal input.
+    """
+
+    def __init__(self, cost: object, grid: object, u0: object) -> None:
+        from ..costs import Cost
+        from ..signals import TimeGrid
+
+        if not isinstance(cost, Cost):
+            raise InvalidArgumentError(f"`cost` must be a philc Cost; got {type(cost).__name__}")
+        if not isinstance(grid, TimeGrid):
+            raise InvalidArgumentError(f"`grid` must be a TimeGrid; got {type(grid).__name__}")
+        self.cost = cost
+        self.grid = grid
+        self._u = v.finite_array("u0", u0, (grid.n_nodes, None)).copy()
+        self.n_channels = self._u.shape[1]
+        self._iteration = 0
+
+    @property
+    def u(self) -> np.ndarray:
+        """The current nominal input (a copy)."""
+        return self._u.copy()
+
+    @property
+    def iteration(self) -> int:
+        """Number of completed updates."""
+        return self._iteration
+
+    def _measured(self, trial: object) -> np.ndarray:
+        y = getattr(trial, "y", None)
+        if y is None:
+            raise InvalidArgumentError(
+                f"`trial` must have a `.y` output signal; got {type(trial).__name__}"
+            )
+        return v.finite_array("trial.y", y, self._u.shape)

@@ -24,14 +24,13 @@ import numpy as np
 
 from .. import _validate as v
 from ..costs import Cost
-from ..errors import InvalidArgumentError
 from ..signals import TimeGrid, reverse
-from .base import GainSchedule, Request, as_gain
+from .base import GainSchedule, LawBase, Request, as_gain
 
 __all__ = ["VariationalSymmetryLaw"]
 
 
-class VariationalSymmetryLaw:
+class VariationalSymmetryLaw(LawBase):
     r"""Law (6) with the adjoint measured by a time-reversed probe trial (laws (9), (12)).
 
     Parameters
@@ -46,6 +45,8 @@ class VariationalSymmetryLaw:
         Probe scale :math:`\epsilon > 0`; 1 is the paper's law.
     """
 
+    trials_per_update = 2
+
     def __init__(
         self,
         cost: Cost,
@@ -54,29 +55,11 @@ class VariationalSymmetryLaw:
         gain: float | object | Callable[[int], Any] | GainSchedule,
         eps: float = 1.0,
     ) -> None:
-        if not isinstance(cost, Cost):
-            raise InvalidArgumentError(f"`cost` must be a philc Cost; got {type(cost).__name__}")
-        if not isinstance(grid, TimeGrid):
-            raise InvalidArgumentError(f"`grid` must be a TimeGrid; got {type(grid).__name__}")
-        self.cost = cost
-        self.grid = grid
-        self._u = v.finite_array("u0", u0, (grid.n_nodes, None)).copy()
-        self.n_channels = self._u.shape[1]
+        super().__init__(cost, grid, u0)
         self.gain = as_gain(gain, self.n_channels)
         self.eps = v.positive("eps", eps)
-        self._iteration = 0
         self._y_nominal: np.ndarray | None = None
         self._last_gradient: np.ndarray | None = None
-
-    @property
-    def u(self) -> np.ndarray:
-        """The current nominal input :math:`\\bar u^{(2i)}` (a copy)."""
-        return self._u.copy()
-
-    @property
-    def iteration(self) -> int:
-        """Number of completed updates i."""
-        return self._iteration
 
     @property
     def expects(self) -> str:
@@ -94,14 +77,6 @@ class VariationalSymmetryLaw:
             return Request(self._u.copy(), "nominal")
         gy = self.cost.grad_y(self.grid, self._u, self._y_nominal)
         return Request(self._u + self.eps * reverse(gy), "probe")
-
-    def _measured(self, trial: object) -> np.ndarray:
-        y = getattr(trial, "y", None)
-        if y is None:
-            raise InvalidArgumentError(
-                f"`trial` must have a `.y` output signal; got {type(trial).__name__}"
-            )
-        return v.finite_array("trial.y", y, self._u.shape)
 
     def observe(self, trial: object) -> None:
         """Take the measured trial of the kind :attr:`expects`; update after a probe."""

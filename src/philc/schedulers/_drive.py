@@ -72,7 +72,16 @@ def drive(
             ) from exc
         value = cost.value(grid, trial.u, trial.y)
         law.observe(trial)
-        wait = between()
+        try:
+            wait = between()
+        except SimulationError as exc:
+            history.final_input = law.u
+            raise SimulationError(
+                f"period {index} ({request.kind} trial), in the wait after it: {exc}",
+                time=exc.time,
+                trial=index,
+                history=history,
+            ) from exc
         record = TrialRecord(
             index=index,
             kind=request.kind,

@@ -1,0 +1,275 @@
+"""`philc compare`: every law on the same plant and schedule, against the true optimum.
+
+The laws and their gains are data (:func:`default_laws`); the plant can be given a parameter
+mismatch against the nominal model that the model-based laws use (:func:`parse_mismatch`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..config import Setup, build, load
+from ..costs import Cost
+from ..errors import InvalidArgumentError, SimulationError
+from ..laws import (
+    HuoModelFreeLaw,
+    ModelGradientLaw,
+    NormOptimalLaw,
+    PTypeLaw,
+)
+from ..optimum import solve_optimum
+from ..plants.simulated import SimulatedPlant
+from ..schedulers import History, run_repetitive
+from ..systems.arm import TwoLinkArm
+from .runner import paper_config_path
+
+__all__ = ["LawSpec", "default_laws", "parse_mismatch", "compare", "MISMATCH_PRESET"]
+
+#: The mismatch of ``--mismatch default``: inertia +-20 %, friction x2, KD x0.75 on the plant.
+MISMATCH_PRESET = "b1*1.2,b2*0.8,b3*1.2,friction*2,KD*0.75"
+
+
+@dataclass(frozen=True)
+class LawSpec:
+    """A law of the comparison: its name, how to build it, and what it needs."""
+
+    name: str
+    build: Callable[[Setup, object], object]  # (setup, nominal model) -> law
+    trials_per_update: int
+    model_based: bool
+
+
+def default_laws(problem: str) -> list[LawSpec]:
+    """The laws compared on ``problem`` ("tracking" or "optimal"), with documented gains.
+
+    The paper's law, the model-gradient law and Huo's law use the configuration's K (and its
+    eps as the probe size). P-type uses gamma = 2 on tracking (5 and 20 reach a worse best cost
+    or diverge within 100 trials) and 0.02 on optimal control (0.1 and 0.5 diverge), with and
+    without a 2 Hz zero-phase Q-filter. NOILC uses r = 1e-4 and at most 10 CG iterations per
+    update (each costs one model JVP and one VJP).
+    """
+    gamma = {"tracking": 2.0, "optimal": 0.02}.get(problem, 1.0)
+
+    def paper(s: Setup, _m: object) -> object:
+        return s.law()
+
+    def ptype(cutoff: float | None) -> Callable[[Setup, object], object]:
+        return lambda s, _m: PTypeLaw(s.cost, s.grid, s.grid.zeros(2), gamma, cutoff=cutoff)
+
+    def model_grad(s: Setup, m: object) -> object:
+        return ModelGradientLaw(s.cost, s.grid, s.grid.zeros(2), m, s.config["law"]["gain"])
+
+    def noilc(s: Setup, m: object) -> object:
+        return NormOptimalLaw(s.cost, s.grid, s.grid.zeros(2), m, 1e-4, rtol=1e-6, maxiter=10)
+
+    def huo(s: Setup, _m: object) -> object:
+        law = s.config["law"]
+        return HuoModelFreeLaw(s.cost, s.grid, s.grid.zeros(2), law["gain"], alpha=law["eps"])
+
+    if problem not in ("tracking", "optimal"):
+        raise InvalidArgumentError(f"`problem` must be 'tracking' or 'optimal'; got {problem!r}")
+    return [
+        LawSpec("variational symmetry (paper)", paper, 2, False),
+        LawSpec(f"P-type (gamma {gamma:g})", ptype(None), 1, False),
+        LawSpec("P-type + Q-filter 2 Hz", ptype(2.0), 1, False),
+        LawSpec("Huo model-free", huo, 3, False),
+        LawSpec("model gradient", model_grad, 1, True),
+        LawSpec("norm-optimal (r 1e-4)", noilc, 1, True),
+    ]
+
+
+def parse_mismatch(spec: str | None) -> dict[str, float]:
+    """Parse ``"b1*1.2,friction*2,KD*0.75"`` (factors on arm parameters); "default" is the preset."""
+    if spec is None or spec == "":
+        return {}
+    if spec == "default":
+        spec = MISMATCH_PRESET
+    out: dict[str, float] = {}
+    for item in spec.split(","):
+        key, sep, val = item.partition("*")
+        key = key.strip()
+        if not sep or key not in ("b1", "b2", "b3", "friction", "KP", "KD"):
+            raise InvalidArgumentError(
+                f"`--mismatch` items must be NAME*FACTOR with NAME in b1, b2, b3, friction, KP, KD; got {item!r}"
+            )
+        try:
+            factor = float(val)
+        except ValueError:
+            raise InvalidArgumentError(
+                f"`--mismatch` factor of {key} must be a number; got {val!r}"
+            ) from None
+        if not math.isfinite(factor) or factor <= 0:
+            raise InvalidArgumentError(
+                f"`--mismatch` factor of {key} must be positive; got {factor}"
+            )
+        out[key] = factor
+    return out
+
+
+def _actual_arm(arm: TwoLinkArm, factors: dict[str, float]) -> TwoLinkArm:
+    changes: dict[str, object] = {}
+    for key, f in factors.items():
+        val = getattr(arm, key)
+        changes[key] = tuple(x * f for x in val) if isinstance(val, tuple) else val * f
+    return replace(arm, **changes)
+
+
+def _cost_at(nominal_index: np.ndarray, nominal_cost: np.ndarray, p: int) -> float:
+    sel = nominal_index <= p
+    return float(nominal_cost[sel][-1]) if sel.any() else float("nan")
+
+
+def _first_period(nominal_index: np.ndarray, nominal_cost: np.ndarray, level: float) -> int | None:
+    hit = np.flatnonzero(nominal_cost <= level)
+    return int(nominal_index[hit[0]]) if hit.size else None
+
+
+def _optimum(setup: Setup, arm: TwoLinkArm, cost: Cost) -> tuple[float, str]:
+    try:
+        from ..optimum_casadi import solve_optimum_casadi
+
+        _, _, value = solve_optimum_casadi(arm, setup.grid, cost, setup.x0)
+        return value, "CasADi/IPOPT"
+    except ImportError:  # pragma: no cover
+        opt = solve_optimum(arm.closed_loop(), setup.grid, cost, setup.x0)
+        return opt.cost.total, "L-BFGS"
+
+
+def compare(
+    problem: str,
+    *,
+    periods: int = 200,
+    mismatch: str | None = None,
+    out: str | Path | None = None,
+    laws: list[LawSpec] | None = None,
+    config: dict | None = None,
+) -> dict:
+    """Run every law on the (possibly mismatched) plant; write compare.json/.md/.png into ``out``.
+
+    Returns the content of compare.json.
+    """
+    cfg = config or load(paper_config_path(problem))
+    setup = build(cfg)
+    if setup.arm is None:
+        raise InvalidArgumentError("`compare` needs the two-link arm plant")
+    factors = parse_mismatch(mismatch)
+    actual = _actual_arm(setup.arm, factors)
+    nominal_model = setup.arm.closed_loop()
+    s = cfg["scheduler"]
+    optimum, solver = _optimum(setup, actual, setup.cost)
+    results = []
+    for spec in laws or default_laws(problem):
+        law = spec.build(setup, nominal_model)
+        plant = SimulatedPlant(actual.closed_loop(), setup.grid, setup.x0)
+        error = None
+        try:
+            hist = run_repetitive(plant, law, setup.cost, periods, s["b"], s["max_wait"])
+        except SimulationError as exc:
+            hist = exc.history if isinstance(exc.history, History) else History(setup.grid)
+            error = str(exc)
+        results.append(_summarise(spec, hist, optimum, error))
+    data = {
+        "problem": problem,
+        "periods": periods,
+        "mismatch": factors,
+        "optimum": optimum,
+        "optimum_solver": solver,
+        "laws": results,
+    }
+    if out is not None:
+        _write(Path(out), data)
+    return data
+
+
+def _summarise(spec: LawSpec, hist: History, optimum: float, error: str | None) -> dict:
+    idx = np.array([r.index for r in hist.nominal], dtype=int)
+    nc = hist.nominal_costs
+    row: dict = {
+        "name": spec.name,
+        "trials_per_update": spec.trials_per_update,
+        "model_based": spec.model_based,
+        "error": error,
+        "costs": hist.costs.tolist(),
+        "kinds": hist.kinds,
+        "delta_t": hist.delta_t.tolist(),
+    }
+    row["cost_at"] = (
+        {str(p): _cost_at(idx, nc, p) for p in (10, 50, 100, 200, len(hist))} if nc.size else {}
+    )
+    row["best"] = float(nc.min()) if nc.size else float("nan")
+    row["ratio_to_optimum"] = row["best"] / optimum if optimum > 0 else float("inf")
+    row["periods_to_10x"] = _first_period(idx, nc, 10 * optimum) if nc.size else None
+    row["periods_to_1.01x"] = _first_period(idx, nc, 1.01 * optimum) if nc.size else None
+    return row
+
+
+def _fmt(x: float | None) -> str:
+    if x is None:
+        return "not reached"
+    if isinstance(x, int):
+        return str(x)
+    return "–" if not np.isfinite(x) else f"{x:.3g}"
+
+
+def table(data: dict) -> str:
+    """The comparison as a Markdown table."""
+    n = data["periods"]
+    cols = [p for p in ("10", "50", "100", "200") if int(p) <= n] + (
+        [str(n)] if n not in (10, 50, 100, 200) else []
+    )
+    head = [
+        "law",
+        "trials/update",
+        *[f"cost @ {c}" for c in cols],
+        "best",
+        "best / optimum",
+        "period to 10x opt.",
+        "period to 1.01x opt.",
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for r in data["laws"]:
+        cells = [
+            r["name"] + (" (stopped: diverged)" if r["error"] else ""),
+            str(r["trials_per_update"]),
+            *[_fmt(r["cost_at"].get(c, float("nan"))) for c in cols],
+            _fmt(r["best"]),
+            _fmt(r["ratio_to_optimum"]),
+            _fmt(r["periods_to_10x"]),
+            _fmt(r["periods_to_1.01x"]),
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    lines.append(
+        f"Optimum (true model, {data['optimum_solver']}): {data['optimum']:.6g}. "
+        f"Costs are those of the latest nominal trial at or before the period."
+    )
+    return "\n".join(lines)
+
+
+def _write(out: Path, data: dict) -> None:
+    from ..plotting.figures import new_figure
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "compare.json").write_text(json.dumps(data, indent=1))
+    (out / "compare.md").write_text(table(data) + "\n")
+    fig, ax = new_figure(size=(7.0, 4.5))
+    for r in data["laws"]:
+        kinds = np.array(r["kinds"])
+        idx = np.arange(1, len(kinds) + 1)[kinds == "nominal"]
+        c = np.array(r["costs"])[kinds == "nominal"]
+        ax.semilogy(idx, c, label=r["name"])
+    ax.axhline(max(data["optimum"], 1e-300), color="k", ls=":", label="optimum")
+    title = f"{data['problem']}: cost of the nominal trials"
+    if data["mismatch"]:
+        title += " (plant " + ", ".join(f"{k}x{v:g}" for k, v in data["mismatch"].items()) + ")"
+    ax.set(xlabel="period (trials run)", ylabel=r"cost $\Gamma$", title=title)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3, which="both")
+    for ext in ("png", "pdf"):
+        fig.savefig(out / f"compare.{ext}", dpi=150)

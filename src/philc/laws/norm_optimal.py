@@ -1,0 +1,115 @@
+r"""Norm-optimal ILC (Amann–Owens) on the lifted linearisation of a model.
+
+Each update solves, with :math:`G` the model's linearisation along the current input,
+
+.. math::
+
+    \Delta u = \arg\min_{\Delta u}\; \Gamma\big(u + \Delta u,\; y + G\Delta u\big)
+               + \tfrac{r}{2}\|\Delta u\|^2,
+
+exactly for the quadratic costs of :mod:`philc.costs`:
+:math:`(G^\top W H_y G + W H_u + r W)\,\Delta u = -(G^\top W \Gamma_y + W \Gamma_u)`, W the
+trapezoid weights, :math:`H_y, H_u` the cost's (constant) Hessians. For the tracking cost this
+is Amann–Owens NOILC with error weight 1 and input-change weight r:
+:math:`u^{(k+1)} = u^{(k)} + (G^* G + r)^{-1} G^* e^{(k)}`. The system is solved matrix-free by
+conjugate gradients on JAX JVP/VJP products (no N-by-N matrix is formed). One trial per update.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse.linalg import LinearOperator, cg
+
+from .. import _validate as v
+from .. import linearize
+from ..costs import Cost
+from ..errors import InvalidArgumentError
+from ..signals import TimeGrid
+from ..systems.porthamiltonian import PortHamiltonianSystem
+from .base import LawBase, Request
+from .model_gradient import initial_state
+
+__all__ = ["NormOptimalLaw"]
+
+
+class NormOptimalLaw(LawBase):
+    """Norm-optimal ILC with a model (nominal trials only).
+
+    Parameters
+    ----------
+    cost, grid, u0
+        As for every law.
+    model : PortHamiltonianSystem
+        The model whose linearisation is used (it need not be the plant).
+    input_weight : float
+        r > 0, the weight of the input change :math:`\\tfrac r2\\|\\Delta u\\|^2`.
+    x0 : array_like (n,), optional
+        The model's initial state when the trial does not report one.
+    rtol : float
+        Relative tolerance of the CG solve.
+    maxiter : int
+        CG iterations at most (each costs one JVP and one VJP of the model).
+    """
+
+    trials_per_update = 1
+
+    def __init__(
+        self,
+        cost: Cost,
+        grid: TimeGrid,
+        u0: object,
+        model: PortHamiltonianSystem,
+        input_weight: float,
+        x0: object | None = None,
+        rtol: float = 1e-8,
+        maxiter: int = 200,
+    ) -> None:
+        super().__init__(cost, grid, u0)
+        if not isinstance(model, PortHamiltonianSystem):
+            raise InvalidArgumentError(
+                f"`model` must be a PortHamiltonianSystem; got {type(model).__name__}"
+            )
+        self.model = model
+        self.r = v.positive("input_weight", input_weight)
+        self.x0 = (
+            np.zeros(model.n_states) if x0 is None else v.finite_array("x0", x0, (model.n_states,))
+        )
+        self.rtol = v.positive("rtol", rtol)
+        self.maxiter = v.positive_int("maxiter", maxiter)
+        self.last_cg_iterations = 0
+
+    def next_input(self) -> Request:
+        return Request(self._u.copy(), "nominal")
+
+    def step(self, trial: object) -> np.ndarray:
+        """The update :math:`\\Delta u` for a measured nominal trial."""
+        y = self._measured(trial)
+        x0 = initial_state(trial, self.model, self.x0)
+        g, u, shape = self.grid, self._u, self._u.shape
+        W = g.weights[:, None]
+        c = self.cost
+
+        def matvec(flat: np.ndarray) -> np.ndarray:
+            du = flat.reshape(shape)
+            gdu = linearize.jvp(self.model, g, x0, u, du)
+            out = linearize.vjp(self.model, g, x0, u, W * c.hess_y(gdu)) + W * (
+                c.hess_u(du) + self.r * du
+            )
+            return out.ravel()
+
+        rhs = -(linearize.vjp(self.model, g, x0, u, W * c.grad_y(g, u, y)) + W * c.grad_u(g, u, y))
+        count = [0]
+
+        def counter(_: np.ndarray) -> None:
+            count[0] += 1
+
+        op = LinearOperator((u.size, u.size), matvec=matvec, dtype=np.float64)
+        sol, _info = cg(
+            op, rhs.ravel(), rtol=self.rtol, atol=0.0, maxiter=self.maxiter, callback=counter
+        )
+        self.last_cg_iterations = count[0]
+        return sol.reshape(shape)
+
+    def observe(self, trial: object) -> None:
+        self._u = self._u + self.step(trial)
+        self._iteration += 1
