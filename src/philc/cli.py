@@ -78,6 +78,29 @@ def _parser() -> argparse.ArgumentParser:
     )
     res.add_argument("run_dir", type=Path)
 
+    cp = sub.add_parser(
+        "compare",
+        help="every law against the optimum on one problem",
+        description=(
+            "Run the paper's law and the baselines (P-type, Huo model-free, model gradient, "
+            "norm-optimal) on the same plant and schedule; write compare.md, compare.json and "
+            "compare.png/pdf."
+        ),
+    )
+    cp.add_argument("problem", nargs="?", default="tracking", choices=("tracking", "optimal"))
+    cp.add_argument(
+        "--periods", type=_periods, default=200, help="periods (trials) per law (default 200)"
+    )
+    cp.add_argument(
+        "--mismatch",
+        metavar="SPEC",
+        help="run on a plant whose parameters differ from the nominal model, e.g. "
+        "'b1*1.2,b2*0.8,b3*1.2,friction*2,KD*0.75' ('default' is exactly that)",
+    )
+    cp.add_argument(
+        "--out", type=Path, help="output directory (default: results/compare-<problem>[-mismatch])"
+    )
+
     pl = sub.add_parser(
         "plot",
         help="(re)draw the figures and report of a stored run",

@@ -131,14 +131,22 @@ def _first_period(nominal_index: np.ndarray, nominal_cost: np.ndarray, level: fl
 
 
 def _optimum(setup: Setup, arm: TwoLinkArm, cost: Cost) -> tuple[float, str]:
+    """The optimum with the true (actual) arm: IPOPT, warm-started for tracking from inverse
+    dynamics of the reference; L-BFGS if CasADi is missing or IPOPT fails."""
+    u0 = None
+    ref = cost.tracking_reference
+    if ref is not None:
+        g = setup.grid
+        qd = np.gradient(ref, g.dt, axis=0, edge_order=2)
+        u0 = arm.inverse_dynamics(ref, qd, np.gradient(qd, g.dt, axis=0, edge_order=2))
     try:
         from ..optimum_casadi import solve_optimum_casadi
 
-        _, _, value = solve_optimum_casadi(arm, setup.grid, cost, setup.x0)
+        _, _, value = solve_optimum_casadi(arm, setup.grid, cost, setup.x0, u0)
         return value, "CasADi/IPOPT"
-    except ImportError:  # pragma: no cover
-        opt = solve_optimum(arm.closed_loop(), setup.grid, cost, setup.x0)
-        return opt.cost.total, "L-BFGS"
+    except (ImportError, RuntimeError) as exc:
+        opt = solve_optimum(arm.closed_loop(), setup.grid, cost, setup.x0, u0, cost_target=1e-12)
+        return opt.cost.total, f"L-BFGS ({type(exc).__name__} from IPOPT)"
 
 
 def compare(

@@ -1,0 +1,49 @@
+import json
+
+import numpy as np
+import pytest
+
+import philc
+from philc.config import resolve
+from philc.errors import InvalidArgumentError
+from philc.experiments import tracking_problem
+from philc.experiments.compare import compare, default_laws, parse_mismatch
+from philc.laws import PTypeLaw
+
+
+def _coarse_tracking():
+    return resolve({"name": "t", "grid": {"dt": 0.01}, "cost": {"tracking": {"reference": "continuous"}},
+                    "scheduler": {"periods": 6}})
+
+
+def test_compare_writes_table_plot_and_json(tmp_path):
+    data = compare("tracking", periods=6, mismatch="default", out=tmp_path, config=_coarse_tracking())
+    for name in ("compare.json", "compare.md", "compare.png", "compare.pdf"):
+        assert (tmp_path / name).stat().st_size > 0
+    js = json.loads((tmp_path / "compare.json").read_text())
+    assert js["optimum"] == data["optimum"] and js["optimum"] < 1e-6
+    assert js["mismatch"] == {"b1": 1.2, "b2": 0.8, "b3": 1.2, "friction": 2.0, "KD": 0.75}
+    names = [law["name"] for law in js["laws"]]
+    assert names == [spec.name for spec in default_laws("tracking")]
+    for law in js["laws"]:
+        assert len(law["costs"]) == 6 and law["trials_per_update"] in (1, 2, 3)
+    paper = js["laws"][0]
+    assert paper["kinds"] == ["nominal", "probe"] * 3
+    assert "| law | trials/update |" in (tmp_path / "compare.md").read_text()
+
+
+def test_mismatch_spec_is_checked():
+    assert parse_mismatch("b1*1.1,KD*2") == {"b1": 1.1, "KD": 2.0}
+    with pytest.raises(InvalidArgumentError, match="NAME\\*FACTOR"):
+        parse_mismatch("mass*2")
+    with pytest.raises(InvalidArgumentError, match="must be positive"):
+        parse_mismatch("b1*-1")
+
+
+def test_paper_law_beats_ptype_by_100x_on_tracking():
+    """200 periods each on the paper's tracking problem (repetitive scheme, b = 0.05)."""
+    p = tracking_problem()
+    paper = p.run(200).final_cost
+    h = philc.run_repetitive(p.plant(), PTypeLaw(p.cost, p.grid, p.grid.zeros(2), 2.0), p.cost, 200, p.b)
+    best_ptype = float(np.min(h.nominal_costs))
+    assert paper * 100 <= best_ptype, (paper, best_ptype)  # measured 3.06e-5 against 0.030
