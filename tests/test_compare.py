@@ -47,3 +47,17 @@ def test_paper_law_beats_ptype_by_100x_on_tracking():
     h = philc.run_repetitive(p.plant(), PTypeLaw(p.cost, p.grid, p.grid.zeros(2), 2.0), p.cost, 200, p.b)
     best_ptype = float(np.min(h.nominal_costs))
     assert paper * 100 <= best_ptype, (paper, best_ptype)  # measured 3.06e-5 against 0.030
+
+
+def test_compare_cli_runs(tmp_path, monkeypatch):
+    """The CLI end to end, on the coarse grid and with one law to keep it short."""
+    from philc.cli import main
+    from philc.experiments import compare as cmp
+
+    only_ptype = [s for s in cmp.default_laws("tracking") if s.name.startswith("P-type (")]
+    monkeypatch.setattr(cmp, "default_laws", lambda problem: only_ptype)
+    monkeypatch.setattr(cmp, "load", lambda path: _coarse_tracking())
+    assert main(["compare", "tracking", "--periods", "3", "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "compare.json").read_text())
+    assert [law["name"] for law in data["laws"]] == ["P-type (gamma 2)"]
+    assert len(data["laws"][0]["costs"]) == 3

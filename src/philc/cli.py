@@ -123,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     from .experiments import runner  # imported here so that --help stays fast
 
-    gifs = not args.no_gifs
+    gifs = not getattr(args, "no_gifs", False)
     figures = not getattr(args, "no_figures", False)
     try:
         if args.command == "reproduce":

@@ -110,6 +110,12 @@ class History:
         c = self.nominal_costs
         return float(c[-1]) if c.size else float("nan")
 
+    def plot(self, title: str = "learning run"):  # noqa: ANN201
+        """Cost against period (log) and the waits, as one matplotlib Figure."""
+        from ..plotting.figures import plot_cost
+
+        return plot_cost(self, title)
+
     @property
     def monotone(self) -> bool:
         """Whether the nominal cost never increased from one update to the next."""
