@@ -31,6 +31,22 @@ def initial_state(trial: object, model: PortHamiltonianSystem, default: np.ndarr
     return default
 
 
+def check_model(
+    model: object, n_channels: int, x0: object | None
+) -> tuple[PortHamiltonianSystem, np.ndarray]:
+    """Validate a law's model against the input's channels; return it and its initial state."""
+    if not isinstance(model, PortHamiltonianSystem):
+        raise InvalidArgumentError(
+            f"`model` must be a PortHamiltonianSystem; got {type(model).__name__}"
+        )
+    if model.n_inputs != n_channels:
+        raise InvalidArgumentError(
+            f"`model` has {model.n_inputs} inputs but `u0` has {n_channels} channels"
+        )
+    start = np.zeros(model.n_states) if x0 is None else v.finite_array("x0", x0, (model.n_states,))
+    return model, start
+
+
 class ModelGradientLaw(LawBase):
     """Gradient ILC with a model adjoint (nominal trials only).
 
@@ -57,19 +73,8 @@ class ModelGradientLaw(LawBase):
         x0: object | None = None,
     ) -> None:
         super().__init__(cost, grid, u0)
-        if not isinstance(model, PortHamiltonianSystem):
-            raise InvalidArgumentError(
-                f"`model` must be a PortHamiltonianSystem; got {type(model).__name__}"
-            )
-        if model.n_inputs != self.n_channels:
-            raise InvalidArgumentError(
-                f"`model` has {model.n_inputs} inputs but `u0` has {self.n_channels} channels"
-            )
-        self.model = model
+        self.model, self.x0 = check_model(model, self.n_channels, x0)
         self.gain = as_gain(gain, self.n_channels)
-        self.x0 = (
-            np.zeros(model.n_states) if x0 is None else v.finite_array("x0", x0, (model.n_states,))
-        )
 
     def next_input(self) -> Request:
         return Request(self._u.copy(), "nominal")

@@ -23,11 +23,10 @@ from scipy.sparse.linalg import LinearOperator, cg
 from .. import _validate as v
 from .. import linearize
 from ..costs import Cost
-from ..errors import InvalidArgumentError
 from ..signals import TimeGrid
 from ..systems.porthamiltonian import PortHamiltonianSystem
 from .base import LawBase, Request
-from .model_gradient import initial_state
+from .model_gradient import check_model, initial_state
 
 __all__ = ["NormOptimalLaw"]
 
@@ -65,15 +64,8 @@ class NormOptimalLaw(LawBase):
         maxiter: int = 200,
     ) -> None:
         super().__init__(cost, grid, u0)
-        if not isinstance(model, PortHamiltonianSystem):
-            raise InvalidArgumentError(
-                f"`model` must be a PortHamiltonianSystem; got {type(model).__name__}"
-            )
-        self.model = model
+        self.model, self.x0 = check_model(model, self.n_channels, x0)
         self.r = v.positive("input_weight", input_weight)
-        self.x0 = (
-            np.zeros(model.n_states) if x0 is None else v.finite_array("x0", x0, (model.n_states,))
-        )
         self.rtol = v.positive("rtol", rtol)
         self.maxiter = v.positive_int("maxiter", maxiter)
         self.last_cg_iterations = 0
