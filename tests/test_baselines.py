@@ -6,7 +6,13 @@ import pytest
 import philc
 from philc import Cost, InputEnergy, Tracking
 from philc.errors import DivergenceError, InvalidArgumentError
-from philc.laws import HuoModelFreeLaw, ModelGradientLaw, NormOptimalLaw, PTypeLaw, VariationalSymmetryLaw
+from philc.laws import (
+    HuoModelFreeLaw,
+    ModelGradientLaw,
+    NormOptimalLaw,
+    PTypeLaw,
+    VariationalSymmetryLaw,
+)
 
 J0 = np.zeros((1, 1))
 

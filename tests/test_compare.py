@@ -12,12 +12,20 @@ from philc.laws import PTypeLaw
 
 
 def _coarse_tracking():
-    return resolve({"name": "t", "grid": {"dt": 0.01}, "cost": {"tracking": {"reference": "continuous"}},
-                    "scheduler": {"periods": 6}})
+    return resolve(
+        {
+            "name": "t",
+            "grid": {"dt": 0.01},
+            "cost": {"tracking": {"reference": "continuous"}},
+            "scheduler": {"periods": 6},
+        }
+    )
 
 
 def test_compare_writes_table_plot_and_json(tmp_path):
-    data = compare("tracking", periods=6, mismatch="default", out=tmp_path, config=_coarse_tracking())
+    data = compare(
+        "tracking", periods=6, mismatch="default", out=tmp_path, config=_coarse_tracking()
+    )
     for name in ("compare.json", "compare.md", "compare.png", "compare.pdf"):
         assert (tmp_path / name).stat().st_size > 0
     js = json.loads((tmp_path / "compare.json").read_text())
@@ -44,7 +52,9 @@ def test_paper_law_beats_ptype_by_100x_on_tracking():
     """200 periods each on the paper's tracking problem (repetitive scheme, b = 0.05)."""
     p = tracking_problem()
     paper = p.run(200).final_cost
-    h = philc.run_repetitive(p.plant(), PTypeLaw(p.cost, p.grid, p.grid.zeros(2), 2.0), p.cost, 200, p.b)
+    h = philc.run_repetitive(
+        p.plant(), PTypeLaw(p.cost, p.grid, p.grid.zeros(2), 2.0), p.cost, 200, p.b
+    )
     best_ptype = float(np.min(h.nominal_costs))
     assert paper * 100 <= best_ptype, (paper, best_ptype)  # measured 3.06e-5 against 0.030
 

@@ -34,8 +34,17 @@ from .systems import (  # noqa: E402
 
 __version__ = "0.1.0"
 
-_LAZY = ("config", "store", "report", "plotting", "optimum", "optimum_casadi", "linearize", "laws",
-         "experiments")
+_LAZY = (
+    "config",
+    "store",
+    "report",
+    "plotting",
+    "optimum",
+    "optimum_casadi",
+    "linearize",
+    "laws",
+    "experiments",
+)
 
 
 def __getattr__(name: str):  # noqa: ANN202 - PEP 562: heavier submodules load on first use
@@ -44,6 +53,7 @@ def __getattr__(name: str):  # noqa: ANN202 - PEP 562: heavier submodules load o
 
         return importlib.import_module(f"{__name__}.{name}")
     raise AttributeError(f"module 'philc' has no attribute {name!r}")
+
 
 __all__ = [
     "errors",

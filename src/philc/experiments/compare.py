@@ -217,12 +217,12 @@ def _summarise(spec: LawSpec, hist: History, optimum: float, error: str | None) 
     return row
 
 
-def _fmt(x: float | None) -> str:
+def _fmt(x: float | None, digits: int = 3) -> str:
     if x is None:
         return "not reached"
     if isinstance(x, int):
         return str(x)
-    return "–" if not np.isfinite(x) else f"{x:.3g}"
+    return "–" if not np.isfinite(x) else f"{x:.{digits}g}"
 
 
 def table(data: dict) -> str:
@@ -247,7 +247,7 @@ def table(data: dict) -> str:
             str(r["trials_per_update"]),
             *[_fmt(r["cost_at"].get(c, float("nan"))) for c in cols],
             _fmt(r["best"]),
-            _fmt(r["ratio_to_optimum"]),
+            _fmt(r["ratio_to_optimum"], 4),
             _fmt(r["periods_to_10x"]),
             _fmt(r["periods_to_1.01x"]),
         ]
@@ -255,7 +255,9 @@ def table(data: dict) -> str:
     lines.append("")
     lines.append(
         f"Optimum (true model, {data['optimum_solver']}): {data['optimum']:.6g}. "
-        f"Costs are those of the latest nominal trial at or before the period."
+        "Costs are those of the latest nominal trial at or before the period. The optimum "
+        "starts at x0; in the repetitive scheme each trial starts inside the b-ball, so a law's "
+        "cost can end slightly below it."
     )
     return "\n".join(lines)
 
