@@ -117,9 +117,13 @@ class LawBase:
     grid : TimeGrid
     u0 : array_like (N + 1, m)
         The first nominal input.
+    bounds : (lower, upper), optional
+        Box limits on the input, each a scalar or one value per channel; every updated
+        nominal input is projected onto the box (a projected-gradient step). Probe inputs
+        are not projected, so that the measured gradient stays unbiased.
     """
 
-    def __init__(self, cost: object, grid: object, u0: object) -> None:
+    def __init__(self, cost: object, grid: object, u0: object, bounds: tuple | None = None) -> None:
         from ..costs import Cost
         from ..signals import TimeGrid
 
@@ -132,6 +136,24 @@ class LawBase:
         self._u = v.finite_array("u0", u0, (grid.n_nodes, None)).copy()
         self.n_channels = self._u.shape[1]
         self._iteration = 0
+        self.bounds = None
+        if bounds is not None:
+            try:
+                lo, hi = bounds
+            except (TypeError, ValueError):
+                raise InvalidArgumentError(f"`bounds` must be a pair (lower, upper); got {bounds!r}") from None
+            lo = np.broadcast_to(np.asarray(lo, dtype=float), (self.n_channels,)).copy()
+            hi = np.broadcast_to(np.asarray(hi, dtype=float), (self.n_channels,)).copy()
+            if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
+                raise InvalidArgumentError(f"`bounds` must have lower <= upper; got {lo.tolist()}, {hi.tolist()}")
+            self.bounds = (lo, hi)
+            self._u = self._project(self._u)
+
+    def _project(self, u: np.ndarray) -> np.ndarray:
+        """Project onto the input box (identity without bounds)."""
+        if self.bounds is None:
+            return u
+        return np.clip(u, self.bounds[0], self.bounds[1])
 
     @property
     def u(self) -> np.ndarray:

@@ -43,6 +43,11 @@ class VariationalSymmetryLaw(LawBase):
         The learning gain K(i) >= 0.
     eps : float
         Probe scale :math:`\epsilon > 0`; 1 is the paper's law.
+    repeats : int
+        Run the nominal and the probe trial ``repeats`` times each and average the measured
+        outputs (against measurement noise); 1 is the paper's law.
+    bounds : (lower, upper), optional
+        Box limits on the nominal input (see :class:`~philc.laws.base.LawBase`).
     """
 
     trials_per_update = 2
@@ -54,8 +59,14 @@ class VariationalSymmetryLaw(LawBase):
         u0: object,
         gain: float | object | Callable[[int], Any] | GainSchedule,
         eps: float = 1.0,
+        *,
+        repeats: int = 1,
+        bounds: tuple | None = None,
     ) -> None:
-        super().__init__(cost, grid, u0)
+        super().__init__(cost, grid, u0, bounds)
+        self.repeats = v.positive_int("repeats", repeats)
+        self.trials_per_update = 2 * self.repeats
+        self._pending: list[np.ndarray] = []
         self.gain = as_gain(gain, self.n_channels)
         self.eps = v.positive("eps", eps)
         self._y_nominal: np.ndarray | None = None
@@ -79,16 +90,19 @@ class VariationalSymmetryLaw(LawBase):
         return Request(self._u + self.eps * reverse(gy), "probe")
 
     def observe(self, trial: object) -> None:
-        """Take the measured trial of the kind :attr:`expects`; update after a probe."""
-        y = self._measured(trial)
-        if self._y_nominal is None:
-            self._y_nominal = y.copy()
+        """Take the measured trial of the kind :attr:`expects`; update after the probes."""
+        self._pending.append(self._measured(trial))
+        if len(self._pending) < self.repeats:
             return
-        grad = (
-            self.cost.grad_u(self.grid, self._u, self._y_nominal)
-            + reverse(y - self._y_nominal) / self.eps
-        )
-        self._u = self._u - self.gain(self._iteration) * grad
+        y = np.mean(self._pending, axis=0)
+        self._pending = []
+        if self._y_nominal is None:
+            self._y_nominal = y
+            return
+        grad = self.cost.grad_u(self.grid, self._u, self._y_nominal) + reverse(
+            y - self._y_nominal
+        ) / self.eps
+        self._u = self._project(self._u - self.gain(self._iteration) * grad)
         self._last_gradient = grad
         self._y_nominal = None
         self._iteration += 1

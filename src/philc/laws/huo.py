@@ -45,8 +45,10 @@ class HuoModelFreeLaw(LawBase):
         u0: object,
         gain: object | GainSchedule,
         alpha: float = 1.0,
+        *,
+        bounds: tuple | None = None,
     ) -> None:
-        super().__init__(cost, grid, u0)
+        super().__init__(cost, grid, u0, bounds)
         self.gain = as_gain(gain, self.n_channels)
         self.alpha = v.positive("alpha", alpha)
         self._stage = 0
@@ -74,6 +76,6 @@ class HuoModelFreeLaw(LawBase):
             self._y2, self._stage = y.copy(), 2
             return
         grad = self.cost.grad_u(self.grid, self._u, self._y1) + reverse(y - self._y2) / self.alpha
-        self._u = self._u - self.gain(self._iteration) * grad
+        self._u = self._project(self._u - self.gain(self._iteration) * grad)
         self._iteration += 1
         self._stage = 0

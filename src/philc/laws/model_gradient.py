@@ -71,8 +71,10 @@ class ModelGradientLaw(LawBase):
         model: PortHamiltonianSystem,
         gain: object | GainSchedule,
         x0: object | None = None,
+        *,
+        bounds: tuple | None = None,
     ) -> None:
-        super().__init__(cost, grid, u0)
+        super().__init__(cost, grid, u0, bounds)
         self.model, self.x0 = check_model(model, self.n_channels, x0)
         self.gain = as_gain(gain, self.n_channels)
 
@@ -89,5 +91,5 @@ class ModelGradientLaw(LawBase):
         )
 
     def observe(self, trial: object) -> None:
-        self._u = self._u - self.gain(self._iteration) * self.gradient(trial)
+        self._u = self._project(self._u - self.gain(self._iteration) * self.gradient(trial))
         self._iteration += 1

@@ -62,8 +62,10 @@ class NormOptimalLaw(LawBase):
         x0: object | None = None,
         rtol: float = 1e-8,
         maxiter: int = 200,
+        *,
+        bounds: tuple | None = None,
     ) -> None:
-        super().__init__(cost, grid, u0)
+        super().__init__(cost, grid, u0, bounds)
         self.model, self.x0 = check_model(model, self.n_channels, x0)
         self.r = v.positive("input_weight", input_weight)
         self.rtol = v.positive("rtol", rtol)
@@ -103,5 +105,5 @@ class NormOptimalLaw(LawBase):
         return sol.reshape(shape)
 
     def observe(self, trial: object) -> None:
-        self._u = self._u + self.step(trial)
+        self._u = self._project(self._u + self.step(trial))
         self._iteration += 1

@@ -47,8 +47,10 @@ class PTypeLaw(LawBase):
         gain: object | GainSchedule,
         cutoff: float | None = None,
         order: int = 2,
+        *,
+        bounds: tuple | None = None,
     ) -> None:
-        super().__init__(cost, grid, u0)
+        super().__init__(cost, grid, u0, bounds)
         self.gain = as_gain(gain, self.n_channels)
         self._filter = None
         if cutoff is not None:
@@ -74,5 +76,5 @@ class PTypeLaw(LawBase):
     def observe(self, trial: object) -> None:
         y = self._measured(trial)
         step = self.cost.grad_y(self.grid, self._u, y) + self.cost.grad_u(self.grid, self._u, y)
-        self._u = self._q(self._u - self.gain(self._iteration) * step)
+        self._u = self._project(self._q(self._u - self.gain(self._iteration) * step))
         self._iteration += 1

@@ -1,6 +1,26 @@
 """Plants: the protocol and its implementations."""
 
 from .base import Plant, RestResult, Trial
+from .callback import CallbackPlant
+from .noise import NoisyPlant
 from .simulated import SimulatedPlant
 
-__all__ = ["Plant", "Trial", "RestResult", "SimulatedPlant"]
+
+def __getattr__(name: str):  # noqa: ANN202 - MuJoCo is optional: import it on first use
+    if name in ("MujocoPlant", "paper_arm_mjcf"):
+        from . import mujoco_plant
+
+        return getattr(mujoco_plant, name)
+    raise AttributeError(f"module 'philc.plants' has no attribute {name!r}")
+
+
+__all__ = [
+    "Plant",
+    "Trial",
+    "RestResult",
+    "SimulatedPlant",
+    "CallbackPlant",
+    "NoisyPlant",
+    "MujocoPlant",
+    "paper_arm_mjcf",
+]

@@ -33,6 +33,9 @@ class Trial:
         The measured output.
     x : ndarray (N + 1, n) or None
         The state, where observable.
+    saturated : ndarray (m,) of int or None
+        Samples (physics steps) at which each input channel hit its actuator limit, where the
+        plant has limits.
     """
 
     t0: float
@@ -40,6 +43,7 @@ class Trial:
     u: np.ndarray
     y: np.ndarray
     x: np.ndarray | None = None
+    saturated: np.ndarray | None = None
 
     @property
     def x_end(self) -> np.ndarray | None:
