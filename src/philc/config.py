@@ -48,6 +48,10 @@ PLANT_DEFAULTS: dict[str, dict[str, Any]] = {
     "two-link-arm": {"b1": 2.292, "b2": 0.600, "b3": 0.750, "friction": [0.5, 0.5]},
     # a chain of masses: wall -k1- m1 -k2- m2 ..., each damped to ground; one mass = single msd
     "mass-spring-damper": {"masses": [1.0], "stiffnesses": [1.0], "dampings": [0.1]},
+    # an MJCF model run by MuJoCo; file = "paper-arm" is the shipped MJCF of the paper's arm,
+    # another path is relative to the configuration file; substeps = 0 keeps the model's timestep
+    "mujoco": {"file": "paper-arm", "actuators": ["tau1", "tau2"], "joints": ["theta1", "theta2"],
+               "substeps": 0, "state": "qp"},
 }
 
 COST_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -147,7 +151,7 @@ def resolve(raw: dict[str, Any], source: str = "<config>", text: str | None = No
         if not isinstance(given, dict):
             raise ctx.error("cost", term, "must be a table")
         cfg["cost"][term] = _merge(ctx, f"cost.{term}", given, COST_DEFAULTS[term])
-    _check_values(ctx, cfg)
+    _check_values(ctx, cfg, text)
     return cfg
 
 
@@ -179,7 +183,7 @@ def _vector(
     return out
 
 
-def _check_values(ctx: _Ctx, cfg: dict) -> None:
+def _check_values(ctx: _Ctx, cfg: dict, text: str | None = None) -> None:
     p = cfg["plant"]
     if p["model"] == "two-link-arm":
         for k in ("b1", "b2"):
@@ -187,6 +191,26 @@ def _check_values(ctx: _Ctx, cfg: dict) -> None:
         _number(ctx, "plant", "b3", p["b3"])
         _vector(ctx, "plant", "friction", p["friction"], 2, nonnegative=True)
         n_dof = 2
+    elif p["model"] == "mujoco":
+        for k in ("actuators", "joints"):
+            if not isinstance(p[k], list) or not p[k] or not all(isinstance(x, (str, int)) for x in p[k]):
+                raise ctx.error("plant", k, f"must be a non-empty list of names or indices; got {p[k]!r}")
+        n_dof = len(p["joints"])
+        if len(p["actuators"]) != n_dof:
+            raise ctx.error("plant", "actuators", f"must name one actuator per joint ({n_dof})")
+        if isinstance(p["substeps"], bool) or not isinstance(p["substeps"], int) or p["substeps"] < 0:
+            raise ctx.error("plant", "substeps", f"must be a whole number >= 0; got {p['substeps']!r}")
+        if p["state"] not in ("qp", "qv"):
+            raise ctx.error("plant", "state", f"must be 'qp' or 'qv'; got {p['state']!r}")
+        if not isinstance(p["file"], str):
+            raise ctx.error("plant", "file", f"must be a path or 'paper-arm'; got {p['file']!r}")
+        if p["file"] != "paper-arm" and text is not None:
+            path = Path(p["file"])
+            if not path.is_absolute() and ctx.source and ctx.source != "<config>":
+                path = Path(ctx.source).parent / path
+            if not path.is_file():
+                raise ctx.error("plant", "file", f"no such MJCF file: {path}")
+            p["file"] = str(path.resolve())
     else:
         n_dof = len(_vector(ctx, "plant", "masses", p["masses"]))
         for k in ("stiffnesses", "dampings"):
@@ -270,15 +294,28 @@ class Setup:
     """What a resolved configuration builds: everything a scheduler needs."""
 
     config: dict
-    system: PortHamiltonianSystem
+    system: PortHamiltonianSystem | None
     grid: TimeGrid
     cost: Cost
     x0: np.ndarray
     arm: TwoLinkArm | None
 
-    def plant(self) -> SimulatedPlant:
-        """A fresh simulated plant at x0."""
+    def plant(self):  # noqa: ANN201 - a SimulatedPlant or a MujocoPlant
+        """A fresh plant at x0: simulated from the system, or the MuJoCo model."""
+        p = self.config["plant"]
+        if p["model"] == "mujoco":
+            from .plants.mujoco_plant import MujocoPlant, paper_arm_mjcf
+
+            fb = self.config["feedback"]
+            path = paper_arm_mjcf() if p["file"] == "paper-arm" else p["file"]
+            return MujocoPlant(path, self.grid, p["actuators"], p["joints"], fb["KP"], fb["KD"],
+                               substeps=p["substeps"] or None, state=p["state"], x0=self.x0)
         return SimulatedPlant(self.system, self.grid, self.x0)
+
+    @property
+    def cost_channels(self) -> int:
+        """Number of input channels m."""
+        return self.x0.size // 2
 
     def law(self) -> VariationalSymmetryLaw:
         """A fresh law from u = 0."""
@@ -286,7 +323,7 @@ class Setup:
         gain = np.asarray(law["gain"], dtype=float)
         decay = float(law["gain_decay"])
         sched = gain if decay == 0.0 else (lambda i: gain / (1.0 + i) ** decay)
-        m = self.system.n_inputs
+        m = self.cost_channels
         return VariationalSymmetryLaw(
             self.cost, self.grid, self.grid.zeros(m), GainSchedule(sched, m), float(law["eps"])
         )
@@ -311,11 +348,13 @@ def build(cfg: dict) -> Setup:
             p["b1"], p["b2"], p["b3"], tuple(p["friction"]), tuple(fb["KP"]), tuple(fb["KD"])
         )
         system = arm.closed_loop()
+    elif p["model"] == "mujoco":
+        system = None
     else:
         open_ = mass_spring_damper_chain(p["masses"], p["stiffnesses"], p["dampings"])
         system = pd_feedback(open_, fb["KP"], fb["KD"])
     grid = TimeGrid(cfg["grid"]["L"], cfg["grid"]["dt"])
-    m = system.n_inputs
+    m = len(p["joints"]) if system is None else system.n_inputs
     terms = []
     for name, t in cfg["cost"].items():
         if name == "tracking":
@@ -328,5 +367,5 @@ def build(cfg: dict) -> Setup:
             terms.append(TimeSymmetry(t["weight"]))
         else:
             terms.append(InputEnergy(t["weight"]))
-    x0 = np.zeros(system.n_states) if p["x0"] is None else np.asarray(p["x0"], dtype=float)
+    x0 = np.zeros(2 * m) if p["x0"] is None else np.asarray(p["x0"], dtype=float)
     return Setup(cfg, system, grid, Cost(*terms), x0, arm)

@@ -72,6 +72,8 @@ def _record_dataset(rec: TrialRecord, grid: TimeGrid) -> xr.Dataset:
         val = getattr(rec, name)
         if val is not None:
             data[name] = (("state",), np.asarray(val))
+    if rec.saturated is not None:
+        data["saturated"] = (("channel",), np.asarray(rec.saturated, dtype=np.int32))
     attrs: dict[str, Any] = {
         "index": int(rec.index),
         "kind": rec.kind,
@@ -100,6 +102,7 @@ def _dataset_record(ds: xr.Dataset) -> TrialRecord:
         x_start=get("x_start"),
         x_end=get("x_end"),
         x_after=get("x_after"),
+        saturated=get("saturated"),
     )
 
 

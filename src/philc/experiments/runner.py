@@ -21,13 +21,16 @@ PAPER_CONFIGS = {
     "optimal": "optimal.toml",
     "rest-to-rest": "rest_to_rest.toml",
 }
+#: The same problems on the MuJoCo model of the arm (``philc run`` these by path).
+MUJOCO_CONFIGS = {"tracking-mujoco": "tracking_mujoco.toml", "optimal-mujoco": "optimal_mujoco.toml"}
 
 
 def paper_config_path(name: str) -> Path:
     """The path of a shipped configuration ("tracking", "optimal", "rest-to-rest")."""
-    if name not in PAPER_CONFIGS:
-        raise InvalidArgumentError(f"`name` must be one of {sorted(PAPER_CONFIGS)}; got {name!r}")
-    return Path(str(resources.files("philc.experiments").joinpath(PAPER_CONFIGS[name])))
+    known = {**PAPER_CONFIGS, **MUJOCO_CONFIGS}
+    if name not in known:
+        raise InvalidArgumentError(f"`name` must be one of {sorted(known)}; got {name!r}")
+    return Path(str(resources.files("philc.experiments").joinpath(known[name])))
 
 
 class _Progress:

@@ -112,7 +112,8 @@ def draw_run(run_dir: str | Path, *, gifs: bool = True) -> list[Path]:
             "end_state",
             out,
         )
-    if gifs and cfg["plant"]["model"] == "two-link-arm" and hist.nominal:
+    arm_like = cfg["plant"]["model"] == "two-link-arm" or cfg["plant"].get("file") == "paper-arm"
+    if gifs and arm_like and hist.nominal:
         ref = np.asarray(terms["tracking"].reference) if "tracking" in terms else None
         for label, rec in (("first", hist.nominal[0]), ("last", hist.nominal[-1])):
             out.append(

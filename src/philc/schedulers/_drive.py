@@ -95,6 +95,7 @@ def drive(
             x_start=None if x_start is None else np.asarray(x_start),
             x_end=None if trial.x is None else np.asarray(trial.x[-1]),
             x_after=_state_after(plant, wait),
+            saturated=getattr(trial, "saturated", None),
         )
         history.append(record)
         history.final_input = law.u

@@ -37,6 +37,8 @@ class TrialRecord:
         The state at the start and at the end of the period, where observable.
     x_after : ndarray (n,) or None
         The state after the waiting step (or reset), where the next period starts.
+    saturated : ndarray (m,) of int or None
+        Samples at which each input channel hit its actuator limit, where the plant reports it.
     """
 
     index: int
@@ -51,6 +53,7 @@ class TrialRecord:
     x_start: np.ndarray | None = None
     x_end: np.ndarray | None = None
     x_after: np.ndarray | None = None
+    saturated: np.ndarray | None = None
 
 
 @dataclass

@@ -1,0 +1,154 @@
+"""Black-box plants: the MuJoCo arm, a third-party MuJoCo model, a user's callback, noise."""
+
+from importlib import resources
+
+import numpy as np
+import pytest
+
+import philc
+from philc.config import resolve
+from philc.errors import InvalidArgumentError
+from philc.experiments import tracking_reference
+from philc.experiments.runner import resume_run, run_config
+from philc.plants import CallbackPlant, MujocoPlant, NoisyPlant, paper_arm_mjcf
+
+ARM = philc.TwoLinkArm()
+
+
+def _arm_plant(grid, **kw):
+    return MujocoPlant(paper_arm_mjcf(), grid, ["tau1", "tau2"], ["theta1", "theta2"], ARM.KP, ARM.KD, **kw)
+
+
+def test_mjcf_mass_matrix_matches_the_paper(rng):
+    plant = _arm_plant(philc.TimeGrid(1.0, 1e-3))
+    for q in rng.uniform(-np.pi, np.pi, size=(10, 2)):
+        M = np.asarray(ARM.mass_matrix(q))
+        np.testing.assert_allclose(plant.mass_matrix(q), M, rtol=0, atol=1e-9)
+
+
+def test_mujoco_trial_matches_the_jax_model():
+    """Same input, same PD: MuJoCo's RK4 at 0.5 ms with the PD held over each physics step
+    against philc's RK4 at 1 ms; the zero-order hold of the feedback is first order in the
+    physics step (measured 9.9e-5 rad at 0.5 ms, 2.0e-5 at 0.1 ms): bound 2e-4 rad."""
+    g = philc.TimeGrid(4.0, 1e-3)
+    u = 5.0 * np.stack([np.sin(g.t), 0.5 * np.cos(2 * g.t)], axis=1)
+    tr = _arm_plant(g).run(u)
+    ref = philc.simulate(ARM.closed_loop(), g, u, np.zeros(4))
+    assert np.max(np.abs(ref.y)) > 0.2
+    assert np.max(np.abs(tr.y - ref.y)) <= 2e-4
+    np.testing.assert_allclose(tr.x[:, 2:], ref.x[:, 2:], atol=1e-3)  # p = M(q) q-dot from MuJoCo
+    assert tr.saturated.tolist() == [0, 0]
+
+
+def test_actuator_limits_clip_and_are_counted():
+    xml = paper_arm_mjcf().read_text().replace('ctrlrange="-200 200"', 'ctrlrange="-1 1"')
+    g = philc.TimeGrid(1.0, 1e-3)
+    plant = MujocoPlant(xml, g, ["tau1", "tau2"], ["theta1", "theta2"], ARM.KP, ARM.KD)
+    u = np.tile([50.0, 0.2], (g.n_nodes, 1))
+    tr = plant.run(u)
+    assert tr.saturated[0] == 2 * g.n_steps  # every physics step of channel 1 hit +1 N m
+    assert 0 <= tr.saturated[1] < 2 * g.n_steps
+    assert np.all(np.abs(plant.data.ctrl) <= 1.0)
+
+
+def test_law_projects_onto_box_limits():
+    g = philc.TimeGrid(4.0, 1e-2)
+    cost = philc.Cost(philc.Tracking(tracking_reference(g.t)))
+    law = philc.VariationalSymmetryLaw(cost, g, g.zeros(2), 120.0, bounds=(-0.5, [0.5, 0.2]))
+    philc.run_repetitive(_arm_plant(g, substeps=10), law, cost, 6, 0.05)
+    assert law.u[:, 0].max() <= 0.5 and law.u[:, 1].max() <= 0.2 and law.u.min() >= -0.5
+    assert law.u[:, 1].max() == 0.2  # the limit is active
+    with pytest.raises(InvalidArgumentError, match="lower <= upper"):
+        philc.VariationalSymmetryLaw(cost, g, g.zeros(2), 1.0, bounds=(1.0, -1.0))
+
+
+def test_bad_models_and_names_are_rejected_before_running(tmp_path):
+    g = philc.TimeGrid(1.0, 1e-3)
+    args = (["tau1", "tau2"], ["theta1", "theta2"], ARM.KP, ARM.KD)
+    with pytest.raises(InvalidArgumentError, match="no such MJCF file"):
+        MujocoPlant(tmp_path / "missing.xml", g, *args)
+    with pytest.raises(InvalidArgumentError, match="does not parse as MJCF"):
+        MujocoPlant("<mujoco><worldbody><body></mujoco>", g, *args)
+    with pytest.raises(InvalidArgumentError, match="no actuator named 'motor9'.*tau1"):
+        MujocoPlant(paper_arm_mjcf(), g, ["tau1", "motor9"], ["theta1", "theta2"], ARM.KP, ARM.KD)
+    with pytest.raises(InvalidArgumentError, match="no joint named 'elbow'"):
+        MujocoPlant(paper_arm_mjcf(), g, ["tau1", "tau2"], ["theta1", "elbow"], ARM.KP, ARM.KD)
+    with pytest.raises(InvalidArgumentError, match="not a whole number of the model's physics steps"):
+        MujocoPlant(paper_arm_mjcf(), philc.TimeGrid(1.2, 0.0012), *args)  # 0.0012 = 2.4 x 0.5 ms
+    with pytest.raises(InvalidArgumentError, match="does not drive joint"):
+        MujocoPlant(paper_arm_mjcf(), g, ["tau2", "tau1"], ["theta1", "theta2"], ARM.KP, ARM.KD)
+    plant = MujocoPlant(paper_arm_mjcf(), g, *args)
+    with pytest.raises(InvalidArgumentError, match=r"`u` must be a signal of shape .*\(1001, 2\).*\(1001, 3\)"):
+        plant.run(np.zeros((g.n_nodes, 3)))
+
+
+def test_third_party_reacher_learns_100x():
+    """gymnasium's reacher.xml, loaded unmodified: joints joint0/joint1, its two motors
+    (gear 200, ctrlrange +-1), PD KP = (20, 10), KD = (12, 3.5), physics step overridden to 1 ms."""
+    path = str(resources.files("gymnasium").joinpath("envs/mujoco/assets/reacher.xml"))
+    g = philc.TimeGrid(4.0, 0.01)
+    plant = MujocoPlant(path, g, [0, 1], ["joint0", "joint1"], (20.0, 10.0), (12.0, 3.5), substeps=10)
+    cost = philc.Cost(philc.Tracking(tracking_reference(g.t, 4.0, "rest-to-rest")))
+    law = philc.VariationalSymmetryLaw(cost, g, g.zeros(2), 120.0)
+    h = philc.run_repetitive(plant, law, cost, 200, 0.05)
+    c = h.nominal_costs
+    assert c[0] / c[-1] >= 100, (c[0], c[-1])  # measured 1.31 -> 6.8e-4
+    assert sum(int(r.saturated.sum()) for r in h.records) == 0  # the limits were never reached
+
+
+def test_mujoco_through_a_configuration_and_resume(tmp_path):
+    cfg = resolve({"name": "mj", "plant": {"model": "mujoco", "substeps": 10}, "grid": {"dt": 0.01},
+                   "cost": {"tracking": {"reference": "rest-to-rest"}}, "scheduler": {"periods": 6}})
+    full = run_config(cfg, tmp_path / "a", progress=False)
+    assert np.all(np.diff(full.nominal_costs) < 0)
+    short = {**cfg, "scheduler": {**cfg["scheduler"], "periods": 3}}
+    run_config(short, tmp_path / "b", progress=False)
+    import json
+
+    meta = json.loads((tmp_path / "b" / "run.json").read_text())
+    meta["planned_periods"] = 6
+    (tmp_path / "b" / "run.json").write_text(json.dumps(meta))
+    resumed = resume_run(tmp_path / "b", progress=False)
+    # The stored state is (q, p); restoring MuJoCo's velocity as M^-1 p is exact to rounding
+    # only (measured 7e-17 rad after 3 more periods), unlike the bit-identical simulated plant.
+    for a, b in zip(full.records, resumed.records, strict=True):
+        np.testing.assert_allclose(a.y, b.y, rtol=0, atol=1e-12)
+
+
+def test_noise_of_1e3_rad_still_learns_100x():
+    g = philc.TimeGrid(4.0, 1e-3)
+    cost = philc.Cost(philc.Tracking(tracking_reference(g.t)))
+    for repeats, periods in ((1, 200), (2, 200)):
+        plant = NoisyPlant(philc.SimulatedPlant(ARM.closed_loop(), g), std=1e-3, seed=7)
+        law = philc.VariationalSymmetryLaw(cost, g, g.zeros(2), 120.0, repeats=repeats)
+        h = philc.run_repetitive(plant, law, cost, periods, 0.05)
+        c = h.nominal_costs
+        assert c[0] / c[-1] >= 100, (repeats, c[0], c[-1])
+
+
+def test_callback_plant_drives_the_repetitive_scheme():
+    """A stand-in device: a simulated arm behind callbacks, with a 2-sample delay and noise."""
+    g = philc.TimeGrid(4.0, 1e-2)
+    device = philc.SimulatedPlant(ARM.closed_loop(), g)
+    rng = np.random.default_rng(3)
+
+    def run(u):
+        delayed = np.vstack([np.repeat(u[:1], 2, axis=0), u[:-2]])
+        tr = device.run(delayed)
+        return tr.y + 1e-4 * rng.standard_normal(tr.y.shape), tr.x
+
+    def rest(b, max_wait):
+        r = device.rest(b, max_wait)
+        return r.delta_t, r.reached, r.x
+
+    plant = CallbackPlant(g, 2, run, rest, reset=device.reset)
+    cost = philc.Cost(philc.Tracking(tracking_reference(g.t)))
+    law = philc.VariationalSymmetryLaw(cost, g, g.zeros(2), 120.0)
+    h = philc.run_repetitive(plant, law, cost, 40, 0.05)
+    assert h.nominal_costs[-1] < 0.05 * h.nominal_costs[0]
+    assert h.records[-1].x_after is not None and h.records[1].delta_t > 0
+    bad = CallbackPlant(g, 2, lambda u: np.zeros((3, 2)), rest)
+    with pytest.raises(InvalidArgumentError, match="the output returned by `run`"):
+        bad.run(g.zeros(2))
+    with pytest.raises(InvalidArgumentError, match="`rest` must return"):
+        CallbackPlant(g, 2, run, lambda b, w: 0.0).rest(0.1, 1.0)
