@@ -16,7 +16,9 @@ ARM = philc.TwoLinkArm()
 
 
 def _arm_plant(grid, **kw):
-    return MujocoPlant(paper_arm_mjcf(), grid, ["tau1", "tau2"], ["theta1", "theta2"], ARM.KP, ARM.KD, **kw)
+    return MujocoPlant(
+        paper_arm_mjcf(), grid, ["tau1", "tau2"], ["theta1", "theta2"], ARM.KP, ARM.KD, **kw
+    )
 
 
 def test_mjcf_mass_matrix_matches_the_paper(rng):
@@ -73,12 +75,16 @@ def test_bad_models_and_names_are_rejected_before_running(tmp_path):
         MujocoPlant(paper_arm_mjcf(), g, ["tau1", "motor9"], ["theta1", "theta2"], ARM.KP, ARM.KD)
     with pytest.raises(InvalidArgumentError, match="no joint named 'elbow'"):
         MujocoPlant(paper_arm_mjcf(), g, ["tau1", "tau2"], ["theta1", "elbow"], ARM.KP, ARM.KD)
-    with pytest.raises(InvalidArgumentError, match="not a whole number of the model's physics steps"):
+    with pytest.raises(
+        InvalidArgumentError, match="not a whole number of the model's physics steps"
+    ):
         MujocoPlant(paper_arm_mjcf(), philc.TimeGrid(1.2, 0.0012), *args)  # 0.0012 = 2.4 x 0.5 ms
     with pytest.raises(InvalidArgumentError, match="does not drive joint"):
         MujocoPlant(paper_arm_mjcf(), g, ["tau2", "tau1"], ["theta1", "theta2"], ARM.KP, ARM.KD)
     plant = MujocoPlant(paper_arm_mjcf(), g, *args)
-    with pytest.raises(InvalidArgumentError, match=r"`u` must be a signal of shape .*\(1001, 2\).*\(1001, 3\)"):
+    with pytest.raises(
+        InvalidArgumentError, match=r"`u` must be a signal of shape .*\(1001, 2\).*\(1001, 3\)"
+    ):
         plant.run(np.zeros((g.n_nodes, 3)))
 
 
@@ -87,7 +93,9 @@ def test_third_party_reacher_learns_100x():
     (gear 200, ctrlrange +-1), PD KP = (20, 10), KD = (12, 3.5), physics step overridden to 1 ms."""
     path = str(resources.files("gymnasium").joinpath("envs/mujoco/assets/reacher.xml"))
     g = philc.TimeGrid(4.0, 0.01)
-    plant = MujocoPlant(path, g, [0, 1], ["joint0", "joint1"], (20.0, 10.0), (12.0, 3.5), substeps=10)
+    plant = MujocoPlant(
+        path, g, [0, 1], ["joint0", "joint1"], (20.0, 10.0), (12.0, 3.5), substeps=10
+    )
     cost = philc.Cost(philc.Tracking(tracking_reference(g.t, 4.0, "rest-to-rest")))
     law = philc.VariationalSymmetryLaw(cost, g, g.zeros(2), 120.0)
     h = philc.run_repetitive(plant, law, cost, 200, 0.05)
@@ -97,8 +105,15 @@ def test_third_party_reacher_learns_100x():
 
 
 def test_mujoco_through_a_configuration_and_resume(tmp_path):
-    cfg = resolve({"name": "mj", "plant": {"model": "mujoco", "substeps": 10}, "grid": {"dt": 0.01},
-                   "cost": {"tracking": {"reference": "rest-to-rest"}}, "scheduler": {"periods": 6}})
+    cfg = resolve(
+        {
+            "name": "mj",
+            "plant": {"model": "mujoco", "substeps": 10},
+            "grid": {"dt": 0.01},
+            "cost": {"tracking": {"reference": "rest-to-rest"}},
+            "scheduler": {"periods": 6},
+        }
+    )
     full = run_config(cfg, tmp_path / "a", progress=False)
     assert np.all(np.diff(full.nominal_costs) < 0)
     short = {**cfg, "scheduler": {**cfg["scheduler"], "periods": 3}}
@@ -152,3 +167,24 @@ def test_callback_plant_drives_the_repetitive_scheme():
         bad.run(g.zeros(2))
     with pytest.raises(InvalidArgumentError, match="`rest` must return"):
         CallbackPlant(g, 2, run, lambda b, w: 0.0).rest(0.1, 1.0)
+
+
+@pytest.mark.parametrize("problem", ["tracking", "optimal"])
+def test_paper_problems_on_mujoco_match_the_jax_model(problem):
+    """The shipped configuration with plant = mujoco, on a 10 ms grid for speed: monotone, and the
+    final cost within 10 % of the JAX model's (full runs: README, 0.07 % apart)."""
+    from philc.config import load
+    from philc.experiments.runner import paper_config_path
+
+    base = load(paper_config_path(problem))
+    mj = load(paper_config_path(f"{problem}-mujoco"))
+    finals = []
+    for cfg in (base, mj):
+        cfg = {**cfg, "grid": {"L": 4.0, "dt": 0.01}}
+        if cfg["plant"]["model"] == "mujoco":
+            cfg["plant"] = {**cfg["plant"], "substeps": 20}
+        setup = philc.config.build(cfg)
+        h = philc.run_repetitive(setup.plant(), setup.law(), setup.cost, 30, cfg["scheduler"]["b"])
+        assert h.monotone
+        finals.append(h.final_cost)
+    assert abs(finals[1] / finals[0] - 1) <= 0.10, finals

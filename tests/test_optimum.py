@@ -30,7 +30,7 @@ def test_paper_law_reaches_within_2_percent_of_the_optimum(optimal_optimum):
     p, opt = optimal_optimum
     h = p.run(100)
     gap = h.final_cost / opt.cost.total - 1
-    assert 0 <= gap <= 0.02, gap  # measured 1.3 %
+    assert 0 <= gap <= 0.02, gap  # measured 1.2 %
 
 
 def test_tracking_optimum_is_zero_by_three_checks():

@@ -12,7 +12,7 @@ _jax.config.update("jax_enable_x64", True)
 from . import errors  # noqa: E402
 from .costs import Cost, CostValue, InputEnergy, TimeSymmetry, Tracking, ViaPoints  # noqa: E402
 from .laws import GainSchedule, Law, Request, VariationalSymmetryLaw  # noqa: E402
-from .plants import Plant, RestResult, SimulatedPlant, Trial  # noqa: E402
+from .plants import CallbackPlant, NoisyPlant, Plant, RestResult, SimulatedPlant, Trial  # noqa: E402
 from .schedulers import History, TrialRecord, run_ilc, run_repetitive  # noqa: E402
 from .signals import TimeGrid, inner, norm, reverse, window  # noqa: E402
 from .simulation import Trajectory, simulate, simulate_batch  # noqa: E402
@@ -71,6 +71,8 @@ __all__ = [
     "Trial",
     "RestResult",
     "SimulatedPlant",
+    "CallbackPlant",
+    "NoisyPlant",
     "History",
     "TrialRecord",
     "run_repetitive",

@@ -50,8 +50,13 @@ PLANT_DEFAULTS: dict[str, dict[str, Any]] = {
     "mass-spring-damper": {"masses": [1.0], "stiffnesses": [1.0], "dampings": [0.1]},
     # an MJCF model run by MuJoCo; file = "paper-arm" is the shipped MJCF of the paper's arm,
     # another path is relative to the configuration file; substeps = 0 keeps the model's timestep
-    "mujoco": {"file": "paper-arm", "actuators": ["tau1", "tau2"], "joints": ["theta1", "theta2"],
-               "substeps": 0, "state": "qp"},
+    "mujoco": {
+        "file": "paper-arm",
+        "actuators": ["tau1", "tau2"],
+        "joints": ["theta1", "theta2"],
+        "substeps": 0,
+        "state": "qp",
+    },
 }
 
 COST_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -193,13 +198,25 @@ def _check_values(ctx: _Ctx, cfg: dict, text: str | None = None) -> None:
         n_dof = 2
     elif p["model"] == "mujoco":
         for k in ("actuators", "joints"):
-            if not isinstance(p[k], list) or not p[k] or not all(isinstance(x, (str, int)) for x in p[k]):
-                raise ctx.error("plant", k, f"must be a non-empty list of names or indices; got {p[k]!r}")
+            if (
+                not isinstance(p[k], list)
+                or not p[k]
+                or not all(isinstance(x, (str, int)) for x in p[k])
+            ):
+                raise ctx.error(
+                    "plant", k, f"must be a non-empty list of names or indices; got {p[k]!r}"
+                )
         n_dof = len(p["joints"])
         if len(p["actuators"]) != n_dof:
             raise ctx.error("plant", "actuators", f"must name one actuator per joint ({n_dof})")
-        if isinstance(p["substeps"], bool) or not isinstance(p["substeps"], int) or p["substeps"] < 0:
-            raise ctx.error("plant", "substeps", f"must be a whole number >= 0; got {p['substeps']!r}")
+        if (
+            isinstance(p["substeps"], bool)
+            or not isinstance(p["substeps"], int)
+            or p["substeps"] < 0
+        ):
+            raise ctx.error(
+                "plant", "substeps", f"must be a whole number >= 0; got {p['substeps']!r}"
+            )
         if p["state"] not in ("qp", "qv"):
             raise ctx.error("plant", "state", f"must be 'qp' or 'qv'; got {p['state']!r}")
         if not isinstance(p["file"], str):
@@ -308,8 +325,17 @@ class Setup:
 
             fb = self.config["feedback"]
             path = paper_arm_mjcf() if p["file"] == "paper-arm" else p["file"]
-            return MujocoPlant(path, self.grid, p["actuators"], p["joints"], fb["KP"], fb["KD"],
-                               substeps=p["substeps"] or None, state=p["state"], x0=self.x0)
+            return MujocoPlant(
+                path,
+                self.grid,
+                p["actuators"],
+                p["joints"],
+                fb["KP"],
+                fb["KD"],
+                substeps=p["substeps"] or None,
+                state=p["state"],
+                x0=self.x0,
+            )
         return SimulatedPlant(self.system, self.grid, self.x0)
 
     @property

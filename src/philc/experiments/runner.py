@@ -13,7 +13,16 @@ from ..plants.base import Trial
 from ..schedulers import History, TrialRecord, run_ilc, run_repetitive
 from ..store import RunStore
 
-__all__ = ["PAPER_CONFIGS", "paper_config_path", "run_config", "resume_run", "finish", "reproduce"]
+__all__ = [
+    "PAPER_CONFIGS",
+    "MUJOCO_CONFIGS",
+    "paper_config_path",
+    "run_config",
+    "resume_run",
+    "replay",
+    "finish",
+    "reproduce",
+]
 
 #: The configurations shipped with philc, by the name ``philc reproduce`` knows them.
 PAPER_CONFIGS = {
@@ -22,7 +31,10 @@ PAPER_CONFIGS = {
     "rest-to-rest": "rest_to_rest.toml",
 }
 #: The same problems on the MuJoCo model of the arm (``philc run`` these by path).
-MUJOCO_CONFIGS = {"tracking-mujoco": "tracking_mujoco.toml", "optimal-mujoco": "optimal_mujoco.toml"}
+MUJOCO_CONFIGS = {
+    "tracking-mujoco": "tracking_mujoco.toml",
+    "optimal-mujoco": "optimal_mujoco.toml",
+}
 
 
 def paper_config_path(name: str) -> Path:
@@ -67,7 +79,7 @@ def _execute(
     bar = _Progress(planned, done, cfg["name"], progress)
     plant, law = setup.plant(), setup.law()
     if history is not None and len(history):
-        _replay(law, history)
+        replay(law, history)
         last = history.records[-1]
         if s["kind"] == "repetitive":
             plant.restore(last.x_after, last.t0 + setup.grid.L + last.delta_t)
@@ -109,7 +121,7 @@ def _execute(
     return hist
 
 
-def _replay(law: object, history: History) -> None:
+def replay(law: object, history: History) -> None:
     """Bring a fresh law to the state it had after the stored trials (bit for bit)."""
     import numpy as np
 

@@ -141,11 +141,15 @@ class LawBase:
             try:
                 lo, hi = bounds
             except (TypeError, ValueError):
-                raise InvalidArgumentError(f"`bounds` must be a pair (lower, upper); got {bounds!r}") from None
+                raise InvalidArgumentError(
+                    f"`bounds` must be a pair (lower, upper); got {bounds!r}"
+                ) from None
             lo = np.broadcast_to(np.asarray(lo, dtype=float), (self.n_channels,)).copy()
             hi = np.broadcast_to(np.asarray(hi, dtype=float), (self.n_channels,)).copy()
             if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
-                raise InvalidArgumentError(f"`bounds` must have lower <= upper; got {lo.tolist()}, {hi.tolist()}")
+                raise InvalidArgumentError(
+                    f"`bounds` must have lower <= upper; got {lo.tolist()}, {hi.tolist()}"
+                )
             self.bounds = (lo, hi)
             self._u = self._project(self._u)
 

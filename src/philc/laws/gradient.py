@@ -99,9 +99,10 @@ class VariationalSymmetryLaw(LawBase):
         if self._y_nominal is None:
             self._y_nominal = y
             return
-        grad = self.cost.grad_u(self.grid, self._u, self._y_nominal) + reverse(
-            y - self._y_nominal
-        ) / self.eps
+        grad = (
+            self.cost.grad_u(self.grid, self._u, self._y_nominal)
+            + reverse(y - self._y_nominal) / self.eps
+        )
         self._u = self._project(self._u - self.gain(self._iteration) * grad)
         self._last_gradient = grad
         self._y_nominal = None

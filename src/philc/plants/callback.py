@@ -33,15 +33,23 @@ class CallbackPlant:
         ``reset(x0)``: bring the device back to its initial state (for reset-based ILC).
     """
 
-    def __init__(self, grid: TimeGrid, n_inputs: int, run: Callable, rest: Callable,
-                 reset: Callable | None = None) -> None:
+    def __init__(
+        self,
+        grid: TimeGrid,
+        n_inputs: int,
+        run: Callable,
+        rest: Callable,
+        reset: Callable | None = None,
+    ) -> None:
         if not isinstance(grid, TimeGrid):
             raise InvalidArgumentError(f"`grid` must be a TimeGrid; got {type(grid).__name__}")
         for name, fn in (("run", run), ("rest", rest)):
             if not callable(fn):
                 raise InvalidArgumentError(f"`{name}` must be callable; got {type(fn).__name__}")
         if reset is not None and not callable(reset):
-            raise InvalidArgumentError(f"`reset` must be callable or None; got {type(reset).__name__}")
+            raise InvalidArgumentError(
+                f"`reset` must be callable or None; got {type(reset).__name__}"
+            )
         self.grid = grid
         self.n_inputs = v.positive_int("n_inputs", n_inputs)
         self._run, self._rest, self._reset = run, rest, reset
@@ -60,9 +68,13 @@ class CallbackPlant:
     def run(self, u: object) -> Trial:
         ua = self.grid.check("u", u, self.n_inputs)
         out = self._run(ua.copy())
-        y, x = (out if isinstance(out, tuple) else (out, None))
+        y, x = out if isinstance(out, tuple) else (out, None)
         ya = v.signal("the output returned by `run`", y, self.grid.n_nodes, self.n_inputs)
-        xa = None if x is None else v.finite_array("the state returned by `run`", x, (self.grid.n_nodes, None))
+        xa = (
+            None
+            if x is None
+            else v.finite_array("the state returned by `run`", x, (self.grid.n_nodes, None))
+        )
         trial = Trial(self._time, self.grid.t, ua, ya, xa)
         self._state = None if xa is None else xa[-1].copy()
         self._time += self.grid.L
@@ -75,11 +87,17 @@ class CallbackPlant:
                 f"`rest` must return (delta_t, reached) or (delta_t, reached, x); got {out!r}"
             )
         dt = v.nonnegative("the delta_t returned by `rest`", out[0])
-        x = None if len(out) == 2 or out[2] is None else v.finite_array("the state returned by `rest`", out[2])
+        x = (
+            None
+            if len(out) == 2 or out[2] is None
+            else v.finite_array("the state returned by `rest`", out[2])
+        )
         if x is not None:
             self._state = x.copy()
         self._time += dt
-        return RestResult(dt, bool(out[1]), x, float("nan") if x is None else float(np.linalg.norm(x)))
+        return RestResult(
+            dt, bool(out[1]), x, float("nan") if x is None else float(np.linalg.norm(x))
+        )
 
     def reset(self, x0: object | None = None) -> None:
         if self._reset is None:

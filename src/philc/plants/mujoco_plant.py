@@ -55,12 +55,16 @@ def _ids(mujoco, m, kind, names: Sequence[str | int], what: str) -> list[int]:  
     for name in names:
         if isinstance(name, (int, np.integer)) and not isinstance(name, bool):
             if not 0 <= int(name) < count:
-                raise InvalidArgumentError(f"`{what}s`: index {name} out of range (the model has {count})")
+                raise InvalidArgumentError(
+                    f"`{what}s`: index {name} out of range (the model has {count})"
+                )
             out.append(int(name))
             continue
         i = mujoco.mj_name2id(m, kind, str(name))
         if i < 0:
-            raise InvalidArgumentError(f"`{what}s`: no {what} named {name!r} in the model; it has {known}")
+            raise InvalidArgumentError(
+                f"`{what}s`: no {what} named {name!r} in the model; it has {known}"
+            )
         out.append(i)
     return out
 
@@ -98,13 +102,25 @@ class MujocoPlant:
         Initial state (zeros by default), in the ``state`` coordinates.
     """
 
-    def __init__(self, model: object, grid: TimeGrid, actuators: Sequence[str | int],
-                 joints: Sequence[str | int], KP: object, KD: object, *, substeps: int | None = None,
-                 state: str = "qp", x0: object | None = None) -> None:
+    def __init__(
+        self,
+        model: object,
+        grid: TimeGrid,
+        actuators: Sequence[str | int],
+        joints: Sequence[str | int],
+        KP: object,
+        KD: object,
+        *,
+        substeps: int | None = None,
+        state: str = "qp",
+        x0: object | None = None,
+    ) -> None:
         try:
             import mujoco
         except ImportError as exc:  # pragma: no cover
-            raise InvalidArgumentError("MuJoCo is not installed: pip install 'philc[mujoco]'") from exc
+            raise InvalidArgumentError(
+                "MuJoCo is not installed: pip install 'philc[mujoco]'"
+            ) from exc
         self._mj = mujoco
         if not isinstance(grid, TimeGrid):
             raise InvalidArgumentError(f"`grid` must be a TimeGrid; got {type(grid).__name__}")
@@ -119,9 +135,15 @@ class MujocoPlant:
                 f"`actuators` and `joints` must name one actuator per joint; got {len(self._act)} and {n}"
             )
         for a, j in zip(self._act, self._jnt, strict=True):
-            if int(m.jnt_type[j]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
+            if int(m.jnt_type[j]) not in (
+                int(mujoco.mjtJoint.mjJNT_HINGE),
+                int(mujoco.mjtJoint.mjJNT_SLIDE),
+            ):
                 raise InvalidArgumentError(f"`joints`: joint {j} is not a hinge or slide joint")
-            if int(m.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT) or m.actuator_trnid[a, 0] != j:
+            if (
+                int(m.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT)
+                or m.actuator_trnid[a, 0] != j
+            ):
                 raise InvalidArgumentError(f"`actuators`: actuator {a} does not drive joint {j}")
         if state not in ("qp", "qv"):
             raise InvalidArgumentError(f"`state` must be 'qp' or 'qv'; got {state!r}")
@@ -194,7 +216,9 @@ class MujocoPlant:
         d.qvel[:] = 0.0
         d.qpos[self._qadr] = x[:n]
         self._mj.mj_forward(self.model, d)
-        d.qvel[self._dadr] = np.linalg.solve(self._mass(), x[n:]) if self.state_kind == "qp" else x[n:]
+        d.qvel[self._dadr] = (
+            np.linalg.solve(self._mass(), x[n:]) if self.state_kind == "qp" else x[n:]
+        )
         self._mj.mj_forward(self.model, d)
 
     def reset(self, x0: object | None = None) -> None:
@@ -238,7 +262,9 @@ class MujocoPlant:
             from ..errors import SimulationError
 
             k = int(np.argmax(~np.all(np.isfinite(xs), axis=1)))
-            raise SimulationError(f"the MuJoCo state became non-finite at t = {k * g.dt:.6g} s", time=k * g.dt)
+            raise SimulationError(
+                f"the MuJoCo state became non-finite at t = {k * g.dt:.6g} s", time=k * g.dt
+            )
         trial = Trial(self._time, g.t, ua, xs[:, :n].copy(), xs, saturated=sat)
         self._time += g.L
         return trial
