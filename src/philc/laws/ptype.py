@@ -11,7 +11,6 @@ Butterworth low-pass (``scipy.signal.filtfilt``) or the identity. One trial per 
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import butter, filtfilt
 
 from .. import _validate as v
 from ..costs import Cost
@@ -62,11 +61,15 @@ class PTypeLaw(LawBase):
                 raise InvalidArgumentError(
                     f"`cutoff` must lie below the Nyquist frequency {nyq:g} Hz; got {fc:g}"
                 )
+            from scipy.signal import butter  # imported here: scipy.signal takes ~0.8 s to import
+
             self._filter = butter(v.positive_int("order", order), fc / nyq)
 
     def _q(self, u: np.ndarray) -> np.ndarray:
         if self._filter is None:
             return u
+        from scipy.signal import filtfilt
+
         b, a = self._filter
         return filtfilt(b, a, u, axis=0)
 
