@@ -26,6 +26,7 @@ from ..laws import (
 from ..optimum import solve_optimum
 from ..plants.simulated import SimulatedPlant
 from ..schedulers import History, run_repetitive
+from ..simulation import simulate
 from ..systems.arm import TwoLinkArm
 from .runner import paper_config_path
 
@@ -130,7 +131,7 @@ def _first_period(nominal_index: np.ndarray, nominal_cost: np.ndarray, level: fl
     return int(nominal_index[hit[0]]) if hit.size else None
 
 
-def _optimum(setup: Setup, arm: TwoLinkArm, cost: Cost) -> tuple[float, str]:
+def _optimum(setup: Setup, arm: TwoLinkArm, cost: Cost) -> tuple[float, dict, str]:
     """The optimum with the true (actual) arm: IPOPT, warm-started for tracking from inverse
     dynamics of the reference; L-BFGS if CasADi is missing or IPOPT fails."""
     u0 = None
@@ -142,11 +143,12 @@ def _optimum(setup: Setup, arm: TwoLinkArm, cost: Cost) -> tuple[float, str]:
     try:
         from ..optimum_casadi import solve_optimum_casadi
 
-        _, _, value = solve_optimum_casadi(arm, setup.grid, cost, setup.x0, u0)
-        return value, "CasADi/IPOPT"
+        u, _, value = solve_optimum_casadi(arm, setup.grid, cost, setup.x0, u0)
+        y = simulate(arm.closed_loop(), setup.grid, u, setup.x0).y  # parts from philc's model
+        return value, dict(cost.value(setup.grid, u, y).parts), "CasADi/IPOPT"
     except (ImportError, RuntimeError) as exc:
         opt = solve_optimum(arm.closed_loop(), setup.grid, cost, setup.x0, u0, cost_target=1e-12)
-        return opt.cost.total, f"L-BFGS ({type(exc).__name__} from IPOPT)"
+        return opt.cost.total, dict(opt.cost.parts), f"L-BFGS ({type(exc).__name__} from IPOPT)"
 
 
 def compare(
@@ -170,7 +172,7 @@ def compare(
     actual = _actual_arm(setup.arm, factors)
     nominal_model = setup.arm.closed_loop()
     s = cfg["scheduler"]
-    optimum, solver = _optimum(setup, actual, setup.cost)
+    optimum, optimum_parts, solver = _optimum(setup, actual, setup.cost)
     results = []
     for spec in laws or default_laws(problem):
         law = spec.build(setup, nominal_model)
@@ -187,6 +189,7 @@ def compare(
         "periods": periods,
         "mismatch": factors,
         "optimum": optimum,
+        "optimum_parts": optimum_parts,
         "optimum_solver": solver,
         "laws": results,
     }
@@ -254,8 +257,9 @@ def table(data: dict) -> str:
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
     lines.append(
-        f"Optimum (true model, {data['optimum_solver']}): {data['optimum']:.6g}. "
-        "Costs are those of the latest nominal trial at or before the period. The optimum "
+        f"Optimum (true model, {data['optimum_solver']}): {data['optimum']:.6g}"
+        + (" (" + ", ".join(f"{k} {v:.4g}" for k, v in data.get("optimum_parts", {}).items()) + ")")
+        + ". Costs are those of the latest nominal trial at or before the period. The optimum "
         "starts at x0; in the repetitive scheme each trial starts inside the b-ball, so a law's "
         "cost can end slightly below it."
     )
