@@ -14,6 +14,7 @@ __all__ = [
     "StructureError",
     "SimulationError",
     "DivergenceError",
+    "MissingDependencyError",
 ]
 
 
@@ -59,3 +60,7 @@ class SimulationError(PhilcError, RuntimeError):
 
 class DivergenceError(SimulationError):
     """Learning diverged: the cost became non-finite or grew past the allowed factor."""
+
+
+class MissingDependencyError(PhilcError, ImportError):
+    """An optional dependency (CasADi, MuJoCo) is needed but not installed."""

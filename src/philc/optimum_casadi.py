@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .costs import Cost, InputEnergy, TimeSymmetry, Tracking, ViaPoints
-from .errors import InvalidArgumentError
+from .errors import InvalidArgumentError, MissingDependencyError
 from .signals import TimeGrid
 from .systems.arm import TwoLinkArm
 
@@ -66,7 +66,9 @@ def solve_optimum_casadi(
     try:
         import casadi as ca
     except ImportError as exc:  # pragma: no cover - exercised only without casadi
-        raise InvalidArgumentError("CasADi is not installed: pip install 'philc[casadi]'") from exc
+        raise MissingDependencyError(
+            "CasADi is not installed: pip install 'philc[casadi]'"
+        ) from exc
     N, h = grid.n_steps, grid.dt
     f = _arm_rhs(ca, arm)
     xk, u0s, u1s = ca.SX.sym("xk", 4), ca.SX.sym("u0", 2), ca.SX.sym("u1", 2)

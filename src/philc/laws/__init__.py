@@ -3,6 +3,7 @@
 from .base import GainSchedule, Law, Request, as_gain
 from .gradient import VariationalSymmetryLaw
 from .huo import HuoModelFreeLaw
+from .lbfgs import LBFGSLaw
 from .model_gradient import ModelGradientLaw
 from .norm_optimal import NormOptimalLaw
 from .ptype import PTypeLaw
@@ -17,4 +18,5 @@ __all__ = [
     "ModelGradientLaw",
     "NormOptimalLaw",
     "HuoModelFreeLaw",
+    "LBFGSLaw",
 ]

@@ -84,7 +84,7 @@ def drive(
             ) from exc
         record = TrialRecord(
             index=index,
-            kind=request.kind,
+            kind=getattr(law, "last_kind", request.kind),  # a law may mark a trial "rejected"
             t0=t0,
             cost=value.total,
             parts=dict(value.parts),
@@ -101,7 +101,7 @@ def drive(
         history.final_input = law.u
         if on_record is not None:
             on_record(record)
-        if request.kind == "nominal":
+        if record.kind == "nominal":
             if first_nominal is None:
                 first_nominal = value.total
             if not math.isfinite(value.total) or value.total > divergence_factor * max(
