@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _validate as v
-from ..errors import InvalidArgumentError
+from ..errors import InvalidArgumentError, MissingDependencyError
 from ..signals import TimeGrid
 from ..systems.feedback import gain_matrix
 from .base import RestResult, Trial
@@ -118,7 +118,7 @@ class MujocoPlant:
         try:
             import mujoco
         except ImportError as exc:  # pragma: no cover
-            raise InvalidArgumentError(
+            raise MissingDependencyError(
                 "MuJoCo is not installed: pip install 'philc[mujoco]'"
             ) from exc
         self._mj = mujoco
