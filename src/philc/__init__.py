@@ -13,7 +13,7 @@ from . import errors  # noqa: E402
 from .costs import Cost, CostValue, InputEnergy, TimeSymmetry, Tracking, ViaPoints  # noqa: E402
 from .laws import GainSchedule, Law, Request, VariationalSymmetryLaw  # noqa: E402
 from .plants import CallbackPlant, NoisyPlant, Plant, RestResult, SimulatedPlant, Trial  # noqa: E402
-from .schedulers import History, TrialRecord, run_ilc, run_repetitive  # noqa: E402
+from .schedulers import History, TrialRecord, run_frozen, run_ilc, run_repetitive  # noqa: E402
 from .signals import TimeGrid, inner, norm, reverse, window  # noqa: E402
 from .simulation import Trajectory, simulate, simulate_batch  # noqa: E402
 from .symmetry import (  # noqa: E402
@@ -77,6 +77,7 @@ __all__ = [
     "TrialRecord",
     "run_repetitive",
     "run_ilc",
+    "run_frozen",
     "SymmetryDefects",
     "mechanical_T",
     "theorem1_defects",

@@ -40,6 +40,8 @@ __all__ = [
     "InputEnergy",
     "Cost",
     "CostValue",
+    "Restricted",
+    "TailCost",
 ]
 
 
@@ -324,3 +326,95 @@ class Cost:
 
     def __repr__(self) -> str:
         return "Cost(" + ", ".join(f"{t.name}" for t in self.terms) + ")"
+
+
+@dataclass(frozen=True, eq=False)
+class Restricted:
+    r"""A cost term of the period :math:`[0, L]` evaluated on a longer window :math:`[0, L + T]`.
+
+    The term sees the first ``grid.n_nodes`` nodes of u and y; its gradients are zero beyond.
+    Used with the observation tail (:mod:`philc.tail`).
+    """
+
+    term: CostTerm
+    grid: TimeGrid
+    name: str = field(default="", init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "name", self.term.name)
+
+    def _cut(self, a: np.ndarray) -> np.ndarray:
+        return a[: self.grid.n_nodes]
+
+    def _pad(self, a: np.ndarray, like: np.ndarray) -> np.ndarray:
+        out = np.zeros_like(like)
+        out[: self.grid.n_nodes] = a
+        return out
+
+    def value(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> float:
+        return self.term.value(self.grid, self._cut(u), self._cut(y))
+
+    def grad_y(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+        g = self.term.grad_y(self.grid, self._cut(u), self._cut(y))
+        g = g.copy()
+        g[-1] *= (
+            self.grid.weights[-1] / grid.weights[self.grid.n_nodes - 1]
+        )  # last node: half weight
+        return self._pad(g, y)
+
+    def grad_u(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+        g = self.term.grad_u(self.grid, self._cut(u), self._cut(y)).copy()
+        g[-1] *= self.grid.weights[-1] / grid.weights[self.grid.n_nodes - 1]
+        return self._pad(g, u)
+
+    def hess_y(self, v: np.ndarray) -> np.ndarray:
+        raise NotImplementedError("Gauss-Newton laws do not support the observation tail")
+
+    def hess_u(self, v: np.ndarray) -> np.ndarray:
+        raise NotImplementedError("Gauss-Newton laws do not support the observation tail")
+
+
+@dataclass(frozen=True, eq=False)
+class TailCost:
+    r"""The observation-tail term :math:`\tfrac12 w \int_L^{L+T} |y - y_{rest}|^2 dt`.
+
+    Parameters
+    ----------
+    start : int
+        Index of the node t = L on the extended grid.
+    y_rest : array_like (m,)
+        The output at rest.
+    weight : float
+        w >= 0.
+    """
+
+    start: int
+    y_rest: np.ndarray
+    weight: float = 1.0
+    name: str = field(default="tail", init=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "y_rest", v.finite_array("y_rest", self.y_rest, (None,)))
+        object.__setattr__(self, "weight", v.nonnegative("weight", self.weight))
+
+    def _w(self, grid: TimeGrid) -> np.ndarray:
+        w = np.zeros(grid.n_nodes)
+        w[self.start :] = grid.dt
+        w[self.start] = w[-1] = 0.5 * grid.dt
+        return w
+
+    def value(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> float:
+        e = y - self.y_rest
+        return 0.5 * self.weight * float(self._w(grid) @ np.sum(e * e, axis=1))
+
+    def grad_y(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return self.weight * (self._w(grid) / grid.weights)[:, None] * (y - self.y_rest)
+
+    def grad_u(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return np.zeros_like(u)
+
+    def hess_y(self, v: np.ndarray) -> np.ndarray:
+        raise NotImplementedError("Gauss-Newton laws do not support the observation tail")
+
+    def hess_u(self, v: np.ndarray) -> np.ndarray:
+        raise NotImplementedError("Gauss-Newton laws do not support the observation tail")

@@ -121,9 +121,19 @@ class LawBase:
         Box limits on the input, each a scalar or one value per channel; every updated
         nominal input is projected onto the box (a projected-gradient step). Probe inputs
         are not projected, so that the measured gradient stays unbiased.
+    support : int, optional
+        Only the first ``support`` nodes of the input may be nonzero (the observation tail,
+        :mod:`philc.tail`): updates are projected onto that subspace.
     """
 
-    def __init__(self, cost: object, grid: object, u0: object, bounds: tuple | None = None) -> None:
+    def __init__(
+        self,
+        cost: object,
+        grid: object,
+        u0: object,
+        bounds: tuple | None = None,
+        support: int | None = None,
+    ) -> None:
         from ..costs import Cost
         from ..signals import TimeGrid
 
@@ -136,6 +146,13 @@ class LawBase:
         self._u = v.finite_array("u0", u0, (grid.n_nodes, None)).copy()
         self.n_channels = self._u.shape[1]
         self._iteration = 0
+        self.support = None
+        if support is not None:
+            self.support = v.positive_int("support", support)
+            if self.support > grid.n_nodes:
+                raise InvalidArgumentError(
+                    f"`support` must be at most the grid's {grid.n_nodes} nodes; got {support}"
+                )
         self.bounds = None
         if bounds is not None:
             try:
@@ -151,13 +168,16 @@ class LawBase:
                     f"`bounds` must have lower <= upper; got {lo.tolist()}, {hi.tolist()}"
                 )
             self.bounds = (lo, hi)
-            self._u = self._project(self._u)
+        self._u = self._project(self._u)
 
     def _project(self, u: np.ndarray) -> np.ndarray:
-        """Project onto the input box (identity without bounds)."""
-        if self.bounds is None:
-            return u
-        return np.clip(u, self.bounds[0], self.bounds[1])
+        """Project onto the input box and the support (identity without either)."""
+        if self.bounds is not None:
+            u = np.clip(u, self.bounds[0], self.bounds[1])
+        if self.support is not None and self.support < u.shape[0]:
+            u = u.copy()
+            u[self.support :] = 0.0
+        return u
 
     @property
     def u(self) -> np.ndarray:

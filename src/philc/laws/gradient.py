@@ -48,6 +48,9 @@ class VariationalSymmetryLaw(LawBase):
         outputs (against measurement noise); 1 is the paper's law.
     bounds : (lower, upper), optional
         Box limits on the nominal input (see :class:`~philc.laws.base.LawBase`).
+    support : int, optional
+        Nonzero input only on the first ``support`` nodes (the observation tail,
+        :mod:`philc.tail`): the measured gradient is restricted to [0, L].
     """
 
     trials_per_update = 2
@@ -62,8 +65,9 @@ class VariationalSymmetryLaw(LawBase):
         *,
         repeats: int = 1,
         bounds: tuple | None = None,
+        support: int | None = None,
     ) -> None:
-        super().__init__(cost, grid, u0, bounds)
+        super().__init__(cost, grid, u0, bounds, support)
         self.repeats = v.positive_int("repeats", repeats)
         self.trials_per_update = 2 * self.repeats
         self._pending: list[np.ndarray] = []

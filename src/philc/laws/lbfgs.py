@@ -50,6 +50,8 @@ class LBFGSLaw(LawBase):
         Rejections in a row after which the plain step is used.
     bounds : (lower, upper), optional
         Box limits; candidates are projected onto the box.
+    support : int, optional
+        Nonzero input only on the first ``support`` nodes (the observation tail).
     """
 
     def __init__(
@@ -64,8 +66,9 @@ class LBFGSLaw(LawBase):
         method: Literal["lbfgs", "bb"] = "lbfgs",
         max_rejections: int = 3,
         bounds: tuple | None = None,
+        support: int | None = None,
     ) -> None:
-        super().__init__(cost, grid, u0, bounds)
+        super().__init__(cost, grid, u0, bounds, support)
         self.gain = v.positive("gain", gain)
         self.eps = v.positive("eps", eps)
         self.memory = v.positive_int("memory", memory)

@@ -1,0 +1,111 @@
+"""The observation tail and the accelerated laws: Δt(i) -> 0 on the rest-to-rest reference."""
+
+import numpy as np
+import pytest
+
+import philc
+from philc.experiments import optimal_problem, tracking_problem, tracking_reference
+from philc.laws import LBFGSLaw
+from philc.optimum_casadi import solve_optimum_casadi
+from philc.tail import ObservationTail, extend
+
+TAIL = ObservationTail(duration=2.0, weight=1.0)
+
+
+def _first_settled(history, level=0.05):
+    """First period from which every nominal period's Δt is <= level (None if never)."""
+    nom = history.nominal
+    dts = np.array([r.delta_t for r in nom])
+    for k, r in enumerate(nom):
+        if np.all(dts[k:] <= level):
+            return r.index
+    return None
+
+
+def _tailed(problem):
+    ext, cost, support = extend(problem.cost, problem.grid, TAIL)
+    return ext, cost, support, philc.SimulatedPlant(problem.arm.closed_loop(), ext)
+
+
+@pytest.fixture(scope="module")
+def r2r():
+    return tracking_problem(variant="rest-to-rest")
+
+
+@pytest.fixture(scope="module")
+def lbfgs_r2r(r2r):
+    ext, cost, support, plant = _tailed(r2r)
+    law = LBFGSLaw(cost, ext, ext.zeros(2), 120.0, eps=1.0, support=support)
+    return law, philc.run_repetitive(plant, law, cost, 200, 0.05)
+
+
+def test_extended_adjoint_identity_along_a_converged_trajectory(r2r):
+    """Experiment adjoint on [0, L + T] (reversal over the extended window) against the model."""
+    ext, cost, support, _ = _tailed(r2r)
+    g = r2r.grid
+    yd = tracking_reference(g.t, g.L, "rest-to-rest")
+    qd = np.gradient(yd, g.dt, axis=0, edge_order=2)
+    u = np.zeros((ext.n_nodes, 2))
+    u[:support] = r2r.arm.inverse_dynamics(yd, qd, np.gradient(qd, g.dt, axis=0, edge_order=2))
+    sys_ = r2r.arm.closed_loop()
+    y = philc.simulate(sys_, ext, u, np.zeros(4)).y
+    w = cost.grad_y(ext, u, y)
+    w = w + 0.1 * np.abs(w).max() * np.sin(np.pi * ext.t / ext.L)[:, None]
+    model = philc.model_adjoint(sys_, ext, np.zeros(4), u, w)
+    meas = philc.experiment_adjoint(
+        lambda uu: philc.simulate(sys_, ext, uu, np.zeros(4)).y, u, w, eps=1e-4, y=y
+    )
+    cos = np.sum(meas * model) / (np.linalg.norm(meas) * np.linalg.norm(model))
+    assert cos >= 0.98, cos
+
+
+def test_paper_law_with_tail_is_monotone_and_dt_goes_to_zero(r2r):
+    ext, cost, support, plant = _tailed(r2r)
+    law = philc.VariationalSymmetryLaw(cost, ext, ext.zeros(2), 120.0, eps=1.0, support=support)
+    h = philc.run_repetitive(plant, law, cost, 200, 0.05)
+    assert np.all(np.diff(h.nominal_costs) < 0)  # strictly, at every update
+    settled = _first_settled(h)
+    assert settled is not None and settled <= 200  # measured: from period 39 on
+    assert np.all(law.u[support:] == 0)  # the input stays zero on the tail
+
+
+def test_lbfgs_with_tail_meets_the_targets(lbfgs_r2r):
+    law, h = lbfgs_r2r
+    assert h.monotone  # accepted costs never increase
+    assert h.final_cost <= 1e-6  # measured 7.8e-8
+    settled = _first_settled(h)
+    assert settled is not None and settled <= 40, settled  # measured 17
+    assert "rejected" in h.kinds and len(h) == 200
+
+
+def test_freeze_repeats_with_period_exactly_L(r2r, lbfgs_r2r):
+    law, h = lbfgs_r2r
+    plant = philc.SimulatedPlant(r2r.arm.closed_loop(), r2r.grid, x0=h.records[-1].x_after)
+    frozen = philc.run_frozen(plant, law.u, r2r.cost, 5, 0.05)
+    assert np.all(frozen.delta_t == 0.0)
+    np.testing.assert_allclose(
+        np.diff([r.t0 for r in frozen.records]), r2r.grid.L, rtol=0, atol=1e-12
+    )
+    assert frozen.final_cost <= 1e-6 and frozen.kinds == ["nominal"] * 5
+
+
+def test_lbfgs_with_tail_on_optimal_control():
+    p = optimal_problem()
+    _, _, optimum = solve_optimum_casadi(p.arm, p.grid, p.cost)
+    ext, cost, support, plant = _tailed(p)
+    law = LBFGSLaw(cost, ext, ext.zeros(2), 2.0, eps=0.1, support=support)
+    h = philc.run_repetitive(plant, law, cost, 100, 0.02)
+    ratio = {r.index: (r.cost - r.parts["tail"]) / optimum for r in h.nominal}
+    assert min(v for k, v in ratio.items() if k <= 30) <= 1.01  # measured 1.0029 by period 30
+    assert ratio[max(ratio)] <= 1.002  # measured 1.00087 at period 100
+    assert h.monotone
+
+
+@pytest.mark.parametrize("K0", [12.0, 1200.0])
+def test_lbfgs_with_tail_needs_no_stability_bound(r2r, K0):
+    """K0 a tenth and ten times the paper's K = 120 (measured 1.4e-7 and 1.9e-7; settled by 17, 21)."""
+    ext, cost, support, plant = _tailed(r2r)
+    law = LBFGSLaw(cost, ext, ext.zeros(2), K0, eps=1.0, support=support)
+    h = philc.run_repetitive(plant, law, cost, 200, 0.05)
+    assert h.monotone and h.final_cost <= 1e-6
+    assert (_first_settled(h) or 999) <= 40
