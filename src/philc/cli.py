@@ -87,7 +87,9 @@ def _parser() -> argparse.ArgumentParser:
             "compare.png/pdf."
         ),
     )
-    cp.add_argument("problem", nargs="?", default="tracking", choices=("tracking", "optimal"))
+    cp.add_argument(
+        "problem", nargs="?", default="tracking", choices=("tracking", "optimal", "rest-to-rest")
+    )
     cp.add_argument(
         "--periods", type=_periods, default=200, help="periods (trials) per law (default 200)"
     )

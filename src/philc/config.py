@@ -316,6 +316,7 @@ class Setup:
     cost: Cost
     x0: np.ndarray
     arm: TwoLinkArm | None
+    support: int | None = None  # with an observation tail: nodes of [0, L] (philc.tail)
 
     def plant(self):  # noqa: ANN201 - a SimulatedPlant or a MujocoPlant
         """A fresh plant at x0: simulated from the system, or the MuJoCo model."""

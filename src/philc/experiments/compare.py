@@ -19,18 +19,34 @@ from ..costs import Cost
 from ..errors import InvalidArgumentError, SimulationError
 from ..laws import (
     HuoModelFreeLaw,
+    LBFGSLaw,
     ModelGradientLaw,
     NormOptimalLaw,
     PTypeLaw,
+    VariationalSymmetryLaw,
 )
 from ..optimum import solve_optimum
 from ..plants.simulated import SimulatedPlant
 from ..schedulers import History, run_repetitive
 from ..simulation import simulate
 from ..systems.arm import TwoLinkArm
+from ..tail import ObservationTail, extend
 from .runner import paper_config_path
 
-__all__ = ["LawSpec", "default_laws", "parse_mismatch", "compare", "MISMATCH_PRESET"]
+__all__ = [
+    "LawSpec",
+    "default_laws",
+    "parse_mismatch",
+    "compare",
+    "MISMATCH_PRESET",
+    "PROBLEMS",
+    "TAIL",
+]
+
+#: The problems `philc compare` knows (shipped configurations).
+PROBLEMS = ("tracking", "optimal", "rest-to-rest")
+#: The observation tail of the tail laws: T = 2 s, weight 1.
+TAIL = ObservationTail(duration=2.0, weight=1.0)
 
 #: The mismatch of ``--mismatch default``: inertia +-20 %, friction x2, KD x0.75 on the plant.
 MISMATCH_PRESET = "b1*1.2,b2*0.8,b3*1.2,friction*2,KD*0.75"
@@ -44,6 +60,7 @@ class LawSpec:
     build: Callable[[Setup, object], object]  # (setup, nominal model) -> law
     trials_per_update: int
     model_based: bool
+    tail: bool = False  # learns on [0, L + T] with the observation tail (philc.tail)
 
 
 def default_laws(problem: str) -> list[LawSpec]:
@@ -73,8 +90,27 @@ def default_laws(problem: str) -> list[LawSpec]:
         law = s.config["law"]
         return HuoModelFreeLaw(s.cost, s.grid, s.grid.zeros(2), law["gain"], alpha=law["eps"])
 
-    if problem not in ("tracking", "optimal"):
-        raise InvalidArgumentError(f"`problem` must be 'tracking' or 'optimal'; got {problem!r}")
+    def tailed(kind: str) -> Callable[[Setup, object], object]:
+        def make(s: Setup, _m: object) -> object:
+            law, support = s.config["law"], s.support
+            if kind == "paper":
+                return VariationalSymmetryLaw(
+                    s.cost, s.grid, s.grid.zeros(2), law["gain"], law["eps"], support=support
+                )
+            return LBFGSLaw(
+                s.cost,
+                s.grid,
+                s.grid.zeros(2),
+                law["gain"],
+                law["eps"],
+                method=kind,
+                support=support,
+            )
+
+        return make
+
+    if problem not in PROBLEMS:
+        raise InvalidArgumentError(f"`problem` must be one of {PROBLEMS}; got {problem!r}")
     return [
         LawSpec("variational symmetry (paper)", paper, 2, False),
         LawSpec(f"P-type (gamma {gamma:g})", ptype(None), 1, False),
@@ -82,6 +118,9 @@ def default_laws(problem: str) -> list[LawSpec]:
         LawSpec("Huo model-free", huo, 3, False),
         LawSpec("model gradient", model_grad, 1, True),
         LawSpec("norm-optimal (r 1e-4)", noilc, 1, True),
+        LawSpec("paper + tail", tailed("paper"), 2, False, tail=True),
+        LawSpec("L-BFGS + tail", tailed("lbfgs"), 2, False, tail=True),
+        LawSpec("BB + tail", tailed("bb"), 2, False, tail=True),
     ]
 
 
@@ -174,12 +213,15 @@ def compare(
     s = cfg["scheduler"]
     optimum, optimum_parts, solver = _optimum(setup, actual, setup.cost)
     results = []
+    ext, ext_cost, support = extend(setup.cost, setup.grid, TAIL)
+    tailed_setup = replace(setup, grid=ext, cost=ext_cost, support=support)
     for spec in laws or default_laws(problem):
-        law = spec.build(setup, nominal_model)
-        plant = SimulatedPlant(actual.closed_loop(), setup.grid, setup.x0)
+        use = tailed_setup if spec.tail else setup
+        law = spec.build(use, nominal_model)
+        plant = SimulatedPlant(actual.closed_loop(), use.grid, setup.x0)
         error = None
         try:
-            hist = run_repetitive(plant, law, setup.cost, periods, s["b"], s["max_wait"])
+            hist = run_repetitive(plant, law, use.cost, periods, s["b"], s["max_wait"])
         except SimulationError as exc:
             hist = exc.history if isinstance(exc.history, History) else History(setup.grid)
             error = str(exc)
@@ -199,14 +241,21 @@ def compare(
 
 
 def _summarise(spec: LawSpec, hist: History, optimum: float, error: str | None) -> dict:
-    idx = np.array([r.index for r in hist.nominal], dtype=int)
-    nc = hist.nominal_costs
+    # a tail law's cost includes its tail term: compare on the problem's own cost
+    base = np.array([r.cost - r.parts.get("tail", 0.0) for r in hist.records])
+    kinds = np.array(hist.kinds)
+    nominal = kinds == "nominal"
+    idx = np.array([r.index for r in hist.records], dtype=int)[nominal]
+    nc = base[nominal]
+    dts = hist.delta_t[nominal]
     row: dict = {
         "name": spec.name,
         "trials_per_update": spec.trials_per_update,
         "model_based": spec.model_based,
+        "tail": spec.tail,
         "error": error,
-        "costs": hist.costs.tolist(),
+        "costs": base.tolist(),
+        "costs_with_tail": hist.costs.tolist(),
         "kinds": hist.kinds,
         "delta_t": hist.delta_t.tolist(),
     }
@@ -217,6 +266,10 @@ def _summarise(spec: LawSpec, hist: History, optimum: float, error: str | None) 
     row["ratio_to_optimum"] = row["best"] / optimum if optimum > 0 else float("inf")
     row["periods_to_10x"] = _first_period(idx, nc, 10 * optimum) if nc.size else None
     row["periods_to_1.01x"] = _first_period(idx, nc, 1.01 * optimum) if nc.size else None
+    row["periods_to_1e-4"] = _first_period(idx, nc, 1e-4) if nc.size else None
+    row["periods_to_1e-6"] = _first_period(idx, nc, 1e-6) if nc.size else None
+    settled = [int(i) for k, i in enumerate(idx) if np.all(dts[k:] <= 0.05)]
+    row["settled_period"] = settled[0] if settled else None
     return row
 
 
@@ -242,6 +295,8 @@ def table(data: dict) -> str:
         "best / optimum",
         "period to 10x opt.",
         "period to 1.01x opt.",
+        "period to 1e-4 / 1e-6",
+        "Δt ≤ 0.05 s from period",
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for r in data["laws"]:
@@ -253,6 +308,8 @@ def table(data: dict) -> str:
             _fmt(r["ratio_to_optimum"], 4),
             _fmt(r["periods_to_10x"]),
             _fmt(r["periods_to_1.01x"]),
+            f"{_fmt(r.get('periods_to_1e-4'))} / {_fmt(r.get('periods_to_1e-6'))}",
+            _fmt(r.get("settled_period")),
         ]
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
