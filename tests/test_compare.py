@@ -71,3 +71,24 @@ def test_compare_cli_runs(tmp_path, monkeypatch):
     data = json.loads((tmp_path / "compare.json").read_text())
     assert [law["name"] for law in data["laws"]] == ["P-type (gamma 2)"]
     assert len(data["laws"][0]["costs"]) == 3
+
+
+def test_compare_rest_to_rest_records_kinds_and_waits(tmp_path):
+    cfg = resolve({"name": "r", "grid": {"dt": 0.01}, "cost": {"tracking": {"reference": "rest-to-rest"}},
+                   "scheduler": {"periods": 8}})
+    lbfgs = [s for s in default_laws("rest-to-rest") if s.name == "L-BFGS + tail"]
+    data = compare("rest-to-rest", periods=8, out=tmp_path, laws=lbfgs, config=cfg)
+    row = data["laws"][0]
+    assert row["tail"] and len(row["kinds"]) == len(row["delta_t"]) == 8
+    assert set(row["kinds"]) <= {"nominal", "probe", "rejected"}
+    assert len(row["costs_with_tail"]) == 8 and row["costs"][0] <= row["costs_with_tail"][0]
+    assert "Δt ≤ 0.05 s from period" in (tmp_path / "compare.md").read_text()
+
+
+def test_theorem3_study_writes_its_table(tmp_path):
+    from philc.experiments.theorem3 import theorem3_study
+
+    data = theorem3_study(b_values=(0.1,), periods=4, out=tmp_path)
+    assert [r["b"] for r in data["rows"]] == [0.1]
+    for name in ("theorem3.json", "theorem3.md", "theorem3.png"):
+        assert (tmp_path / name).stat().st_size > 0

@@ -103,6 +103,15 @@ def _parser() -> argparse.ArgumentParser:
         "--out", type=Path, help="output directory (default: results/compare-<problem>[-mismatch])"
     )
 
+    th = sub.add_parser(
+        "theorem3",
+        help="the settled excess time against the ball radius b",
+        description="Theorem 3 study: Δt∞(b) for b = 0.2 ... 0.005 on rest-to-rest tracking, with "
+        "the paper's law and with L-BFGS + observation tail; writes theorem3.md/.json/.png/.pdf.",
+    )
+    th.add_argument("--periods", type=_periods, default=200)
+    th.add_argument("--out", type=Path, default=Path("results") / "theorem3")
+
     pl = sub.add_parser(
         "plot",
         help="(re)draw the figures and report of a stored run",
@@ -156,6 +165,13 @@ def main(argv: list[str] | None = None) -> int:
             data = compare(args.problem, periods=args.periods, mismatch=args.mismatch, out=out)
             print(table(data))
             print(f"\n{out}/compare.json")
+        elif args.command == "theorem3":
+            from .experiments.theorem3 import table as th_table
+            from .experiments.theorem3 import theorem3_study
+
+            data = theorem3_study(periods=args.periods, out=args.out)
+            print(th_table(data))
+            print(f"\n{args.out}/theorem3.json")
         elif args.command == "resume":
             runner.resume_run(args.run_dir)
             runner.finish(args.run_dir, gifs=gifs, figures=figures)
