@@ -68,9 +68,12 @@ def default_laws(problem: str) -> list[LawSpec]:
 
     The paper's law, the model-gradient law and Huo's law use the configuration's K (and its
     eps as the probe size). P-type uses gamma = 2 on tracking (5 and 20 reach a worse best cost
-    or diverge within 100 trials) and 0.02 on optimal control (0.1 and 0.5 diverge), with and
-    without a 2 Hz zero-phase Q-filter. NOILC uses r = 1e-4 and at most 10 CG iterations per
-    update (each costs one model JVP and one VJP).
+    or diverge within 100 trials), 0.02 on optimal control (0.1 and 0.5 diverge) and 1 on
+    rest-to-rest (not tuned), with and without a 2 Hz zero-phase Q-filter. NOILC uses r = 1e-4
+    and at most 10 CG iterations per update (each costs one model JVP and one VJP). The tail
+    laws (the paper's law, L-BFGS and BB on measured gradients) learn on [0, L + T] with
+    :data:`TAIL` and use the configuration's K (K0) and eps; their table costs leave out the
+    tail term, so that every row is the problem's own cost.
     """
     gamma = {"tracking": 2.0, "optimal": 0.02}.get(problem, 1.0)
 
