@@ -74,8 +74,14 @@ def test_compare_cli_runs(tmp_path, monkeypatch):
 
 
 def test_compare_rest_to_rest_records_kinds_and_waits(tmp_path):
-    cfg = resolve({"name": "r", "grid": {"dt": 0.01}, "cost": {"tracking": {"reference": "rest-to-rest"}},
-                   "scheduler": {"periods": 8}})
+    cfg = resolve(
+        {
+            "name": "r",
+            "grid": {"dt": 0.01},
+            "cost": {"tracking": {"reference": "rest-to-rest"}},
+            "scheduler": {"periods": 8},
+        }
+    )
     lbfgs = [s for s in default_laws("rest-to-rest") if s.name == "L-BFGS + tail"]
     data = compare("rest-to-rest", periods=8, out=tmp_path, laws=lbfgs, config=cfg)
     row = data["laws"][0]
