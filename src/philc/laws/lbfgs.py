@@ -86,6 +86,7 @@ class LBFGSLaw(LawBase):
         self._alpha = 1.0
         self._rejections = 0
         self._candidate: np.ndarray | None = None
+        self._prev_u: np.ndarray | None = None  # the previous accepted input (for s)
         self.last_kind = "nominal"
         self.rejected = 0
 
@@ -153,5 +154,3 @@ class LBFGSLaw(LawBase):
         self._rejections = 0
         self._iteration += 1
         self._stage, self.last_kind = "probe", "nominal"
-
-    _prev_u: np.ndarray | None = None
