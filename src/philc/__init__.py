@@ -42,7 +42,7 @@ _LAZY = (
     "optimum",
     "optimum_casadi",
     "linearize",
-    "laws",
+    "tail",
     "experiments",
 )
 

@@ -346,26 +346,22 @@ class Restricted:
     def _cut(self, a: np.ndarray) -> np.ndarray:
         return a[: self.grid.n_nodes]
 
-    def _pad(self, a: np.ndarray, like: np.ndarray) -> np.ndarray:
-        out = np.zeros_like(like)
-        out[: self.grid.n_nodes] = a
-        return out
-
     def value(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> float:
         return self.term.value(self.grid, self._cut(u), self._cut(y))
 
+    def _extend(self, g: np.ndarray, like: np.ndarray, grid: TimeGrid) -> np.ndarray:
+        # Riesz representer on the longer grid: the node t = L is an end node of the period
+        # (half weight) but an inner node of the window (full weight).
+        out = np.zeros_like(like)
+        out[: self.grid.n_nodes] = g
+        out[self.grid.n_nodes - 1] *= self.grid.weights[-1] / grid.weights[self.grid.n_nodes - 1]
+        return out
+
     def grad_y(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
-        g = self.term.grad_y(self.grid, self._cut(u), self._cut(y))
-        g = g.copy()
-        g[-1] *= (
-            self.grid.weights[-1] / grid.weights[self.grid.n_nodes - 1]
-        )  # last node: half weight
-        return self._pad(g, y)
+        return self._extend(self.term.grad_y(self.grid, self._cut(u), self._cut(y)), y, grid)
 
     def grad_u(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
-        g = self.term.grad_u(self.grid, self._cut(u), self._cut(y)).copy()
-        g[-1] *= self.grid.weights[-1] / grid.weights[self.grid.n_nodes - 1]
-        return self._pad(g, u)
+        return self._extend(self.term.grad_u(self.grid, self._cut(u), self._cut(y)), u, grid)
 
     def hess_y(self, v: np.ndarray) -> np.ndarray:
         raise NotImplementedError("Gauss-Newton laws do not support the observation tail")

@@ -33,6 +33,14 @@ def check_common(plant: object, law: object, cost: object, periods: object) -> i
     return v.positive_int("periods", periods)
 
 
+def _stopped(
+    exc: SimulationError, where: str, index: int, history: History, law: Law
+) -> SimulationError:
+    """The error that ends a run: where it happened, with the history of completed periods."""
+    history.final_input = law.u
+    return SimulationError(f"{where}: {exc}", time=exc.time, trial=index, history=history)
+
+
 def _state_after(plant: Plant, wait: RestResult | None) -> np.ndarray | None:
     if wait is not None and wait.x is not None:
         return np.asarray(wait.x)
@@ -63,24 +71,24 @@ def drive(
         try:
             trial = plant.run(request.u)
         except SimulationError as exc:
-            history.final_input = law.u
-            raise SimulationError(
-                f"period {index} ({request.kind} trial, starting at t0 = {t0:.6g} s): {exc}",
-                time=exc.time,
-                trial=index,
-                history=history,
+            raise _stopped(
+                exc,
+                f"period {index} ({request.kind} trial, starting at t0 = {t0:.6g} s)",
+                index,
+                history,
+                law,
             ) from exc
         value = cost.value(grid, trial.u, trial.y)
         law.observe(trial)
         try:
             wait = between()
         except SimulationError as exc:
-            history.final_input = law.u
-            raise SimulationError(
-                f"period {index} ({request.kind} trial), in the wait after it: {exc}",
-                time=exc.time,
-                trial=index,
-                history=history,
+            raise _stopped(
+                exc,
+                f"period {index} ({request.kind} trial), in the wait after it",
+                index,
+                history,
+                law,
             ) from exc
         record = TrialRecord(
             index=index,
