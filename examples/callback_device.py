@@ -32,7 +32,7 @@ def wait_for_rest(b: float, max_wait: float):
 
 plant = philc.CallbackPlant(grid, 2, apply_period, wait_for_rest, reset=_device.reset)
 cost = philc.Cost(philc.Tracking(tracking_reference(grid.t)))
-law = philc.VariationalSymmetryLaw(cost, grid, grid.zeros(2), gain=120.0, eps=1.0, repeats=2)
+law = philc.VariationalSymmetryLaw(cost, grid, gain=120.0, eps=1.0, repeats=2)
 history = philc.run_repetitive(plant, law, cost, periods=200, b=0.05)
 c = history.nominal_costs
 print(

@@ -3,11 +3,11 @@
 import philc
 from philc.experiments import tracking_reference
 
-arm = philc.TwoLinkArm()  # b1..b3 of the paper, friction D, PD gains KP, KD (NOTES.md)
+arm = philc.TwoLinkArm()  # b1..b3 of the paper, friction D, PD gains KP, KD (docs/paper.md)
 grid = philc.TimeGrid(L=4.0, dt=1e-3)
 cost = philc.Cost(philc.Tracking(tracking_reference(grid.t)))  # 1/2 ||y - y_d||^2
 plant = philc.SimulatedPlant(arm.closed_loop(), grid)  # the law sees only u -> y
-law = philc.VariationalSymmetryLaw(cost, grid, u0=grid.zeros(2), gain=120.0, eps=1.0)
+law = philc.VariationalSymmetryLaw(cost, grid, gain=120.0, eps=1.0)
 history = philc.run_repetitive(plant, law, cost, periods=200, b=0.05)
 
 c = history.nominal_costs

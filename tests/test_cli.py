@@ -13,8 +13,10 @@ import pytest
 import xarray as xr
 
 from philc.cli import main
-from philc.config import ConfigError, load
+from philc.spec import ConfigError, RunSpec
 from philc.experiments.runner import paper_config_path, run_config
+
+load = RunSpec.from_toml
 from philc.store import RunStore, open_run
 
 COARSE = """
@@ -90,8 +92,8 @@ def test_reproduce_optimal_draws_its_figures(tmp_path):
     )
     figs = tmp_path / "optimal" / "figures"
     for stem in (
-        "fig09_theta1",
-        "fig09b_theta2",
+        "fig09_joint1",
+        "fig09_joint2",
         "fig10_cost",
         "fig11_delta_t",
         "via_points",
@@ -183,19 +185,17 @@ def test_unknown_key_and_bad_value_name_key_file_and_line(tmp_path):
 
 def test_shipped_configs_are_the_documented_defaults():
     t = load(paper_config_path("tracking"))
-    assert t["law"]["gain"] == 120.0 and t["law"]["eps"] == 1.0 and t["scheduler"]["b"] == 0.05
+    assert t.law["gain"] == 120.0 and t.law["eps"] == 1.0 and t.scheduler["b"] == 0.05
     o = load(paper_config_path("optimal"))
     assert (
-        o["cost"]["via_points"]["weight"] == 100.0
-        and o["law"]["eps"] == 0.1
-        and o["scheduler"]["b"] == 0.02
+        o.term("via_points")["weight"] == 100.0
+        and o.law["eps"] == 0.1
+        and o.scheduler["b"] == 0.02
     )
-    assert (
-        load(paper_config_path("rest-to-rest"))["cost"]["tracking"]["reference"] == "rest-to-rest"
-    )
+    assert load(paper_config_path("rest-to-rest")).term("tracking")["reference"] == "rest-to-rest"
 
 
 def test_help_on_every_command():
-    for cmd in ([], ["reproduce"], ["run"], ["resume"], ["plot"]):
+    for cmd in ([], ["reproduce"], ["run"], ["resume"], ["plot"], ["status"], ["compare"], ["theorem3"]):
         res = _cli(*cmd, "--help")
         assert res.returncode == 0 and "usage: philc" in res.stdout

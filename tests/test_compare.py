@@ -4,17 +4,27 @@ import numpy as np
 import pytest
 
 import philc
-from philc.config import resolve
+from philc.spec import RunSpec
 from philc.errors import InvalidArgumentError
 from philc.experiments import tracking_problem
-from philc.experiments.compare import compare, default_laws, parse_mismatch
+from philc.experiments.compare import apply_mismatch, compare, default_laws, parse_mismatch
 from philc.laws import PTypeLaw
 
 
+COARSE = """name = "tracking"
+[grid]
+dt = 0.01
+[cost.tracking]
+reference = "continuous"
+[scheduler]
+periods = 6
+"""
+
+
 def _coarse_tracking():
-    return resolve(
+    return RunSpec.from_dict(
         {
-            "name": "t",
+            "name": "tracking",
             "grid": {"dt": 0.01},
             "cost": {"tracking": {"reference": "continuous"}},
             "scheduler": {"periods": 6},
@@ -23,9 +33,7 @@ def _coarse_tracking():
 
 
 def test_compare_writes_table_plot_and_json(tmp_path):
-    data = compare(
-        "tracking", periods=6, mismatch="default", out=tmp_path, config=_coarse_tracking()
-    )
+    data = compare(_coarse_tracking(), periods=6, mismatch="default", out=tmp_path)
     for name in ("compare.json", "compare.md", "compare.png", "compare.pdf"):
         assert (tmp_path / name).stat().st_size > 0
     js = json.loads((tmp_path / "compare.json").read_text())
@@ -43,7 +51,12 @@ def test_compare_writes_table_plot_and_json(tmp_path):
 def test_mismatch_spec_is_checked():
     assert parse_mismatch("b1*1.1,KD*2") == {"b1": 1.1, "KD": 2.0}
     with pytest.raises(InvalidArgumentError, match="NAME\\*FACTOR"):
-        parse_mismatch("mass*2")
+        parse_mismatch("mass")
+    with pytest.raises(InvalidArgumentError, match="'mass' is not a numeric key of"):
+        apply_mismatch(_coarse_tracking(), parse_mismatch("mass*2"))
+    spec = apply_mismatch(_coarse_tracking(), {"b1": 1.5, "KD": 2.0, "friction": 3.0})
+    assert spec.plant["b1"] == 2.292 * 1.5 and spec.feedback["KD"] == [24.0, 7.0]
+    assert spec.plant["friction"] == [1.5, 1.5]
     with pytest.raises(InvalidArgumentError, match="must be positive"):
         parse_mismatch("b1*-1")
 
@@ -53,7 +66,7 @@ def test_paper_law_beats_ptype_by_100x_on_tracking():
     p = tracking_problem()
     paper = p.run(200).final_cost
     h = philc.run_repetitive(
-        p.plant(), PTypeLaw(p.cost, p.grid, p.grid.zeros(2), 2.0), p.cost, 200, p.b
+        p.plant(), PTypeLaw(p.cost, p.grid, 2.0), p.cost, 200, p.b
     )
     best_ptype = float(np.min(h.nominal_costs))
     assert paper * 100 <= best_ptype, (paper, best_ptype)  # measured 3.06e-5 against 0.030
@@ -66,24 +79,25 @@ def test_compare_cli_runs(tmp_path, monkeypatch):
 
     only_ptype = [s for s in cmp.default_laws("tracking") if s.name.startswith("P-type (")]
     monkeypatch.setattr(cmp, "default_laws", lambda problem: only_ptype)
-    monkeypatch.setattr(cmp, "load", lambda path: _coarse_tracking())
-    assert main(["compare", "tracking", "--periods", "3", "--out", str(tmp_path)]) == 0
+    cfg = tmp_path / "coarse.toml"
+    cfg.write_text(COARSE)
+    assert main(["compare", "--config", str(cfg), "--periods", "3", "--out", str(tmp_path)]) == 0
     data = json.loads((tmp_path / "compare.json").read_text())
     assert [law["name"] for law in data["laws"]] == ["P-type (gamma 2)"]
     assert len(data["laws"][0]["costs"]) == 3
 
 
 def test_compare_rest_to_rest_records_kinds_and_waits(tmp_path):
-    cfg = resolve(
+    cfg = RunSpec.from_dict(
         {
-            "name": "r",
+            "name": "rest-to-rest",
             "grid": {"dt": 0.01},
             "cost": {"tracking": {"reference": "rest-to-rest"}},
             "scheduler": {"periods": 8},
         }
     )
     lbfgs = [s for s in default_laws("rest-to-rest") if s.name == "L-BFGS + tail"]
-    data = compare("rest-to-rest", periods=8, out=tmp_path, laws=lbfgs, config=cfg)
+    data = compare(cfg, periods=8, out=tmp_path, laws=lbfgs)
     row = data["laws"][0]
     assert row["tail"] and len(row["kinds"]) == len(row["delta_t"]) == 8
     assert set(row["kinds"]) <= {"nominal", "probe", "rejected"}

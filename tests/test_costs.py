@@ -102,5 +102,5 @@ def test_tail_cost_gradients_match_central_differences(rng):
 
 
 def test_submodules_named_in_the_readme_resolve():
-    for name in ("tail", "store", "config", "laws", "plotting", "optimum", "linearize", "experiments"):
+    for name in ("tail", "store", "spec", "laws", "plotting", "optimum", "linearize", "experiments"):
         assert getattr(philc, name).__name__ == f"philc.{name}"

@@ -13,7 +13,7 @@ R = philc.reverse
 
 def _paper_run(cost, gain, periods, b):
     plant = philc.SimulatedPlant(philc.TwoLinkArm().closed_loop(), G)
-    law = VariationalSymmetryLaw(cost, G, G.zeros(2), gain, eps=1.0)
+    law = VariationalSymmetryLaw(cost, G, gain, eps=1.0)
     return philc.run_repetitive(plant, law, cost, periods, b)
 
 
@@ -67,9 +67,9 @@ def test_probe_scale_does_not_change_a_linear_gradient(rng):
     grads = []
     for eps in (1.0, 0.01):
         plant = philc.SimulatedPlant(sys_, g)
-        law = VariationalSymmetryLaw(Cost(Tracking(yd)), g, g.zeros(1), 1.0, eps=eps)
-        philc.run_ilc(plant, law, law.cost, 2)
-        grads.append(law.last_gradient)
+        law = VariationalSymmetryLaw(Cost(Tracking(yd)), g, 1.0, eps=eps)
+        h = philc.run_ilc(plant, law, law.cost, 2)
+        grads.append(h.final_state["gradient"])
     np.testing.assert_allclose(grads[0], grads[1], rtol=0, atol=1e-10 * np.abs(grads[0]).max())
 
 
@@ -89,29 +89,37 @@ def test_gain_schedule_per_channel_and_callable():
 def test_law_arguments_are_checked():
     cost = Cost(Tracking(G.zeros(2)))
     with pytest.raises(InvalidArgumentError, match="`eps` must be positive"):
-        VariationalSymmetryLaw(cost, G, G.zeros(2), 1.0, eps=0.0)
+        VariationalSymmetryLaw(cost, G, 1.0, eps=0.0)
     with pytest.raises(InvalidArgumentError, match="`eps` must be positive"):
-        VariationalSymmetryLaw(cost, G, G.zeros(2), 1.0, eps=-0.1)
+        VariationalSymmetryLaw(cost, G, 1.0, eps=-0.1)
     with pytest.raises(InvalidArgumentError, match="`gain` must be finite and non-negative"):
-        VariationalSymmetryLaw(cost, G, G.zeros(2), -3.0)
+        VariationalSymmetryLaw(cost, G, -3.0)
     with pytest.raises(InvalidArgumentError, match=r"`u0` must have shape"):
-        VariationalSymmetryLaw(cost, G, np.zeros((10, 2)), 1.0)
+        VariationalSymmetryLaw(cost, G, 1.0).init(np.zeros((10, 2)))
     with pytest.raises(InvalidArgumentError, match="`cost` must be a philc Cost"):
-        VariationalSymmetryLaw(lambda u, y: 0.0, G, G.zeros(2), 1.0)
-    law = VariationalSymmetryLaw(cost, G, G.zeros(2), 1.0)
+        VariationalSymmetryLaw(lambda u, y: 0.0, G, 1.0)
+    law = VariationalSymmetryLaw(cost, G, 1.0)
+    state = law.init(G.zeros(2))
     with pytest.raises(InvalidArgumentError, match="`trial.y` must have shape"):
-        law.observe(philc.Trial(0.0, G.t, G.zeros(2), G.zeros(1)))
+        law.update(state, philc.Trial(0.0, G.t, G.zeros(2), G.zeros(1)))
     with pytest.raises(InvalidArgumentError, match="must have a `.y`"):
-        law.observe(object())
+        law.update(state, object())
+    with pytest.raises(AttributeError, match="immutable"):
+        law.eps = 2.0
 
 
 def test_stepping_interface_alternates():
     cost = Cost(Tracking(np.ones((G.n_nodes, 2))))
-    law = VariationalSymmetryLaw(cost, G, G.zeros(2), 0.5)
-    assert law.next_input().kind == "nominal" and law.expects == "nominal"
-    law.observe(philc.Trial(0.0, G.t, G.zeros(2), G.zeros(2)))
-    req = law.next_input()
-    assert req.kind == "probe" and law.iteration == 0
+    law = VariationalSymmetryLaw(cost, G, 0.5)
+    s0 = law.init(G.zeros(2))
+    assert law.request(s0).kind == "nominal" and s0.stage == "nominal"
+    s1, out = law.update(s0, philc.Trial(0.0, G.t, G.zeros(2), G.zeros(2)))
+    assert out.kind == "nominal" and not out.updated
+    req = law.request(s1)
+    assert req.kind == "probe" and s1.iteration == 0 and s1.trials == 1
     np.testing.assert_allclose(req.u, -np.ones((G.n_nodes, 2)))  # u + R(y - yd)
-    law.observe(philc.Trial(0.0, G.t, req.u, G.zeros(2)))
-    assert law.iteration == 1 and law.expects == "nominal"
+    s2, out = law.update(s1, philc.Trial(0.0, G.t, req.u, G.zeros(2)))
+    assert s2.iteration == 1 and s2.stage == "nominal" and out.kind == "probe" and out.updated
+    # the old states are untouched and requests are pure
+    assert s0.stage == "nominal" and s1.stage == "probe"
+    np.testing.assert_array_equal(law.request(s1).u, req.u)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import philc
-from philc.config import resolve
+from philc.spec import RunSpec, build
 from philc.errors import InvalidArgumentError
 from philc.experiments import tracking_reference
 from philc.experiments.runner import resume_run, run_config
@@ -56,12 +56,12 @@ def test_actuator_limits_clip_and_are_counted():
 def test_law_projects_onto_box_limits():
     g = philc.TimeGrid(4.0, 1e-2)
     cost = philc.Cost(philc.Tracking(tracking_reference(g.t)))
-    law = philc.VariationalSymmetryLaw(cost, g, g.zeros(2), 120.0, bounds=(-0.5, [0.5, 0.2]))
-    philc.run_repetitive(_arm_plant(g, substeps=10), law, cost, 6, 0.05)
-    assert law.u[:, 0].max() <= 0.5 and law.u[:, 1].max() <= 0.2 and law.u.min() >= -0.5
-    assert law.u[:, 1].max() == 0.2  # the limit is active
+    law = philc.VariationalSymmetryLaw(cost, g, 120.0, bounds=(-0.5, [0.5, 0.2]))
+    u = philc.run_repetitive(_arm_plant(g, substeps=10), law, cost, 6, 0.05).final_input
+    assert u[:, 0].max() <= 0.5 and u[:, 1].max() <= 0.2 and u.min() >= -0.5
+    assert u[:, 1].max() == 0.2  # the limit is active
     with pytest.raises(InvalidArgumentError, match="lower <= upper"):
-        philc.VariationalSymmetryLaw(cost, g, g.zeros(2), 1.0, bounds=(1.0, -1.0))
+        philc.VariationalSymmetryLaw(cost, g, 1.0, bounds=(1.0, -1.0)).init(g.zeros(2))
 
 
 def test_bad_models_and_names_are_rejected_before_running(tmp_path):
@@ -97,7 +97,7 @@ def test_third_party_reacher_learns_100x():
         path, g, [0, 1], ["joint0", "joint1"], (20.0, 10.0), (12.0, 3.5), substeps=10
     )
     cost = philc.Cost(philc.Tracking(tracking_reference(g.t, 4.0, "rest-to-rest")))
-    law = philc.VariationalSymmetryLaw(cost, g, g.zeros(2), 120.0)
+    law = philc.VariationalSymmetryLaw(cost, g, 120.0)
     h = philc.run_repetitive(plant, law, cost, 200, 0.05)
     c = h.nominal_costs
     assert c[0] / c[-1] >= 100, (c[0], c[-1])  # measured 1.31 -> 6.8e-4
@@ -105,7 +105,7 @@ def test_third_party_reacher_learns_100x():
 
 
 def test_mujoco_through_a_configuration_and_resume(tmp_path):
-    cfg = resolve(
+    cfg = RunSpec.from_dict(
         {
             "name": "mj",
             "plant": {"model": "mujoco", "substeps": 10},
@@ -116,14 +116,8 @@ def test_mujoco_through_a_configuration_and_resume(tmp_path):
     )
     full = run_config(cfg, tmp_path / "a", progress=False)
     assert np.all(np.diff(full.nominal_costs) < 0)
-    short = {**cfg, "scheduler": {**cfg["scheduler"], "periods": 3}}
-    run_config(short, tmp_path / "b", progress=False)
-    import json
-
-    meta = json.loads((tmp_path / "b" / "run.json").read_text())
-    meta["planned_periods"] = 6
-    (tmp_path / "b" / "run.json").write_text(json.dumps(meta))
-    resumed = resume_run(tmp_path / "b", progress=False)
+    run_config(cfg, tmp_path / "b", periods=3, progress=False)
+    resumed = resume_run(tmp_path / "b", periods=6, progress=False)
     # The stored state is (q, p); restoring MuJoCo's velocity as M^-1 p is exact to rounding
     # only (measured 7e-17 rad after 3 more periods), unlike the bit-identical simulated plant.
     for a, b in zip(full.records, resumed.records, strict=True):
@@ -135,7 +129,7 @@ def test_noise_of_1e3_rad_still_learns_100x():
     cost = philc.Cost(philc.Tracking(tracking_reference(g.t)))
     for repeats, periods in ((1, 200), (2, 200)):
         plant = NoisyPlant(philc.SimulatedPlant(ARM.closed_loop(), g), std=1e-3, seed=7)
-        law = philc.VariationalSymmetryLaw(cost, g, g.zeros(2), 120.0, repeats=repeats)
+        law = philc.VariationalSymmetryLaw(cost, g, 120.0, repeats=repeats)
         h = philc.run_repetitive(plant, law, cost, periods, 0.05)
         c = h.nominal_costs
         assert c[0] / c[-1] >= 100, (repeats, c[0], c[-1])
@@ -158,7 +152,7 @@ def test_callback_plant_drives_the_repetitive_scheme():
 
     plant = CallbackPlant(g, 2, run, rest, reset=device.reset)
     cost = philc.Cost(philc.Tracking(tracking_reference(g.t)))
-    law = philc.VariationalSymmetryLaw(cost, g, g.zeros(2), 120.0)
+    law = philc.VariationalSymmetryLaw(cost, g, 120.0)
     h = philc.run_repetitive(plant, law, cost, 40, 0.05)
     assert h.nominal_costs[-1] < 0.05 * h.nominal_costs[0]
     assert h.records[-1].x_after is not None and h.records[1].delta_t > 0
@@ -173,18 +167,17 @@ def test_callback_plant_drives_the_repetitive_scheme():
 def test_paper_problems_on_mujoco_match_the_jax_model(problem):
     """The shipped configuration with plant = mujoco, on a 10 ms grid for speed: monotone, and the
     final cost within 10 % of the JAX model's (full runs: README, 0.07 % apart)."""
-    from philc.config import load
-    from philc.experiments.runner import paper_config_path
+    from philc.experiments.runner import paper_spec
 
-    base = load(paper_config_path(problem))
-    mj = load(paper_config_path(f"{problem}-mujoco"))
+    base = paper_spec(problem)
+    mj = paper_spec(f"{problem}-mujoco")
     finals = []
-    for cfg in (base, mj):
-        cfg = {**cfg, "grid": {"L": 4.0, "dt": 0.01}}
-        if cfg["plant"]["model"] == "mujoco":
-            cfg["plant"] = {**cfg["plant"], "substeps": 20}
-        setup = philc.config.build(cfg)
-        h = philc.run_repetitive(setup.plant(), setup.law(), setup.cost, 30, cfg["scheduler"]["b"])
+    for spec in (base, mj):
+        spec = spec.with_({"grid.dt": 0.01})
+        if spec.plant.kind == "mujoco":
+            spec = spec.with_({"plant.substeps": 20})
+        setup = build(spec)
+        h = philc.run_repetitive(setup.plant(), setup.law(), setup.cost, 30, spec.scheduler["b"])
         assert h.monotone
         finals.append(h.final_cost)
     assert abs(finals[1] / finals[0] - 1) <= 0.10, finals

@@ -82,24 +82,18 @@ def test_non_finite_state_reports_trial_and_time_and_keeps_history():
     plant = philc.SimulatedPlant(sys_, g)
     cost = philc.Cost(philc.Tracking(g.zeros(1)))
 
-    class Growing:  # u = 0, 0.5, 100: q'' = q^3 + u blows up in the third trial
-        def __init__(self):
-            self.k = 0
-            self.u = g.zeros(1)
+    class Growing(philc.Law):  # u = 0, 0.5, 100: q'' = q^3 + u blows up in the third trial
+        def request(self, state):
+            level = [0.0, 0.5, 100.0, 0.0, 0.0][state.trials]
+            return philc.Request(np.full((g.n_nodes, 1), level), "nominal")
 
-        def next_input(self):
-            self.k += 1
-            return philc.Request(
-                np.full((g.n_nodes, 1), [0.0, 0.5, 100.0, 0.0, 0.0][self.k - 1]), "nominal"
-            )
-
-        def observe(self, trial):
-            pass
+        def update(self, state, trial):
+            return self.advance(state, philc.Outcome("nominal"))
 
     with pytest.raises(
         SimulationError, match=r"period 3 \(nominal trial.*non-finite at t = "
     ) as info:
-        philc.run_ilc(plant, Growing(), cost, 5, divergence_factor=1e300)
+        philc.run_ilc(plant, Growing(cost, g), cost, 5, divergence_factor=1e300)
     assert info.value.trial == 3 and len(info.value.history) == 2 and info.value.time > 0
 
 
@@ -114,7 +108,7 @@ def test_scheduler_arguments_are_checked():
         philc.run_repetitive(plant, law, p.cost, 0, b=0.1)
     with pytest.raises(InvalidArgumentError, match="`plant` must implement"):
         philc.run_repetitive(object(), law, p.cost, 2, b=0.1)
-    with pytest.raises(InvalidArgumentError, match="`b` must be positive"):
+    with pytest.raises(InvalidArgumentError, match=r"\[scheduler\] b: must be positive"):
         tracking_problem(b=-1.0)
 
 

@@ -35,7 +35,7 @@ def r2r():
 @pytest.fixture(scope="module")
 def lbfgs_r2r(r2r):
     ext, cost, support, plant = _tailed(r2r)
-    law = LBFGSLaw(cost, ext, ext.zeros(2), 120.0, eps=1.0, support=support)
+    law = LBFGSLaw(cost, ext, 120.0, eps=1.0, support=support)
     return law, philc.run_repetitive(plant, law, cost, 200, 0.05)
 
 
@@ -61,12 +61,12 @@ def test_extended_adjoint_identity_along_a_converged_trajectory(r2r):
 
 def test_paper_law_with_tail_is_monotone_and_dt_goes_to_zero(r2r):
     ext, cost, support, plant = _tailed(r2r)
-    law = philc.VariationalSymmetryLaw(cost, ext, ext.zeros(2), 120.0, eps=1.0, support=support)
+    law = philc.VariationalSymmetryLaw(cost, ext, 120.0, eps=1.0, support=support)
     h = philc.run_repetitive(plant, law, cost, 200, 0.05)
     assert np.all(np.diff(h.nominal_costs) < 0)  # strictly, at every update
     settled = _first_settled(h)
     assert settled is not None and settled <= 200  # measured: from period 39 on
-    assert np.all(law.u[support:] == 0)  # the input stays zero on the tail
+    assert np.all(h.final_input[support:] == 0)  # the input stays zero on the tail
 
 
 def test_lbfgs_with_tail_meets_the_targets(lbfgs_r2r):
@@ -81,7 +81,7 @@ def test_lbfgs_with_tail_meets_the_targets(lbfgs_r2r):
 def test_freeze_repeats_with_period_exactly_L(r2r, lbfgs_r2r):
     law, h = lbfgs_r2r
     plant = philc.SimulatedPlant(r2r.arm.closed_loop(), r2r.grid, x0=h.records[-1].x_after)
-    frozen = philc.run_frozen(plant, law.u, r2r.cost, 5, 0.05)
+    frozen = philc.run_frozen(plant, h.final_input, r2r.cost, 5, 0.05)
     assert np.all(frozen.delta_t == 0.0)
     np.testing.assert_allclose(
         np.diff([r.t0 for r in frozen.records]), r2r.grid.L, rtol=0, atol=1e-12
@@ -93,7 +93,7 @@ def test_lbfgs_with_tail_on_optimal_control():
     p = optimal_problem()
     _, _, optimum = solve_optimum_casadi(p.arm, p.grid, p.cost)
     ext, cost, support, plant = _tailed(p)
-    law = LBFGSLaw(cost, ext, ext.zeros(2), 2.0, eps=0.1, support=support)
+    law = LBFGSLaw(cost, ext, 2.0, eps=0.1, support=support)
     h = philc.run_repetitive(plant, law, cost, 100, 0.02)
     ratio = {r.index: (r.cost - r.parts["tail"]) / optimum for r in h.nominal}
     assert min(v for k, v in ratio.items() if k <= 30) <= 1.01  # measured 1.0029 by period 30
@@ -105,7 +105,7 @@ def test_lbfgs_with_tail_on_optimal_control():
 def test_lbfgs_with_tail_needs_no_stability_bound(r2r, K0):
     """K0 a tenth and ten times the paper's K = 120 (measured 1.4e-7 and 1.9e-7; settled by 17, 21)."""
     ext, cost, support, plant = _tailed(r2r)
-    law = LBFGSLaw(cost, ext, ext.zeros(2), K0, eps=1.0, support=support)
+    law = LBFGSLaw(cost, ext, K0, eps=1.0, support=support)
     h = philc.run_repetitive(plant, law, cost, 200, 0.05)
     assert h.monotone and h.final_cost <= 1e-6
     assert (_first_settled(h) or 999) <= 40

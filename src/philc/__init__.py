@@ -11,9 +11,18 @@ _jax.config.update("jax_enable_x64", True)
 
 from . import errors  # noqa: E402
 from .costs import Cost, CostValue, InputEnergy, TimeSymmetry, Tracking, ViaPoints  # noqa: E402
-from .laws import GainSchedule, Law, Request, VariationalSymmetryLaw  # noqa: E402
+from .laws import GainSchedule, Law, LawState, Outcome, Request, VariationalSymmetryLaw  # noqa: E402
 from .plants import CallbackPlant, NoisyPlant, Plant, RestResult, SimulatedPlant, Trial  # noqa: E402
-from .schedulers import History, TrialRecord, run_frozen, run_ilc, run_repetitive  # noqa: E402
+from .schedulers import (  # noqa: E402
+    History,
+    Repetitive,
+    Reset,
+    TrialRecord,
+    run_frozen,
+    run_ilc,
+    run_repetitive,
+    step,
+)
 from .signals import TimeGrid, inner, norm, reverse, window  # noqa: E402
 from .simulation import Trajectory, simulate, simulate_batch  # noqa: E402
 from .symmetry import (  # noqa: E402
@@ -35,7 +44,7 @@ from .systems import (  # noqa: E402
 __version__ = "0.1.0"
 
 _LAZY = (
-    "config",
+    "spec",
     "store",
     "report",
     "plotting",
@@ -44,14 +53,18 @@ _LAZY = (
     "linearize",
     "tail",
     "experiments",
+    "references",
 )
+_LAZY_NAMES = {"RunSpec": "spec", "register_law": "spec"}
 
 
 def __getattr__(name: str):  # noqa: ANN202 - PEP 562: heavier submodules load on first use
-    if name in _LAZY:
-        import importlib
+    import importlib
 
+    if name in _LAZY:
         return importlib.import_module(f"{__name__}.{name}")
+    if name in _LAZY_NAMES:
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY_NAMES[name]}"), name)
     raise AttributeError(f"module 'philc' has no attribute {name!r}")
 
 
@@ -64,7 +77,14 @@ __all__ = [
     "TimeSymmetry",
     "InputEnergy",
     "Law",
+    "LawState",
+    "Outcome",
     "Request",
+    "step",
+    "Repetitive",
+    "Reset",
+    "RunSpec",
+    "register_law",
     "GainSchedule",
     "VariationalSymmetryLaw",
     "Plant",

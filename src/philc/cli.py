@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 
 from . import __version__
-from .errors import PhilcError, SimulationError
 
 _PROBLEMS = ("tracking", "optimal", "rest-to-rest", "all")
 
@@ -56,7 +55,7 @@ def _parser() -> argparse.ArgumentParser:
         help="run a TOML configuration",
         description="Run a configuration file into a run directory, then draw the figures and report.",
     )
-    run.add_argument("config", type=Path, help="the TOML configuration")
+    run.add_argument("config", type=Path, help="the TOML configuration (keys: docs/config.md)")
     run.add_argument("--out", type=Path, help="the run directory (default: results/<name>)")
     run.add_argument(
         "--periods", type=_periods, help="number of periods (default: the configuration's)"
@@ -77,6 +76,16 @@ def _parser() -> argparse.ArgumentParser:
         ),
     )
     res.add_argument("run_dir", type=Path)
+    res.add_argument(
+        "--periods", type=_periods, help="run to this many periods in all (default: the planned number)"
+    )
+
+    st = sub.add_parser(
+        "status",
+        help="where a run stands",
+        description="Print periods done and planned, the last cost, the lock holder and integrity.",
+    )
+    st.add_argument("run_dir", type=Path)
 
     cp = sub.add_parser(
         "compare",
@@ -89,6 +98,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     cp.add_argument(
         "problem", nargs="?", default="tracking", choices=("tracking", "optimal", "rest-to-rest")
+    )
+    cp.add_argument("--config", type=Path, help="compare on this configuration instead of a shipped problem")
+    cp.add_argument(
+        "--settle", type=float, default=0.05, help="threshold of the 'Δt ≤ ... from period' column [s]"
     )
     cp.add_argument(
         "--periods", type=_periods, default=200, help="periods (trials) per law (default 200)"
@@ -110,6 +123,7 @@ def _parser() -> argparse.ArgumentParser:
         "the paper's law and with L-BFGS + observation tail; writes theorem3.md/.json/.png/.pdf.",
     )
     th.add_argument("--periods", type=_periods, default=200)
+    th.add_argument("--config", type=Path, help="study this configuration instead of rest-to-rest tracking")
     th.add_argument("--out", type=Path, default=Path("results") / "theorem3")
 
     pl = sub.add_parser(
@@ -126,65 +140,99 @@ def _parser() -> argparse.ArgumentParser:
             action="store_true",
             help="write only the run and report.md (draw later with `philc plot`)",
         )
+    for p in sub.choices.values():
+        p.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     args = _parser().parse_args(argv)
+    try:
+        return _dispatch(args)
+    except KeyboardInterrupt:
+        print("philc: interrupted; every completed period is on disk (`philc resume` continues).", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - one paragraph for the user, the traceback on --debug
+        if getattr(args, "debug", False):
+            raise
+        return _report(exc)
+
+
+def _report(exc: BaseException) -> int:
+    from .errors import PhilcError, SimulationError
+    
+    if isinstance(exc, SimulationError):
+        print(f"philc: the run stopped: {exc}\nEvery completed period is on disk.", file=sys.stderr)
+        return 1
+    if isinstance(exc, PhilcError):
+        print(f"philc: error: {exc}", file=sys.stderr)
+        return 2
+    if isinstance(exc, OSError):
+        where = f" `{exc.filename}`" if exc.filename else ""
+        hint = {
+            "PermissionError": "check the permissions, or choose another --out",
+            "NotADirectoryError": "a path component is a file; choose another --out",
+            "FileNotFoundError": "check the path",
+        }.get(type(exc).__name__, "check the disk and the path")
+        print(f"philc: error:{where}: {exc.strerror or exc} ({hint}).", file=sys.stderr)
+        return 2
+    print(
+        f"philc: internal error: {type(exc).__name__}: {exc}. Run again with --debug for the "
+        f"traceback, and please report it.",
+        file=sys.stderr,
+    )
+    return 3
+
+
+def _dispatch(args: argparse.Namespace) -> int:
     from .experiments import runner  # imported here so that --help stays fast
 
     gifs = not getattr(args, "no_gifs", False)
     figures = not getattr(args, "no_figures", False)
-    try:
-        if args.command == "reproduce":
-            done = runner.reproduce(
-                args.problem,
-                args.out,
-                periods=args.periods,
-                force=args.force,
-                gifs=gifs,
-                figures=figures,
-            )
-            for name, path in done.items():
-                print(f"{name}: {path}/report.md")
-        elif args.command == "run":
-            from .config import load
+    if args.command == "reproduce":
+        done = runner.reproduce(
+            args.problem, args.out, periods=args.periods, force=args.force, gifs=gifs, figures=figures
+        )
+        for name, path in done.items():
+            print(f"{name}: {path}/report.md")
+    elif args.command == "run":
+        from .spec import RunSpec
 
-            cfg = load(args.config)
-            out = args.out or Path("results") / cfg["name"]
-            runner.run_config(cfg, out, periods=args.periods, force=args.force)
-            runner.finish(out, gifs=gifs, figures=figures)
-            print(f"{out}/report.md")
-        elif args.command == "compare":
-            from .experiments.compare import compare, table
+        spec = RunSpec.from_toml(args.config)
+        out = args.out or Path("results") / spec.name
+        runner.run_spec(spec, out, periods=args.periods, force=args.force)
+        runner.finish(out, gifs=gifs, figures=figures)
+        print(f"{out}/report.md")
+    elif args.command == "compare":
+        from .experiments.compare import compare
 
-            out = args.out or Path("results") / (
-                f"compare-{args.problem}" + ("-mismatch" if args.mismatch else "")
-            )
-            data = compare(args.problem, periods=args.periods, mismatch=args.mismatch, out=out)
-            print(table(data))
-            print(f"\n{out}/compare.json")
-        elif args.command == "theorem3":
-            from .experiments.theorem3 import table as th_table
-            from .experiments.theorem3 import theorem3_study
+        problem = args.config if args.config is not None else args.problem
+        stem = args.problem if args.config is None else args.config.stem
+        out = args.out or Path("results") / (f"compare-{stem}" + ("-mismatch" if args.mismatch else ""))
+        result = compare(problem, periods=args.periods, mismatch=args.mismatch, out=out, settle=args.settle)
+        print(result.table())
+        print(f"\n{out}/compare.json")
+    elif args.command == "theorem3":
+        from .experiments.theorem3 import theorem3_study
 
-            data = theorem3_study(periods=args.periods, out=args.out)
-            print(th_table(data))
-            print(f"\n{args.out}/theorem3.json")
-        elif args.command == "resume":
-            runner.resume_run(args.run_dir)
+        result = theorem3_study(periods=args.periods, out=args.out, config=args.config)
+        print(result.table())
+        print(f"\n{args.out}/theorem3.json")
+    elif args.command == "resume":
+        hist = runner.resume_run(args.run_dir, periods=args.periods)
+        for note in hist.notes:
+            print(f"philc: {note}", file=sys.stderr)
+        if not any("nothing to do" in n for n in hist.notes):
             runner.finish(args.run_dir, gifs=gifs, figures=figures)
-            print(f"{args.run_dir}/report.md")
-        else:
-            files = runner.finish(args.run_dir, gifs=gifs)
-            print(f"{len(files)} files written in {args.run_dir}")
-    except SimulationError as exc:
-        print(f"philc: the run stopped: {exc}\nEvery completed period is on disk.", file=sys.stderr)
-        return 1
-    except PhilcError as exc:
-        print(f"philc: error: {exc}", file=sys.stderr)
-        return 2
+        print(f"{args.run_dir}/report.md")
+    elif args.command == "status":
+        from .experiments.status import status_text
+
+        print(status_text(args.run_dir))
+    else:
+        files = runner.finish(args.run_dir, gifs=gifs)
+        print(f"{len(files)} files written in {args.run_dir}")
     return 0
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import build
+from .spec import RunSpec, build
 from .schedulers.history import History
 from .store import RunStore
 
@@ -18,9 +18,9 @@ _PAPER_CLAIMS = {
 }
 
 
-def run_metrics(history: History, cfg: dict, setup=None) -> dict:  # noqa: ANN001
+def run_metrics(history: History, spec: RunSpec, setup=None) -> dict:  # noqa: ANN001
     """The numbers the report states, as a dict (also for tests and notes)."""
-    setup = setup or build(cfg)
+    setup = setup or build(spec)
     c = history.nominal_costs
     dt = history.delta_t
     out: dict = {
@@ -33,6 +33,8 @@ def run_metrics(history: History, cfg: dict, setup=None) -> dict:  # noqa: ANN00
         "delta_t_last": float(dt[-1]),
         "delta_t_median_last20": float(np.median(dt[-20:])),
         "reached_all": bool(all(r.reached for r in history.records)),
+        "waits_not_reached": int(sum(not r.reached for r in history.records)),
+        "saturated": int(sum(0 if r.saturated is None else int(np.sum(r.saturated)) for r in history.records)),
     }
     nominal = history.nominal
     rises = [
@@ -49,16 +51,18 @@ def run_metrics(history: History, cfg: dict, setup=None) -> dict:  # noqa: ANN00
     if last is not None and "via_points" in terms:
         vp = terms["via_points"]
         y, F, ref = last.y, np.asarray(vp.window) > 0, np.asarray(vp.reference)
-        times = cfg["cost"]["via_points"]["times"]
+        vps = spec.term("via_points")
+        times = vps["times"]
+        t = history.grid.t[: F.size]
+        y = y[: F.size]
         errs = []
         for ti in times:
-            sel = F & (
-                np.abs(history.grid.t - ti) <= cfg["cost"]["via_points"]["half_width"] + 1e-12
-            )
+            sel = F & (np.abs(t - ti) <= vps["half_width"] + 1e-12)
             errs.append(float(np.min(np.max(np.abs(y[sel] - ref[sel]), axis=1))))
         out["via_point_errors"] = dict(zip([f"{t:g}" for t in times], errs, strict=True))
         out["max_asymmetry"] = float(np.max(np.abs(y - y[::-1])))
     if last is not None and last.x_end is not None:
+        n_period = setup.grid.n_nodes  # with a tail the trial ends at L + T, the period at L
         xe = np.asarray(last.x_end)
         n = xe.size // 2
         out["end_state_norm"] = float(np.linalg.norm(xe))
@@ -66,7 +70,7 @@ def run_metrics(history: History, cfg: dict, setup=None) -> dict:  # noqa: ANN00
         out["end_p"] = xe[n:].tolist()
         if "tracking" in terms:
             out["end_tracking_error"] = float(
-                np.max(np.abs(last.y[-1] - np.asarray(terms["tracking"].reference)[-1]))
+                np.max(np.abs(last.y[n_period - 1] - np.asarray(terms["tracking"].reference)[-1]))
             )
     return out
 
@@ -81,14 +85,20 @@ def _cost_at(history: History, p: int) -> str:
 def write_report(run_dir: str | Path) -> Path:
     """Write ``report.md`` into the run directory from its stored trials; return its path."""
     store = RunStore(run_dir)
-    cfg = store.read_config()
-    setup = build(cfg)
-    hist = store.load_history(setup.grid)
+    spec = store.read_spec()
+    setup = build(spec)
+    hist = store.load_history(setup.run_grid).history
     meta = store.read_meta()
-    m = run_metrics(hist, cfg, setup)
-    b = cfg["scheduler"]["b"]
+    path = store.path / "report.md"
+    if not len(hist):
+        path.write_text(
+            f"# philc run `{spec.name}`\n\nstatus **{meta.get('status')}**: no period has finished yet.\n"
+        )
+        return path
+    m = run_metrics(hist, spec, setup)
+    b = spec.scheduler.get("b")
     lines = [
-        f"# philc run `{cfg['name']}`",
+        f"# philc run `{spec.name}`",
         "",
         f"philc {meta.get('philc_version')}, status **{meta.get('status')}**, "
         f"{m['periods']} of {meta.get('planned_periods')} periods.",
@@ -96,9 +106,11 @@ def write_report(run_dir: str | Path) -> Path:
         "## Parameters",
         "",
     ]
-    for table in ("plant", "feedback", "grid", "law", "scheduler"):
-        items = ", ".join(f"{k} = {v}" for k, v in cfg[table].items())
-        lines.append(f"- **{table}**: {items}")
+    cfg = spec.to_dict()
+    for table in ("plant", "feedback", "grid", "tail", "law", "scheduler", "noise"):
+        if table in cfg:
+            items = ", ".join(f"{k} = {v}" for k, v in cfg[table].items())
+            lines.append(f"- **{table}**: {items}")
     for term, vals in cfg["cost"].items():
         lines.append(f"- **cost.{term}**: " + ", ".join(f"{k} = {v}" for k, v in vals.items()))
     lines += ["", "## Cost", "", "| period | cost (trial kind) |", "| --- | --- |"]
@@ -116,12 +128,17 @@ def write_report(run_dir: str | Path) -> Path:
         f"- Δt at the start: {m['delta_t_first']:.3f} s (period 1), {m['delta_t_second']:.3f} s (period 2); "
         f"at the end: {m['delta_t_last']:.3f} s (median of the last 20 periods "
         f"{m['delta_t_median_last20']:.3f} s). Resolution: dt = {setup.grid.dt:g} s.",
-        f"- Every wait reached the ball ‖x‖ ≤ b = {b:g}: {'yes' if m['reached_all'] else 'no'}.",
     ]
+    if b is not None:
+        lines.append(
+            f"- Every wait reached the ball ‖x − x*‖ ≤ b = {b:g}: {'yes' if m['reached_all'] else 'no'}"
+            + ("." if m["reached_all"] else f" ({m['waits_not_reached']} waits ended at max_wait).")
+        )
+    lines.append(f"- Saturated input samples (actuator limits): {m['saturated']}.")
     if "end_state_norm" in m:
         lines.append(
-            f"- State at the end of the last nominal period: ‖x(t_L)‖ = {m['end_state_norm']:.4g} "
-            f"(b = {b:g}); q = {np.round(m['end_q'], 4).tolist()}, p = {np.round(m['end_p'], 4).tolist()}."
+            f"- State at the end of the last nominal trial: ‖x‖ = {m['end_state_norm']:.4g} "
+            f"(b = {b}); q = {np.round(m['end_q'], 4).tolist()}, p = {np.round(m['end_p'], 4).tolist()}."
         )
     if "via_point_errors" in m:
         lines += [
@@ -133,16 +150,22 @@ def write_report(run_dir: str | Path) -> Path:
             + ".",
             f"- Time symmetry: max |y − 𝓡(y)| = {m['max_asymmetry']:.4f} rad.",
         ]
-    lines += ["", "## Against the paper", ""] + _differences(cfg, m, b)
+    if _is_paper_problem(spec):
+        lines += ["", "## Against the paper", ""] + _differences(spec, m, b)
     lines += ["", "## Figures", ""]
     figs = sorted((store.path / "figures").glob("*.png")) + sorted(
         (store.path / "figures").glob("*.gif")
     )
     for f in figs:
         lines.append(f"![{f.stem}](figures/{f.name})")
-    path = store.path / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _is_paper_problem(spec: RunSpec) -> bool:
+    """Whether the run is one of the paper's problems (only those are compared with the paper)."""
+    paper_plant = spec.plant.kind == "two-link-arm" or spec.plant.get("file") == "paper-arm"
+    return paper_plant and spec.name in ("tracking", "optimal", "rest-to-rest", "tracking-mujoco", "optimal-mujoco")
 
 
 def _rises(m: dict) -> str:
@@ -151,51 +174,48 @@ def _rises(m: dict) -> str:
     return (
         f" It rose at {m['cost_rises']} updates, first at period {m['first_rise_period']} "
         f"(by {m['first_rise_relative']:.2g} relative; largest rise {m['largest_rise_relative']:.2g}): "
-        "the measured gradient no longer gives descent there. Likely causes (NOTES.md; not isolated "
+        "the measured gradient no longer gives descent there. Likely causes (docs/paper.md; not isolated "
         "by this run): the probe's nonlinearity and the two trials of a pair starting from different "
         "points of the b-ball."
     )
 
 
-def _differences(cfg: dict, m: dict, b: float) -> list[str]:
+def _differences(spec: RunSpec, m: dict, b: float) -> list[str]:
     out = []
     settled = m["delta_t_median_last20"]
-    if "tracking" in cfg["cost"]:
-        ref = cfg["cost"]["tracking"]["reference"]
+    tol = 5.0 * float(spec.grid["dt"])
+    if spec.term("tracking") is not None:
+        ref = spec.term("tracking")["reference"]
         out.append(f"The paper reports a {_PAPER_CLAIMS['tracking']}.")
         if ref == "continuous":
             out.append(
-                "Our continuous reading of the garbled θ2_d (NOTES.md) does not end at rest "
+                "Our continuous reading of the garbled θ2_d (docs/paper.md) does not end at rest "
                 "(θ2_d(L) ≈ 0.854 rad, still moving), so the state at t_L cannot be inside the ball and "
                 f"Δt(i) settles at {settled:.3f} s — the free settling time of the PD loop — instead of 0. "
                 "This is a property of the reference, not of the learning law."
             )
         elif ref == "rest-to-rest":
-            verdict = "goes to 0" if settled <= setup_tol(cfg) else "does not go to 0"
+            verdict = "goes to 0" if settled <= tol else "does not go to 0"
             out.append(
                 f"On the rest-to-rest reference (both joints at rest at t = 0 and t = L) Δt(i) {verdict}: "
                 f"median {settled:.3f} s over the last 20 periods."
             )
-            if settled > setup_tol(cfg) and "end_state_norm" in m:
+            if settled > tol and "end_state_norm" in m:
                 out.append(
                     f"Measured why: at the end of the last nominal period ‖x(t_L)‖ = {m['end_state_norm']:.3g} > "
                     f"b = {b:g}, and it is the momentum that is large (p = {np.round(m['end_p'], 3).tolist()}) while "
                     f"the angles are close to the reference (max |q(L) − q_d(L)| = {m.get('end_tracking_error', float('nan')):.3g} rad). "
                     "The tracking cost sees only q on [0, L]: an input change near t = L barely moves q before "
                     "L but sets the momentum at L, so the plain law has no gradient that brings the arm to rest "
-                    "at the end of the period (NOTES.md). Theorem 3 assumes that learning achieves the tracking, "
+                    "at the end of the period (docs/paper.md). Theorem 3 assumes that learning achieves the tracking, "
                     "including rest at t_L; the plain law does not learn that part within these periods."
                 )
-    if "via_points" in cfg["cost"]:
+    if spec.term("via_points") is not None:
         out.append(f"The paper reports a {_PAPER_CLAIMS['via_points']}.")
         out.append(
             f"Measured: Δt(i) falls from {m['delta_t_second']:.3f} s (period 2) to {m['delta_t_last']:.3f} s; "
             f"the cost is {'monotone' if m['monotone'] else 'NOT monotone'}. The paper's ε = 1 probe is replaced by "
-            f"ε = {cfg['law']['eps']:g} (NOTES.md: the ε = 1 probe is strongly nonlinear for this problem)."
+            f"ε = {spec.law.get('eps', float('nan')):g} (docs/paper.md: the ε = 1 probe is strongly nonlinear for this problem)."
         )
     return out
 
-
-def setup_tol(cfg: dict) -> float:
-    """Δt counted as 0 when at most a few grid steps (5 dt)."""
-    return 5.0 * float(cfg["grid"]["dt"])

@@ -1,109 +1,238 @@
-"""Run directories: every finished trial on disk at once, readable with xarray, resumable.
+"""Run directories: every finished period on disk at once, readable with xarray, resumable.
 
 Layout of a run directory::
 
     config.toml        the resolved configuration (every default written out)
-    run.json           philc version, planned periods, status ("running", "complete", "failed")
-    trials/00001.nc    one netCDF file per finished trial (period), written atomically
-    summary.json       per-period index, kind, cost, delta_t, t0; final cost; monotone; parameters
+    run.json           philc version, configuration fingerprint and copy, planned periods, status
+    run.lock           held by the one process writing the run (pid, host, start time)
+    trials/00001.nc    one netCDF file per finished period: signals, scalars, checksum, and the
+                       digest of the law's state after it
+    states/00001.nc    the law's state after that period (the last two are kept)
+    summary.json       per-period index, kind, cost, Δt, t0; final cost; monotone; parameters
     final_input.nc     the law's learned nominal input, for replay
 
-Each trial file is written to a temporary name and renamed into place (``os.replace``), so a
-process killed at any instant leaves only complete trials behind. The files are netCDF-3
-(xarray's scipy backend, no extra library), float64; :func:`open_run` concatenates them into one
-``xarray.Dataset`` along a ``trial`` dimension, and ``Dataset.to_dataframe()`` gives pandas.
+A period is committed when its trial file is renamed into place (``os.replace``): its law
+state is written (and synced) before, so a process killed at any instant leaves only whole
+periods, each with its state. Every trial file carries a SHA-256 checksum of its arrays and
+scalars, verified when the run is read. The files are netCDF-3 (xarray's scipy backend, no
+extra library), float64; :func:`open_run` concatenates them into one ``xarray.Dataset``.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import shutil
+import socket
 import tempfile
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
-import tomli_w
 import xarray as xr
 
-from .errors import InvalidArgumentError
+from .errors import InvalidArgumentError, PhilcError
+from .laws.state import LawState
 from .schedulers.history import History, TrialRecord
 from .signals import TimeGrid
 
-__all__ = ["RunStore", "RunExistsError", "open_run"]
+__all__ = ["RunStore", "RunExistsError", "RunLockedError", "CorruptRunError", "open_run"]
 
 _ENGINE = "scipy"
+_KEEP_STATES = 2
+_SCALARS = ("index", "kind", "t0", "cost", "delta_t", "reached", "requested", "iteration", "updated")
 
 
 class RunExistsError(InvalidArgumentError, FileExistsError):
     """The run directory already holds a run (pass ``force`` to overwrite it)."""
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+class RunLockedError(PhilcError, RuntimeError):
+    """Another live process is writing this run directory."""
+
+
+class CorruptRunError(PhilcError, ValueError):
+    """A stored file is damaged (truncated, edited, or not philc's)."""
+
+
+def _fsync_dir(path: Path) -> None:
     try:
-        with os.fdopen(fd, "wb") as fh:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:  # pragma: no cover - platforms without directory fds
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _tmp_name(path: Path) -> Path:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    return Path(tmp)
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a unique temporary file and a rename."""
+    tmp = _tmp_name(path)
+    try:
+        with open(tmp, "wb") as fh:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        tmp.unlink(missing_ok=True)
         raise
 
 
 def _atomic_write_dataset(path: Path, ds: xr.Dataset) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    ds.to_netcdf(tmp, engine=_ENGINE)
-    with open(tmp, "rb") as fh:
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    tmp = _tmp_name(path)
+    try:
+        ds.to_netcdf(tmp, engine=_ENGINE)
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+        _fsync_dir(path.parent)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
-def _record_dataset(rec: TrialRecord, grid: TimeGrid) -> xr.Dataset:
-    data: dict[str, Any] = {
-        "u": (("time", "channel"), rec.u),
-        "y": (("time", "channel"), rec.y),
+def _hash_arrays(items: dict[str, Any]) -> str:
+    h = hashlib.sha256()
+    for key in sorted(items):
+        value = items[key]
+        h.update(key.encode())
+        if isinstance(value, np.ndarray):
+            arr = np.ascontiguousarray(value)
+            h.update(f"{arr.dtype.str}{arr.shape}".encode())
+            h.update(arr.tobytes())
+        else:
+            h.update(json.dumps(value, sort_keys=True, default=lambda o: o.item()).encode())
+    return h.hexdigest()
+
+
+# -- law state <-> dataset ------------------------------------------------------------------
+def _state_dataset(state: LawState) -> xr.Dataset:
+    data, scalars, arrays = {}, {}, {}
+    for key, value in state.to_flat().items():
+        if isinstance(value, np.ndarray):
+            arrays[key] = [list(value.shape), value.dtype.str]
+            if value.size:
+                name = "s__" + key.replace(".", "__")
+                dims = tuple(f"{name}__{i}" for i in range(value.ndim))
+                data[name] = (dims, value)
+        else:
+            scalars[key] = value
+    attrs = {
+        "law_scalars": json.dumps(scalars),
+        "law_arrays": json.dumps(arrays),
+        "digest": state.digest(),
     }
+    return xr.Dataset(data, attrs=attrs)
+
+
+def _dataset_state(ds: xr.Dataset) -> LawState:
+    flat: dict[str, Any] = dict(json.loads(ds.attrs["law_scalars"]))
+    for key, (shape, dtype) in json.loads(ds.attrs["law_arrays"]).items():
+        name = "s__" + key.replace(".", "__")
+        if name in ds:
+            flat[key] = np.asarray(ds[name].values, dtype=np.dtype(dtype)).reshape(shape)
+        else:
+            flat[key] = np.zeros(shape, dtype=np.dtype(dtype))
+    state = LawState.from_flat(flat)
+    if state.digest() != ds.attrs["digest"]:
+        raise CorruptRunError("the stored law state does not match its digest")
+    return state
+
+
+# -- trial record <-> dataset ----------------------------------------------------------------
+def _record_arrays(rec: TrialRecord) -> dict[str, np.ndarray]:
+    out = {"u": np.asarray(rec.u, dtype=float), "y": np.asarray(rec.y, dtype=float)}
     for name in ("x_start", "x_end", "x_after"):
         val = getattr(rec, name)
         if val is not None:
-            data[name] = (("state",), np.asarray(val))
+            out[name] = np.asarray(val, dtype=float)
     if rec.saturated is not None:
-        data["saturated"] = (("channel",), np.asarray(rec.saturated, dtype=np.int32))
-    attrs: dict[str, Any] = {
+        out["saturated"] = np.asarray(rec.saturated, dtype=np.int32)
+    return out
+
+
+def _record_attrs(rec: TrialRecord) -> dict[str, Any]:
+    return {
         "index": int(rec.index),
         "kind": rec.kind,
         "t0": float(rec.t0),
         "cost": float(rec.cost),
         "delta_t": float(rec.delta_t),
         "reached": int(bool(rec.reached)),
+        "requested": rec.requested,
+        "iteration": int(rec.iteration),
+        "updated": int(bool(rec.updated)),
         "cost_parts": json.dumps(rec.parts),
+        "info": json.dumps(rec.info, default=float),
+        "law_state_digest": "" if rec.law_state is None else rec.law_state.digest(),
     }
+
+
+def _record_dataset(rec: TrialRecord, grid: TimeGrid) -> xr.Dataset:
+    arrays = _record_arrays(rec)
+    attrs = _record_attrs(rec)
+    attrs["checksum"] = _hash_arrays({**arrays, **attrs})
+    dims = {"u": ("time", "channel"), "y": ("time", "channel"), "saturated": ("channel",)}
+    data = {k: (dims.get(k, ("state",)), v) for k, v in arrays.items()}
     return xr.Dataset(data, coords={"time": grid.t}, attrs=attrs)
 
 
-def _dataset_record(ds: xr.Dataset) -> TrialRecord:
-    a = ds.attrs
-    get = lambda n: np.asarray(ds[n].values) if n in ds else None  # noqa: E731
-    return TrialRecord(
-        index=int(a["index"]),
-        kind=str(a["kind"]),
-        t0=float(a["t0"]),
-        cost=float(a["cost"]),
-        parts={k: float(v) for k, v in json.loads(a["cost_parts"]).items()},
-        delta_t=float(a["delta_t"]),
-        reached=bool(int(a["reached"])),
-        u=np.asarray(ds["u"].values),
-        y=np.asarray(ds["y"].values),
-        x_start=get("x_start"),
-        x_end=get("x_end"),
-        x_after=get("x_after"),
-        saturated=get("saturated"),
-    )
+def _dataset_record(ds: xr.Dataset, path: Path) -> TrialRecord:
+    a = dict(ds.attrs)
+    try:
+        arrays = {k: np.asarray(ds[k].values) for k in ds.data_vars}
+        checksum = a.pop("checksum")
+        if _hash_arrays({**arrays, **a}) != checksum:
+            raise CorruptRunError(f"{path}: checksum mismatch (the file was changed or damaged)")
+        return TrialRecord(
+            index=int(a["index"]),
+            kind=str(a["kind"]),
+            t0=float(a["t0"]),
+            cost=float(a["cost"]),
+            parts={k: float(v) for k, v in json.loads(a["cost_parts"]).items()},
+            delta_t=float(a["delta_t"]),
+            reached=bool(int(a["reached"])),
+            u=arrays["u"],
+            y=arrays["y"],
+            x_start=arrays.get("x_start"),
+            x_end=arrays.get("x_end"),
+            x_after=arrays.get("x_after"),
+            saturated=arrays.get("saturated"),
+            requested=str(a["requested"]),
+            iteration=int(a["iteration"]),
+            updated=bool(int(a["updated"])),
+            info=json.loads(a["info"]),
+        )
+    except (KeyError, ValueError, TypeError) as exc:
+        if isinstance(exc, CorruptRunError):
+            raise
+        raise CorruptRunError(f"{path}: not a philc trial file ({type(exc).__name__}: {exc})") from None
+
+
+def _read_dataset(path: Path) -> xr.Dataset:
+    try:
+        with xr.open_dataset(path, engine=_ENGINE) as ds:
+            return ds.load()
+    except Exception as exc:  # noqa: BLE001 - scipy/xarray raise many kinds for a damaged file
+        raise CorruptRunError(f"{path}: unreadable ({type(exc).__name__}: {exc})") from None
+
+
+class StoredRun(NamedTuple):
+    """What :meth:`RunStore.load_history` read."""
+
+    history: History
+    digests: list[str]
+    notes: list[str]
 
 
 class RunStore:
@@ -116,47 +245,145 @@ class RunStore:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
+        self._lock_fd: int | None = None
 
     @property
     def trials_dir(self) -> Path:
         return self.path / "trials"
 
+    @property
+    def states_dir(self) -> Path:
+        return self.path / "states"
+
     def exists(self) -> bool:
         """Whether the directory already holds a run."""
         return (self.path / "run.json").exists() or self.trials_dir.exists()
 
-    def create(self, config: dict, planned_periods: int, version: str, force: bool = False) -> None:
+    # -- the lock -------------------------------------------------------------------------
+    def lock_holder(self) -> dict | None:
+        """The recorded holder of ``run.lock`` ({pid, host, since}), or None."""
+        try:
+            return json.loads((self.path / "run.lock").read_text())
+        except (OSError, ValueError):
+            return None
+
+    @staticmethod
+    def _alive(holder: dict) -> bool:
+        if holder.get("host") != socket.gethostname():
+            return True  # cannot tell for another host: assume it is alive
+        try:
+            os.kill(int(holder["pid"]), 0)
+        except ProcessLookupError:
+            return False
+        except (PermissionError, KeyError, ValueError, TypeError):
+            return True
+        return True
+
+    def acquire(self) -> str | None:
+        """Take the writer's lock; return a note when a stale lock was taken over.
+
+        Raises
+        ------
+        RunLockedError
+            If a live process holds it.
+        """
+        self.path.mkdir(parents=True, exist_ok=True)
+        lock = self.path / "run.lock"
+        note = None
+        for _ in range(3):
+            try:
+                fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                holder = self.lock_holder()
+                if holder is not None and self._alive(holder):
+                    raise RunLockedError(
+                        f"`{self.path}` is being written by process {holder.get('pid')} on "
+                        f"{holder.get('host')} (since {holder.get('since')}); wait for it to end "
+                        f"or stop it. If that process is gone, delete {lock}."
+                    ) from None
+                note = (
+                    f"took over the stale lock of process {holder.get('pid')} on "
+                    f"{holder.get('host')}, which is no longer running"
+                    if holder
+                    else "took over an unreadable lock file"
+                )
+                lock.unlink(missing_ok=True)
+                continue
+            info = {
+                "pid": os.getpid(),
+                "host": socket.gethostname(),
+                "since": datetime.now(UTC).isoformat(timespec="seconds"),
+            }
+            os.write(fd, json.dumps(info).encode())
+            os.fsync(fd)
+            self._lock_fd = fd
+            return note
+        raise RunLockedError(f"`{self.path}`: could not take the lock {lock}")  # pragma: no cover
+
+    def release(self) -> None:
+        """Give the lock back (only if this store holds it)."""
+        if self._lock_fd is None:
+            return
+        os.close(self._lock_fd)
+        self._lock_fd = None
+        holder = self.lock_holder()
+        if holder is not None and holder.get("pid") == os.getpid():
+            (self.path / "run.lock").unlink(missing_ok=True)
+
+    def __enter__(self) -> RunStore:
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+    # -- metadata -------------------------------------------------------------------------
+    def create(self, spec: Any, planned_periods: int, version: str, force: bool = False) -> None:
         """Start a new run: write config.toml and run.json, with no trials yet."""
+        if self.path.exists() and not self.path.is_dir():
+            raise InvalidArgumentError(f"`{self.path}` is a file, not a directory; choose another --out")
         if self.exists():
             if not force:
                 raise RunExistsError(
                     f"`{self.path}` already holds a run; pass --force (force=True) to overwrite it"
                 )
-            for name in ("trials", "figures"):
+            for name in ("trials", "states", "figures"):
                 shutil.rmtree(self.path / name, ignore_errors=True)
             for name in ("run.json", "summary.json", "final_input.nc", "report.md", "config.toml"):
                 (self.path / name).unlink(missing_ok=True)
         self.trials_dir.mkdir(parents=True, exist_ok=True)
-        _atomic_write_bytes(self.path / "config.toml", tomli_w.dumps(_toml_safe(config)).encode())
+        self.states_dir.mkdir(exist_ok=True)
+        atomic_write_bytes(self.path / "config.toml", spec.to_toml().encode())
         self.write_meta(
             {
                 "philc_version": version,
+                "fingerprint": spec.fingerprint(),
                 "planned_periods": int(planned_periods),
                 "status": "running",
                 "created": datetime.now(UTC).isoformat(timespec="seconds"),
+                "channels": spec.channel_names,
+                "config": spec.to_dict(),
             }
         )
 
     def read_meta(self) -> dict:
         """run.json as a dict."""
         path = self.path / "run.json"
+        if not self.path.is_dir():
+            raise InvalidArgumentError(f"`{self.path}` is not a directory (no run here)")
         if not path.exists():
             raise InvalidArgumentError(f"`{self.path}` is not a philc run directory (no run.json)")
-        return json.loads(path.read_text())
+        try:
+            meta = json.loads(path.read_text())
+        except (ValueError, UnicodeDecodeError):
+            raise CorruptRunError(f"{path}: not valid JSON (the file is damaged)") from None
+        if not isinstance(meta, dict) or "planned_periods" not in meta:
+            raise CorruptRunError(f"{path}: not a philc run.json")
+        return meta
 
     def write_meta(self, meta: dict) -> None:
         """Replace run.json."""
-        _atomic_write_bytes(self.path / "run.json", json.dumps(meta, indent=2).encode())
+        atomic_write_bytes(self.path / "run.json", json.dumps(meta, indent=2).encode())
 
     def set_status(self, status: str, **extra: Any) -> None:
         """Update the run's status in run.json."""
@@ -164,48 +391,98 @@ class RunStore:
         meta.update(status=status, **extra)
         self.write_meta(meta)
 
-    def read_config(self) -> dict:
-        """The stored resolved configuration (None values restored)."""
-        import tomllib
+    def read_spec(self):  # noqa: ANN201 - a RunSpec
+        """The stored configuration (config.toml) as a RunSpec."""
+        from .spec import RunSpec
 
-        return _from_toml_safe(tomllib.loads((self.path / "config.toml").read_text()))
+        return RunSpec.from_toml(self.path / "config.toml")
 
+    # -- trials ---------------------------------------------------------------------------
     def append(self, record: TrialRecord, grid: TimeGrid) -> None:
-        """Write one finished trial (atomically)."""
-        path = self.trials_dir / f"{record.index:05d}.nc"
-        _atomic_write_dataset(path, _record_dataset(record, grid))
+        """Commit one finished period: its law state first, then its trial file."""
+        if record.law_state is not None:
+            self.states_dir.mkdir(exist_ok=True)
+            _atomic_write_dataset(
+                self.states_dir / f"{record.index:05d}.nc", _state_dataset(record.law_state)
+            )
+        _atomic_write_dataset(self.trials_dir / f"{record.index:05d}.nc", _record_dataset(record, grid))
+        for old in self.state_files()[:-_KEEP_STATES]:
+            old.unlink(missing_ok=True)
 
     def trial_files(self) -> list[Path]:
-        """The complete trial files, in period order."""
+        """The committed trial files, in period order."""
         if not self.trials_dir.exists():
             return []
-        return sorted(p for p in self.trials_dir.glob("[0-9]*.nc"))
+        return sorted(self.trials_dir.glob("[0-9]*.nc"))
 
-    def load_history(self, grid: TimeGrid) -> History:
-        """All stored trials as a :class:`~philc.schedulers.History`."""
+    def state_files(self) -> list[Path]:
+        """The stored law states, in period order."""
+        if not self.states_dir.exists():
+            return []
+        return sorted(self.states_dir.glob("[0-9]*.nc"))
+
+    def read_state(self, index: int, digest: str) -> LawState | None:
+        """The law state stored after period ``index`` if it is there and matches ``digest``."""
+        path = self.states_dir / f"{index:05d}.nc"
+        if not path.exists() or not digest:
+            return None
+        try:
+            state = _dataset_state(_read_dataset(path))
+        except CorruptRunError:
+            return None
+        return state if state.digest() == digest else None
+
+    def load_history(self, grid: TimeGrid, *, repair: bool = False) -> StoredRun:
+        """All committed periods as a :class:`~philc.schedulers.History`, with the digest of
+        the law state after each and notes on anything repaired.
+
+        With ``repair``, a damaged *last* trial file is moved to ``trials/corrupt/`` (the
+        period is run again); a damaged file before it is refused.
+
+        Raises
+        ------
+        CorruptRunError
+            For a damaged trial that is not the last, or a gap in the numbering.
+        """
         hist = History(grid)
-        for i, path in enumerate(self.trial_files(), start=1):
-            with xr.open_dataset(path, engine=_ENGINE) as ds:
-                rec = _dataset_record(ds.load())
+        notes: list[str] = []
+        digests: list[str] = []
+        files = self.trial_files()
+        for i, path in enumerate(files, start=1):
+            try:
+                ds = _read_dataset(path)
+                rec = _dataset_record(ds, path)
+                digest = str(ds.attrs.get("law_state_digest", ""))
+            except CorruptRunError as exc:
+                if repair and i == len(files):
+                    aside = self.trials_dir / "corrupt"
+                    aside.mkdir(exist_ok=True)
+                    target = aside / f"{path.name}.{datetime.now(UTC).strftime('%Y%m%dT%H%M%S')}"
+                    os.replace(path, target)
+                    notes.append(f"the last trial file was damaged ({exc}); moved to {target}, period {i} runs again")
+                    break
+                raise CorruptRunError(
+                    f"{exc}. It is period {i} of {len(files)}: the periods after it depend on it, "
+                    f"so the run cannot continue; restore the file or start a new run"
+                ) from None
             if rec.index != i:
-                raise InvalidArgumentError(f"`{self.path}`: trial files are not contiguous at {i}")
+                raise CorruptRunError(f"`{self.path}`: trial files are not contiguous at period {i}")
             hist.append(rec)
-        final = self.path / "final_input.nc"
-        if final.exists():
-            with xr.open_dataset(final, engine=_ENGINE) as ds:
-                hist.final_input = np.asarray(ds["u"].values)
-        return hist
+            digests.append(digest)
+        if hist.records:
+            hist.final_state = self.read_state(len(hist), digests[len(hist) - 1])
+        return StoredRun(hist, digests, notes)
 
     def write_final_input(self, u: np.ndarray, grid: TimeGrid) -> None:
         """Store the learned nominal input."""
         ds = xr.Dataset(
             {"u": (("time", "channel"), np.asarray(u))},
-            coords={"time": grid.t},
+            coords={"time": grid.t[: np.asarray(u).shape[0]]},
             attrs={"description": "learned nominal input u-bar after the last update"},
         )
         _atomic_write_dataset(self.path / "final_input.nc", ds)
 
-    def write_summary(self, history: History, config: dict) -> dict:
+    def write_summary(self, history: History, spec: Any) -> dict:
         """Write summary.json from the history; return it."""
         summary = {
             "periods": [
@@ -216,15 +493,17 @@ class RunStore:
                     "delta_t": r.delta_t,
                     "t0": r.t0,
                     "reached": r.reached,
+                    "saturated": None if r.saturated is None else int(np.sum(r.saturated)),
                     "parts": r.parts,
                 }
                 for r in history.records
             ],
             "final_cost": history.final_cost if history.nominal else None,
             "monotone": history.monotone,
-            "parameters": config,
+            "waits_not_reached": int(sum(not r.reached for r in history.records)),
+            "parameters": spec.to_dict(),
         }
-        _atomic_write_bytes(self.path / "summary.json", json.dumps(summary, indent=1).encode())
+        atomic_write_bytes(self.path / "summary.json", json.dumps(summary, indent=1).encode())
         return summary
 
 
@@ -233,7 +512,7 @@ def open_run(path: str | Path) -> xr.Dataset:
 
     Variables: ``u``, ``y`` (trial, time, channel), ``x_start``/``x_end``/``x_after``
     (trial, state) where stored, and per-trial ``index``, ``kind``, ``t0``, ``cost``,
-    ``delta_t``, ``reached``.
+    ``delta_t``, ``reached``, ``requested``, ``iteration``, ``updated``.
     """
     store = RunStore(path)
     files = store.trial_files()
@@ -241,29 +520,13 @@ def open_run(path: str | Path) -> xr.Dataset:
         raise InvalidArgumentError(f"`{path}` holds no stored trials")
     parts = []
     for f in files:
-        with xr.open_dataset(f, engine=_ENGINE) as ds:
-            ds = ds.load()
-        scalars = {k: ds.attrs[k] for k in ("index", "kind", "t0", "cost", "delta_t", "reached")}
+        ds = _read_dataset(f)
+        _dataset_record(ds, f)  # verifies the checksum
+        scalars = {k: ds.attrs[k] for k in _SCALARS}
         ds = ds.assign({k: ((), v) for k, v in scalars.items()})
         ds.attrs = {}
         parts.append(ds)
-    out = xr.concat(parts, dim="trial")
+    out = xr.concat(parts, dim="trial", join="outer")
     out["reached"] = out["reached"].astype(bool)
+    out["updated"] = out["updated"].astype(bool)
     return out.assign_coords(trial=out["index"].values)
-
-
-def _toml_safe(obj: Any) -> Any:
-    """TOML has no null: store None as the string "none"."""
-    if isinstance(obj, dict):
-        return {k: _toml_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_toml_safe(v) for v in obj]
-    return "none" if obj is None else obj
-
-
-def _from_toml_safe(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _from_toml_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_from_toml_safe(v) for v in obj]
-    return None if obj == "none" else obj

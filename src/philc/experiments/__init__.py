@@ -1,7 +1,7 @@
-"""Ready-made problems: the paper's tracking and optimal-control examples."""
+"""Ready-made problems and studies: the paper's examples (shipped TOML), compare, Theorem 3."""
 
+from ..references import TRACKING_VARIANTS, tracking_reference
 from .paper import Problem, optimal_problem, tracking_problem
-from .references import TRACKING_VARIANTS, tracking_reference
 
 __all__ = [
     "Problem",

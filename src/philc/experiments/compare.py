@@ -1,43 +1,36 @@
 """`philc compare`: every law on the same plant and schedule, against the true optimum.
 
-The laws and their gains are data (:func:`default_laws`); the plant can be given a parameter
-mismatch against the nominal model that the model-based laws use (:func:`parse_mismatch`).
+A comparison is data: a base :class:`~philc.spec.RunSpec` (a shipped problem or any
+configuration) and a list of :class:`LawEntry` (a ``[law]`` table and an optional ``[tail]``
+table each). The plant can be given a parameter mismatch against the nominal model that the
+model-based laws keep (:func:`parse_mismatch`).
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, replace
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from ..config import Setup, build, load
-from ..costs import Cost
-from ..errors import InvalidArgumentError, SimulationError
-from ..laws import (
-    HuoModelFreeLaw,
-    LBFGSLaw,
-    ModelGradientLaw,
-    NormOptimalLaw,
-    PTypeLaw,
-    VariationalSymmetryLaw,
-)
-from ..optimum import solve_optimum
-from ..plants.simulated import SimulatedPlant
-from ..schedulers import History, run_repetitive
+from ..errors import DivergenceError, InvalidArgumentError, SimulationError
+from ..schedulers import History
 from ..simulation import simulate
-from ..systems.arm import TwoLinkArm
-from ..tail import ObservationTail, extend
-from .runner import paper_config_path
+from ..spec import LAWS, RunSpec, build, load_spec
+from .runner import paper_spec, run_spec
 
 __all__ = [
-    "LawSpec",
+    "LawEntry",
+    "CompareResult",
     "default_laws",
     "parse_mismatch",
+    "apply_mismatch",
     "compare",
+    "table",
     "MISMATCH_PRESET",
     "PROBLEMS",
     "TAIL",
@@ -46,89 +39,65 @@ __all__ = [
 #: The problems `philc compare` knows (shipped configurations).
 PROBLEMS = ("tracking", "optimal", "rest-to-rest")
 #: The observation tail of the tail laws: T = 2 s, weight 1.
-TAIL = ObservationTail(duration=2.0, weight=1.0)
-
+TAIL = {"T": 2.0, "w": 1.0}
 #: The mismatch of ``--mismatch default``: inertia +-20 %, friction x2, KD x0.75 on the plant.
 MISMATCH_PRESET = "b1*1.2,b2*0.8,b3*1.2,friction*2,KD*0.75"
 
 
 @dataclass(frozen=True)
-class LawSpec:
-    """A law of the comparison: its name, how to build it, and what it needs."""
+class LawEntry:
+    """One law of a comparison: its display name, its ``[law]`` table, its ``[tail]`` table."""
 
     name: str
-    build: Callable[[Setup, object], object]  # (setup, nominal model) -> law
-    trials_per_update: int
-    model_based: bool
-    tail: bool = False  # learns on [0, L + T] with the observation tail (philc.tail)
+    law: dict[str, Any]
+    tail: dict[str, Any] | None = None
+
+    @property
+    def model_based(self) -> bool:
+        return bool(LAWS[self.law["kind"]].extra.get("model_based", False))
 
 
-def default_laws(problem: str) -> list[LawSpec]:
-    """The laws compared on ``problem`` ("tracking" or "optimal"), with documented gains.
+def default_laws(problem: str | RunSpec) -> list[LawEntry]:
+    """The laws compared on a problem, with documented gains.
 
-    The paper's law, the model-gradient law and Huo's law use the configuration's K (and its
-    eps as the probe size). P-type uses gamma = 2 on tracking (5 and 20 reach a worse best cost
-    or diverge within 100 trials), 0.02 on optimal control (0.1 and 0.5 diverge) and 1 on
-    rest-to-rest (not tuned), with and without a 2 Hz zero-phase Q-filter. NOILC uses r = 1e-4
-    and at most 10 CG iterations per update (each costs one model JVP and one VJP). The tail
-    laws (the paper's law, L-BFGS and BB on measured gradients) learn on [0, L + T] with
-    :data:`TAIL` and use the configuration's K (K0) and eps; their table costs leave out the
-    tail term, so that every row is the problem's own cost.
+    The paper's law is the base configuration's own ``[law]``. The model-gradient law and
+    Huo's law use its K (and its eps as Huo's perturbation size). P-type uses gamma = 2 on
+    tracking (5 and 20 reach a worse best cost or diverge within 100 trials), 0.02 on optimal
+    control (0.1 and 0.5 diverge) and 1 elsewhere (not tuned), with and without a 2 Hz
+    zero-phase Q-filter. NOILC uses r = 1e-4 and at most 10 CG iterations per update (each
+    costs one model JVP and one VJP). The tail laws (the paper's law, L-BFGS and BB on measured
+    gradients) learn on [0, L + T] with :data:`TAIL` and use the base K (K0) and eps; their
+    table costs leave out the tail term, so that every row is the problem's own cost.
     """
-    gamma = {"tracking": 2.0, "optimal": 0.02}.get(problem, 1.0)
-
-    def paper(s: Setup, _m: object) -> object:
-        return s.law()
-
-    def ptype(cutoff: float | None) -> Callable[[Setup, object], object]:
-        return lambda s, _m: PTypeLaw(s.cost, s.grid, s.grid.zeros(2), gamma, cutoff=cutoff)
-
-    def model_grad(s: Setup, m: object) -> object:
-        return ModelGradientLaw(s.cost, s.grid, s.grid.zeros(2), m, s.config["law"]["gain"])
-
-    def noilc(s: Setup, m: object) -> object:
-        return NormOptimalLaw(s.cost, s.grid, s.grid.zeros(2), m, 1e-4, rtol=1e-6, maxiter=10)
-
-    def huo(s: Setup, _m: object) -> object:
-        law = s.config["law"]
-        return HuoModelFreeLaw(s.cost, s.grid, s.grid.zeros(2), law["gain"], alpha=law["eps"])
-
-    def tailed(kind: str) -> Callable[[Setup, object], object]:
-        def make(s: Setup, _m: object) -> object:
-            law, support = s.config["law"], s.support
-            if kind == "paper":
-                return VariationalSymmetryLaw(
-                    s.cost, s.grid, s.grid.zeros(2), law["gain"], law["eps"], support=support
-                )
-            return LBFGSLaw(
-                s.cost,
-                s.grid,
-                s.grid.zeros(2),
-                law["gain"],
-                law["eps"],
-                method=kind,
-                support=support,
-            )
-
-        return make
-
-    if problem not in PROBLEMS:
+    name = problem if isinstance(problem, str) else problem.name
+    base = paper_spec(problem) if isinstance(problem, str) else problem
+    if isinstance(problem, str) and problem not in PROBLEMS:
         raise InvalidArgumentError(f"`problem` must be one of {PROBLEMS}; got {problem!r}")
+    gamma = {"tracking": 2.0, "optimal": 0.02}.get(name, 1.0)
+    own = base.law.to_dict()
+    k = float(np.max(own.get("gain", 120.0)))
+    decay = float(own.get("gain_decay", 0.0))
+    eps = float(own.get("eps", 1.0))
+    paper = {"kind": "variational-symmetry", "gain": k, "eps": eps}
     return [
-        LawSpec("variational symmetry (paper)", paper, 2, False),
-        LawSpec(f"P-type (gamma {gamma:g})", ptype(None), 1, False),
-        LawSpec("P-type + Q-filter 2 Hz", ptype(2.0), 1, False),
-        LawSpec("Huo model-free", huo, 3, False),
-        LawSpec("model gradient", model_grad, 1, True),
-        LawSpec("norm-optimal (r 1e-4)", noilc, 1, True),
-        LawSpec("paper + tail", tailed("paper"), 2, False, tail=True),
-        LawSpec("L-BFGS + tail", tailed("lbfgs"), 2, False, tail=True),
-        LawSpec("BB + tail", tailed("bb"), 2, False, tail=True),
+        LawEntry("variational symmetry (paper)", own),
+        LawEntry(f"P-type (gamma {gamma:g})", {"kind": "ptype", "gain": gamma}),
+        LawEntry("P-type + Q-filter 2 Hz", {"kind": "ptype", "gain": gamma, "cutoff": 2.0}),
+        LawEntry("Huo model-free", {"kind": "huo", "gain": k, "gain_decay": decay, "alpha": eps}),
+        LawEntry("model gradient", {"kind": "model-gradient", "gain": k, "gain_decay": decay}),
+        LawEntry(
+            "norm-optimal (r 1e-4)",
+            {"kind": "norm-optimal", "input_weight": 1e-4, "rtol": 1e-6, "maxiter": 10},
+        ),
+        LawEntry("paper + tail", paper, TAIL),
+        LawEntry("L-BFGS + tail", {**paper, "kind": "lbfgs"}, TAIL),
+        LawEntry("BB + tail", {**paper, "kind": "bb"}, TAIL),
     ]
 
 
 def parse_mismatch(spec: str | None) -> dict[str, float]:
-    """Parse ``"b1*1.2,friction*2,KD*0.75"`` (factors on arm parameters); "default" is the preset."""
+    """Parse ``"b1*1.2,friction*2,KD*0.75"`` (factors on [plant]/[feedback] keys); "default" is
+    the preset."""
     if spec is None or spec == "":
         return {}
     if spec == "default":
@@ -137,30 +106,64 @@ def parse_mismatch(spec: str | None) -> dict[str, float]:
     for item in spec.split(","):
         key, sep, val = item.partition("*")
         key = key.strip()
-        if not sep or key not in ("b1", "b2", "b3", "friction", "KP", "KD"):
-            raise InvalidArgumentError(
-                f"`--mismatch` items must be NAME*FACTOR with NAME in b1, b2, b3, friction, KP, KD; got {item!r}"
-            )
+        if not sep or not key:
+            raise InvalidArgumentError(f"`--mismatch` items must be NAME*FACTOR; got {item!r}")
         try:
             factor = float(val)
         except ValueError:
-            raise InvalidArgumentError(
-                f"`--mismatch` factor of {key} must be a number; got {val!r}"
-            ) from None
+            raise InvalidArgumentError(f"`--mismatch` factor of {key} must be a number; got {val!r}") from None
         if not math.isfinite(factor) or factor <= 0:
-            raise InvalidArgumentError(
-                f"`--mismatch` factor of {key} must be positive; got {factor}"
-            )
+            raise InvalidArgumentError(f"`--mismatch` factor of {key} must be positive; got {factor}")
         out[key] = factor
     return out
 
 
-def _actual_arm(arm: TwoLinkArm, factors: dict[str, float]) -> TwoLinkArm:
-    changes: dict[str, object] = {}
+def apply_mismatch(spec: RunSpec, factors: dict[str, float]) -> RunSpec:
+    """The spec with numeric [plant] or [feedback] keys multiplied by ``factors``."""
+    changes: dict[str, Any] = {}
+    plant, fb = spec.plant.to_dict(), spec.feedback.to_dict()
     for key, f in factors.items():
-        val = getattr(arm, key)
-        changes[key] = tuple(x * f for x in val) if isinstance(val, tuple) else val * f
-    return replace(arm, **changes)
+        section = "plant" if key in plant else "feedback" if key in fb else None
+        value = plant.get(key, fb.get(key))
+        numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if section is None or not (numeric or isinstance(value, list)):
+            keys = [k for k, v in {**plant, **fb}.items() if isinstance(v, (int, float, list)) and k != "x0"]
+            raise InvalidArgumentError(f"`--mismatch`: {key!r} is not a numeric key of [plant] or [feedback]; expected one of {keys}")
+        changes[f"{section}.{key}"] = [x * f for x in value] if isinstance(value, list) else value * f
+    return spec.with_(changes) if changes else spec
+
+
+def _nominal_model(base: RunSpec) -> dict[str, Any]:
+    return {**base.plant.to_dict(), **base.feedback.to_dict()}
+
+
+def _optimum(actual: RunSpec) -> tuple[float, dict, str]:
+    """The optimum with the true (actual) plant: IPOPT on the arm (warm-started for tracking
+    from inverse dynamics), else L-BFGS on the JAX model; nan for a black-box plant."""
+    setup = build(actual)
+    cost, grid, x0 = setup.cost, setup.grid, setup.x0
+    arm = setup.arm
+    if setup.system is None:
+        return float("nan"), {}, "none (black-box plant)"
+    u0 = None
+    ref = cost.tracking_reference
+    if ref is not None and arm is not None:
+        qd = np.gradient(ref, grid.dt, axis=0, edge_order=2)
+        u0 = arm.inverse_dynamics(ref, qd, np.gradient(qd, grid.dt, axis=0, edge_order=2))
+    reason = "no two-link arm"
+    if arm is not None:
+        try:
+            from ..optimum_casadi import solve_optimum_casadi
+
+            u, _, value = solve_optimum_casadi(arm, grid, cost, x0, u0)
+            y = simulate(setup.system, grid, u, x0).y  # parts from philc's model
+            return value, dict(cost.value(grid, u, y).parts), "CasADi/IPOPT"
+        except (ImportError, RuntimeError) as exc:
+            reason = f"{type(exc).__name__} from IPOPT"
+    from ..optimum import solve_optimum
+
+    opt = solve_optimum(setup.system, grid, cost, x0, u0, cost_target=1e-12)
+    return opt.cost.total, dict(opt.cost.parts), f"L-BFGS ({reason})"
 
 
 def _cost_at(nominal_index: np.ndarray, nominal_cost: np.ndarray, p: int) -> float:
@@ -173,107 +176,142 @@ def _first_period(nominal_index: np.ndarray, nominal_cost: np.ndarray, level: fl
     return int(nominal_index[hit[0]]) if hit.size else None
 
 
-def _optimum(setup: Setup, arm: TwoLinkArm, cost: Cost) -> tuple[float, dict, str]:
-    """The optimum with the true (actual) arm: IPOPT, warm-started for tracking from inverse
-    dynamics of the reference; L-BFGS if CasADi is missing or IPOPT fails."""
-    u0 = None
-    ref = cost.tracking_reference
-    if ref is not None:
-        g = setup.grid
-        qd = np.gradient(ref, g.dt, axis=0, edge_order=2)
-        u0 = arm.inverse_dynamics(ref, qd, np.gradient(qd, g.dt, axis=0, edge_order=2))
-    try:
-        from ..optimum_casadi import solve_optimum_casadi
-
-        u, _, value = solve_optimum_casadi(arm, setup.grid, cost, setup.x0, u0)
-        y = simulate(arm.closed_loop(), setup.grid, u, setup.x0).y  # parts from philc's model
-        return value, dict(cost.value(setup.grid, u, y).parts), "CasADi/IPOPT"
-    except (ImportError, RuntimeError) as exc:
-        opt = solve_optimum(arm.closed_loop(), setup.grid, cost, setup.x0, u0, cost_target=1e-12)
-        return opt.cost.total, dict(opt.cost.parts), f"L-BFGS ({type(exc).__name__} from IPOPT)"
-
-
-def compare(
-    problem: str,
-    *,
-    periods: int = 200,
-    mismatch: str | None = None,
-    out: str | Path | None = None,
-    laws: list[LawSpec] | None = None,
-    config: dict | None = None,
+def summarise(
+    entry: LawEntry, trials_per_update: int, hist: History, optimum: float, error: str | None, settle: float
 ) -> dict:
-    """Run every law on the (possibly mismatched) plant; write compare.json/.md/.png into ``out``.
-
-    Returns the content of compare.json.
-    """
-    cfg = config or load(paper_config_path(problem))
-    setup = build(cfg)
-    if setup.arm is None:
-        raise InvalidArgumentError("`compare` needs the two-link arm plant")
-    factors = parse_mismatch(mismatch)
-    actual = _actual_arm(setup.arm, factors)
-    nominal_model = setup.arm.closed_loop()
-    s = cfg["scheduler"]
-    optimum, optimum_parts, solver = _optimum(setup, actual, setup.cost)
-    results = []
-    ext, ext_cost, support = extend(setup.cost, setup.grid, TAIL)
-    tailed_setup = replace(setup, grid=ext, cost=ext_cost, support=support)
-    for spec in laws or default_laws(problem):
-        use = tailed_setup if spec.tail else setup
-        law = spec.build(use, nominal_model)
-        plant = SimulatedPlant(actual.closed_loop(), use.grid, setup.x0)
-        error = None
-        try:
-            hist = run_repetitive(plant, law, use.cost, periods, s["b"], s["max_wait"])
-        except SimulationError as exc:
-            hist = exc.history if isinstance(exc.history, History) else History(setup.grid)
-            error = str(exc)
-        results.append(_summarise(spec, hist, optimum, error))
-    data = {
-        "problem": problem,
-        "periods": periods,
-        "mismatch": factors,
-        "optimum": optimum,
-        "optimum_parts": optimum_parts,
-        "optimum_solver": solver,
-        "laws": results,
-    }
-    if out is not None:
-        _write(Path(out), data)
-    return data
-
-
-def _summarise(spec: LawSpec, hist: History, optimum: float, error: str | None) -> dict:
-    # a tail law's cost includes its tail term: compare on the problem's own cost
+    """One row of the comparison (also the content of compare.json)."""
     base = np.array([r.cost - r.parts.get("tail", 0.0) for r in hist.records])
     kinds = np.array(hist.kinds)
     nominal = kinds == "nominal"
     idx = np.array([r.index for r in hist.records], dtype=int)[nominal]
-    nc = base[nominal]
-    dts = hist.delta_t[nominal]
+    nc = base[nominal] if base.size else base
+    dts = hist.delta_t[nominal] if base.size else base
     row: dict = {
-        "name": spec.name,
-        "trials_per_update": spec.trials_per_update,
-        "model_based": spec.model_based,
-        "tail": spec.tail,
+        "name": entry.name,
+        "law": entry.law,
+        "tail": entry.tail is not None,
+        "trials_per_update": trials_per_update,
+        "model_based": entry.model_based,
         "error": error,
         "costs": base.tolist(),
         "costs_with_tail": hist.costs.tolist(),
         "kinds": hist.kinds,
         "delta_t": hist.delta_t.tolist(),
     }
-    row["cost_at"] = (
-        {str(p): _cost_at(idx, nc, p) for p in (10, 50, 100, 200, len(hist))} if nc.size else {}
-    )
+    row["cost_at"] = {str(p): _cost_at(idx, nc, p) for p in (10, 50, 100, 200, len(hist))} if nc.size else {}
     row["best"] = float(nc.min()) if nc.size else float("nan")
     row["ratio_to_optimum"] = row["best"] / optimum if optimum > 0 else float("inf")
     row["periods_to_10x"] = _first_period(idx, nc, 10 * optimum) if nc.size else None
     row["periods_to_1.01x"] = _first_period(idx, nc, 1.01 * optimum) if nc.size else None
     row["periods_to_1e-4"] = _first_period(idx, nc, 1e-4) if nc.size else None
     row["periods_to_1e-6"] = _first_period(idx, nc, 1e-6) if nc.size else None
-    settled = [int(i) for k, i in enumerate(idx) if np.all(dts[k:] <= 0.05)]
+    settled = [int(i) for k, i in enumerate(idx) if np.all(dts[k:] <= settle)]
     row["settled_period"] = settled[0] if settled else None
     return row
+
+
+def run_entry(base: RunSpec, entry: LawEntry, periods: int, nominal: dict | None) -> tuple[int, History, str | None]:
+    """Run one law of a comparison in memory: (trials per update, history, error or None)."""
+    law = dict(entry.law)
+    if entry.model_based and nominal is not None:
+        law["model"] = nominal
+    spec = base.with_({"scheduler.periods": periods}, law=law, tail=entry.tail)
+    tpu = build(spec).law().trials_per_update
+    try:
+        hist = run_spec(spec, progress=False)
+        error = None
+    except SimulationError as exc:
+        hist = exc.history if isinstance(exc.history, History) else History(build(spec).run_grid)
+        kind = "diverged" if isinstance(exc, DivergenceError) else "simulation failed"
+        error = f"{kind}: {exc}"
+    return tpu, hist, error
+
+
+@dataclass
+class CompareResult:
+    """The outcome of :func:`compare`: ``data`` is the content of compare.json."""
+
+    data: dict = field(default_factory=dict)
+
+    def table(self) -> str:
+        """The comparison as a Markdown table."""
+        return table(self.data)
+
+    def plot(self, ax=None):  # noqa: ANN001, ANN201
+        """Cost of the nominal trials of every law against the period; returns the Figure."""
+        from ..plotting.figures import plot_compare
+
+        return plot_compare(self.data, ax=ax)
+
+    def save(self, out: str | Path) -> list[Path]:
+        """Write compare.json, compare.md and compare.png/.pdf into ``out``."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "compare.json").write_text(json.dumps(self.data, indent=1))
+        (out / "compare.md").write_text(self.table() + "\n")
+        fig = self.plot()
+        files = [out / "compare.json", out / "compare.md"]
+        for ext in ("png", "pdf"):
+            fig.savefig(out / f"compare.{ext}", dpi=150)
+            files.append(out / f"compare.{ext}")
+        return files
+
+    def __getitem__(self, key: str) -> Any:
+        return self.data[key]
+
+
+def compare(
+    problem: str | RunSpec | Path = "tracking",
+    *,
+    periods: int = 200,
+    mismatch: str | None = None,
+    out: str | Path | None = None,
+    laws: Sequence[LawEntry] | None = None,
+    settle: float = 0.05,
+) -> CompareResult:
+    """Run every law on the (possibly mismatched) plant; write into ``out`` if given.
+
+    Parameters
+    ----------
+    problem : str, RunSpec or path
+        A shipped problem ("tracking", "optimal", "rest-to-rest"), a spec, or a TOML file.
+    periods : int
+        Periods (trials) per law.
+    mismatch : str, optional
+        Factors on the plant's keys, e.g. "b1*1.2,KD*0.75" ("default": :data:`MISMATCH_PRESET`);
+        the model-based laws keep the nominal model.
+    laws : list of LawEntry, optional
+        :func:`default_laws` by default.
+    settle : float
+        The "Δt ≤ settle from period" column's threshold [s].
+    """
+    if isinstance(problem, str) and problem in PROBLEMS:
+        base, name = paper_spec(problem), problem
+    else:
+        base = load_spec(problem)
+        name = base.name
+    factors = parse_mismatch(mismatch)
+    actual = apply_mismatch(base, factors)
+    nominal = _nominal_model(base)
+    optimum, optimum_parts, solver = _optimum(actual)
+    results = []
+    for entry in laws or default_laws(base):
+        tpu, hist, error = run_entry(actual, entry, periods, nominal)
+        results.append(summarise(entry, tpu, hist, optimum, error, settle))
+    data = {
+        "problem": name,
+        "periods": periods,
+        "mismatch": factors,
+        "optimum": optimum,
+        "optimum_parts": optimum_parts,
+        "optimum_solver": solver,
+        "settle_threshold": settle,
+        "laws": results,
+    }
+    result = CompareResult(data)
+    if out is not None:
+        result.save(out)
+    return result
 
 
 def _fmt(x: float | None, digits: int = 3) -> str:
@@ -285,11 +323,12 @@ def _fmt(x: float | None, digits: int = 3) -> str:
 
 
 def table(data: dict) -> str:
-    """The comparison as a Markdown table."""
+    """A comparison's data as a Markdown table."""
     n = data["periods"]
     cols = [p for p in ("10", "50", "100", "200") if int(p) <= n] + (
         [str(n)] if n not in (10, 50, 100, 200) else []
     )
+    settle = data.get("settle_threshold", 0.05)
     head = [
         "law",
         "trials/update",
@@ -299,12 +338,15 @@ def table(data: dict) -> str:
         "period to 10x opt.",
         "period to 1.01x opt.",
         "period to 1e-4 / 1e-6",
-        "Δt ≤ 0.05 s from period",
+        f"Δt ≤ {settle:g} s from period",
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for r in data["laws"]:
+        stop = ""
+        if r["error"]:
+            stop = " (stopped: " + r["error"].split(":")[0] + ")"
         cells = [
-            r["name"] + (" (stopped: diverged)" if r["error"] else ""),
+            r["name"] + stop,
             str(r["trials_per_update"]),
             *[_fmt(r["cost_at"].get(c, float("nan"))) for c in cols],
             _fmt(r["best"]),
@@ -316,34 +358,12 @@ def table(data: dict) -> str:
         ]
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
+    parts = data.get("optimum_parts", {})
     lines.append(
         f"Optimum (true model, {data['optimum_solver']}): {data['optimum']:.6g}"
-        + (" (" + ", ".join(f"{k} {v:.4g}" for k, v in data.get("optimum_parts", {}).items()) + ")")
+        + (" (" + ", ".join(f"{k} {v:.4g}" for k, v in parts.items()) + ")" if parts else "")
         + ". Costs are those of the latest nominal trial at or before the period. The optimum "
         "starts at x0; in the repetitive scheme each trial starts inside the b-ball, so a law's "
         "cost can end slightly below it."
     )
     return "\n".join(lines)
-
-
-def _write(out: Path, data: dict) -> None:
-    from ..plotting.figures import new_figure
-
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "compare.json").write_text(json.dumps(data, indent=1))
-    (out / "compare.md").write_text(table(data) + "\n")
-    fig, ax = new_figure(size=(7.0, 4.5))
-    for r in data["laws"]:
-        kinds = np.array(r["kinds"])
-        idx = np.arange(1, len(kinds) + 1)[kinds == "nominal"]
-        c = np.array(r["costs"])[kinds == "nominal"]
-        ax.semilogy(idx, c, label=r["name"])
-    ax.axhline(max(data["optimum"], 1e-300), color="k", ls=":", label="optimum")
-    title = f"{data['problem']}: cost of the nominal trials"
-    if data["mismatch"]:
-        title += " (plant " + ", ".join(f"{k}x{v:g}" for k, v in data["mismatch"].items()) + ")"
-    ax.set(xlabel="period (trials run)", ylabel=r"cost $\Gamma$", title=title)
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3, which="both")
-    for ext in ("png", "pdf"):
-        fig.savefig(out / f"compare.{ext}", dpi=150)

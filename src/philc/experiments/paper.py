@@ -1,148 +1,192 @@
-"""The paper's two problems as data: a :class:`Problem` bundles plant, cost, law and schedule.
+"""The paper's two problems for Python users: the shipped TOML files, with keyword overrides.
 
-Defaults are those of NOTES.md (the paper leaves them unstated); every one can be overridden.
+The values live in ``tracking.toml`` and ``optimal.toml`` only (``docs/paper.md`` gives the
+readings behind them); :func:`tracking_problem` and :func:`optimal_problem` load those files and
+apply the overrides you pass, so nothing is repeated here.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
-from typing import Literal
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
 
 import numpy as np
 
-from .. import _validate as v
-from ..costs import Cost, InputEnergy, TimeSymmetry, Tracking, ViaPoints
+from ..costs import Cost
 from ..errors import InvalidArgumentError
-from ..laws.gradient import VariationalSymmetryLaw
-from ..plants.simulated import SimulatedPlant
-from ..schedulers import History, run_ilc, run_repetitive
+from ..laws.base import Law
+from ..schedulers import History
 from ..schedulers._drive import OnRecord
 from ..signals import TimeGrid
+from ..spec import RunSpec, Setup, build
 from ..systems.arm import TwoLinkArm
-from .references import tracking_reference
+from .runner import paper_spec, run_spec
 
 __all__ = ["Problem", "tracking_problem", "optimal_problem"]
 
+_SHORT = {
+    "gain": "law.gain",
+    "eps": "law.eps",
+    "b": "scheduler.b",
+    "max_wait": "scheduler.max_wait",
+    "periods": "scheduler.periods",
+    "scheduler": "scheduler.kind",
+    "L": "grid.L",
+    "dt": "grid.dt",
+}
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, eq=False)
 class Problem:
-    """A learning problem on the two-link arm: everything needed to run it.
+    """A learning problem: a :class:`~philc.spec.RunSpec` with handy views of what it builds."""
 
-    Attributes
-    ----------
-    name : str
-    arm : TwoLinkArm
-    grid : TimeGrid
-    cost : Cost
-    gain : float
-        Learning gain K.
-    eps : float
-        Probe scale.
-    b : float
-        Ball radius of the waiting step.
-    max_wait : float
-        Longest wait [s].
-    periods : int
-        Default number of periods.
-    scheduler : {"repetitive", "ilc"}
-    x0 : ndarray (4,)
-        Initial (stationary) state.
-    """
+    spec: RunSpec
 
-    name: str
-    arm: TwoLinkArm
-    grid: TimeGrid
-    cost: Cost
-    gain: float
-    eps: float
-    b: float
-    max_wait: float = 20.0
-    periods: int = 200
-    scheduler: Literal["repetitive", "ilc"] = "repetitive"
-    x0: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    @cached_property
+    def setup(self) -> Setup:
+        return build(self.spec)
 
-    def __post_init__(self) -> None:
-        v.nonnegative("gain", self.gain)
-        v.positive("eps", self.eps)
-        v.positive("b", self.b)
-        v.positive("max_wait", self.max_wait)
-        v.positive_int("periods", self.periods)
-        if self.scheduler not in ("repetitive", "ilc"):
-            raise InvalidArgumentError(
-                f"`scheduler` must be 'repetitive' or 'ilc'; got {self.scheduler!r}"
-            )
+    @property
+    def name(self) -> str:
+        return self.spec.name
 
-    def with_(self, **changes: object) -> Problem:
-        """A copy with some fields changed."""
-        return replace(self, **changes)
+    @property
+    def grid(self) -> TimeGrid:
+        return self.setup.grid
 
-    def plant(self) -> SimulatedPlant:
-        """A fresh simulated plant at x0."""
-        return SimulatedPlant(self.arm.closed_loop(), self.grid, self.x0)
+    @property
+    def cost(self) -> Cost:
+        return self.setup.cost
 
-    def law(self, u0: np.ndarray | None = None) -> VariationalSymmetryLaw:
-        """A fresh paper law starting from ``u0`` (zero by default)."""
-        u = self.grid.zeros(2) if u0 is None else u0
-        return VariationalSymmetryLaw(self.cost, self.grid, u, self.gain, self.eps)
+    @property
+    def arm(self) -> TwoLinkArm | None:
+        return self.setup.arm
+
+    @property
+    def x0(self) -> np.ndarray:
+        return self.setup.x0
+
+    @property
+    def b(self) -> float:
+        return float(self.spec.scheduler["b"])
+
+    @property
+    def periods(self) -> int:
+        return self.spec.periods
+
+    def with_(self, changes: dict[str, Any] | None = None, **short: Any) -> Problem:
+        """A copy with keys changed: dotted keys (``{"law.gain": 60}``) or the short names
+        gain, eps, b, max_wait, periods, scheduler, L, dt."""
+        out = dict(changes or {})
+        for key, value in short.items():
+            if key not in _SHORT:
+                raise InvalidArgumentError(f"`{key}` is not a short name; expected one of {sorted(_SHORT)}")
+            out[_SHORT[key]] = value
+        return Problem(self.spec.with_(out))
+
+    def plant(self):  # noqa: ANN201
+        """A fresh plant at x0."""
+        return self.setup.plant()
+
+    def law(self) -> Law:
+        """The configured law (start it with ``law.init(u0)``)."""
+        return self.setup.law()
 
     def run(self, periods: int | None = None, on_record: OnRecord | None = None) -> History:
-        """Run the problem with the paper's law on a fresh simulated plant."""
-        n = self.periods if periods is None else periods
-        plant, law = self.plant(), self.law()
-        if self.scheduler == "ilc":
-            return run_ilc(plant, law, self.cost, n, self.x0, on_record=on_record)
-        return run_repetitive(plant, law, self.cost, n, self.b, self.max_wait, on_record=on_record)
+        """Run the problem in memory and return its history."""
+        if on_record is None:
+            return run_spec(self.spec, periods=periods, progress=False)
+        from ..schedulers._drive import drive
+
+        s = self.setup
+        plant = s.plant()
+        if self.spec.scheduler.kind == "ilc":
+            plant.reset()
+        return drive(
+            plant,
+            s.law(),
+            s.run_cost,
+            periods or self.periods,
+            s.schedule(),
+            on_record=on_record,
+            divergence_factor=self.spec.scheduler["divergence_factor"],
+        )
+
+
+def _arm_changes(arm: TwoLinkArm | None) -> dict[str, Any]:
+    if arm is None:
+        return {}
+    return {
+        "plant.b1": arm.b1,
+        "plant.b2": arm.b2,
+        "plant.b3": arm.b3,
+        "plant.friction": list(arm.friction),
+        "feedback.KP": list(arm.KP),
+        "feedback.KD": list(arm.KD),
+    }
+
+
+def _overrides(**values: Any) -> dict[str, Any]:
+    return {_SHORT[k]: v for k, v in values.items() if v is not None}
 
 
 def tracking_problem(
     *,
-    variant: str = "continuous",
-    L: float = 4.0,
-    dt: float = 1e-3,
-    gain: float = 120.0,
-    eps: float = 1.0,
-    b: float = 0.05,
+    variant: str | None = None,
+    L: float | None = None,
+    dt: float | None = None,
+    gain: float | None = None,
+    eps: float | None = None,
+    b: float | None = None,
     arm: TwoLinkArm | None = None,
-    periods: int = 200,
+    periods: int | None = None,
 ) -> Problem:
-    """Section IV.A: track (theta1_d, theta2_d) with law (9) (cost (8), eps = 1)."""
-    grid = TimeGrid(L, dt)
-    yd = tracking_reference(grid.t, L, variant)
-    return Problem(
-        f"tracking ({variant})",
-        arm or TwoLinkArm(),
-        grid,
-        Cost(Tracking(yd)),
-        gain,
-        eps,
-        b,
-        periods=periods,
-    )
+    """Section IV.A: ``tracking.toml`` (law (9)); a keyword left None keeps the file's value.
+
+    ``variant`` is the reference: "continuous" (the file's), "literal" or "rest-to-rest".
+    """
+    changes = {**_overrides(L=L, dt=dt, gain=gain, eps=eps, b=b, periods=periods), **_arm_changes(arm)}
+    if variant is not None:
+        changes["cost.tracking.reference"] = variant
+        changes["name"] = f"tracking-{variant}"
+    spec = paper_spec("tracking")
+    return Problem(spec.with_(changes) if changes else spec)
 
 
 def optimal_problem(
     *,
-    L: float = 4.0,
-    dt: float = 1e-3,
-    via_point: tuple[float, float] = (1.0, 1.0),
-    half_width: float = 0.1,
-    kd: float = 100.0,
-    kt: float = 10.0,
-    ku: float = 1e-3,
-    gain: float = 2.0,
-    eps: float = 0.1,
-    b: float = 0.02,
+    L: float | None = None,
+    dt: float | None = None,
+    via_point: tuple[float, float] | None = None,
+    half_width: float | None = None,
+    kd: float | None = None,
+    kt: float | None = None,
+    ku: float | None = None,
+    gain: float | None = None,
+    eps: float | None = None,
+    b: float | None = None,
     arm: TwoLinkArm | None = None,
-    periods: int = 100,
+    periods: int | None = None,
 ) -> Problem:
-    """Section IV.B: via-points (0,0) at t = 0 and L, ``via_point`` at L/2; cost (10), law (12)."""
-    grid = TimeGrid(L, dt)
-    values = np.array([[0.0, 0.0], list(via_point), [0.0, 0.0]])
-    cost = Cost(
-        ViaPoints.from_points(grid, [0.0, L / 2, L], values, half_width, kd),
-        TimeSymmetry(kt),
-        InputEnergy(ku),
-    )
-    return Problem(
-        "optimal control", arm or TwoLinkArm(), grid, cost, gain, eps, b, periods=periods
-    )
+    """Section IV.B: ``optimal.toml`` (cost (10), law (12)); a keyword left None keeps the file's.
+
+    ``via_point`` replaces the desired output at L/2; ``L`` moves the via points to 0, L/2, L.
+    """
+    spec = paper_spec("optimal")
+    changes = {**_overrides(L=L, dt=dt, gain=gain, eps=eps, b=b, periods=periods), **_arm_changes(arm)}
+    vp = spec.term("via_points")
+    if L is not None:
+        changes["cost.via_points.times"] = [0.0, L / 2, L]
+    if via_point is not None:
+        values = vp["values"]  # type: ignore[index]
+        values[1] = list(via_point)
+        changes["cost.via_points.values"] = values
+    for key, value in (("half_width", half_width), ("weight", kd)):
+        if value is not None:
+            changes[f"cost.via_points.{key}"] = value
+    if kt is not None:
+        changes["cost.time_symmetry.weight"] = kt
+    if ku is not None:
+        changes["cost.input_energy.weight"] = ku
+    return Problem(spec.with_(changes) if changes else spec)

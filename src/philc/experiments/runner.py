@@ -1,25 +1,33 @@
-"""Run a configuration into a run directory, resume it, reproduce the paper (used by the CLI)."""
+"""Run a spec into a run directory, resume it from its stored state, reproduce the paper."""
 
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
+
 from .. import __version__
-from ..config import Setup, build, load
-from ..errors import InvalidArgumentError, SimulationError
+from ..errors import InvalidArgumentError, PhilcError, SimulationError
+from ..laws.base import Law
+from ..laws.state import LawState
 from ..plants.base import Trial
-from ..schedulers import History, TrialRecord, run_ilc, run_repetitive
-from ..store import RunStore
+from ..schedulers import History, TrialRecord
+from ..schedulers._drive import drive
+from ..spec import ConfigError, RunSpec, Setup, build, load_spec
+from ..store import CorruptRunError, RunStore
 
 __all__ = [
     "PAPER_CONFIGS",
     "MUJOCO_CONFIGS",
     "paper_config_path",
+    "paper_spec",
+    "run_spec",
     "run_config",
     "resume_run",
-    "replay",
+    "ResumeResult",
     "finish",
     "reproduce",
 ]
@@ -38,11 +46,16 @@ MUJOCO_CONFIGS = {
 
 
 def paper_config_path(name: str) -> Path:
-    """The path of a shipped configuration ("tracking", "optimal", "rest-to-rest")."""
+    """The path of a shipped configuration ("tracking", "optimal", "rest-to-rest", ...)."""
     known = {**PAPER_CONFIGS, **MUJOCO_CONFIGS}
     if name not in known:
         raise InvalidArgumentError(f"`name` must be one of {sorted(known)}; got {name!r}")
     return Path(str(resources.files("philc.experiments").joinpath(known[name])))
+
+
+def paper_spec(name: str) -> RunSpec:
+    """The shipped configuration ``name`` as a spec."""
+    return RunSpec.from_toml(paper_config_path(name))
 
 
 class _Progress:
@@ -63,7 +76,8 @@ class _Progress:
         )
 
     def update(self, rec: TrialRecord) -> None:
-        self.bar.set_postfix(cost=f"{rec.cost:.3g}", dt=f"{rec.delta_t:.3f}s", kind=rec.kind[0])
+        wait = f"{rec.delta_t:.3f}s" + ("" if rec.reached else " (max)")
+        self.bar.set_postfix(cost=f"{rec.cost:.3g}", dt=wait, kind=rec.kind[0])
         self.bar.update(1)
 
     def close(self) -> None:
@@ -71,100 +85,209 @@ class _Progress:
 
 
 def _execute(
-    store: RunStore, setup: Setup, history: History | None, planned: int, progress: bool | None
+    store: RunStore | None,
+    setup: Setup,
+    history: History,
+    state: LawState | None,
+    planned: int,
+    progress: bool | None,
 ) -> History:
-    cfg = setup.config
-    s = cfg["scheduler"]
-    done = 0 if history is None else len(history)
-    bar = _Progress(planned, done, cfg["name"], progress)
+    spec = setup.spec
     plant, law = setup.plant(), setup.law()
-    if history is not None and len(history):
-        replay(law, history)
+    schedule = setup.schedule()
+    done = len(history)
+    if done:
         last = history.records[-1]
-        if s["kind"] == "repetitive":
-            plant.restore(last.x_after, last.t0 + setup.grid.L + last.delta_t)
-
-    hist = history if history is not None else History(setup.grid)
+        if spec.scheduler.kind == "repetitive":
+            plant.restore(last.x_after, last.t0 + setup.run_grid.L + last.delta_t, done)
+        else:
+            plant.restore(setup.x0, 0.0, done)
+            plant.reset()
+    elif spec.scheduler.kind == "ilc":
+        plant.reset()
+    if state is None:
+        state = setup.initial_state(law)
+    bar = _Progress(planned, done, spec.name, progress)
 
     def on_record(rec: TrialRecord) -> None:
-        store.append(rec, setup.grid)
-        store.write_summary(hist, cfg)
+        if store is not None:
+            store.append(rec, setup.run_grid)
+            store.write_summary(history, spec)
         bar.update(rec)
 
-    remaining = planned - done
     try:
-        if remaining > 0:
-            if s["kind"] == "repetitive":
-                run_repetitive(
-                    plant,
-                    law,
-                    setup.cost,
-                    remaining,
-                    s["b"],
-                    s["max_wait"],
-                    on_record=on_record,
-                    history=hist,
-                )
-            else:
-                run_ilc(
-                    plant, law, setup.cost, remaining, setup.x0, on_record=on_record, history=hist
-                )
-    except SimulationError as exc:
-        store.set_status("failed", error=str(exc))
+        if planned > done:
+            drive(
+                plant,
+                law,
+                setup.run_cost,
+                planned - done,
+                schedule,
+                state=state,
+                on_record=on_record,
+                divergence_factor=spec.scheduler["divergence_factor"],
+                history=history,
+            )
+    except BaseException as exc:
+        if store is not None:
+            status = "failed" if isinstance(exc, Exception) else "interrupted"
+            store.set_status(status, error=str(exc) or type(exc).__name__, completed_periods=len(history))
         raise
     finally:
         bar.close()
-    hist.final_input = law.u
-    store.write_final_input(law.u, setup.grid)
-    store.write_summary(hist, cfg)
-    store.set_status("complete", completed_periods=len(hist))
-    return hist
+    if store is not None:
+        store.write_final_input(history.final_state.u, setup.run_grid)  # type: ignore[union-attr]
+        store.write_summary(history, spec)
+        store.set_status("complete", completed_periods=len(history))
+    return history
 
 
-def replay(law: object, history: History) -> None:
-    """Bring a fresh law to the state it had after the stored trials (bit for bit)."""
-    import numpy as np
-
-    for rec in history.records:
-        req = law.next_input()  # type: ignore[attr-defined]
-        if req.kind != rec.kind or not np.array_equal(req.u, rec.u):
-            raise InvalidArgumentError(
-                f"period {rec.index} does not replay from the stored configuration: the run "
-                f"directory was changed or written by another philc version"
-            )
-        law.observe(Trial(rec.t0, history.grid.t, rec.u, rec.y))  # type: ignore[attr-defined]
-
-
-def run_config(
-    config: dict | str | Path,
-    out: str | Path,
+def run_spec(
+    spec: RunSpec | dict | str | Path,
+    out: str | Path | None = None,
     *,
     periods: int | None = None,
     force: bool = False,
     progress: bool | None = None,
 ) -> History:
-    """Run a configuration (a resolved dict or a TOML path) into the run directory ``out``."""
-    cfg = load(config) if isinstance(config, (str, Path)) else config
+    """Run a spec (or a configuration dict or TOML path), into the run directory ``out`` if given.
+
+    Without ``out`` the run stays in memory (studies use this).
+    """
+    spec = load_spec(spec)
     if periods is not None:
         if isinstance(periods, bool) or not isinstance(periods, int) or periods < 1:
             raise InvalidArgumentError(f"`periods` must be a positive integer; got {periods!r}")
-        cfg = {**cfg, "scheduler": {**cfg["scheduler"], "periods": periods}}
-    setup = build(cfg)
+        spec = spec.with_({"scheduler.periods": periods})
+    setup = build(spec)
+    setup.law()  # every check that needs no experiment runs before the first trial
+    history = History(setup.run_grid, channels=tuple(spec.channel_names))
+    if out is None:
+        return _execute(None, setup, history, None, spec.periods, progress)
     store = RunStore(out)
-    planned = int(cfg["scheduler"]["periods"])
-    store.create(cfg, planned, __version__, force=force)
-    return _execute(store, setup, None, planned, progress)
+    store.acquire()
+    try:
+        store.create(spec, spec.periods, __version__, force=force)
+        return _execute(store, setup, history, None, spec.periods, progress)
+    finally:
+        store.release()
 
 
-def resume_run(out: str | Path, *, progress: bool | None = None) -> History:
-    """Continue an interrupted run to its planned number of periods."""
+run_config = run_spec
+
+
+@dataclass
+class ResumeResult(History):
+    """The history of a resumed run; ``notes`` says what resume found and did."""
+
+    notes: list[str] = field(default_factory=list)
+
+
+def _check_unchanged(store: RunStore, meta: dict, spec: RunSpec) -> None:
+    if meta.get("philc_version") != __version__:
+        raise ConfigError(
+            f"`{store.path}` was written by philc {meta.get('philc_version')}; this is philc "
+            f"{__version__}. A resumed run must use the same version to stay bit-identical; "
+            f"install philc {meta.get('philc_version')} or start a new run."
+        )
+    if spec.fingerprint() == meta.get("fingerprint"):
+        return
+    changes = []
+    try:
+        stored = RunSpec.from_dict(meta["config"], f"{store.path}/run.json")
+        changes = [
+            f"{k}: {a!r} -> {b!r}"
+            for k, a, b in stored.diff(spec)
+            if k not in ("name", "scheduler.periods")
+        ]
+    except (PhilcError, KeyError):
+        pass
+    what = "; ".join(changes) if changes else "the configuration differs from the one stored in run.json"
+    raise ConfigError(
+        f"`{store.path}/config.toml` was changed after the run started ({what}). Resuming would "
+        f"mix two configurations in one run: restore those keys, or start a new run with "
+        f"`philc run` on the edited file."
+    )
+
+
+def _verify_request(law: Law, state: LawState, rec: TrialRecord) -> None:
+    req = law.request(state)
+    if req.kind != rec.requested or not np.array_equal(req.u, rec.u):
+        raise CorruptRunError(
+            f"period {rec.index}: the stored law state does not reproduce the stored input "
+            f"(asked for a {req.kind} trial, the run applied a {rec.requested} trial"
+            f"{'' if req.kind != rec.requested else ' with another input'}); the run directory "
+            f"was changed or written by another philc"
+        )
+
+
+def _replay(law: Law, setup: Setup, history: History, digests: list[str]) -> LawState:
+    """Recompute the law's state from the stored trials (when a stored state is missing)."""
+    state = setup.initial_state(law)
+    for rec, digest in zip(history.records, digests, strict=True):
+        _verify_request(law, state, rec)
+        x = None if rec.x_start is None else np.asarray(rec.x_start)[None]
+        state, _ = law.update(state, Trial(rec.t0, history.grid.t, rec.u, rec.y, x))
+        if digest and state.digest() != digest:
+            raise CorruptRunError(
+                f"period {rec.index}: replaying the stored trials gives another law state than "
+                f"the run stored; the run cannot be continued bit for bit"
+            )
+    return state
+
+
+def resume_run(out: str | Path, *, periods: int | None = None, progress: bool | None = None) -> ResumeResult:
+    """Continue an interrupted run to its planned number of periods (or to ``periods``).
+
+    The law continues from the state stored with the last period (checked against its
+    digest, and by recomputing the last input from the state before it); the plant from the
+    state after the last wait. A run whose ``config.toml`` no longer matches the fingerprint
+    in ``run.json`` is refused, naming the keys that changed. A finished run is left as it is.
+    """
     store = RunStore(out)
     meta = store.read_meta()
-    cfg = store.read_config()
-    setup = build(cfg)
-    history = store.load_history(setup.grid)
-    history.final_input = None
-    return _execute(store, setup, history, int(meta["planned_periods"]), progress)
+    notes: list[str] = []
+    cfg = store.path / "config.toml"
+    if not cfg.exists() and "config" in meta:
+        from ..store import atomic_write_bytes
+
+        atomic_write_bytes(cfg, RunSpec.from_dict(meta["config"]).to_toml().encode())
+        notes.append("config.toml was missing; restored it from run.json")
+    spec = store.read_spec()
+    _check_unchanged(store, meta, spec)
+    planned = int(meta["planned_periods"]) if periods is None else int(periods)
+    setup = build(spec)
+    note = store.acquire()
+    if note:
+        notes.append(note)
+    try:
+        loaded = store.load_history(setup.run_grid, repair=True)
+        notes.extend(loaded.notes)
+        history = ResumeResult(
+            setup.run_grid, loaded.history.records, channels=tuple(spec.channel_names), notes=notes
+        )
+        law = setup.law()
+        done = len(history)
+        if done >= planned:
+            history.final_state = store.read_state(done, loaded.digests[-1]) if done else None
+            notes.append(f"the run is complete ({done} of {planned} periods); nothing to do")
+            return history
+        state = None
+        if done:
+            state = store.read_state(done, loaded.digests[-1])
+            previous = setup.initial_state(law) if done == 1 else store.read_state(done - 1, loaded.digests[-2])
+            if state is None:
+                notes.append(f"the law state after period {done} is missing; recomputed it from the stored trials")
+                state = _replay(law, setup, history, loaded.digests)
+            elif previous is not None:
+                _verify_request(law, previous, history.records[-1])
+        if planned != int(meta["planned_periods"]):
+            store.set_status("running", planned_periods=planned)
+        else:
+            store.set_status("running")
+        return _execute(store, setup, history, state, planned, progress)
+    finally:
+        store.release()
 
 
 def finish(run_dir: str | Path, *, gifs: bool = True, figures: bool = True) -> list[Path]:
@@ -193,7 +316,8 @@ def reproduce(
     done: dict[str, Path] = {}
     for n in names:
         target = Path(out) / n
-        run_config(paper_config_path(n), target, periods=periods, force=force, progress=progress)
+        run_spec(paper_config_path(n), target, periods=periods, force=force, progress=progress)
         finish(target, gifs=gifs, figures=figures)
         done[n] = target
     return done
+

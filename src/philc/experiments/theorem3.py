@@ -9,52 +9,88 @@ as :math:`b \to 0` when learning achieves the tracking *including rest at* :math
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from ..config import build, load
-from ..laws import LBFGSLaw
-from ..plants.simulated import SimulatedPlant
-from ..schedulers import run_repetitive
-from ..tail import ObservationTail, extend
-from .runner import paper_config_path
+from ..spec import RunSpec, load_spec
+from .runner import paper_spec, run_spec
 
-__all__ = ["theorem3_study", "B_VALUES"]
+__all__ = ["theorem3_study", "Theorem3Result", "B_VALUES", "table"]
 
 B_VALUES = (0.2, 0.1, 0.05, 0.02, 0.01, 0.005)
+#: The tail of the L-BFGS arm of the study.
+TAIL = {"T": 2.0, "w": 1.0}
 
 
-def theorem3_study(b_values=B_VALUES, periods: int = 200, out: str | Path | None = None) -> dict:  # noqa: ANN001
-    """Run the study; write theorem3.json, theorem3.md and theorem3.png/pdf into ``out``."""
-    cfg = load(paper_config_path("rest-to-rest"))
-    setup = build(cfg)
-    law_cfg = cfg["law"]
-    ext, ext_cost, support = extend(setup.cost, setup.grid, ObservationTail(2.0, 1.0))
+def _variants(base: RunSpec) -> dict[str, RunSpec]:
+    own = base.law.to_dict()
+    lbfgs = {"kind": "lbfgs", "gain": float(np.max(own.get("gain", 120.0))), "eps": float(own.get("eps", 1.0))}
+    return {"plain": base.with_(tail=None), "lbfgs_tail": base.with_(law=lbfgs, tail=TAIL)}
+
+
+def theorem3_study(
+    b_values: Sequence[float] = B_VALUES,
+    periods: int = 200,
+    out: str | Path | None = None,
+    config: RunSpec | str | Path | None = None,
+) -> Theorem3Result:
+    """Run the study on ``config`` (the shipped rest-to-rest problem by default); write it into
+    ``out`` if given."""
+    base = paper_spec("rest-to-rest") if config is None else load_spec(config)
+    base = base.with_({"scheduler.periods": periods})
     rows = []
     for b in b_values:
-        plain = run_repetitive(
-            setup.plant(), setup.law(), setup.cost, periods, b, cfg["scheduler"]["max_wait"]
-        )
-        law = LBFGSLaw(
-            ext_cost, ext, ext.zeros(2), law_cfg["gain"], law_cfg["eps"], support=support
-        )
-        plant = SimulatedPlant(setup.system, ext, setup.x0)
-        tailed = run_repetitive(plant, law, ext_cost, periods, b, cfg["scheduler"]["max_wait"])
-        row = {"b": b}
-        for name, h in (("plain", plain), ("lbfgs_tail", tailed)):
+        row: dict[str, Any] = {"b": b}
+        for name, spec in _variants(base).items():
+            h = run_spec(spec.with_({"scheduler.b": b}), progress=False)
             dts = np.array([r.delta_t for r in h.nominal])
-            base = [r.cost - r.parts.get("tail", 0.0) for r in h.nominal]
+            costs = [r.cost - r.parts.get("tail", 0.0) for r in h.nominal]
             row[name] = {
                 "delta_t_inf": float(np.median(dts[-10:])),
-                "final_cost": float(base[-1]),
+                "final_cost": float(costs[-1]),
                 "delta_t": dts.tolist(),
             }
         rows.append(row)
-    data = {"periods": periods, "rows": rows}
+    result = Theorem3Result({"problem": base.name, "periods": periods, "rows": rows})
     if out is not None:
-        _write(Path(out), data)
-    return data
+        result.save(out)
+    return result
+
+
+@dataclass
+class Theorem3Result:
+    """The outcome of :func:`theorem3_study`: ``data`` is the content of theorem3.json."""
+
+    data: dict = field(default_factory=dict)
+
+    def table(self) -> str:
+        return table(self.data)
+
+    def plot(self, ax=None):  # noqa: ANN001, ANN201
+        """Δt∞ against b for both laws; returns the Figure."""
+        from ..plotting.figures import plot_theorem3
+
+        return plot_theorem3(self.data, ax=ax)
+
+    def save(self, out: str | Path) -> list[Path]:
+        """Write theorem3.json, theorem3.md and theorem3.png/.pdf into ``out``."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "theorem3.json").write_text(json.dumps(self.data, indent=1))
+        (out / "theorem3.md").write_text(self.table() + "\n")
+        fig = self.plot()
+        files = [out / "theorem3.json", out / "theorem3.md"]
+        for ext in ("png", "pdf"):
+            fig.savefig(out / f"theorem3.{ext}", dpi=150)
+            files.append(out / f"theorem3.{ext}")
+        return files
+
+    def __getitem__(self, key: str) -> Any:
+        return self.data[key]
 
 
 def table(data: dict) -> str:
@@ -70,31 +106,3 @@ def table(data: dict) -> str:
             f"{t['delta_t_inf']:.3f} | {t['final_cost']:.3g} |"
         )
     return "\n".join(lines)
-
-
-def _write(out: Path, data: dict) -> None:
-    from ..plotting.figures import new_figure
-
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "theorem3.json").write_text(json.dumps(data, indent=1))
-    (out / "theorem3.md").write_text(table(data) + "\n")
-    fig, ax = new_figure()
-    b = [r["b"] for r in data["rows"]]
-    ax.semilogx(
-        b, [r["plain"]["delta_t_inf"] for r in data["rows"]], "o-", label="paper's law, no tail"
-    )
-    ax.semilogx(
-        b,
-        [r["lbfgs_tail"]["delta_t_inf"] for r in data["rows"]],
-        "s-",
-        label="L-BFGS + tail (T = 2 s)",
-    )
-    ax.set(
-        xlabel="ball radius b",
-        ylabel=r"$\Delta t_\infty(b)$ [s] (median of the last 10 nominal periods)",
-        title=f"Theorem 3 study, rest-to-rest tracking, {data['periods']} periods",
-    )
-    ax.legend()
-    ax.grid(alpha=0.3, which="both")
-    for ext in ("png", "pdf"):
-        fig.savefig(out / f"theorem3.{ext}", dpi=150)

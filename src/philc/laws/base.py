@@ -1,59 +1,68 @@
-"""The stepping interface every learning law follows, and learning gains.
+r"""The contract every learning law follows: immutable parameters, explicit state.
 
-A law is a small state machine. The driver (a scheduler, or a person at a test rig) asks it
-for the next input with :meth:`Law.next_input`, runs that input on the plant for one period,
-and hands the measured trial back with :meth:`Law.observe`::
+A law is a pure function of its state. The driver (a scheduler, :func:`philc.step`, or a person
+at a test rig) threads the state through it::
 
+    state = law.init(u0)                       # LawState: input, stage, memory, counters
     while not done:
-        request = law.next_input()          # Request(u, kind), kind "nominal" or "probe"
-        trial = plant.run(request.u)        # or: apply request.u on the rig, measure y
-        law.observe(trial)                  # anything with a .y attribute of shape (N + 1, m)
+        request = law.request(state)           # Request(u, kind): what to run next
+        trial = plant.run(request.u)           # or: apply request.u on the rig, measure y
+        state, outcome = law.update(state, trial)   # Outcome(kind, updated): what it was
 
-A law whose update needs an extra experiment (the paper's law needs one probe per update)
-asks for it; a law that needs none only asks for nominal trials.
+``request`` never changes anything, so asking twice gives the same input bit for bit; ``update``
+returns a new state and leaves the old one intact. The state is a :class:`LawState`, stored with
+every trial of a run, so a run resumes from it without replaying its history.
+
+Writing a law is one subclass: implement :meth:`Law.request` and :meth:`Law.update` (and
+:meth:`Law.initial_data` if the law keeps entries of its own). See the README's worked example.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Literal, Protocol, runtime_checkable
+from abc import ABCMeta, abstractmethod
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 
 from .. import _validate as v
 from ..errors import InvalidArgumentError
+from .state import LawState
 
-__all__ = ["Request", "Law", "GainSchedule", "as_gain"]
-
-TrialKind = Literal["nominal", "probe"]
+__all__ = ["Request", "Outcome", "Law", "GainSchedule", "as_gain", "LawState"]
 
 
 @dataclass(frozen=True)
 class Request:
-    """The input a law asks to be applied next, and what kind of trial it is."""
+    """The input a law asks to be applied next, and what kind of trial it is.
+
+    ``kind`` is "nominal" (the current input), "probe" (an extra experiment that measures a
+    gradient) or "candidate" (a trial input the law may still reject).
+    """
 
     u: np.ndarray
-    kind: TrialKind
+    kind: str
 
 
-@runtime_checkable
-class Law(Protocol):
-    """A learning law behind the stepping interface."""
+@dataclass(frozen=True)
+class Outcome:
+    """What a trial turned out to be, known once the law has seen it.
 
-    @property
-    def u(self) -> np.ndarray:
-        """The current nominal input."""
-        ...
+    Attributes
+    ----------
+    kind : str
+        "nominal", "probe" or "rejected" (a candidate whose cost rose).
+    updated : bool
+        Whether the law's nominal input changed with this trial.
+    info : mapping
+        Diagnostics of the update (e.g. CG iterations of norm-optimal ILC).
+    """
 
-    @property
-    def iteration(self) -> int:
-        """Number of completed updates."""
-        ...
-
-    def next_input(self) -> Request: ...
-
-    def observe(self, trial: object) -> None: ...
+    kind: str
+    updated: bool = False
+    info: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
 
 
 class GainSchedule:
@@ -64,20 +73,29 @@ class GainSchedule:
     gain : float, array_like (m,), or callable
         A scalar, a per-channel vector, or ``gain(i)`` returning either for update i
         (i = 0, 1, ...).
-    n_channels : int
-        m, to check per-channel gains.
+    n_channels : int, optional
+        m, to check per-channel gains at once; otherwise they are checked against the
+        signal they scale.
+    decay : float
+        :math:`K(i) = K / (1 + i)^{decay}` for a constant K (0: constant).
     """
 
-    def __init__(self, gain: float | object | Callable[[int], object], n_channels: int) -> None:
-        self.n_channels = v.positive_int("n_channels", n_channels)
+    def __init__(
+        self,
+        gain: float | object | Callable[[int], object],
+        n_channels: int | None = None,
+        decay: float = 0.0,
+    ) -> None:
+        self.n_channels = None if n_channels is None else v.positive_int("n_channels", n_channels)
+        self.decay = v.nonnegative("gain_decay", decay)
         if callable(gain):
             self._fn: Callable[[int], object] | None = gain
             self._const = None
         else:
             self._fn = None
-            self._const = self._check(gain, None)
+            self._const = self._check(gain, None, self.n_channels)
 
-    def _check(self, value: object, i: int | None) -> np.ndarray:
+    def _check(self, value: object, i: int | None, m: int | None) -> np.ndarray:
         where = "`gain`" if i is None else f"`gain({i})`"
         try:
             arr = np.asarray(value, dtype=np.float64)
@@ -85,10 +103,11 @@ class GainSchedule:
             raise InvalidArgumentError(
                 f"{where} must be a number or an array; got {value!r}"
             ) from None
-        if arr.ndim > 1 or (arr.ndim == 1 and arr.shape != (self.n_channels,)):
+        if arr.ndim == 1 and arr.size == 1:
+            arr = arr.reshape(())
+        if arr.ndim > 1 or (arr.ndim == 1 and m is not None and arr.shape != (m,)):
             raise InvalidArgumentError(
-                f"{where} must be a scalar or one value per channel ({self.n_channels}); "
-                f"got shape {arr.shape}"
+                f"{where} must be a scalar or one value per channel ({m}); got shape {arr.shape}"
             )
         if not np.all(np.isfinite(arr)) or np.any(arr < 0):
             raise InvalidArgumentError(
@@ -96,41 +115,63 @@ class GainSchedule:
             )
         return arr
 
-    def __call__(self, i: int) -> np.ndarray:
+    def __call__(self, i: int, n_channels: int | None = None) -> np.ndarray:
         """K(i) as a scalar array or a (m,) array, broadcastable against (N + 1, m) signals."""
-        if self._fn is None:
-            return self._const  # type: ignore[return-value]
-        return self._check(self._fn(i), i)
+        m = n_channels or self.n_channels
+        if self._fn is not None:
+            return self._check(self._fn(i), i, m)
+        k = self._const
+        if m is not None and k.ndim == 1 and k.shape != (m,):  # type: ignore[union-attr]
+            self._check(k, None, m)
+        return k if self.decay == 0.0 else k / (1.0 + i) ** self.decay  # type: ignore[return-value]
 
 
-def as_gain(gain: object, n_channels: int) -> GainSchedule:
+def as_gain(gain: object, n_channels: int | None = None) -> GainSchedule:
     """Return ``gain`` as a :class:`GainSchedule` (unchanged if it already is one)."""
     return gain if isinstance(gain, GainSchedule) else GainSchedule(gain, n_channels)
 
 
-class LawBase:
-    """Shared bookkeeping of the built-in laws (private to philc.laws): cost, grid, input.
+class _Immutable(ABCMeta):
+    """Freeze a law's attributes once its ``__init__`` has run."""
+
+    def __call__(cls, *args: Any, **kwargs: Any) -> Any:
+        obj = super().__call__(*args, **kwargs)
+        object.__setattr__(obj, "_frozen", True)
+        return obj
+
+
+class Law(metaclass=_Immutable):
+    """Base class of every learning law (immutable parameters, explicit :class:`LawState`).
 
     Parameters
     ----------
     cost : Cost
+        The cost whose gradient the law descends.
     grid : TimeGrid
-    u0 : array_like (N + 1, m)
-        The first nominal input.
+        The grid of one trial.
     bounds : (lower, upper), optional
         Box limits on the input, each a scalar or one value per channel; every updated
-        nominal input is projected onto the box (a projected-gradient step). Probe inputs
-        are not projected, so that the measured gradient stays unbiased.
+        nominal input is projected onto the box (a projected-gradient step). Probe inputs are
+        not projected, so that the measured gradient stays unbiased.
     support : int, optional
         Only the first ``support`` nodes of the input may be nonzero (the observation tail,
         :mod:`philc.tail`): updates are projected onto that subspace.
+
+    Notes
+    -----
+    Subclasses implement :meth:`request` and :meth:`update`, and may override
+    :meth:`initial_data` and :attr:`trials_per_update`. They set their parameters in
+    ``__init__`` (after calling ``super().__init__``); afterwards the object is read-only.
     """
+
+    #: Trials one update takes (for tables and progress; a law with rejections may take more).
+    trials_per_update: int = 1
 
     def __init__(
         self,
         cost: object,
         grid: object,
-        u0: object,
+        *,
         bounds: tuple | None = None,
         support: int | None = None,
     ) -> None:
@@ -143,9 +184,6 @@ class LawBase:
             raise InvalidArgumentError(f"`grid` must be a TimeGrid; got {type(grid).__name__}")
         self.cost = cost
         self.grid = grid
-        self._u = v.finite_array("u0", u0, (grid.n_nodes, None)).copy()
-        self.n_channels = self._u.shape[1]
-        self._iteration = 0
         self.support = None
         if support is not None:
             self.support = v.positive_int("support", support)
@@ -157,20 +195,60 @@ class LawBase:
         if bounds is not None:
             try:
                 lo, hi = bounds
+                lo = np.asarray(lo, dtype=float)
+                hi = np.asarray(hi, dtype=float)
             except (TypeError, ValueError):
                 raise InvalidArgumentError(
-                    f"`bounds` must be a pair (lower, upper); got {bounds!r}"
+                    f"`bounds` must be a pair (lower, upper) of numbers or per-channel lists; "
+                    f"got {bounds!r}"
                 ) from None
-            lo = np.broadcast_to(np.asarray(lo, dtype=float), (self.n_channels,)).copy()
-            hi = np.broadcast_to(np.asarray(hi, dtype=float), (self.n_channels,)).copy()
-            if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(lo > hi):
+            if lo.ndim > 1 or hi.ndim > 1 or np.any(np.isnan(lo)) or np.any(np.isnan(hi)):
+                raise InvalidArgumentError(f"`bounds` must be scalars or vectors; got {bounds!r}")
+            self.bounds = (lo, hi)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if getattr(self, "_frozen", False):
+            raise AttributeError(
+                f"{type(self).__name__} is immutable (its parameters are fixed at construction; "
+                f"the changing part is the LawState)"
+            )
+        object.__setattr__(self, name, value)
+
+    # -- the contract ---------------------------------------------------------------------
+    def init(self, u0: object) -> LawState:
+        """The state before the first trial, with nominal input ``u0`` (N + 1, m)."""
+        u = v.finite_array("u0", u0, (self.grid.n_nodes, None))
+        if u.shape[1] < 1:
+            raise InvalidArgumentError("`u0` must have at least one channel; got shape (N+1, 0)")
+        if self.bounds is not None:
+            m = u.shape[1]
+            lo, hi = (np.broadcast_to(b, (m,)) if b.ndim == 0 or b.size == m else None for b in self.bounds)
+            if lo is None or hi is None:
+                raise InvalidArgumentError(
+                    f"`bounds` must be scalars or have one value per channel ({m}) of `u0`; "
+                    f"got {[b.tolist() for b in self.bounds]}"
+                )
+            if np.any(lo > hi):
                 raise InvalidArgumentError(
                     f"`bounds` must have lower <= upper; got {lo.tolist()}, {hi.tolist()}"
                 )
-            self.bounds = (lo, hi)
-        self._u = self._project(self._u)
+        u = self.project(u)
+        return LawState(u, data=self.initial_data(u))
 
-    def _project(self, u: np.ndarray) -> np.ndarray:
+    def initial_data(self, u0: np.ndarray) -> dict[str, Any]:
+        """The law's own state entries before the first trial (none by default)."""
+        return {}
+
+    @abstractmethod
+    def request(self, state: LawState) -> Request:
+        """The input to apply next (pure: the state is not changed)."""
+
+    @abstractmethod
+    def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
+        """Take the measured ``trial`` (anything with ``.y``) of the requested input."""
+
+    # -- helpers for subclasses -----------------------------------------------------------
+    def project(self, u: np.ndarray) -> np.ndarray:
         """Project onto the input box and the support (identity without either)."""
         if self.bounds is not None:
             u = np.clip(u, self.bounds[0], self.bounds[1])
@@ -179,20 +257,15 @@ class LawBase:
             u[self.support :] = 0.0
         return u
 
-    @property
-    def u(self) -> np.ndarray:
-        """The current nominal input (a copy)."""
-        return self._u.copy()
-
-    @property
-    def iteration(self) -> int:
-        """Number of completed updates."""
-        return self._iteration
-
-    def _measured(self, trial: object) -> np.ndarray:
+    def measured(self, state: LawState, trial: object) -> np.ndarray:
+        """The trial's output ``y``, checked against the input's shape."""
         y = getattr(trial, "y", None)
         if y is None:
             raise InvalidArgumentError(
                 f"`trial` must have a `.y` output signal; got {type(trial).__name__}"
             )
-        return v.finite_array("trial.y", y, self._u.shape)
+        return v.finite_array("trial.y", y, state.u.shape)
+
+    def advance(self, state: LawState, outcome: Outcome, **changes: Any) -> tuple[LawState, Outcome]:
+        """The new state (``trials`` + 1, plus ``changes``) and the outcome, for :meth:`update`."""
+        return state.evolve(trials=state.trials + 1, **changes), outcome

@@ -25,20 +25,18 @@ import numpy as np
 from .. import _validate as v
 from ..costs import Cost
 from ..signals import TimeGrid, reverse
-from .base import GainSchedule, LawBase, Request, as_gain
+from .base import GainSchedule, Law, LawState, Outcome, Request, as_gain
 
 __all__ = ["VariationalSymmetryLaw"]
 
 
-class VariationalSymmetryLaw(LawBase):
+class VariationalSymmetryLaw(Law):
     r"""Law (6) with the adjoint measured by a time-reversed probe trial (laws (9), (12)).
 
     Parameters
     ----------
     cost : Cost
     grid : TimeGrid
-    u0 : array_like (N + 1, m)
-        The first nominal input.
     gain : float, array_like (m,), callable or GainSchedule
         The learning gain K(i) >= 0.
     eps : float
@@ -47,19 +45,21 @@ class VariationalSymmetryLaw(LawBase):
         Run the nominal and the probe trial ``repeats`` times each and average the measured
         outputs (against measurement noise); 1 is the paper's law.
     bounds : (lower, upper), optional
-        Box limits on the nominal input (see :class:`~philc.laws.base.LawBase`).
+        Box limits on the nominal input (see :class:`~philc.laws.Law`).
     support : int, optional
         Nonzero input only on the first ``support`` nodes (the observation tail,
         :mod:`philc.tail`): the measured gradient is restricted to [0, L].
-    """
 
-    trials_per_update = 2
+    Notes
+    -----
+    State entries: ``y_nominal`` (the averaged nominal output, while the probe is pending),
+    ``pending`` (outputs of the repeats so far), ``gradient`` (the last measured gradient).
+    """
 
     def __init__(
         self,
         cost: Cost,
         grid: TimeGrid,
-        u0: object,
         gain: float | object | Callable[[int], Any] | GainSchedule,
         eps: float = 1.0,
         *,
@@ -67,47 +67,43 @@ class VariationalSymmetryLaw(LawBase):
         bounds: tuple | None = None,
         support: int | None = None,
     ) -> None:
-        super().__init__(cost, grid, u0, bounds, support)
+        super().__init__(cost, grid, bounds=bounds, support=support)
         self.repeats = v.positive_int("repeats", repeats)
         self.trials_per_update = 2 * self.repeats
-        self._pending: list[np.ndarray] = []
-        self.gain = as_gain(gain, self.n_channels)
+        self.gain = as_gain(gain)
         self.eps = v.positive("eps", eps)
-        self._y_nominal: np.ndarray | None = None
-        self._last_gradient: np.ndarray | None = None
 
-    @property
-    def expects(self) -> str:
-        """The kind of trial the law waits for: "nominal" or "probe"."""
-        return "nominal" if self._y_nominal is None else "probe"
+    def initial_data(self, u0: np.ndarray) -> dict[str, Any]:
+        return {"y_nominal": None, "pending": None, "gradient": None}
 
-    @property
-    def last_gradient(self) -> np.ndarray | None:
-        r"""The measured gradient :math:`\Gamma_u + d\Sigma^*\Gamma_y` of the last update."""
-        return None if self._last_gradient is None else self._last_gradient.copy()
+    def request(self, state: LawState) -> Request:
+        """The nominal input, or, after the nominal trial(s), the probe input."""
+        if state.stage == "nominal":
+            return Request(state.u.copy(), "nominal")
+        gy = self.cost.grad_y(self.grid, state.u, state["y_nominal"])
+        return Request(state.u + self.eps * reverse(gy), "probe")
 
-    def next_input(self) -> Request:
-        """The nominal input, or, after a nominal trial, the probe input."""
-        if self._y_nominal is None:
-            return Request(self._u.copy(), "nominal")
-        gy = self.cost.grad_y(self.grid, self._u, self._y_nominal)
-        return Request(self._u + self.eps * reverse(gy), "probe")
-
-    def observe(self, trial: object) -> None:
-        """Take the measured trial of the kind :attr:`expects`; update after the probes."""
-        self._pending.append(self._measured(trial))
-        if len(self._pending) < self.repeats:
-            return
-        y = np.mean(self._pending, axis=0)
-        self._pending = []
-        if self._y_nominal is None:
-            self._y_nominal = y
-            return
-        grad = (
-            self.cost.grad_u(self.grid, self._u, self._y_nominal)
-            + reverse(y - self._y_nominal) / self.eps
+    def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
+        """Take the measured trial; update the input after the probe(s)."""
+        y = self.measured(state, trial)
+        kind = state.stage
+        prev = state["pending"]
+        pending = y[None] if prev is None else np.concatenate([prev, y[None]])
+        if pending.shape[0] < self.repeats:
+            return self.advance(state, Outcome(kind), data={"pending": pending})
+        y = np.mean(pending, axis=0)
+        if kind == "nominal":
+            return self.advance(
+                state, Outcome(kind), stage="probe", data={"y_nominal": y, "pending": None}
+            )
+        y_nom = state["y_nominal"]
+        grad = self.cost.grad_u(self.grid, state.u, y_nom) + reverse(y - y_nom) / self.eps
+        u = self.project(state.u - self.gain(state.iteration, state.u.shape[1]) * grad)
+        return self.advance(
+            state,
+            Outcome(kind, updated=True),
+            u=u,
+            iteration=state.iteration + 1,
+            stage="nominal",
+            data={"y_nominal": None, "pending": None, "gradient": grad},
         )
-        self._u = self._project(self._u - self.gain(self._iteration) * grad)
-        self._last_gradient = grad
-        self._y_nominal = None
-        self._iteration += 1

@@ -18,17 +18,17 @@ import numpy as np
 from .. import _validate as v
 from ..costs import Cost
 from ..signals import TimeGrid, reverse
-from .base import GainSchedule, LawBase, Request, as_gain
+from .base import GainSchedule, Law, LawState, Outcome, Request, as_gain
 
 __all__ = ["HuoModelFreeLaw"]
 
 
-class HuoModelFreeLaw(LawBase):
+class HuoModelFreeLaw(Law):
     """Huo et al.'s model-free gradient ILC (nominal, mean and probe trials).
 
     Parameters
     ----------
-    cost, grid, u0
+    cost, grid
         As for every law.
     gain : float, array_like (m,), callable or GainSchedule
         The step size :math:`\\beta \\ge 0`.
@@ -42,40 +42,45 @@ class HuoModelFreeLaw(LawBase):
         self,
         cost: Cost,
         grid: TimeGrid,
-        u0: object,
         gain: object | GainSchedule,
         alpha: float = 1.0,
         *,
         bounds: tuple | None = None,
     ) -> None:
-        super().__init__(cost, grid, u0, bounds)
-        self.gain = as_gain(gain, self.n_channels)
+        super().__init__(cost, grid, bounds=bounds)
+        self.gain = as_gain(gain)
         self.alpha = v.positive("alpha", alpha)
-        self._stage = 0
-        self._y1: np.ndarray | None = None
-        self._y2: np.ndarray | None = None
 
-    def _mean(self) -> np.ndarray:
+    def initial_data(self, u0: np.ndarray) -> dict:
+        return {"y_nominal": None, "y_mean": None}
+
+    def _mean(self, u: np.ndarray) -> np.ndarray:
         w = self.grid.weights[:, None]
-        return np.broadcast_to((w * self._u).sum(axis=0) / self.grid.L, self._u.shape).copy()
+        return np.broadcast_to((w * u).sum(axis=0) / self.grid.L, u.shape).copy()
 
-    def next_input(self) -> Request:
-        if self._stage == 0:
-            return Request(self._u.copy(), "nominal")
-        if self._stage == 1:
-            return Request(self._mean(), "probe")
-        gy = self.cost.grad_y(self.grid, self._u, self._y1)
-        return Request(self._mean() + self.alpha * reverse(gy), "probe")
+    def request(self, state: LawState) -> Request:
+        """Stages "nominal" (u), "mean" (its time average) and "probe" (mean + alpha R Gamma_y)."""
+        if state.stage == "nominal":
+            return Request(state.u.copy(), "nominal")
+        if state.stage == "mean":
+            return Request(self._mean(state.u), "probe")
+        gy = self.cost.grad_y(self.grid, state.u, state["y_nominal"])
+        return Request(self._mean(state.u) + self.alpha * reverse(gy), "probe")
 
-    def observe(self, trial: object) -> None:
-        y = self._measured(trial)
-        if self._stage == 0:
-            self._y1, self._stage = y.copy(), 1
-            return
-        if self._stage == 1:
-            self._y2, self._stage = y.copy(), 2
-            return
-        grad = self.cost.grad_u(self.grid, self._u, self._y1) + reverse(y - self._y2) / self.alpha
-        self._u = self._project(self._u - self.gain(self._iteration) * grad)
-        self._iteration += 1
-        self._stage = 0
+    def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
+        y = self.measured(state, trial)
+        if state.stage == "nominal":
+            return self.advance(state, Outcome("nominal"), stage="mean", data={"y_nominal": y})
+        if state.stage == "mean":
+            return self.advance(state, Outcome("probe"), stage="probe", data={"y_mean": y})
+        u, y1 = state.u, state["y_nominal"]
+        grad = self.cost.grad_u(self.grid, u, y1) + reverse(y - state["y_mean"]) / self.alpha
+        k = self.gain(state.iteration, u.shape[1])
+        return self.advance(
+            state,
+            Outcome("probe", updated=True),
+            u=self.project(u - k * grad),
+            iteration=state.iteration + 1,
+            stage="nominal",
+            data={"y_nominal": None, "y_mean": None},
+        )

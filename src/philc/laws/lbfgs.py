@@ -18,8 +18,7 @@ No stability bound on :math:`K_0` is needed: too long a step is simply rejected 
 
 from __future__ import annotations
 
-from collections import deque
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -27,17 +26,17 @@ from .. import _validate as v
 from ..costs import Cost
 from ..errors import InvalidArgumentError
 from ..signals import TimeGrid, inner, reverse
-from .base import LawBase, Request
+from .base import Law, LawState, Outcome, Request
 
 __all__ = ["LBFGSLaw"]
 
 
-class LBFGSLaw(LawBase):
+class LBFGSLaw(Law):
     """L-BFGS (or BB) steps on experiment gradients, with rejection of cost increases.
 
     Parameters
     ----------
-    cost, grid, u0
+    cost, grid
         As for every law.
     gain : float
         :math:`K_0 > 0`, the plain step used first and as the fall-back.
@@ -52,13 +51,22 @@ class LBFGSLaw(LawBase):
         Box limits; candidates are projected onto the box.
     support : int, optional
         Nonzero input only on the first ``support`` nodes (the observation tail).
+
+    Notes
+    -----
+    Stages: "nominal" (the first trial of the accepted input), "probe", "candidate". State
+    entries: ``y`` and ``cost`` (output and measured cost at the accepted input), ``g`` (its
+    measured gradient), ``d`` and ``alpha`` (search direction and step), ``rejections`` (in a
+    row), ``rejected`` (in all), ``prev_u`` (the previous accepted input), ``S`` and ``Y``
+    (the L-BFGS pairs, shape (k, N + 1, m), oldest first).
     """
+
+    trials_per_update = 2
 
     def __init__(
         self,
         cost: Cost,
         grid: TimeGrid,
-        u0: object,
         gain: float,
         eps: float = 1.0,
         *,
@@ -68,7 +76,7 @@ class LBFGSLaw(LawBase):
         bounds: tuple | None = None,
         support: int | None = None,
     ) -> None:
-        super().__init__(cost, grid, u0, bounds, support)
+        super().__init__(cost, grid, bounds=bounds, support=support)
         self.gain = v.positive("gain", gain)
         self.eps = v.positive("eps", eps)
         self.memory = v.positive_int("memory", memory)
@@ -76,34 +84,35 @@ class LBFGSLaw(LawBase):
             raise InvalidArgumentError(f"`method` must be 'lbfgs' or 'bb'; got {method!r}")
         self.method = method
         self.max_rejections = v.positive_int("max_rejections", max_rejections)
-        self.trials_per_update = 2
-        self._pairs: deque[tuple[np.ndarray, np.ndarray]] = deque(maxlen=self.memory)
-        self._stage = "nominal"  # nominal (of the accepted point) -> probe -> candidate ...
-        self._y: np.ndarray | None = None  # output at the accepted point
-        self._cost: float | None = None  # its measured cost
-        self._g: np.ndarray | None = None  # its measured gradient
-        self._d: np.ndarray | None = None  # current search direction
-        self._alpha = 1.0
-        self._rejections = 0
-        self._candidate: np.ndarray | None = None
-        self._prev_u: np.ndarray | None = None  # the previous accepted input (for s)
-        self.last_kind = "nominal"
-        self.rejected = 0
+
+    def initial_data(self, u0: np.ndarray) -> dict[str, Any]:
+        empty = np.zeros((0, *u0.shape))
+        return {
+            "y": None,
+            "cost": None,
+            "g": None,
+            "d": None,
+            "alpha": 1.0,
+            "rejections": 0,
+            "rejected": 0,
+            "prev_u": None,
+            "S": empty,
+            "Y": empty,
+        }
 
     def _ip(self, a: np.ndarray, b: np.ndarray) -> float:
         return inner(self.grid, a, b)
 
-    def _direction(self, g: np.ndarray) -> np.ndarray:
-        plain = not self._pairs or self._rejections >= self.max_rejections
-        if plain:
+    def _direction(self, g: np.ndarray, S: np.ndarray, Y: np.ndarray, rejections: int) -> np.ndarray:
+        if S.shape[0] == 0 or rejections >= self.max_rejections:
             return -self.gain * g
-        s_last, y_last = self._pairs[-1]
+        s_last, y_last = S[-1], Y[-1]
         gamma = self._ip(s_last, y_last) / self._ip(y_last, y_last)
         if self.method == "bb":
             return -gamma * g
         q = g.copy()
         alphas = []
-        for s, y in reversed(self._pairs):
+        for s, y in zip(S[::-1], Y[::-1], strict=True):
             rho = 1.0 / self._ip(y, s)
             a = rho * self._ip(s, q)
             alphas.append((a, rho, s, y))
@@ -114,43 +123,60 @@ class LBFGSLaw(LawBase):
             r = r + (a - b) * s
         return -r
 
-    def next_input(self) -> Request:
-        if self._stage == "nominal":
-            return Request(self._u.copy(), "nominal")
-        if self._stage == "probe":
-            gy = self.cost.grad_y(self.grid, self._u, self._y)
-            return Request(self._u + self.eps * reverse(gy), "probe")
-        self._candidate = self._project(self._u + self._alpha * self._d)
-        return Request(self._candidate.copy(), "nominal")
+    def _candidate(self, state: LawState) -> np.ndarray:
+        return self.project(state.u + state["alpha"] * state["d"])
 
-    def observe(self, trial: object) -> None:
-        y = self._measured(trial)
-        if self._stage == "nominal":
-            self._y, self._cost = y, self.cost.value(self.grid, self._u, y).total
-            self._stage, self.last_kind = "probe", "nominal"
-            return
-        if self._stage == "probe":
-            g = self.cost.grad_u(self.grid, self._u, self._y) + reverse(y - self._y) / self.eps
-            if self._g is not None and self._prev_u is not None:
-                s, yy = self._u - self._prev_u, g - self._g
+    def request(self, state: LawState) -> Request:
+        if state.stage == "nominal":
+            return Request(state.u.copy(), "nominal")
+        if state.stage == "probe":
+            gy = self.cost.grad_y(self.grid, state.u, state["y"])
+            return Request(state.u + self.eps * reverse(gy), "probe")
+        return Request(self._candidate(state), "candidate")
+
+    def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
+        y = self.measured(state, trial)
+        if state.stage == "nominal":
+            value = self.cost.value(self.grid, state.u, y).total
+            return self.advance(state, Outcome("nominal"), stage="probe", data={"y": y, "cost": value})
+        if state.stage == "probe":
+            g = self.cost.grad_u(self.grid, state.u, state["y"]) + reverse(y - state["y"]) / self.eps
+            S, Y = state["S"], state["Y"]
+            if state["g"] is not None and state["prev_u"] is not None:
+                s, yy = state.u - state["prev_u"], g - state["g"]
                 if self._ip(s, yy) > 1e-300:
-                    self._pairs.append((s, yy))
-            self._g = g
-            self._d = self._direction(g)
-            self._alpha, self._stage, self.last_kind = 1.0, "candidate", "probe"
-            return
-        value = self.cost.value(self.grid, self._candidate, y).total
-        if value > self._cost:  # rejected: shorten the step, fall back after repeated failures
-            self.rejected += 1
-            self._rejections += 1
-            self.last_kind = "rejected"
-            if self._rejections == self.max_rejections:
-                self._d, self._alpha = -self.gain * self._g, 1.0
+                    S = np.concatenate([S, s[None]])[-self.memory :]
+                    Y = np.concatenate([Y, yy[None]])[-self.memory :]
+            d = self._direction(g, S, Y, state["rejections"])
+            return self.advance(
+                state,
+                Outcome("probe"),
+                stage="candidate",
+                data={"g": g, "d": d, "alpha": 1.0, "S": S, "Y": Y},
+            )
+        candidate = self._candidate(state)
+        value = self.cost.value(self.grid, candidate, y).total
+        if value > state["cost"]:  # rejected: shorten the step, fall back after repeated failures
+            rejections = state["rejections"] + 1
+            if rejections == self.max_rejections:
+                d, alpha = -self.gain * state["g"], 1.0
             else:
-                self._alpha *= 0.5
-            return
-        self._prev_u = self._u
-        self._u, self._y, self._cost = self._candidate, y, value
-        self._rejections = 0
-        self._iteration += 1
-        self._stage, self.last_kind = "probe", "nominal"
+                d, alpha = state["d"], state["alpha"] * 0.5
+            return self.advance(
+                state,
+                Outcome("rejected"),
+                data={
+                    "rejections": rejections,
+                    "rejected": state["rejected"] + 1,
+                    "d": d,
+                    "alpha": alpha,
+                },
+            )
+        return self.advance(
+            state,
+            Outcome("nominal", updated=True),
+            u=candidate,
+            iteration=state.iteration + 1,
+            stage="probe",
+            data={"prev_u": state.u, "y": y, "cost": value, "rejections": 0},
+        )

@@ -18,7 +18,7 @@ from ..errors import InvalidArgumentError
 from ..signals import TimeGrid
 from ..symmetry import model_adjoint
 from ..systems.porthamiltonian import PortHamiltonianSystem
-from .base import GainSchedule, LawBase, Request, as_gain
+from .base import GainSchedule, Law, LawState, Outcome, Request, as_gain
 
 __all__ = ["ModelGradientLaw", "initial_state"]
 
@@ -31,28 +31,30 @@ def initial_state(trial: object, model: PortHamiltonianSystem, default: np.ndarr
     return default
 
 
-def check_model(
-    model: object, n_channels: int, x0: object | None
-) -> tuple[PortHamiltonianSystem, np.ndarray]:
-    """Validate a law's model against the input's channels; return it and its initial state."""
+def check_model(model: object, x0: object | None) -> tuple[PortHamiltonianSystem, np.ndarray]:
+    """Validate a law's model; return it and its initial state."""
     if not isinstance(model, PortHamiltonianSystem):
         raise InvalidArgumentError(
             f"`model` must be a PortHamiltonianSystem; got {type(model).__name__}"
-        )
-    if model.n_inputs != n_channels:
-        raise InvalidArgumentError(
-            f"`model` has {model.n_inputs} inputs but `u0` has {n_channels} channels"
         )
     start = np.zeros(model.n_states) if x0 is None else v.finite_array("x0", x0, (model.n_states,))
     return model, start
 
 
-class ModelGradientLaw(LawBase):
+def check_channels(model: PortHamiltonianSystem, u: np.ndarray) -> None:
+    """The model must have one input per channel of the law's input."""
+    if model.n_inputs != u.shape[1]:
+        raise InvalidArgumentError(
+            f"`model` has {model.n_inputs} inputs but `u0` has {u.shape[1]} channels"
+        )
+
+
+class ModelGradientLaw(Law):
     """Gradient ILC with a model adjoint (nominal trials only).
 
     Parameters
     ----------
-    cost, grid, u0
+    cost, grid
         As for every law.
     model : PortHamiltonianSystem
         The model whose linearisation gives the adjoint (it need not be the plant).
@@ -67,29 +69,36 @@ class ModelGradientLaw(LawBase):
         self,
         cost: Cost,
         grid: TimeGrid,
-        u0: object,
         model: PortHamiltonianSystem,
         gain: object | GainSchedule,
         x0: object | None = None,
         *,
         bounds: tuple | None = None,
     ) -> None:
-        super().__init__(cost, grid, u0, bounds)
-        self.model, self.x0 = check_model(model, self.n_channels, x0)
-        self.gain = as_gain(gain, self.n_channels)
+        super().__init__(cost, grid, bounds=bounds)
+        self.model, self.x0 = check_model(model, x0)
+        self.gain = as_gain(gain)
 
-    def next_input(self) -> Request:
-        return Request(self._u.copy(), "nominal")
+    def initial_data(self, u0: np.ndarray) -> dict:
+        check_channels(self.model, u0)
+        return {}
 
-    def gradient(self, trial: object) -> np.ndarray:
+    def request(self, state: LawState) -> Request:
+        return Request(state.u.copy(), "nominal")
+
+    def gradient(self, state: LawState, trial: object) -> np.ndarray:
         """The model-based gradient at the current input, from a measured nominal trial."""
-        y = self._measured(trial)
+        y = self.measured(state, trial)
         x0 = initial_state(trial, self.model, self.x0)
-        gy = self.cost.grad_y(self.grid, self._u, y)
-        return self.cost.grad_u(self.grid, self._u, y) + model_adjoint(
-            self.model, self.grid, x0, self._u, gy
-        )
+        u = state.u
+        gy = self.cost.grad_y(self.grid, u, y)
+        return self.cost.grad_u(self.grid, u, y) + model_adjoint(self.model, self.grid, x0, u, gy)
 
-    def observe(self, trial: object) -> None:
-        self._u = self._project(self._u - self.gain(self._iteration) * self.gradient(trial))
-        self._iteration += 1
+    def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
+        k = self.gain(state.iteration, state.u.shape[1])
+        return self.advance(
+            state,
+            Outcome("nominal", updated=True),
+            u=self.project(state.u - k * self.gradient(state, trial)),
+            iteration=state.iteration + 1,
+        )

@@ -25,18 +25,19 @@ from .. import linearize
 from ..costs import Cost
 from ..signals import TimeGrid
 from ..systems.porthamiltonian import PortHamiltonianSystem
-from .base import LawBase, Request
-from .model_gradient import check_model, initial_state
+from .base import Law, LawState, Outcome, Request
+from ..errors import SimulationError
+from .model_gradient import check_channels, check_model, initial_state
 
 __all__ = ["NormOptimalLaw"]
 
 
-class NormOptimalLaw(LawBase):
+class NormOptimalLaw(Law):
     """Norm-optimal ILC with a model (nominal trials only).
 
     Parameters
     ----------
-    cost, grid, u0
+    cost, grid
         As for every law.
     model : PortHamiltonianSystem
         The model whose linearisation is used (it need not be the plant).
@@ -56,7 +57,6 @@ class NormOptimalLaw(LawBase):
         self,
         cost: Cost,
         grid: TimeGrid,
-        u0: object,
         model: PortHamiltonianSystem,
         input_weight: float,
         x0: object | None = None,
@@ -65,21 +65,26 @@ class NormOptimalLaw(LawBase):
         *,
         bounds: tuple | None = None,
     ) -> None:
-        super().__init__(cost, grid, u0, bounds)
-        self.model, self.x0 = check_model(model, self.n_channels, x0)
+        super().__init__(cost, grid, bounds=bounds)
+        self.model, self.x0 = check_model(model, x0)
         self.r = v.positive("input_weight", input_weight)
         self.rtol = v.positive("rtol", rtol)
         self.maxiter = v.positive_int("maxiter", maxiter)
-        self.last_cg_iterations = 0
 
-    def next_input(self) -> Request:
-        return Request(self._u.copy(), "nominal")
+    def initial_data(self, u0: np.ndarray) -> dict:
+        check_channels(self.model, u0)
+        return {"cg_iterations": 0, "cg_converged": True}
 
-    def step(self, trial: object) -> np.ndarray:
-        """The update :math:`\\Delta u` for a measured nominal trial."""
-        y = self._measured(trial)
+    def request(self, state: LawState) -> Request:
+        return Request(state.u.copy(), "nominal")
+
+    def solve(self, state: LawState, trial: object) -> tuple[np.ndarray, int, bool]:
+        """The update :math:`\\Delta u` for a measured nominal trial, CG's iterations and
+        whether CG met ``rtol`` within ``maxiter`` (a capped solve is a valid, shorter step)."""
+        y = self.measured(state, trial)
         x0 = initial_state(trial, self.model, self.x0)
-        g, u, shape = self.grid, self._u, self._u.shape
+        g, u = self.grid, state.u
+        shape = u.shape
         W = g.weights[:, None]
         c = self.cost
 
@@ -98,12 +103,20 @@ class NormOptimalLaw(LawBase):
             count[0] += 1
 
         op = LinearOperator((u.size, u.size), matvec=matvec, dtype=np.float64)
-        sol, _info = cg(
+        sol, info = cg(
             op, rhs.ravel(), rtol=self.rtol, atol=0.0, maxiter=self.maxiter, callback=counter
         )
-        self.last_cg_iterations = count[0]
-        return sol.reshape(shape)
+        if info < 0:
+            raise SimulationError(f"norm-optimal ILC: conjugate gradients broke down (info {info})")
+        return sol.reshape(shape), count[0], info == 0
 
-    def observe(self, trial: object) -> None:
-        self._u = self._project(self._u + self.step(trial))
-        self._iteration += 1
+    def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
+        du, iterations, converged = self.solve(state, trial)
+        info = {"cg_iterations": iterations, "cg_converged": converged}
+        return self.advance(
+            state,
+            Outcome("nominal", updated=True, info=info),
+            u=self.project(state.u + du),
+            iteration=state.iteration + 1,
+            data=info,
+        )

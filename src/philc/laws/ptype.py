@@ -15,17 +15,17 @@ import numpy as np
 from .. import _validate as v
 from ..costs import Cost
 from ..signals import TimeGrid
-from .base import GainSchedule, LawBase, Request, as_gain
+from .base import GainSchedule, Law, LawState, Outcome, Request, as_gain
 
 __all__ = ["PTypeLaw"]
 
 
-class PTypeLaw(LawBase):
+class PTypeLaw(Law):
     """P-type ILC behind the stepping interface (nominal trials only).
 
     Parameters
     ----------
-    cost, grid, u0
+    cost, grid
         As for every law.
     gain : float, array_like (m,), callable or GainSchedule
         The learning gain :math:`\\gamma \\ge 0`.
@@ -42,15 +42,15 @@ class PTypeLaw(LawBase):
         self,
         cost: Cost,
         grid: TimeGrid,
-        u0: object,
         gain: object | GainSchedule,
         cutoff: float | None = None,
         order: int = 2,
         *,
         bounds: tuple | None = None,
     ) -> None:
-        super().__init__(cost, grid, u0, bounds)
-        self.gain = as_gain(gain, self.n_channels)
+        super().__init__(cost, grid, bounds=bounds)
+        self.gain = as_gain(gain)
+        self.cutoff = cutoff
         self._filter = None
         if cutoff is not None:
             fc = v.positive("cutoff", cutoff)
@@ -73,11 +73,17 @@ class PTypeLaw(LawBase):
         b, a = self._filter
         return filtfilt(b, a, u, axis=0)
 
-    def next_input(self) -> Request:
-        return Request(self._u.copy(), "nominal")
+    def request(self, state: LawState) -> Request:
+        return Request(state.u.copy(), "nominal")
 
-    def observe(self, trial: object) -> None:
-        y = self._measured(trial)
-        step = self.cost.grad_y(self.grid, self._u, y) + self.cost.grad_u(self.grid, self._u, y)
-        self._u = self._project(self._q(self._u - self.gain(self._iteration) * step))
-        self._iteration += 1
+    def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
+        y = self.measured(state, trial)
+        u = state.u
+        step = self.cost.grad_y(self.grid, u, y) + self.cost.grad_u(self.grid, u, y)
+        k = self.gain(state.iteration, u.shape[1])
+        return self.advance(
+            state,
+            Outcome("nominal", updated=True),
+            u=self.project(self._q(u - k * step)),
+            iteration=state.iteration + 1,
+        )

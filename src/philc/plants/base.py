@@ -76,7 +76,9 @@ class RestResult:
 
 @runtime_checkable
 class Plant(Protocol):
-    """A plant that runs periods, rests and resets.
+    """A plant that runs periods, rests, resets, and reports and restores its state.
+
+    Everything the drivers (:func:`philc.step`, the schedulers, resume) use is declared here.
 
     Attributes
     ----------
@@ -84,24 +86,34 @@ class Plant(Protocol):
         The time grid of one period.
     n_inputs : int
         Number of input (and output) channels m.
-    time : float
-        The plant's current absolute time.
     """
 
     grid: TimeGrid
     n_inputs: int
 
     @property
-    def time(self) -> float: ...
+    def time(self) -> float:
+        """The plant's current absolute time."""
+        ...
+
+    @property
+    def state(self) -> np.ndarray | None:
+        """The current state x (a copy), or None where it is not observable."""
+        ...
 
     def run(self, u: np.ndarray) -> Trial:
         """Apply ``u`` (N + 1, m) for one period from the current state; return the trial."""
         ...
 
-    def rest(self, b: float, max_wait: float) -> RestResult:
-        """Apply u = 0 until the state is within ``b`` of the rest point, at most ``max_wait`` s."""
+    def rest(self, b: float, max_wait: float, center: np.ndarray | None = None) -> RestResult:
+        """Apply u = 0 until :math:`\\|x - x_*\\| \\le b` (``center`` :math:`x_*`; the plant's
+        rest point when None), at most ``max_wait`` s."""
         ...
 
     def reset(self, x0: np.ndarray | None = None) -> None:
         """Put the plant back to ``x0`` (its initial state when None) at time 0."""
+        ...
+
+    def restore(self, x: np.ndarray | None, time: float, trials: int = 0) -> None:
+        """Continue a stored run: state ``x`` at absolute ``time`` after ``trials`` trials."""
         ...

@@ -31,6 +31,9 @@ class CallbackPlant:
         until the state is within b of rest (or max_wait seconds), report the waiting time.
     reset : callable, optional
         ``reset(x0)``: bring the device back to its initial state (for reset-based ILC).
+    rest_point : array_like (n,), optional
+        The centre of the waiting step's ball, used to report the distance of a state that
+        ``rest`` returns (zeros of the state's size by default).
     """
 
     def __init__(
@@ -40,6 +43,7 @@ class CallbackPlant:
         run: Callable,
         rest: Callable,
         reset: Callable | None = None,
+        rest_point: object | None = None,
     ) -> None:
         if not isinstance(grid, TimeGrid):
             raise InvalidArgumentError(f"`grid` must be a TimeGrid; got {type(grid).__name__}")
@@ -55,6 +59,7 @@ class CallbackPlant:
         self._run, self._rest, self._reset = run, rest, reset
         self._time = 0.0
         self._state: np.ndarray | None = None
+        self.rest_point = None if rest_point is None else v.finite_array("rest_point", rest_point, (None,))
 
     @property
     def time(self) -> float:
@@ -80,7 +85,14 @@ class CallbackPlant:
         self._time += self.grid.L
         return trial
 
-    def rest(self, b: float, max_wait: float) -> RestResult:
+    def restore(self, x: object | None, time: float, trials: int = 0) -> None:
+        """Continue a stored run: the device is where it is; philc takes its clock and state."""
+        self._state = None if x is None else v.finite_array("x", x, (None,)).copy()
+        self._time = v.nonnegative("time", time)
+
+    def rest(self, b: float, max_wait: float, center: object | None = None) -> RestResult:
+        """Call the user's ``rest(b, max_wait)``; the distance is measured from ``center``
+        (the plant's ``rest_point``, else zeros)."""
         out = self._rest(v.positive("b", b), v.positive("max_wait", max_wait))
         if not isinstance(out, tuple) or len(out) not in (2, 3):
             raise InvalidArgumentError(
@@ -95,9 +107,15 @@ class CallbackPlant:
         if x is not None:
             self._state = x.copy()
         self._time += dt
-        return RestResult(
-            dt, bool(out[1]), x, float("nan") if x is None else float(np.linalg.norm(x))
-        )
+        if x is None:
+            return RestResult(dt, bool(out[1]), None, float("nan"))
+        c = self.rest_point if center is None else v.finite_array("center", center, (None,))
+        c = np.zeros_like(x) if c is None else c
+        if c.shape != x.shape:
+            raise InvalidArgumentError(
+                f"the rest point has shape {c.shape} but `rest` returned a state of shape {x.shape}"
+            )
+        return RestResult(dt, bool(out[1]), x, float(np.linalg.norm(x - c)))
 
     def reset(self, x0: object | None = None) -> None:
         if self._reset is None:

@@ -99,7 +99,8 @@ class MujocoPlant:
         The reported state: (q, p) with p = M(q) q̇ from MuJoCo's mass matrix (the
         port-Hamiltonian state, default) or (q, q̇).
     x0 : array_like (2 n,), optional
-        Initial state (zeros by default), in the ``state`` coordinates.
+        Initial state (zeros by default), in the ``state`` coordinates; also the default
+        centre of the waiting step's ball.
     """
 
     def __init__(
@@ -176,7 +177,7 @@ class MujocoPlant:
             m.opt.timestep = grid.dt / self.substeps
         self.data = mujoco.MjData(m)
         self.x0 = np.zeros(2 * n) if x0 is None else v.finite_array("x0", x0, (2 * n,))
-        self.rest_point = np.zeros(2 * n)
+        self.rest_point = self.x0.copy()
         self._M = np.zeros((m.nv, m.nv))
         self.reset()
 
@@ -229,7 +230,7 @@ class MujocoPlant:
         self._set_state(self.x0)
         self._time = 0.0
 
-    def restore(self, x: object, time: float) -> None:
+    def restore(self, x: object, time: float, trials: int = 0) -> None:
         """Put the plant in state ``x`` at absolute time ``time`` (to resume a stored run)."""
         self._set_state(v.finite_array("x", x, (2 * self.n_inputs,)))
         self._time = v.nonnegative("time", time)
@@ -269,19 +270,21 @@ class MujocoPlant:
         self._time += g.L
         return trial
 
-    def rest(self, b: float, max_wait: float) -> RestResult:
-        """u-bar = 0 (PD on) until the state is within ``b`` of the rest point at a grid node."""
+    def rest(self, b: float, max_wait: float, center: object | None = None) -> RestResult:
+        """u-bar = 0 (PD on) until the state is within ``b`` of ``center`` (the rest point,
+        ``x0`` by default) at a grid node."""
         b = v.positive("b", b)
+        c = self.rest_point if center is None else v.finite_array("center", center, (2 * self.n_inputs,))
         steps_max = max(1, int(round(v.positive("max_wait", max_wait) / self.grid.dt)))
         zero = np.zeros(self.n_inputs)
         sat = np.zeros(self.n_inputs, dtype=int)
-        dist = float(np.linalg.norm(self.state - self.rest_point))
+        dist = float(np.linalg.norm(self.state - c))
         steps = 0
         while dist > b and steps < steps_max:
             for _ in range(self.substeps):
                 self._physics_step(zero, sat)
             steps += 1
-            dist = float(np.linalg.norm(self.state - self.rest_point))
+            dist = float(np.linalg.norm(self.state - c))
         waited = steps * self.grid.dt
         self._time += waited
         return RestResult(waited, dist <= b, self.state, dist)

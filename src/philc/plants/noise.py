@@ -27,16 +27,18 @@ class NoisyPlant:
     -----
     Only the output the learning law sees is noisy; the state (``trial.x``) and the waiting
     step use the plant's true state, as a rig whose encoders are noisy but whose rest detection
-    is not. The noise stream restarts with :meth:`reset`.
+    is not. The noise of the k-th trial (counted from 0 since construction, resets included)
+    is drawn from ``default_rng([seed, k])``, so a resumed run (:meth:`restore` with the
+    trial count) sees the same noise as an uninterrupted one.
     """
 
     def __init__(self, plant: Plant, std: float, seed: int = 0) -> None:
         self.plant = plant
         self.std = v.nonnegative("std", std)
-        self.seed = int(seed)
+        self.seed = int(v.nonnegative("seed", seed))
         self.grid = plant.grid
         self.n_inputs = plant.n_inputs
-        self._rng = np.random.default_rng(self.seed)
+        self._trials = 0
 
     @property
     def time(self) -> float:
@@ -48,14 +50,21 @@ class NoisyPlant:
 
     def run(self, u: np.ndarray) -> Trial:
         trial = self.plant.run(u)
-        return replace(trial, y=trial.y + self.std * self._rng.standard_normal(trial.y.shape))
+        rng = np.random.default_rng([self.seed, self._trials])
+        self._trials += 1
+        return replace(trial, y=trial.y + self.std * rng.standard_normal(trial.y.shape))
 
-    def rest(self, b: float, max_wait: float) -> RestResult:
-        return self.plant.rest(b, max_wait)
+    def rest(self, b: float, max_wait: float, center: np.ndarray | None = None) -> RestResult:
+        return self.plant.rest(b, max_wait, center)
 
     def reset(self, x0: np.ndarray | None = None) -> None:
         self.plant.reset(x0)
-        self._rng = np.random.default_rng(self.seed)
 
-    def restore(self, x: np.ndarray, time: float) -> None:
-        self.plant.restore(x, time)  # type: ignore[attr-defined]
+    def restore(self, x: np.ndarray | None, time: float, trials: int = 0) -> None:
+        self.plant.restore(x, time, trials)
+        self._trials = int(trials)
+
+    def __getattr__(self, name: str):  # noqa: ANN204 - everything else is the wrapped plant's
+        if name == "plant":
+            raise AttributeError(name)
+        return getattr(self.plant, name)

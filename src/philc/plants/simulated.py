@@ -75,12 +75,12 @@ class SimulatedPlant:
         """Current state (a copy)."""
         return self._x.copy()
 
-    def distance(self, x: np.ndarray) -> float:
+    def distance(self, x: np.ndarray, center: np.ndarray | None = None) -> float:
         """:math:`\\|x - x_*\\|` in the plant's norm."""
-        return float(self._distances(np.asarray(x)[None, :])[0])
+        return float(self._distances(np.asarray(x)[None, :], center)[0])
 
-    def _distances(self, xs: np.ndarray) -> np.ndarray:
-        dx = xs - self.rest_point
+    def _distances(self, xs: np.ndarray, center: np.ndarray | None = None) -> np.ndarray:
+        dx = xs - (self.rest_point if center is None else center)
         if self._norm is None:
             return np.linalg.norm(dx, axis=1)
         return np.array([float(self._norm(row)) for row in dx])
@@ -92,7 +92,7 @@ class SimulatedPlant:
         self._x = self.x0.copy()
         self._time = 0.0
 
-    def restore(self, x: object, time: float) -> None:
+    def restore(self, x: object, time: float, trials: int = 0) -> None:
         """Put the plant in state ``x`` at absolute time ``time`` (to resume a stored run)."""
         self._x = v.finite_array("x", x, (self.system.n_states,)).copy()
         self._time = v.nonnegative("time", time)
@@ -105,17 +105,21 @@ class SimulatedPlant:
         self._time += self.grid.L
         return trial
 
-    def rest(self, b: float, max_wait: float) -> RestResult:
-        r"""Apply u = 0 until :math:`\|x - x_*\| \le b` at a node, or ``max_wait`` seconds."""
+    def rest(self, b: float, max_wait: float, center: object | None = None) -> RestResult:
+        r"""Apply u = 0 until :math:`\|x - x_*\| \le b` at a node, or ``max_wait`` seconds.
+
+        ``center`` is :math:`x_*` (the plant's ``rest_point`` when None).
+        """
         b = v.positive("b", b)
+        c = self.rest_point if center is None else v.finite_array("center", center, (self.system.n_states,))
         max_wait = v.positive("max_wait", max_wait)
         dt = self.grid.dt
         max_steps = max(1, int(round(max_wait / dt)))
-        d = self.distance(self._x)
+        d = self.distance(self._x, c)
         steps = 0
         while d > b and steps < max_steps:
             traj = simulate(self.system, self._rest_grid, self._rest_u, self._x)
-            dist = self._distances(traj.x[1:])[: max_steps - steps]
+            dist = self._distances(traj.x[1:], c)[: max_steps - steps]
             inside = np.flatnonzero(dist <= b)
             k = int(inside[0]) + 1 if inside.size else dist.size
             self._x = traj.x[k].copy()

@@ -1,8 +1,10 @@
 """Figures of learning runs (matplotlib, backend-independent ``Figure`` objects).
 
 Every function returns a :class:`matplotlib.figure.Figure` built without pyplot, so it works
-under any backend and never opens a window; save it with ``fig.savefig(path)``.
-Numbers of figures refer to the paper (Figs. 4–11).
+under any backend and never opens a window; save it with ``fig.savefig(path)``. Functions that
+draw one panel take ``ax=`` to draw into an existing Axes (then the Axes' figure is returned).
+Channel names come from the data (``History.channels``) or ``channels=``; numbers of figures
+refer to the paper (Figs. 4–11).
 """
 
 from __future__ import annotations
@@ -27,10 +29,9 @@ __all__ = [
     "plot_via_points",
     "plot_input",
     "plot_end_state",
+    "plot_compare",
+    "plot_theorem3",
 ]
-
-JOINTS = (r"$\theta_1$", r"$\theta_2$")
-
 
 def new_figure(  # noqa: ANN201
     rows: int = 1,
@@ -45,43 +46,79 @@ def new_figure(  # noqa: ANN201
     return fig, axes
 
 
-def _label(i: int, m: int) -> str:
-    return JOINTS[i] if m == 2 else f"$y_{{{i + 1}}}$"
+def _axes(ax, size: tuple[float, float] = (6.4, 4.0)):  # noqa: ANN001, ANN202
+    if ax is None:
+        return new_figure(size=size)
+    return ax.figure, ax
+
+
+def channel_labels(m: int, channels: Sequence[str] | None = None) -> list[str]:
+    """Display names of m channels: the given names, else y1 ... ym."""
+    if channels is not None and len(channels) == m:
+        return [str(c) for c in channels]
+    return [f"$y_{{{i + 1}}}$" for i in range(m)]
+
+
+def _names(history: History, channels: Sequence[str] | None) -> list[str]:
+    m = history.records[0].y.shape[1]
+    return channel_labels(m, channels if channels is not None else history.channels)
+
+
+def _nominal_at(history: History, period: int):  # noqa: ANN202
+    """The last nominal trial at or before ``period`` (the input the law stood at)."""
+    recs = [r for r in history.records[:period] if r.kind == "nominal"]
+    return recs[-1] if recs else history.records[period - 1]
+
 
 
 def plot_reference(
-    grid: TimeGrid, yd: np.ndarray, title: str = "Desired trajectory (Fig. 4)"
+    grid: TimeGrid,
+    yd: np.ndarray,
+    title: str = "Desired trajectory (Fig. 4)",
+    *,
+    channels: Sequence[str] | None = None,
+    ax=None,  # noqa: ANN001
 ) -> Figure:
     """The desired output of every channel against time."""
-    fig, ax = new_figure()
+    fig, ax = _axes(ax)
+    names = channel_labels(yd.shape[1], channels)
     for i in range(yd.shape[1]):
-        ax.plot(grid.t, yd[:, i], label=f"desired {_label(i, yd.shape[1])}")
-    ax.set(xlabel="time [s]", ylabel="angle [rad]", title=title)
+        ax.plot(grid.t, yd[:, i], label=f"desired {names[i]}")
+    ax.set(xlabel="time [s]", ylabel="output", title=title)
     ax.legend()
     ax.grid(alpha=0.3)
     return fig
 
 
-def plot_periods(history: History, periods: Sequence[int], title: str) -> Figure:
-    """Each output channel in the given periods (1-based), one panel per channel (Fig. 5)."""
-    m = history.records[0].y.shape[1]
-    fig, axes = new_figure(m, 1, (6.4, 2.4 * m + 0.6))
+def plot_periods(
+    history: History, periods: Sequence[int], title: str, *, channels: Sequence[str] | None = None
+) -> Figure:
+    """Each output channel in the given periods (1-based), one panel per channel (Fig. 5).
+
+    Periods are coloured along a sequential colour map (early: dark, late: light); probe
+    trials are dashed.
+    """
+    names = _names(history, channels)
+    m = len(names)
+    fig, axes = new_figure(m, 1, (6.4, 2.2 * m + 0.8))
     axes = np.atleast_1d(axes)
     t = history.grid.t
     chosen = [p for p in periods if 1 <= p <= len(history)]
+    from matplotlib import colormaps
+
+    cmap = colormaps["viridis"]
     for i, ax in enumerate(axes):
         for k, p in enumerate(chosen):
             rec = history.records[p - 1]
-            shade = 0.25 + 0.75 * k / max(1, len(chosen) - 1)
             ax.plot(
                 t,
                 rec.y[:, i],
-                color=(0.1, 0.3 * shade, shade),
+                color=cmap(0.9 * k / max(1, len(chosen) - 1)),
                 lw=1.2,
                 ls="-" if rec.kind == "nominal" else "--",
                 label=f"period {p} ({rec.kind})",
             )
-        ax.set(ylabel=f"{_label(i, m)} [rad]")
+        ax.set(ylabel=names[i])
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time within the period [s]")
     axes[0].set_title(title)
@@ -89,32 +126,46 @@ def plot_periods(history: History, periods: Sequence[int], title: str) -> Figure
     return fig
 
 
-def plot_against_reference(history: History, period: int, yd: np.ndarray, title: str) -> Figure:
+def plot_against_reference(
+    history: History,
+    period: int,
+    yd: np.ndarray,
+    title: str,
+    *,
+    channels: Sequence[str] | None = None,
+    ax=None,  # noqa: ANN001
+) -> Figure:
     """Output against the reference in one period (Fig. 6)."""
     rec = history.records[period - 1]
-    m = rec.y.shape[1]
-    fig, ax = new_figure()
+    names = _names(history, channels)
+    fig, ax = _axes(ax)
     t = history.grid.t
-    for i in range(m):
-        (line,) = ax.plot(t, rec.y[:, i], label=f"{_label(i, m)}, period {period}")
-        ax.plot(
-            t, yd[:, i], ls="--", color=line.get_color(), alpha=0.7, label=f"desired {_label(i, m)}"
-        )
-    ax.set(xlabel="time within the period [s]", ylabel="angle [rad]", title=title)
+    n = min(t.size, yd.shape[0])
+    for i, name in enumerate(names):
+        (line,) = ax.plot(t, rec.y[:, i], label=f"{name}, period {period} ({rec.kind})")
+        ax.plot(t[:n], yd[:n, i], ls="--", color=line.get_color(), alpha=0.7, label=f"desired {name}")
+    ax.set(xlabel="time within the period [s]", ylabel="output", title=title)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return fig
 
 
-def plot_cost(history: History, title: str, optimum: float | None = None) -> Figure:
-    """Cost against period on a log scale, nominal and probe trials told apart (Figs. 7, 10)."""
-    fig, ax = new_figure()
+def plot_cost(
+    history: History,
+    title: str,
+    optimum: float | None = None,
+    *,
+    ax=None,  # noqa: ANN001
+) -> Figure:
+    """Cost against period on a log scale, by trial kind (Figs. 7, 10)."""
+    fig, ax = _axes(ax)
     idx = np.array([r.index for r in history.records])
     cost = history.costs
     kinds = np.array(history.kinds)
     for kind, style in (
         ("nominal", dict(marker="o", ms=3, ls="-")),
         ("probe", dict(marker="x", ms=3, ls="none")),
+        ("rejected", dict(marker="v", ms=4, ls="none", color="C3")),
     ):
         sel = kinds == kind
         if sel.any():
@@ -144,55 +195,76 @@ def plot_delta_t(history: History, title: str) -> Figure:
     return fig
 
 
-def plot_joint_periods(history: History, joint: int, periods: Sequence[int], title: str) -> Figure:
-    """One joint in the given periods (Fig. 9: theta1 in periods 1, 2, 5, 10, 100)."""
-    fig, ax = new_figure()
+def plot_joint_periods(
+    history: History,
+    joint: int,
+    periods: Sequence[int],
+    title: str,
+    *,
+    channels: Sequence[str] | None = None,
+    ax=None,  # noqa: ANN001
+) -> Figure:
+    """One channel in the given periods (Fig. 9: θ1 in periods 1, 2, 5, 10, 100).
+
+    For each period the nominal trial at or before it is drawn (the input the law stood at),
+    so a probe period shows the output of the nominal input instead.
+    """
+    fig, ax = _axes(ax)
     t = history.grid.t
-    m = history.records[0].y.shape[1]
+    names = _names(history, channels)
     for p in periods:
         if 1 <= p <= len(history):
-            rec = history.records[p - 1]
-            ax.plot(t, rec.y[:, joint], label=f"period {p} ({rec.kind})")
-    ax.set(xlabel="time within the period [s]", ylabel=f"{_label(joint, m)} [rad]", title=title)
+            rec = _nominal_at(history, p)
+            ax.plot(t, rec.y[:, joint], label=f"period {rec.index}")
+    ax.set(xlabel="time within the period [s]", ylabel=names[joint], title=title)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return fig
 
 
 def plot_via_points(
-    history: History, window: np.ndarray, reference: np.ndarray, title: str
+    history: History,
+    window: np.ndarray,
+    reference: np.ndarray,
+    title: str,
+    *,
+    channels: Sequence[str] | None = None,
+    ax=None,  # noqa: ANN001
 ) -> Figure:
-    """Both joints of the last nominal period with the via-point windows shaded."""
+    """Every channel of the last nominal period, the via-point windows shaded and the targets
+    drawn on top."""
     rec = history.nominal[-1]
     t = history.grid.t
-    m = rec.y.shape[1]
-    fig, ax = new_figure()
+    n = window.size
+    names = _names(history, channels)
+    fig, ax = _axes(ax)
     inside = window > 0
     ax.fill_between(
-        t,
-        0,
-        1,
-        where=inside,
-        transform=ax.get_xaxis_transform(),
-        color="0.85",
+        t[:n], 0, 1, where=inside, transform=ax.get_xaxis_transform(), color="0.88",
         label="via-point windows F(t) = 1",
     )
-    for i in range(m):
-        (line,) = ax.plot(t, rec.y[:, i], label=f"{_label(i, m)}, period {rec.index}")
-        pts = np.where(inside, reference[:, i], np.nan)
-        ax.plot(t, pts, color=line.get_color(), lw=3, alpha=0.5, label=f"via-point {_label(i, m)}")
-    ax.set(xlabel="time within the period [s]", ylabel="angle [rad]", title=title)
+    centres = [int(np.mean(g)) for g in np.split(np.flatnonzero(inside), np.flatnonzero(np.diff(np.flatnonzero(inside)) > 1) + 1) if g.size]
+    for i, name in enumerate(names):
+        (line,) = ax.plot(t, rec.y[:, i], label=f"{name}, period {rec.index}")
+        ax.plot(
+            t[centres], reference[centres, i], ls="none", marker="D", ms=7, mfc="white",
+            mec=line.get_color(), mew=2, zorder=5, label=f"target {name}",
+        )
+    ax.set(xlabel="time within the period [s]", ylabel="output", title=title)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return fig
 
 
-def plot_input(grid: TimeGrid, u: np.ndarray, title: str) -> Figure:
+def plot_input(
+    grid: TimeGrid, u: np.ndarray, title: str, *, ax=None  # noqa: ANN001
+) -> Figure:
     r"""The learned input :math:`\bar u` of every channel."""
-    fig, ax = new_figure()
+    fig, ax = _axes(ax)
+    n = min(grid.n_nodes, u.shape[0])
     for i in range(u.shape[1]):
-        ax.plot(grid.t, u[:, i], label=rf"$\bar u_{{{i + 1}}}$")
-    ax.set(xlabel="time within the period [s]", ylabel="torque [N m]", title=title)
+        ax.plot(grid.t[:n], u[:n, i], label=rf"$\bar u_{{{i + 1}}}$")
+    ax.set(xlabel="time within the period [s]", ylabel="input", title=title)
     ax.legend()
     ax.grid(alpha=0.3)
     return fig
@@ -214,4 +286,39 @@ def plot_end_state(history: History, b: float, title: str) -> Figure:
     a2.set(xlabel="period i", ylabel=r"$\Delta t(i)$ [s]")
     for a in (a1, a2):
         a.grid(alpha=0.3, which="both")
+    return fig
+
+
+def plot_compare(data: dict, *, ax=None) -> Figure:  # noqa: ANN001
+    """Cost of the nominal trials of every law of a comparison against the period."""
+    fig, ax = _axes(ax, (7.0, 4.5))
+    for r in data["laws"]:
+        kinds = np.array(r["kinds"])
+        idx = np.arange(1, len(kinds) + 1)[kinds == "nominal"]
+        c = np.array(r["costs"])[kinds == "nominal"]
+        ax.semilogy(idx, c, label=r["name"])
+    if np.isfinite(data["optimum"]):
+        ax.axhline(max(data["optimum"], 1e-300), color="k", ls=":", label="optimum")
+    title = f"{data['problem']}: cost of the nominal trials"
+    if data["mismatch"]:
+        title += " (plant " + ", ".join(f"{k}x{v:g}" for k, v in data["mismatch"].items()) + ")"
+    ax.set(xlabel="period (trials run)", ylabel=r"cost $\Gamma$", title=title)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3, which="both")
+    return fig
+
+
+def plot_theorem3(data: dict, *, ax=None) -> Figure:  # noqa: ANN001
+    r"""The settled excess time :math:`\Delta t_\infty(b)` against b, for both laws."""
+    fig, ax = _axes(ax)
+    b = [r["b"] for r in data["rows"]]
+    ax.semilogx(b, [r["plain"]["delta_t_inf"] for r in data["rows"]], "o-", label="paper's law, no tail")
+    ax.semilogx(b, [r["lbfgs_tail"]["delta_t_inf"] for r in data["rows"]], "s-", label="L-BFGS + tail (T = 2 s)")
+    ax.set(
+        xlabel="ball radius b",
+        ylabel=r"$\Delta t_\infty(b)$ [s] (median of the last 10 nominal periods)",
+        title=f"Theorem 3 study, {data.get('problem', 'rest-to-rest')}, {data['periods']} periods",
+    )
+    ax.legend()
+    ax.grid(alpha=0.3, which="both")
     return fig

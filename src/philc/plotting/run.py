@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..config import build
+from ..spec import build
 from ..store import RunStore
 from .animation import animate_arm
 from .figures import (
@@ -35,21 +35,23 @@ def _save(fig: Figure, folder: Path, stem: str, written: list[Path]) -> None:
 def draw_run(run_dir: str | Path, *, gifs: bool = True) -> list[Path]:
     """(Re)draw the figures of the run in ``run_dir``; return the files written."""
     store = RunStore(run_dir)
-    cfg = store.read_config()
-    setup = build(cfg)
-    hist = store.load_history(setup.grid)
+    spec = store.read_spec()
+    setup = build(spec)
+    hist = store.load_history(setup.run_grid).history
     if not len(hist):
         return []
+    names = spec.channel_names
+    hist.channels = tuple(names)
     folder = store.path / "figures"
     folder.mkdir(exist_ok=True)
     out: list[Path] = []
-    name = cfg["name"]
+    name = spec.name
     terms = {t.name: t for t in setup.cost.terms}
     n = len(hist)
     if "tracking" in terms:
         yd = np.asarray(terms["tracking"].reference)
         _save(
-            plot_reference(setup.grid, yd, f"{name}: desired trajectory (Fig. 4)"),
+            plot_reference(setup.grid, yd, f"{name}: desired trajectory (Fig. 4)", channels=names),
             folder,
             "fig04_reference",
             out,
@@ -73,18 +75,14 @@ def draw_run(run_dir: str | Path, *, gifs: bool = True) -> list[Path]:
         _save(plot_delta_t(hist, f"{name}: excess time (Fig. 8)"), folder, "fig08_delta_t", out)
     if "via_points" in terms:
         vp = terms["via_points"]
-        _save(
-            plot_joint_periods(hist, 0, (1, 2, 5, 10, 100), rf"{name}: $\theta_1$ (Fig. 9)"),
-            folder,
-            "fig09_theta1",
-            out,
-        )
-        _save(
-            plot_joint_periods(hist, 1, (1, 2, 5, 10, 100), rf"{name}: $\theta_2$"),
-            folder,
-            "fig09b_theta2",
-            out,
-        )
+        for j, joint in enumerate(names):
+            fig9 = " (Fig. 9)" if j == 0 else ""
+            _save(
+                plot_joint_periods(hist, j, (1, 2, 5, 10, 100), f"{name}: {joint}{fig9}"),
+                folder,
+                f"fig09_joint{j + 1}",
+                out,
+            )
         _save(plot_cost(hist, f"{name}: cost (10) (Fig. 10)"), folder, "fig10_cost", out)
         _save(plot_delta_t(hist, f"{name}: excess time (Fig. 11)"), folder, "fig11_delta_t", out)
         _save(
@@ -100,19 +98,19 @@ def draw_run(run_dir: str | Path, *, gifs: bool = True) -> list[Path]:
         )
     if hist.final_input is not None:
         _save(
-            plot_input(setup.grid, hist.final_input, f"{name}: learned input"),
+            plot_input(setup.run_grid, hist.final_input, f"{name}: learned input"),
             folder,
             "learned_input",
             out,
         )
-    if cfg["scheduler"]["kind"] == "repetitive":
+    if spec.scheduler.kind == "repetitive":
         _save(
-            plot_end_state(hist, cfg["scheduler"]["b"], f"{name}: state at the end of each period"),
+            plot_end_state(hist, spec.scheduler["b"], f"{name}: state at the end of each period"),
             folder,
             "end_state",
             out,
         )
-    arm_like = cfg["plant"]["model"] == "two-link-arm" or cfg["plant"].get("file") == "paper-arm"
+    arm_like = spec.plant.kind == "two-link-arm" or spec.plant.get("file") == "paper-arm"
     if gifs and arm_like and hist.nominal:
         ref = np.asarray(terms["tracking"].reference) if "tracking" in terms else None
         for label, rec in (("first", hist.nominal[0]), ("last", hist.nominal[-1])):

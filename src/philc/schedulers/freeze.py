@@ -2,39 +2,15 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from .. import _validate as v
 from ..costs import Cost
-from ..laws.base import Request
+from ..laws.fixed import FixedInputLaw
 from ..plants.base import Plant
-from ._drive import OnRecord, check_common, drive
+from ._drive import OnRecord, drive
 from .history import History
+from .step import Repetitive
 
 __all__ = ["run_frozen"]
-
-
-class _Frozen:
-    """A 'law' that always asks for the same nominal input."""
-
-    trials_per_update = 1
-
-    def __init__(self, u: np.ndarray) -> None:
-        self._u = u
-
-    @property
-    def u(self) -> np.ndarray:
-        return self._u.copy()
-
-    @property
-    def iteration(self) -> int:
-        return 0
-
-    def next_input(self) -> Request:
-        return Request(self._u.copy(), "nominal")
-
-    def observe(self, trial: object) -> None:
-        pass
 
 
 def run_frozen(
@@ -45,6 +21,7 @@ def run_frozen(
     b: float,
     max_wait: float = 20.0,
     *,
+    rest_point: object | None = None,
     on_record: OnRecord | None = None,
 ) -> History:
     r"""Apply the learned input ``u`` on the period grid for ``periods`` periods (repetitive waits).
@@ -55,8 +32,14 @@ def run_frozen(
     """
     ua = v.finite_array("u", u, (None, None))[: plant.grid.n_nodes]
     ua = plant.grid.check("u", ua, plant.n_inputs)
-    law = _Frozen(ua)
-    n = check_common(plant, law, cost, periods)
-    b = v.positive("b", b)
-    max_wait = v.positive("max_wait", max_wait)
-    return drive(plant, law, cost, n, lambda: plant.rest(b, max_wait), on_record, float("inf"))
+    law = FixedInputLaw(cost, plant.grid)
+    return drive(
+        plant,
+        law,
+        cost,
+        periods,
+        Repetitive(b, max_wait, rest_point),  # type: ignore[arg-type]
+        state=law.init(ua),
+        on_record=on_record,
+        divergence_factor=float("inf"),
+    )

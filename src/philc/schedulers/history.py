@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..laws.state import LawState
 from ..signals import TimeGrid
 
 __all__ = ["TrialRecord", "History"]
@@ -20,7 +21,8 @@ class TrialRecord:
     index : int
         Period number i, from 1 (as in the paper's figures).
     kind : str
-        "nominal" or "probe".
+        What the trial turned out to be (:class:`~philc.laws.Outcome`): "nominal", "probe"
+        or "rejected".
     t0 : float
         Absolute start time :math:`t_0(i)`.
     cost : float
@@ -39,6 +41,16 @@ class TrialRecord:
         The state after the waiting step (or reset), where the next period starts.
     saturated : ndarray (m,) of int or None
         Samples at which each input channel hit its actuator limit, where the plant reports it.
+    requested : str
+        The kind the law asked for ("nominal", "probe", "candidate").
+    iteration : int
+        The law's completed updates after this trial; the nominal trials of one input share it.
+    updated : bool
+        Whether the law's input changed with this trial.
+    law_state : LawState or None
+        The law's state after this trial (what resume continues from).
+    info : dict
+        Diagnostics of the law's update (e.g. CG iterations).
     """
 
     index: int
@@ -54,6 +66,11 @@ class TrialRecord:
     x_end: np.ndarray | None = None
     x_after: np.ndarray | None = None
     saturated: np.ndarray | None = None
+    requested: str = ""
+    iteration: int = 0
+    updated: bool = False
+    law_state: LawState | None = None
+    info: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -64,13 +81,23 @@ class History:
     ----------
     grid : TimeGrid
     records : list of TrialRecord
-    final_input : ndarray or None
-        The law's nominal input after the last completed update.
+    final_state : LawState or None
+        The law's state after the last trial.
+    channels : tuple of str, optional
+        Names of the output channels (for plots and tables).
     """
 
     grid: TimeGrid
     records: list[TrialRecord] = field(default_factory=list)
-    final_input: np.ndarray | None = None
+    final_state: LawState | None = None
+    channels: tuple[str, ...] | None = None
+
+    @property
+    def final_input(self) -> np.ndarray | None:
+        """The law's nominal input after the last trial (None before the first)."""
+        if self.final_state is not None:
+            return self.final_state.u.copy()
+        return None
 
     def __len__(self) -> int:
         return len(self.records)
@@ -104,8 +131,23 @@ class History:
 
     @property
     def nominal_costs(self) -> np.ndarray:
-        """The cost of each nominal trial: one per update of the law."""
-        return np.array([r.cost for r in self.nominal])
+        """The cost of each input the law settled on: one value per update.
+
+        The nominal trials of one input (``repeats`` > 1) share an ``iteration``; their costs
+        are averaged, so that consecutive values compare updates, not repeated trials.
+        """
+        groups: dict[int, list[float]] = {}
+        for r in self.nominal:
+            groups.setdefault(r.iteration, []).append(r.cost)
+        return np.array([float(np.mean(c)) if len(c) > 1 else c[0] for c in groups.values()])
+
+    @property
+    def nominal_periods(self) -> np.ndarray:
+        """The period of the first nominal trial of each update (aligned with nominal_costs)."""
+        seen: dict[int, int] = {}
+        for r in self.nominal:
+            seen.setdefault(r.iteration, r.index)
+        return np.array(list(seen.values()), dtype=int)
 
     @property
     def final_cost(self) -> float:
@@ -113,11 +155,21 @@ class History:
         c = self.nominal_costs
         return float(c[-1]) if c.size else float("nan")
 
-    def plot(self, title: str = "learning run"):  # noqa: ANN201
-        """Cost against period (log) and the waits, as one matplotlib Figure."""
+    def plot(self, title: str = "learning run", ax=None):  # noqa: ANN001, ANN201
+        """Cost against period (log); returns the matplotlib Figure (drawn into ``ax`` if given)."""
         from ..plotting.figures import plot_cost
 
-        return plot_cost(self, title)
+        return plot_cost(self, title, ax=ax)
+
+    def table(self, every: int | None = None) -> str:
+        """A Markdown table of the periods (every ``every``-th; all when None)."""
+        step = every or 1
+        lines = ["| period | kind | cost | Δt [s] | reached |", "| --- | --- | --- | --- | --- |"]
+        for r in self.records[::step]:
+            lines.append(
+                f"| {r.index} | {r.kind} | {r.cost:.6g} | {r.delta_t:.3f} | {'yes' if r.reached else 'no'} |"
+            )
+        return "\n".join(lines)
 
     @property
     def monotone(self) -> bool:

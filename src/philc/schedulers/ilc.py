@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from .. import _validate as v
 from ..costs import Cost
 from ..laws.base import Law
+from ..laws.state import LawState
 from ..plants.base import Plant
-from ._drive import OnRecord, check_common, drive
+from ._drive import OnRecord, drive
 from .history import History
+from .step import Reset
 
 __all__ = ["run_ilc"]
 
@@ -19,6 +20,7 @@ def run_ilc(
     trials: int,
     x0: object | None = None,
     *,
+    state: LawState | None = None,
     on_record: OnRecord | None = None,
     divergence_factor: float = 1e6,
     history: History | None = None,
@@ -33,14 +35,20 @@ def run_ilc(
         Number of trials, >= 1.
     x0 : array_like, optional
         The reset state; the plant's own initial state when None.
-    on_record, divergence_factor, history
+    state, on_record, divergence_factor, history
         As for :func:`~philc.schedulers.run_repetitive`.
     """
-    n = check_common(plant, law, cost, trials)
-    factor = v.positive("divergence_factor", divergence_factor)
-    plant.reset(x0)
-
-    def between() -> None:
-        plant.reset(x0)
-
-    return drive(plant, law, cost, n, between, on_record, factor, history)
+    schedule = Reset(x0)  # type: ignore[arg-type]
+    if history is None or not len(history):
+        schedule.after_trial(plant)
+    return drive(
+        plant,
+        law,
+        cost,
+        trials,
+        schedule,
+        state=state,
+        on_record=on_record,
+        divergence_factor=divergence_factor,
+        history=history,
+    )

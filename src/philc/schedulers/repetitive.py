@@ -3,18 +3,19 @@ r"""The repetitive scheme of Section III.A: learning periods separated by waits.
 Step 0: start at a stationary state, :math:`t_0(1) = 0`.
 Step i: (a) one learning trial on :math:`[t_0(i), t_L(i)]`, :math:`t_L(i) = t_0(i) + L`;
 (b) u = 0 from :math:`t_L(i)` until the smallest :math:`\tau \ge t_L(i)` with
-:math:`\|x(\tau)\| \le b` (7); :math:`\Delta t(i) = \tau - t_L(i)`, :math:`t_0(i + 1) = \tau`.
-There is no reset: each trial starts where the wait ended.
+:math:`\|x(\tau) - x_*\| \le b` (7); :math:`\Delta t(i) = \tau - t_L(i)`,
+:math:`t_0(i + 1) = \tau`. There is no reset: each trial starts where the wait ended.
 """
 
 from __future__ import annotations
 
-from .. import _validate as v
 from ..costs import Cost
 from ..laws.base import Law
+from ..laws.state import LawState
 from ..plants.base import Plant
-from ._drive import OnRecord, check_common, drive
+from ._drive import OnRecord, drive
 from .history import History
+from .step import Repetitive
 
 __all__ = ["run_repetitive"]
 
@@ -27,6 +28,8 @@ def run_repetitive(
     b: float,
     max_wait: float = 20.0,
     *,
+    rest_point: object | None = None,
+    state: LawState | None = None,
     on_record: OnRecord | None = None,
     divergence_factor: float = 1e6,
     history: History | None = None,
@@ -46,8 +49,11 @@ def run_repetitive(
     b : float
         Radius of the ball in (7), > 0.
     max_wait : float
-        Longest wait after a period, in seconds, > 0. A wait that reaches it is recorded with
-        ``reached = False`` and the next period starts from where the plant is.
+        Longest wait after a period, in seconds, > 0.
+    rest_point : array_like (n,), optional
+        The ball's centre :math:`x_*` (the plant's initial state when None).
+    state : LawState, optional
+        The law's state to start from (``history``'s last state, else ``law.init(0)``).
     on_record : callable, optional
         Called with each :class:`TrialRecord` as soon as its period (and wait) is complete,
         e.g. to write it to disk.
@@ -63,13 +69,19 @@ def run_repetitive(
 
     Raises
     ------
-    SimulationError
-        If a trial's state becomes non-finite; ``.history`` holds every completed period.
-    DivergenceError
-        As above; ``.history`` holds every completed period.
+    SimulationError, DivergenceError
+        ``.history`` holds every completed period (so does any other exception raised
+        during the run, e.g. KeyboardInterrupt).
     """
-    n = check_common(plant, law, cost, periods)
-    b = v.positive("b", b)
-    max_wait = v.positive("max_wait", max_wait)
-    factor = v.positive("divergence_factor", divergence_factor)
-    return drive(plant, law, cost, n, lambda: plant.rest(b, max_wait), on_record, factor, history)
+    schedule = Repetitive(b, max_wait, rest_point)  # type: ignore[arg-type]
+    return drive(
+        plant,
+        law,
+        cost,
+        periods,
+        schedule,
+        state=state,
+        on_record=on_record,
+        divergence_factor=divergence_factor,
+        history=history,
+    )

@@ -1,4 +1,4 @@
-r"""Desired trajectories of the paper's examples (Section IV; readings in NOTES.md).
+r"""Desired trajectories of the paper's examples (Section IV; readings in ``docs/paper.md``).
 
 Tracking, L = 4 s:
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InvalidArgumentError
+from .errors import InvalidArgumentError
 
 __all__ = ["TRACKING_VARIANTS", "tracking_reference"]
 

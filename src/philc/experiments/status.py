@@ -1,0 +1,55 @@
+"""`philc status`: where a run stands (periods, last cost, lock holder, integrity)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import PhilcError
+from ..store import RunStore
+
+__all__ = ["status", "status_text"]
+
+
+def status(run_dir: str | Path) -> dict:
+    """Periods done and planned, status, last cost, lock holder and integrity of a run."""
+    store = RunStore(run_dir)
+    meta = store.read_meta()
+    spec = store.read_spec()
+    from ..spec import build
+
+    out: dict = {
+        "name": spec.name,
+        "status": meta.get("status"),
+        "planned": int(meta["planned_periods"]),
+        "philc_version": meta.get("philc_version"),
+        "fingerprint_ok": spec.fingerprint() == meta.get("fingerprint"),
+        "lock": store.lock_holder(),
+    }
+    try:
+        loaded = store.load_history(build(spec).run_grid)
+        h = loaded.history
+        out.update(done=len(h), integrity="ok", last_cost=h.records[-1].cost if len(h) else None)
+        out["final_cost"] = h.final_cost if h.nominal else None
+    except PhilcError as exc:
+        out.update(done=len(store.trial_files()), integrity=f"damaged: {exc}", last_cost=None)
+    if out["lock"] is not None:
+        out["lock_alive"] = RunStore._alive(out["lock"])
+    return out
+
+
+def status_text(run_dir: str | Path) -> str:
+    """:func:`status` as a few lines of text."""
+    s = status(run_dir)
+    lines = [
+        f"run `{s['name']}` in {run_dir}: {s['status']}, {s['done']} of {s['planned']} periods",
+        f"last cost: {s['last_cost']:.6g}" if s["last_cost"] is not None else "last cost: -",
+        f"integrity: {s['integrity']}; configuration "
+        + ("unchanged" if s["fingerprint_ok"] else "CHANGED since the run started (resume will refuse)"),
+    ]
+    lock = s["lock"]
+    if lock is None:
+        lines.append("lock: free")
+    else:
+        state = "running" if s.get("lock_alive") else "stale (process gone)"
+        lines.append(f"lock: process {lock.get('pid')} on {lock.get('host')} since {lock.get('since')} ({state})")
+    return "\n".join(lines)

@@ -1,0 +1,180 @@
+r"""One period of learning: the unit every scheduler loops over and a rig user calls directly.
+
+:func:`step` asks the law for its next input, runs it on the plant, scores the trial with the
+cost, hands it to the law, and then either waits (the repetitive scheme, Step i(b)) or resets
+(reset-based ILC). It returns the law's new state and the period's :class:`TrialRecord`::
+
+    schedule = philc.Repetitive(b=0.05)
+    state = law.init(grid.zeros(m))
+    for _ in range(200):
+        state, record = philc.step(plant, law, state, cost, schedule)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _validate as v
+from ..costs import Cost
+from ..errors import InvalidArgumentError, SimulationError
+from ..laws.base import Law
+from ..laws.state import LawState
+from ..plants.base import Plant, RestResult
+from .history import TrialRecord
+
+__all__ = ["Repetitive", "Reset", "Schedule", "step"]
+
+
+@dataclass(frozen=True)
+class Repetitive:
+    r"""Step i(b) of the repetitive scheme: u = 0 until :math:`\|x - x_*\| \le b` (7).
+
+    Parameters
+    ----------
+    b : float
+        Radius of the ball, > 0.
+    max_wait : float
+        Longest wait after a period [s], > 0; a wait that reaches it is recorded with
+        ``reached = False`` and the next period starts from where the plant is.
+    rest_point : array_like (n,), optional
+        The centre :math:`x_*` of the ball, in the plant's state coordinates. None: the
+        plant's own rest point (its initial state ``x0``, stationary by Step 0).
+    """
+
+    b: float
+    max_wait: float = 20.0
+    rest_point: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "b", v.positive("b", self.b))
+        object.__setattr__(self, "max_wait", v.positive("max_wait", self.max_wait))
+        if self.rest_point is not None:
+            rp = v.finite_array("rest_point", self.rest_point, (None,))
+            object.__setattr__(self, "rest_point", tuple(rp.tolist()))
+
+    def after_trial(self, plant: Plant) -> RestResult:
+        """Wait with u = 0 until the ball is reached (or ``max_wait``)."""
+        center = None if self.rest_point is None else np.asarray(self.rest_point)
+        return plant.rest(self.b, self.max_wait, center)
+
+
+@dataclass(frozen=True)
+class Reset:
+    """Reset-based ILC: put the plant back to ``x0`` (its own initial state when None)."""
+
+    x0: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.x0 is not None:
+            object.__setattr__(
+                self, "x0", tuple(v.finite_array("x0", self.x0, (None,)).tolist())
+            )
+
+    def after_trial(self, plant: Plant) -> None:
+        """Reset the plant (no wait: Δt = 0)."""
+        plant.reset(None if self.x0 is None else np.asarray(self.x0))
+
+
+Schedule = Repetitive | Reset
+
+
+def _check(plant: object, law: object, cost: object, schedule: object) -> None:
+    missing = [a for a in ("run", "rest", "reset", "grid", "time") if not hasattr(plant, a)]
+    if missing:
+        raise InvalidArgumentError(
+            f"`plant` must implement the philc.Plant protocol; {type(plant).__name__} lacks {missing}"
+        )
+    if not isinstance(law, Law):
+        raise InvalidArgumentError(
+            f"`law` must be a philc.laws.Law (request/update with a LawState); "
+            f"got {type(law).__name__}"
+        )
+    if not isinstance(cost, Cost):
+        raise InvalidArgumentError(f"`cost` must be a philc Cost; got {type(cost).__name__}")
+    if not isinstance(schedule, (Repetitive, Reset)):
+        raise InvalidArgumentError(
+            f"`schedule` must be philc.Repetitive(b, ...) or philc.Reset(x0); got {schedule!r}"
+        )
+
+
+def step(
+    plant: Plant,
+    law: Law,
+    state: LawState,
+    cost: Cost,
+    schedule: Repetitive | Reset,
+    *,
+    index: int | None = None,
+) -> tuple[LawState, TrialRecord]:
+    """Run one period: request, trial, cost, update, then wait or reset.
+
+    Parameters
+    ----------
+    plant : Plant
+        Runs the trial from its current state.
+    law : Law
+    state : LawState
+        The law's state before the period (``law.init(u0)`` for the first).
+    cost : Cost
+        Scores the trial (recorded; the law uses its own cost for its gradients).
+    schedule : Repetitive or Reset
+        What happens after the trial.
+    index : int, optional
+        The period number to record (``state.trials + 1`` by default).
+
+    Returns
+    -------
+    state : LawState
+        The law's state after the period.
+    record : TrialRecord
+
+    Raises
+    ------
+    SimulationError
+        If the trial or the wait fails; the message names the period, its kind and t0, and
+        the law's state is unchanged (the period did not happen).
+    """
+    _check(plant, law, cost, schedule)
+    if not isinstance(state, LawState):
+        raise InvalidArgumentError(f"`state` must be a LawState (law.init(u0)); got {state!r}")
+    index = state.trials + 1 if index is None else v.positive_int("index", index)
+    request = law.request(state)
+    t0 = plant.time
+    x_start = plant.state
+    where = f"period {index} ({request.kind} trial, starting at t0 = {t0:.6g} s)"
+    try:
+        trial = plant.run(request.u)
+    except SimulationError as exc:
+        raise SimulationError(f"{where}: {exc}", time=exc.time, trial=index) from exc
+    value = cost.value(plant.grid, trial.u, trial.y)
+    new_state, outcome = law.update(state, trial)
+    try:
+        wait = schedule.after_trial(plant)
+    except SimulationError as exc:
+        raise SimulationError(
+            f"{where}, in the wait after it: {exc}", time=exc.time, trial=index
+        ) from exc
+    x_after = wait.x if wait is not None and wait.x is not None else plant.state
+    record = TrialRecord(
+        index=index,
+        kind=outcome.kind,
+        t0=t0,
+        cost=value.total,
+        parts=dict(value.parts),
+        delta_t=0.0 if wait is None else wait.delta_t,
+        reached=True if wait is None else wait.reached,
+        u=np.asarray(trial.u),
+        y=np.asarray(trial.y),
+        x_start=None if x_start is None else np.asarray(x_start),
+        x_end=None if trial.x is None else np.asarray(trial.x[-1]),
+        x_after=None if x_after is None else np.asarray(x_after),
+        saturated=getattr(trial, "saturated", None),
+        requested=request.kind,
+        iteration=new_state.iteration,
+        updated=outcome.updated,
+        law_state=new_state,
+        info=dict(outcome.info),
+    )
+    return new_state, record

@@ -1,0 +1,29 @@
+"""The run description: a frozen, validated spec of a learning run, its registries and builder.
+
+``RunSpec.from_toml(path)`` or ``RunSpec.from_dict(d)`` validate a configuration;
+:func:`build` turns it into plant, cost, law and schedule. New kinds are one registration:
+:data:`PLANTS`, :data:`LAWS` (:func:`register_law`), :data:`COSTS`, :data:`REFERENCES`.
+"""
+
+from .build import Setup, build
+from .kinds import COSTS, LAWS, PLANTS, REFERENCES, SCHEDULERS, LawContext, register_law
+from .run import RunSpec, Section, load_spec
+from .schema import REQUIRED, ConfigError, Param
+
+__all__ = [
+    "RunSpec",
+    "Section",
+    "Setup",
+    "build",
+    "load_spec",
+    "ConfigError",
+    "Param",
+    "REQUIRED",
+    "PLANTS",
+    "LAWS",
+    "COSTS",
+    "REFERENCES",
+    "SCHEDULERS",
+    "LawContext",
+    "register_law",
+]

@@ -1,0 +1,147 @@
+"""Build what a spec describes: grid, cost, plant, law, schedule (the only reader of a spec's
+kinds besides validation)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from ..costs import Cost
+from ..errors import InvalidArgumentError
+from ..laws.base import Law
+from ..laws.state import LawState
+from ..plants.noise import NoisyPlant
+from ..schedulers.step import Repetitive, Reset
+from ..signals import TimeGrid
+from ..systems.porthamiltonian import PortHamiltonianSystem
+from ..tail import ObservationTail, extend
+from .kinds import COSTS, LAWS, PLANTS, LawContext, simulated_plant
+from .run import RunSpec
+
+__all__ = ["Setup", "build"]
+
+
+@dataclass(frozen=True, eq=False)
+class Setup:
+    """Everything a run needs, built from a :class:`RunSpec`.
+
+    ``grid`` and ``cost`` are those of one period [0, L]; with an observation tail the trials
+    run on ``run_grid`` with ``run_cost`` and the law's updates are zero beyond ``support``.
+    """
+
+    spec: RunSpec
+
+    # -- the problem ----------------------------------------------------------------------
+    @cached_property
+    def grid(self) -> TimeGrid:
+        return TimeGrid(self.spec.grid["L"], self.spec.grid["dt"])
+
+    @property
+    def n_channels(self) -> int:
+        return self.spec.n_channels
+
+    @cached_property
+    def cost(self) -> Cost:
+        m = self.n_channels
+        terms = [COSTS[t.kind].build(t.values(), self.grid, m) for t in self.spec.cost]
+        return Cost(*terms)
+
+    @cached_property
+    def x0(self) -> np.ndarray:
+        x0 = self.spec.plant.get("x0")
+        return np.zeros(2 * self.n_channels) if x0 is None else np.asarray(x0, dtype=float)
+
+    @cached_property
+    def _tail(self) -> tuple[TimeGrid, Cost, int | None]:
+        t = self.spec.tail
+        if t is None:
+            return self.grid, self.cost, None
+        y_rest = t.get("y_rest")
+        tail = ObservationTail(t["T"], t["w"], None if y_rest is None else tuple(y_rest))
+        return extend(self.cost, self.grid, tail)
+
+    @property
+    def run_grid(self) -> TimeGrid:
+        """The grid of one learning trial (extended by the tail, if any)."""
+        return self._tail[0]
+
+    @property
+    def run_cost(self) -> Cost:
+        """The cost of one learning trial (with the tail term, if any)."""
+        return self._tail[1]
+
+    @property
+    def support(self) -> int | None:
+        """With the tail: the nodes of [0, L]."""
+        return self._tail[2]
+
+    # -- models ---------------------------------------------------------------------------
+    def _system(self, table: dict) -> PortHamiltonianSystem | None:
+        kind = PLANTS[table["model"]]
+        make = kind.extra.get("system")
+        return None if make is None else make(table, table["KP"], table["KD"])
+
+    @cached_property
+    def system(self) -> PortHamiltonianSystem | None:
+        """The plant's closed-loop JAX model (None for a black-box plant such as MuJoCo)."""
+        p = self.spec.plant.values()
+        return self._system({**p, **self.spec.feedback.values()})
+
+    @cached_property
+    def model(self) -> PortHamiltonianSystem | None:
+        """The closed-loop model of a model-based law (``[law.model]``), else None."""
+        table = self.spec.law.get("model")
+        return None if table is None else self._system(table)
+
+    @property
+    def arm(self):  # noqa: ANN201 - the TwoLinkArm of a two-link-arm plant, else None
+        p = self.spec.plant.to_dict()
+        make = PLANTS[p["model"]].extra.get("arm")
+        fb = self.spec.feedback
+        return None if make is None else make(p, fb["KP"], fb["KD"])
+
+    # -- fresh objects --------------------------------------------------------------------
+    def plant(self):  # noqa: ANN201 - a Plant
+        """A fresh plant at x0 on the run grid (with measurement noise if ``[noise]``)."""
+        p = self.spec.plant.values()
+        kind = PLANTS[p["model"]]
+        make = kind.extra.get("plant", simulated_plant)
+        fb = self.spec.feedback
+        plant = make(p, fb["KP"], fb["KD"], self.run_grid, self.x0, self.system)
+        n = self.spec.noise
+        if n is not None and n["std"] > 0:
+            plant = NoisyPlant(plant, n["std"], n["seed"])
+        return plant
+
+    def law(self) -> Law:
+        """The law the spec describes (immutable; start it with :meth:`initial_state`)."""
+        spec = self.spec.law
+        ctx = LawContext(self.run_cost, self.run_grid, self.support, self.model, self.x0, self.n_channels)
+        law = LAWS[spec.kind].build(spec.values(), ctx)
+        if not isinstance(law, Law):
+            raise InvalidArgumentError(
+                f"the builder of law {spec.kind!r} returned {type(law).__name__}, not a philc Law"
+            )
+        return law
+
+    def initial_state(self, law: Law | None = None) -> LawState:
+        """The law's state before the first trial (zero input)."""
+        law = law or self.law()
+        return law.init(self.run_grid.zeros(self.n_channels))
+
+    def schedule(self) -> Repetitive | Reset:
+        """What happens between trials."""
+        s = self.spec.scheduler
+        if s.kind == "repetitive":
+            rp = s.get("rest_point")
+            return Repetitive(s["b"], s["max_wait"], None if rp is None else tuple(rp))
+        return Reset(None)
+
+
+def build(spec: RunSpec) -> Setup:
+    """The :class:`Setup` of a spec (objects are built on first use)."""
+    if not isinstance(spec, RunSpec):
+        raise InvalidArgumentError(f"`spec` must be a RunSpec; got {type(spec).__name__}")
+    return Setup(spec)

@@ -1,0 +1,475 @@
+r"""The run description: one frozen, validated spec of a learning run, from TOML or Python.
+
+A run configuration has the tables ``[plant]``, ``[feedback]``, ``[grid]``, ``[cost.<term>]``
+(one or more), ``[tail]`` (optional), ``[law]`` (with ``[law.model]`` for model-based laws),
+``[scheduler]`` and ``[noise]`` (optional), and the top-level keys ``name`` and ``plugins``.
+Every key is listed with its default and meaning in ``docs/config.md``. Unknown keys are
+errors; an error names the file, the table, the key, its line and the value at fault::
+
+    spec = RunSpec.from_toml("tracking.toml")
+    spec.law.kind, spec.law["gain"]                  # "variational-symmetry", 120.0
+    other = spec.with_({"law.gain": 60.0, "scheduler.b": 0.02})   # validated again
+    spec.fingerprint()                               # SHA-256 of what determines the results
+
+After validation nothing reads the raw dict: builders, runners, reports and plots take the spec.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import importlib
+import importlib.util
+import json
+import re
+import sys
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+from .kinds import COSTS, LAWS, PLANTS, SCHEDULERS
+from .schema import REQUIRED, ConfigError, Context, Kind, Param, integer, number, optional, vector
+
+__all__ = ["RunSpec", "Section", "ConfigError", "load_spec", "TAIL_PARAMS", "NOISE_PARAMS", "GRID_PARAMS"]
+
+GRID_PARAMS: dict[str, Param] = {
+    "L": Param(4.0, "period L [s]", number(positive=True), "float"),
+    "dt": Param(1e-3, "time step [s]; must divide L into whole steps", number(positive=True), "float"),
+}
+TAIL_PARAMS: dict[str, Param] = {
+    "T": Param(2.0, "length of the observation tail after each period [s]", number(positive=True), "float"),
+    "w": Param(1.0, "weight w of ½ w ∫_L^{L+T} |y − y_rest|² dt", number(nonnegative=True), "float"),
+    "y_rest": Param(None, "the output at rest; zeros when left out", optional(vector(per_channel=True)), "list"),
+}
+NOISE_PARAMS: dict[str, Param] = {
+    "std": Param(0.0, "standard deviation of Gaussian noise added to every measured output", number(nonnegative=True), "float"),
+    "seed": Param(0, "seed of the noise (trial k draws from default_rng([seed, k]))", integer(0), "int"),
+}
+FEEDBACK_KEYS = ("KP", "KD")
+TOP_KEYS = ("name", "plugins", "plant", "feedback", "grid", "cost", "tail", "law", "scheduler", "noise")
+#: Keys that may change between a run and its resume (they do not change any computed number).
+NOT_FINGERPRINTED = ("name", "scheduler.periods")
+
+
+def _freeze(value: Any) -> Any:
+    if isinstance(value, dict):
+        return MappingProxyType({k: _freeze(v) for k, v in value.items()})
+    if isinstance(value, (list, tuple)):
+        return tuple(_freeze(v) for v in value)
+    return value
+
+
+def _thaw(value: Any, keep_none: bool = False) -> Any:
+    if isinstance(value, Mapping):
+        return {k: _thaw(v, keep_none) for k, v in value.items() if keep_none or v is not None}
+    if isinstance(value, tuple):
+        return [_thaw(v, keep_none) for v in value]
+    return value
+
+
+@dataclass(frozen=True)
+class Section:
+    """One table of a spec: its kind (where the table has one) and its resolved parameters."""
+
+    kind: str | None
+    params: Mapping[str, Any]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "params", _freeze(dict(self.params)))
+
+    def __getitem__(self, key: str) -> Any:
+        return _thaw(self.params[key]) if isinstance(self.params[key], (tuple, Mapping)) else self.params[key]
+
+    def get(self, key: str, default: Any = None) -> Any:
+        return self[key] if key in self.params else default
+
+    def to_dict(self) -> dict[str, Any]:
+        """The table as TOML would hold it (None entries left out)."""
+        return _thaw(self.params)
+
+    def values(self) -> dict[str, Any]:
+        """Every parameter, None (left out) included: what builders receive."""
+        return _thaw(self.params, keep_none=True)
+
+
+class _Where:
+    """Where a value came from, for error messages: file, table, key, line."""
+
+    def __init__(self, source: str, text: str | None) -> None:
+        self.source, self.text = source, text
+
+    def line(self, table: str, key: str | None) -> int | None:
+        if self.text is None:
+            return None
+        lines = self.text.splitlines()
+        start = 0
+        if table:
+            header = re.compile(r"^\s*\[\s*" + re.escape(table) + r"\s*\]\s*(#.*)?$")
+            found = [i for i, ln in enumerate(lines) if header.match(ln)]
+            if not found:
+                return None
+            start = found[0]
+            if key is None:
+                return start + 1
+        pat = re.compile(r"^\s*\"?" + re.escape(key or "") + r"\"?\s*=")
+        for i in range(start, len(lines)):
+            if i > start and table and lines[i].lstrip().startswith("["):
+                break
+            if pat.match(lines[i]):
+                return i + 1
+        return None
+
+    def error(self, table: str, key: str | None, msg: str) -> ConfigError:
+        where = f"[{table}]" if table else "top level"
+        what = f"{where} {key}" if key else where
+        line = self.line(table, key)
+        at = f" (line {line})" if line else ""
+        return ConfigError(f"{self.source}: {what}{at}: {msg}")
+
+
+def _params(
+    w: _Where, table: str, given: Any, params: Mapping[str, Param], ctx: Context, skip: tuple = ()
+) -> dict[str, Any]:
+    if given is None:
+        given = {}
+    if not isinstance(given, dict):
+        raise w.error("", table, f"must be a table; got {given!r}")
+    known = sorted([*params, *skip])
+    for key in given:
+        if key not in params and key not in skip:
+            raise w.error(table, key, f"unknown key; expected one of {known}")
+    out: dict[str, Any] = {}
+    for key, p in params.items():
+        value = given.get(key, copy.deepcopy(p.default))
+        if value is REQUIRED:
+            raise w.error(table, None, f"missing required key `{key}` ({p.doc})")
+        try:
+            out[key] = p.check(value, ctx)
+        except ValueError as exc:
+            raise w.error(table, key, str(exc)) from None
+    return out
+
+
+def _kind(w: _Where, registry: Any, table: str, given: dict, default: str) -> Kind:
+    name = given.get(registry.key, default)
+    if name not in registry:
+        raise w.error(table, registry.key, f"must be one of {registry.names()}; got {name!r}")
+    return registry[name]
+
+
+def _validate(w: _Where, kind: Kind, table: str, params: dict) -> None:
+    check = kind.extra.get("validate")
+    if check is not None:
+        try:
+            check(params)
+        except ValueError as exc:
+            raise w.error(table, None, str(exc)) from None
+
+
+def _load_plugins(w: _Where, plugins: Any, base_dir: Path | None) -> list[str]:
+    if plugins is None:
+        return []
+    if not isinstance(plugins, list) or not all(isinstance(p, str) for p in plugins):
+        raise w.error("", "plugins", f"must be a list of module names or .py paths; got {plugins!r}")
+    for item in plugins:
+        try:
+            if item.endswith(".py"):
+                path = Path(item)
+                if not path.is_absolute() and base_dir is not None:
+                    path = base_dir / path
+                if not path.is_file():
+                    raise FileNotFoundError(f"no such file: {path}")
+                name = f"philc_plugin_{hashlib.sha1(str(path.resolve()).encode()).hexdigest()[:12]}"
+                if name not in sys.modules:
+                    spec = importlib.util.spec_from_file_location(name, path)
+                    module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+                    sys.modules[name] = module
+                    spec.loader.exec_module(module)  # type: ignore[union-attr]
+            else:
+                importlib.import_module(item)
+        except Exception as exc:  # noqa: BLE001 - the user's plugin: report what it raised
+            raise w.error("", "plugins", f"importing {item!r} failed: {type(exc).__name__}: {exc}") from None
+    return list(plugins)
+
+
+def _model_table(w: _Where, given: Any, plant: Section, feedback: Section, ctx: Context) -> dict:
+    """``[law.model]``: the keys of [plant] (and KP, KD), defaulting to the plant's own."""
+    given = {} if given is None else given
+    if not isinstance(given, dict):
+        raise w.error("law", "model", f"must be a table with the keys of [plant]; got {given!r}")
+    name = given.get("model", plant.kind)
+    if name not in PLANTS:
+        raise w.error("law.model", "model", f"must be one of {PLANTS.names()}; got {name!r}")
+    kind = PLANTS[name]
+    base = plant.to_dict() if name == plant.kind else {}
+    base.pop("model", None)
+    merged = {**base, **{k: v for k, v in given.items() if k not in ("model", *FEEDBACK_KEYS)}}
+    params = _params(w, "law.model", merged, kind.params, ctx)
+    _validate(w, kind, "law.model", params)
+    if kind.extra.get("system") is None:
+        raise w.error(
+            "law.model",
+            "model",
+            f"a model-based law needs a JAX model (one of "
+            f"{[k.name for k in PLANTS.kinds() if k.extra.get('system')]}); {name!r} has none",
+        )
+    if kind.extra["channels"](params) != ctx.n_channels:
+        raise w.error("law.model", None, f"the model must have {ctx.n_channels} inputs like the plant")
+    fb = {k: given.get(k, feedback[k]) for k in FEEDBACK_KEYS}
+    fb = _params(w, "law.model", fb, _feedback_params(None), ctx)
+    return {"model": name, **params, **fb}
+
+
+def _feedback_params(defaults: dict | None) -> dict[str, Param]:
+    d = defaults or {}
+    return {
+        "KP": Param(d.get("KP", REQUIRED), "proportional gains of the PD pre-feedback, one per joint", vector(per_channel=True, nonnegative=True), "list"),
+        "KD": Param(d.get("KD", REQUIRED), "derivative gains of the PD pre-feedback, one per joint", vector(per_channel=True, nonnegative=True), "list"),
+    }
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """A validated, fully resolved description of one learning run (see the module docstring).
+
+    Build it with :meth:`from_toml`, :meth:`from_dict` or :meth:`with_`; every default is
+    written out, so :meth:`to_toml` reproduces the run exactly.
+    """
+
+    name: str
+    plant: Section
+    feedback: Section
+    grid: Section
+    cost: tuple[Section, ...]
+    law: Section
+    scheduler: Section
+    tail: Section | None = None
+    noise: Section | None = None
+    plugins: tuple[str, ...] = ()
+    base_dir: str | None = field(default=None, compare=False)
+
+    # -- construction ---------------------------------------------------------------------
+    @classmethod
+    def from_dict(
+        cls, raw: Mapping[str, Any], source: str = "<config>", text: str | None = None, base_dir: str | Path | None = None
+    ) -> RunSpec:
+        """Validate a configuration dict (as ``tomllib`` gives it) and resolve every default."""
+        w = _Where(source, text)
+        if not isinstance(raw, Mapping):
+            raise ConfigError(f"{source}: the configuration must be a table; got {type(raw).__name__}")
+        raw = copy.deepcopy(dict(raw))
+        for key in raw:
+            if key not in TOP_KEYS:
+                raise w.error("", key, f"unknown key; expected one of {sorted(TOP_KEYS)}")
+        bdir = Path(base_dir) if base_dir is not None else None
+        plugins = _load_plugins(w, raw.get("plugins"), bdir)
+        name = raw.get("name", "run")
+        if not isinstance(name, str) or not name or "/" in name:
+            raise w.error("", "name", f"must be a non-empty string without '/'; got {name!r}")
+        ctx = Context(base_dir=bdir)
+        # plant
+        given = raw.get("plant", {})
+        if not isinstance(given, dict):
+            raise w.error("", "plant", "must be a table")
+        pk = _kind(w, PLANTS, "plant", given, "two-link-arm")
+        pp = _params(w, "plant", given, pk.params, ctx, skip=("model",))
+        _validate(w, pk, "plant", pp)
+        m = int(pk.extra["channels"](pp))
+        ctx.n_channels = m
+        if pp.get("x0") is not None and len(pp["x0"]) != 2 * m:
+            raise w.error("plant", "x0", f"must have {2 * m} entries (q and p of {m} joints); got {len(pp['x0'])}")
+        plant = Section(pk.name, {"model": pk.name, **pp})
+        # feedback
+        fdef = pk.extra.get("feedback_defaults", lambda p: None)(pp)
+        feedback = Section(None, _params(w, "feedback", raw.get("feedback"), _feedback_params(fdef), ctx))
+        # grid
+        g = _params(w, "grid", raw.get("grid"), GRID_PARAMS, ctx)
+        steps = g["L"] / g["dt"]
+        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+            raise w.error("grid", "dt", f"must divide L = {g['L']} into whole steps; got {g['dt']}")
+        ctx.L, ctx.dt = g["L"], g["dt"]
+        grid = Section(None, g)
+        # cost
+        costs = raw.get("cost", {})
+        if not isinstance(costs, dict) or not costs:
+            raise w.error("", "cost", f"needs at least one [cost.<term>] table, of {COSTS.names()}")
+        terms = []
+        for term, tgiven in costs.items():
+            if term not in COSTS:
+                raise w.error(f"cost.{term}", None, f"unknown cost term; expected one of {COSTS.names()}")
+            if not isinstance(tgiven, dict):
+                raise w.error("cost", term, "must be a table")
+            tk = COSTS[term]
+            tp = _params(w, f"cost.{term}", tgiven, tk.params, ctx)
+            _validate(w, tk, f"cost.{term}", tp)
+            terms.append(Section(term, tp))
+        # tail, noise
+        tail = None if raw.get("tail") is None else Section(None, _params(w, "tail", raw["tail"], TAIL_PARAMS, ctx))
+        noise = None if raw.get("noise") is None else Section(None, _params(w, "noise", raw["noise"], NOISE_PARAMS, ctx))
+        # law
+        lgiven = raw.get("law", {})
+        if not isinstance(lgiven, dict):
+            raise w.error("", "law", "must be a table")
+        lk = _kind(w, LAWS, "law", lgiven, "variational-symmetry")
+        lp = _params(w, "law", {k: v for k, v in lgiven.items() if k != "model"}, {k: p for k, p in lk.params.items() if k != "model"}, ctx, skip=("kind", "model"))
+        if "model" in lk.params:
+            lp["model"] = _model_table(w, lgiven.get("model"), plant, feedback, ctx)
+        elif "model" in lgiven:
+            raise w.error("law", "model", f"law {lk.name!r} is model-free: it takes no [law.model]")
+        if tail is not None and not lk.extra.get("tail", False):
+            tailed = [k.name for k in LAWS.kinds() if k.extra.get("tail")]
+            raise w.error("tail", None, f"law {lk.name!r} cannot learn with the observation tail; use one of {tailed}")
+        law = Section(lk.name, {"kind": lk.name, **lp})
+        # scheduler
+        sgiven = raw.get("scheduler", {})
+        if not isinstance(sgiven, dict):
+            raise w.error("", "scheduler", "must be a table")
+        sk = _kind(w, SCHEDULERS, "scheduler", sgiven, "repetitive")
+        sp = _params(w, "scheduler", sgiven, sk.params, ctx, skip=("kind",))
+        if sp.get("rest_point") is not None and len(sp["rest_point"]) != 2 * m:
+            raise w.error("scheduler", "rest_point", f"must have {2 * m} entries (the state); got {len(sp['rest_point'])}")
+        scheduler = Section(sk.name, {"kind": sk.name, **sp})
+        return cls(
+            name,
+            plant,
+            feedback,
+            grid,
+            tuple(terms),
+            law,
+            scheduler,
+            tail,
+            noise,
+            tuple(plugins),
+            None if bdir is None else str(bdir),
+        )
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> RunSpec:
+        """Read and validate a TOML configuration file."""
+        p = Path(path)
+        if not p.is_file():
+            raise ConfigError(f"{p}: no such configuration file")
+        try:
+            text = p.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise ConfigError(f"{p}: not a text file (a TOML configuration is UTF-8 text)") from None
+        except OSError as exc:
+            raise ConfigError(f"{p}: cannot be read: {exc.strerror}") from None
+        try:
+            raw = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+        return cls.from_dict(raw, str(p), text, p.parent.resolve())
+
+    # -- views ----------------------------------------------------------------------------
+    @property
+    def n_channels(self) -> int:
+        """Number of input (and output) channels m."""
+        return int(PLANTS[self.plant.kind].extra["channels"](self.plant.to_dict()))
+
+    @property
+    def channel_names(self) -> list[str]:
+        """Names of the output channels (the plant's joints)."""
+        fn = PLANTS[self.plant.kind].extra.get("channel_names")
+        names = fn(self.plant.to_dict()) if fn else None
+        return list(names) if names else [f"y{i + 1}" for i in range(self.n_channels)]
+
+    @property
+    def periods(self) -> int:
+        """The planned number of periods."""
+        return int(self.scheduler["periods"])
+
+    def term(self, name: str) -> Section | None:
+        """The cost term ``name``'s table, or None."""
+        return next((t for t in self.cost if t.kind == name), None)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved configuration (every default written out, None entries left out)."""
+        out: dict[str, Any] = {"name": self.name}
+        if self.plugins:
+            out["plugins"] = list(self.plugins)
+        out["plant"] = self.plant.to_dict()
+        out["feedback"] = self.feedback.to_dict()
+        out["grid"] = self.grid.to_dict()
+        out["cost"] = {t.kind: t.to_dict() for t in self.cost}
+        if self.tail is not None:
+            out["tail"] = self.tail.to_dict()
+        out["law"] = self.law.to_dict()
+        out["scheduler"] = self.scheduler.to_dict()
+        if self.noise is not None:
+            out["noise"] = self.noise.to_dict()
+        return out
+
+    def to_toml(self) -> str:
+        """The resolved configuration as TOML text."""
+        import tomli_w
+
+        return tomli_w.dumps(self.to_dict())
+
+    def with_(self, changes: Mapping[str, Any] | None = None, **sections: Any) -> RunSpec:
+        """A new spec with dotted keys changed (``{"law.gain": 60}``), validated again.
+
+        A value of None removes the key (its default then applies); ``law.kind`` or
+        ``plant.model`` changes drop the old kind's keys that the new kind does not take.
+        Whole sections may be given as keywords (``law={"kind": "lbfgs"}``, ``tail=None``).
+        """
+        raw = self.to_dict()
+        for key, value in sections.items():
+            if value is None:
+                raw.pop(key, None)
+            else:
+                raw[key] = copy.deepcopy(value)
+        ordered = sorted((changes or {}).items(), key=lambda kv: not kv[0].endswith((".kind", ".model")))
+        for dotted, value in ordered:
+            parts = dotted.split(".")
+            node = raw
+            for p in parts[:-1]:
+                if not isinstance(node.get(p, {}), dict):
+                    raise ConfigError(f"`{dotted}`: {p} is not a table")
+                node = node.setdefault(p, {})
+            last = parts[-1]
+            if value is None:
+                node.pop(last, None)
+                continue
+            if last in ("kind", "model") and node.get(last) != value and len(parts) == 2:
+                node.clear()
+            node[last] = copy.deepcopy(value)
+        return RunSpec.from_dict(raw, f"<{self.name} with changes>", None, self.base_dir)
+
+    # -- identity -------------------------------------------------------------------------
+    def flat(self) -> dict[str, Any]:
+        """The resolved configuration as ``{"dotted.key": value}``."""
+        out: dict[str, Any] = {}
+
+        def walk(prefix: str, node: Any) -> None:
+            if isinstance(node, dict):
+                for k, v in node.items():
+                    walk(f"{prefix}.{k}" if prefix else k, v)
+            else:
+                out[prefix] = node
+
+        walk("", self.to_dict())
+        return out
+
+    def fingerprint(self) -> str:
+        """SHA-256 of every key that determines the run's numbers (not ``name`` or
+        ``scheduler.periods``)."""
+        flat = {k: v for k, v in self.flat().items() if k not in NOT_FINGERPRINTED}
+        return hashlib.sha256(json.dumps(flat, sort_keys=True).encode()).hexdigest()
+
+    def diff(self, other: RunSpec) -> list[tuple[str, Any, Any]]:
+        """``(key, value here, value there)`` for every key that differs (``None``: absent)."""
+        a, b = self.flat(), other.flat()
+        return [(k, a.get(k), b.get(k)) for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
+
+
+def load_spec(config: RunSpec | Mapping[str, Any] | str | Path) -> RunSpec:
+    """A spec from a spec, a configuration dict or a TOML path."""
+    if isinstance(config, RunSpec):
+        return config
+    if isinstance(config, (str, Path)):
+        return RunSpec.from_toml(config)
+    return RunSpec.from_dict(config)
