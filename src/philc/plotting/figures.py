@@ -10,13 +10,16 @@ refer to the paper (Figs. 4–11).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..schedulers.history import History
 from ..signals import TimeGrid
+
+if TYPE_CHECKING:  # the results objects hand off to these functions (python-control style)
+    from ..schedulers.history import History
 
 __all__ = [
     "new_figure",

@@ -553,11 +553,11 @@ def register_law(
     """
     if not (isinstance(cls, type) and issubclass(cls, Law)):
         raise InvalidArgumentError(f"`cls` must be a philc.laws.Law subclass; got {cls!r}")
-    sig = inspect.signature(cls)
+    sig = inspect.signature(cls.__init__)
     accepted = set(sig.parameters)
     if params is None:
         params = {}
-        for pname, p in list(sig.parameters.items())[2:]:
+        for pname, p in list(sig.parameters.items())[3:]:  # after self, cost, grid
             if pname in _CONTEXT_ARGS or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
                 continue
             default = REQUIRED if p.default is p.empty else p.default

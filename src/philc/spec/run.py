@@ -174,6 +174,7 @@ def _load_plugins(w: _Where, plugins: Any, base_dir: Path | None) -> list[str]:
         return []
     if not isinstance(plugins, list) or not all(isinstance(p, str) for p in plugins):
         raise w.error("", "plugins", f"must be a list of module names or .py paths; got {plugins!r}")
+    resolved = []
     for item in plugins:
         try:
             if item.endswith(".py"):
@@ -182,6 +183,7 @@ def _load_plugins(w: _Where, plugins: Any, base_dir: Path | None) -> list[str]:
                     path = base_dir / path
                 if not path.is_file():
                     raise FileNotFoundError(f"no such file: {path}")
+                item = str(path.resolve())
                 name = f"philc_plugin_{hashlib.sha1(str(path.resolve()).encode()).hexdigest()[:12]}"
                 if name not in sys.modules:
                     spec = importlib.util.spec_from_file_location(name, path)
@@ -192,7 +194,8 @@ def _load_plugins(w: _Where, plugins: Any, base_dir: Path | None) -> list[str]:
                 importlib.import_module(item)
         except Exception as exc:  # noqa: BLE001 - the user's plugin: report what it raised
             raise w.error("", "plugins", f"importing {item!r} failed: {type(exc).__name__}: {exc}") from None
-    return list(plugins)
+        resolved.append(item)
+    return resolved
 
 
 def _model_table(w: _Where, given: Any, plant: Section, feedback: Section, ctx: Context) -> dict:

@@ -1,0 +1,160 @@
+"""Every law kind runs from TOML with `philc run`, survives SIGKILL and resumes bit for bit."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from philc.experiments.runner import resume_run, run_spec
+from philc.spec import ConfigError, RunSpec
+from philc.store import RunStore, open_run
+
+PLUGIN = Path(__file__).resolve().parent / "plugins" / "slow_plant.py"
+PERIODS = 8
+BASE = f"""
+name = "{{name}}"
+plugins = ["{PLUGIN}"]
+[grid]
+dt = 0.01
+[cost.tracking]
+reference = "rest-to-rest"
+[scheduler]
+periods = {PERIODS}
+"""
+LAWS = {
+    "variational-symmetry": '[law]\nkind = "variational-symmetry"\ngain = 120.0\nrepeats = 2\n[noise]\nstd = 1e-3\nseed = 7\n',
+    "lbfgs": '[law]\nkind = "lbfgs"\ngain = 1000.0\n[tail]\nT = 1.0\nw = 1.0\n',
+    "bb": '[law]\nkind = "bb"\ngain = 120.0\n[tail]\nT = 1.0\n',
+    "ptype": '[law]\nkind = "ptype"\ngain = 2.0\ncutoff = 2.0\n',
+    "model-gradient": '[law]\nkind = "model-gradient"\ngain = 120.0\n[law.model]\nb1 = 2.5\nKD = [10.0, 3.0]\n',
+    "norm-optimal": '[law]\nkind = "norm-optimal"\nmaxiter = 5\nrtol = 1e-6\n',
+    "huo": '[law]\nkind = "huo"\ngain = 120.0\n',
+}
+
+
+def _toml(tmp_path: Path, kind: str) -> Path:
+    path = tmp_path / f"{kind}.toml"
+    path.write_text(BASE.format(name=kind) + LAWS[kind])
+    return path
+
+
+def _cli(*args: str, delay: float = 0.0, wait: bool = True):
+    env = {**os.environ, "PHILC_TEST_DELAY": str(delay)}
+    cmd = [sys.executable, "-m", "philc.cli", *args]
+    if wait:
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+
+
+def _kill_after(out: Path, proc: subprocess.Popen, files: int) -> int:
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / "trials").glob("[0-9]*.nc"))) < files:
+        time.sleep(0.01)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    return len(RunStore(out).trial_files())
+
+
+@pytest.mark.parametrize("kind", sorted(LAWS))
+def test_every_law_resumes_after_sigkill_bit_for_bit(tmp_path, kind):
+    cfg = _toml(tmp_path, kind)
+    out = tmp_path / "killed"
+    proc = _cli("run", str(cfg), "--out", str(out), "--no-figures", delay=0.3, wait=False)
+    kept = _kill_after(out, proc, 3)
+    assert 3 <= kept < PERIODS, "the kill must land mid-run"
+    assert json.loads((out / "run.json").read_text())["status"] == "running"
+    assert RunStore(out).lock_holder() is not None  # the dead writer's lock is left behind
+
+    res = _cli("resume", str(out), "--no-figures")
+    assert res.returncode == 0, res.stderr
+    assert "stale lock" in res.stderr  # ... and taken over, saying so
+    ref = run_spec(RunSpec.from_toml(cfg), progress=False)
+    got = open_run(out)
+    assert got.sizes["trial"] == len(ref) == PERIODS
+    for var in ("u", "y", "x_start", "x_after"):
+        want = np.stack([getattr(r, var) for r in ref.records])
+        np.testing.assert_array_equal(got[var].values, want, err_msg=var)
+    for var in ("cost", "delta_t", "t0"):
+        np.testing.assert_array_equal(got[var].values, [getattr(r, var) for r in ref.records], var)
+    assert got["kind"].values.tolist() == ref.kinds
+    if kind == "lbfgs":
+        assert "rejected" in ref.kinds  # rejected candidates are part of the resumed history
+    stored = RunStore(out).load_history(ref.grid).history
+    assert stored.final_state.same_as(ref.final_state)
+    assert json.loads((out / "run.json").read_text())["status"] == "complete"
+    assert RunStore(out).lock_holder() is None
+
+
+def test_resume_refuses_an_edited_configuration(tmp_path):
+    cfg = _toml(tmp_path, "variational-symmetry")
+    out = tmp_path / "run"
+    run_spec(cfg, out, periods=2, progress=False)
+    text = (out / "config.toml").read_text()
+    edited = text.replace("b1 = 2.292", "b1 = 2.5").replace("b = 0.05", "b = 0.02")
+    edited = edited.replace("gain = 120.0", "gain = 60.0")
+    assert edited != text
+    (out / "config.toml").write_text(edited)
+    with pytest.raises(ConfigError) as info:
+        resume_run(out, periods=4, progress=False)
+    msg = str(info.value)
+    for key in ("plant.b1", "scheduler.b", "law.gain"):
+        assert key in msg, msg
+    assert len(RunStore(out).trial_files()) == 2  # nothing was run or mixed in
+    res = _cli("resume", str(out))
+    assert res.returncode == 2 and "plant.b1: 2.292 -> 2.5" in res.stderr
+    assert "Traceback" not in res.stderr
+
+
+def test_resume_of_a_finished_run_changes_nothing(tmp_path):
+    out = tmp_path / "done"
+    run_spec(_toml(tmp_path, "ptype"), out, periods=2, progress=False)
+    before = {p.name: p.stat().st_mtime_ns for p in (out / "trials").iterdir()}
+    summary = (out / "summary.json").read_bytes()
+    res = _cli("resume", str(out), "--no-figures")
+    assert res.returncode == 0 and "nothing to do" in res.stderr
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "trials").iterdir()} == before
+    assert (out / "summary.json").read_bytes() == summary
+
+
+def test_resume_can_extend_a_run(tmp_path):
+    cfg = _toml(tmp_path, "bb")
+    out = tmp_path / "ext"
+    run_spec(cfg, out, periods=3, progress=False)
+    h = resume_run(out, periods=6, progress=False)
+    ref = run_spec(RunSpec.from_toml(cfg).with_({"scheduler.periods": 6}), progress=False)
+    np.testing.assert_array_equal(np.stack([r.u for r in h.records]), np.stack([r.u for r in ref.records]))
+
+
+def test_a_second_writer_is_refused_while_the_first_runs(tmp_path):
+    cfg = _toml(tmp_path, "ptype")
+    out = tmp_path / "busy"
+    proc = _cli("run", str(cfg), "--out", str(out), "--no-figures", "--periods", "60", delay=0.5, wait=False)
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and not (out / "run.lock").exists():
+            time.sleep(0.01)
+        for args in (("run", str(cfg), "--out", str(out), "--force"), ("resume", str(out))):
+            res = _cli(*args, "--no-figures")
+            assert res.returncode == 2, res.stderr
+            assert f"process {proc.pid}" in res.stderr and "being written" in res.stderr
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def test_missing_law_state_is_recomputed_from_the_trials(tmp_path):
+    cfg = _toml(tmp_path, "huo")
+    out = tmp_path / "nostate"
+    run_spec(cfg, out, periods=4, progress=False)
+    for f in (out / "states").iterdir():
+        f.unlink()
+    h = resume_run(out, periods=6, progress=False)
+    assert any("recomputed" in n for n in h.notes)
+    ref = run_spec(RunSpec.from_toml(cfg).with_({"scheduler.periods": 6}), progress=False)
+    assert h.final_state.same_as(ref.final_state)

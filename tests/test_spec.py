@@ -1,0 +1,224 @@
+"""The run description: registries, generated reference, layering, user kinds, bad input."""
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import philc
+from philc.experiments.runner import paper_config_path, run_spec
+from philc.spec import LAWS, ConfigError, RunSpec, build
+from philc.spec.docs import config_reference
+
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src" / "philc"
+
+#: Layers from the bottom: a module may import its own layer and those below, never above.
+LAYERS = [
+    {"errors", "_validate", "signals", "__version__"},
+    {"systems"},
+    {"simulation", "linearize"},
+    {"symmetry", "costs", "references"},
+    {"plants", "tail"},
+    {"laws"},
+    {"schedulers", "plotting.figures", "plotting.animation"},  # results hand off to figures
+    {"spec"},
+    {"store", "optimum", "optimum_casadi"},
+    {"report", "plotting"},
+    {"experiments"},
+    {"cli"},
+]
+
+
+def _layer(module: str) -> int:
+    parts = module.split(".")
+    for n in range(len(parts), 0, -1):  # the most specific entry first
+        prefix = ".".join(parts[:n])
+        for i, names in enumerate(LAYERS):
+            if prefix in names:
+                return i
+    raise AssertionError(f"module {module!r} is in no layer; add it to LAYERS")
+
+
+def _imports(path: Path, package: list[str]) -> list[str]:
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - node.level + 1]
+                mod = ".".join(base[1:] + ([node.module] if node.module else []))
+                if not mod:  # "from . import x" at the top of philc
+                    out += [a.name for a in node.names]
+                elif node.module is None:
+                    out += [f"{mod}.{a.name}" for a in node.names]
+                else:
+                    out.append(mod)
+            elif node.module and node.module.startswith("philc."):
+                out.append(node.module[len("philc.") :])
+        elif isinstance(node, ast.Import):
+            out += [a.name[len("philc.") :] for a in node.names if a.name.startswith("philc.")]
+    return out
+
+
+def test_no_module_imports_an_upper_layer():
+    bad = []
+    for path in sorted(SRC.rglob("*.py")):
+        rel = path.relative_to(SRC.parent).with_suffix("")
+        parts = list(rel.parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        if parts == ["philc"]:
+            continue  # the package's public face re-exports every layer
+        package = parts if path.name == "__init__.py" else parts[:-1]
+        own = _layer(".".join(parts[1:]))
+        for mod in _imports(path, package):
+            if mod and _layer(mod) > own:
+                bad.append(f"{'.'.join(parts)} imports {mod}")
+    assert not bad, "\n".join(bad)
+
+
+def test_docs_config_md_is_generated_from_the_registries():
+    shipped = (ROOT / "docs" / "config.md").read_text()
+    assert shipped == config_reference(), "run `python -m philc.spec.docs > docs/config.md`"
+    for kind in LAWS.names():
+        assert f'kind = "{kind}"' in shipped
+        for key in LAWS[kind].params:
+            assert f"`{key}`" in shipped
+
+
+@pytest.mark.parametrize("name", ["tracking", "optimal", "rest-to-rest", "tracking-mujoco", "optimal-mujoco"])
+def test_shipped_configs_round_trip_through_their_resolved_form(name):
+    spec = RunSpec.from_toml(paper_config_path(name))
+    again = RunSpec.from_dict(spec.to_dict())
+    assert again.fingerprint() == spec.fingerprint() and not spec.diff(again)
+    assert RunSpec.from_dict(__import__("tomllib").loads(spec.to_toml())).to_dict() == spec.to_dict()
+
+
+def test_every_law_kind_builds_from_toml_and_validates_its_keys(tmp_path):
+    base = {"grid": {"dt": 0.01}, "cost": {"tracking": {}}}
+    for kind in LAWS.names():
+        spec = RunSpec.from_dict({**base, "law": {"kind": kind}})
+        law = build(spec).law()
+        assert isinstance(law, philc.Law) and spec.law.kind == kind
+        with pytest.raises(ConfigError, match=r"\[law\] nonsense: unknown key"):
+            RunSpec.from_dict({**base, "law": {"kind": kind, "nonsense": 1}})
+    with pytest.raises(ConfigError, match=r"\[law\] kind: must be one of"):
+        RunSpec.from_dict({**base, "law": {"kind": "newton"}})
+    with pytest.raises(ConfigError, match=r"\[tail\].*cannot learn with the observation tail"):
+        RunSpec.from_dict({**base, "law": {"kind": "ptype"}, "tail": {}})
+    with pytest.raises(ConfigError, match=r"\[law\] model: law 'huo' is model-free"):
+        RunSpec.from_dict({**base, "law": {"kind": "huo", "model": {}}})
+    with pytest.raises(ConfigError, match=r"\[law\] gain: must have 2 entries"):
+        RunSpec.from_dict({**base, "law": {"gain": [1.0, 2.0, 3.0]}})
+    with pytest.raises(ConfigError, match=r"\[law\] bounds: must have lower <= upper"):
+        RunSpec.from_dict({**base, "law": {"bounds": [1.0, -1.0]}})
+    with pytest.raises(ConfigError, match=r"\[law.model\] model: a model-based law needs a JAX model"):
+        RunSpec.from_dict({**base, "plant": {"model": "mujoco"}, "law": {"kind": "model-gradient"}})
+
+
+def test_law_model_may_differ_from_the_plant():
+    spec = RunSpec.from_dict(
+        {
+            "grid": {"dt": 0.01},
+            "cost": {"tracking": {}},
+            "law": {"kind": "model-gradient", "model": {"b1": 2.5, "KD": [10.0, 3.0]}},
+        }
+    )
+    model = spec.law["model"]
+    assert model["b1"] == 2.5 and model["b2"] == spec.plant["b2"] and model["KD"] == [10.0, 3.0]
+    assert model["KP"] == spec.feedback["KP"]
+    setup = build(spec)
+    x = np.array([0.1, 0.2, 0.3, -0.1])
+    u = np.zeros(2)
+    assert not np.allclose(setup.model.dynamics_at(x, u), setup.system.dynamics_at(x, u))
+
+
+def test_with_changes_keys_and_revalidates():
+    spec = RunSpec.from_toml(paper_config_path("tracking"))
+    other = spec.with_({"law.kind": "lbfgs", "law.gain": 60.0, "scheduler.b": 0.02})
+    assert other.law.kind == "lbfgs" and other.law["gain"] == 60.0 and other.law["memory"] == 10
+    assert {k for k, _, _ in spec.diff(other)} >= {"law.kind", "law.gain", "scheduler.b", "law.memory"}
+    assert other.fingerprint() != spec.fingerprint()
+    assert spec.with_({"scheduler.periods": 3}).fingerprint() == spec.fingerprint()
+    with pytest.raises(ConfigError, match="must be positive"):
+        spec.with_({"scheduler.b": -1.0})
+
+
+def test_a_user_law_runs_through_philc_run_after_one_registration(tmp_path):
+    (tmp_path / "momentum_law.py").write_text((ROOT / "examples" / "momentum_law.py").read_text())
+    cfg = tmp_path / "mine.toml"
+    cfg.write_text(
+        'name = "mine"\nplugins = ["momentum_law.py"]\n[grid]\ndt = 0.01\n'
+        '[cost.tracking]\nreference = "rest-to-rest"\n[law]\nkind = "momentum"\n'
+        "gain = 120.0\nbeta = 0.5\n[scheduler]\nperiods = 8\n"
+    )
+    out = tmp_path / "run"
+    res = subprocess.run(
+        [sys.executable, "-m", "philc.cli", "run", str(cfg), "--out", str(out), "--no-figures"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert res.returncode == 0, res.stderr
+    h = RunSpec  # noqa: F841 - the run directory holds the law's state and its keys
+    stored = (out / "config.toml").read_text()
+    assert 'kind = "momentum"' in stored and "beta = 0.5" in stored
+    from philc.store import RunStore
+
+    hist = RunStore(out).load_history(philc.TimeGrid(4.0, 0.01)).history
+    c = hist.nominal_costs
+    assert len(hist) == 8 and np.all(np.diff(c) < 0), c
+    assert "v" in hist.final_state.data
+    LAWS.unregister("momentum")
+
+
+def test_bad_configuration_values_are_refused_before_anything_runs(tmp_path):
+    base = {"grid": {"dt": 0.01}}
+    cases = [
+        ({"cost": {"tracking": {"reference": {"t": [0.0, 2.0, 1.0, 4.0], "values": [[0, 0]] * 4}}}}, "strictly increasing"),
+        ({"cost": {"tracking": {"reference": {"t": [0.0, 3.0], "values": [[0, 0]] * 2}}}}, r"cover \[0, L\]"),
+        ({"cost": {"tracking": {"reference": {"t": [0.0, 4.0], "values": [[0, 0], [0]]}}}}, "row 1"),
+        ({"cost": {"tracking": {}}, "plant": {"x0": [0.0, 0.0]}}, r"\[plant\] x0: must have 4 entries"),
+        ({"cost": {"via_points": {"times": [0.0, 5.0], "values": [[0, 0], [1, 1]]}}}, r"must lie in \[0, L\]"),
+        ({"cost": {"via_points": {"times": [0.0], "values": [[0, 0], [1, 1]]}}}, "one row per time"),
+        ({"cost": {"tracking": {}}, "noise": {"std": -1.0}}, r"\[noise\] std: must be non-negative"),
+        ({"cost": {"tracking": {}}, "plugins": ["no_such_module_here"]}, "importing 'no_such_module_here' failed"),
+        ({"cost": {}}, "needs at least one"),
+    ]
+    for extra, match in cases:
+        with pytest.raises(ConfigError, match=match):
+            RunSpec.from_dict({**base, **extra})
+    binary = tmp_path / "garbage.toml"
+    binary.write_bytes(b"\xff\xfe\x00binary")
+    with pytest.raises(ConfigError, match="not a text file"):
+        RunSpec.from_toml(binary)
+
+
+def test_noise_from_toml_is_reproducible():
+    spec = RunSpec.from_dict(
+        {"grid": {"dt": 0.01}, "cost": {"tracking": {}}, "noise": {"std": 1e-3, "seed": 3}, "scheduler": {"periods": 4}}
+    )
+    a, b = run_spec(spec, progress=False), run_spec(spec, progress=False)
+    np.testing.assert_array_equal(a.records[-1].y, b.records[-1].y)
+    quiet = run_spec(spec.with_(noise=None), progress=False)
+    assert not np.array_equal(a.records[0].y, quiet.records[0].y)
+
+
+def test_repeats_compare_updates_not_repeated_trials():
+    spec = RunSpec.from_dict(
+        {
+            "grid": {"dt": 0.01},
+            "cost": {"tracking": {"reference": "rest-to-rest"}},
+            "law": {"repeats": 2},
+            "noise": {"std": 1e-3},
+            "scheduler": {"periods": 16},
+        }
+    )
+    h = run_spec(spec, progress=False)
+    assert len(h.nominal) == 8 and h.nominal_costs.size == 4  # two nominal trials per update
+    want = [np.mean([r.cost for r in h.nominal if r.iteration == k]) for k in range(4)]
+    np.testing.assert_allclose(h.nominal_costs, want, rtol=0, atol=0)
+    assert h.monotone == bool(np.all(np.diff(want) <= 0))
