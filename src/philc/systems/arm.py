@@ -10,7 +10,7 @@ r"""The paper's two-link arm on a horizontal plane (Section IV), with PD pre-fee
 
 :math:`J = \begin{pmatrix} 0 & I \\ -I & 0\end{pmatrix}`,
 :math:`R = \operatorname{diag}(0, 0, d_1, d_2)`. (The paper prints M as a 4x4 matrix with an
-identity block; that is a typesetting artefact, see NOTES.md.) The closed loop under
+identity block; that is a typesetting artefact, see docs/paper.md.) The closed loop under
 :math:`u = \bar u - K_P q - K_D \dot q` is built by :func:`~philc.systems.feedback.pd_feedback`.
 """
 
@@ -31,7 +31,7 @@ __all__ = ["TwoLinkArm", "PAPER_B", "DEFAULT_FRICTION", "DEFAULT_KP", "DEFAULT_K
 
 #: Inertia parameters (b1, b2, b3) printed in the paper.
 PAPER_B = (2.292, 0.600, 0.750)
-#: Defaults the paper leaves unstated (NOTES.md): friction D, PD gains KP, KD.
+#: Defaults the paper leaves unstated (docs/paper.md): friction D, PD gains KP, KD.
 DEFAULT_FRICTION = (0.5, 0.5)
 DEFAULT_KP = (20.0, 10.0)
 DEFAULT_KD = (12.0, 3.5)
