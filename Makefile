@@ -23,7 +23,7 @@ run: $(VENV)/.stamp-run
 	$(BIN)/philc reproduce all --out results --force
 
 test: $(VENV)/.stamp-test
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2
 
 bench: $(VENV)/.stamp-test
 	$(BIN)/python benchmarks/bench_simulate.py

@@ -1,45 +1,70 @@
 """philc: learning control of port-Hamiltonian systems by variational symmetry.
 
-Importing philc switches JAX to double precision (``jax_enable_x64``), so every array it
-computes with is float64. Set it yourself before importing JAX code of your own if you build
-Hamiltonians in a separate process.
+Importing philc switches JAX to double precision (``jax_enable_x64``; before JAX is imported,
+through the ``JAX_ENABLE_X64`` environment variable), so every array it computes with is float64.
+Set it yourself before importing JAX code of your own if you build Hamiltonians in a separate
+process. Submodules and names load on first use, so ``import philc`` itself is fast.
 """
 
-import jax as _jax
+import os as _os
+import sys as _sys
 
-_jax.config.update("jax_enable_x64", True)
+if "jax" in _sys.modules:  # JAX already imported: switch it now
+    _sys.modules["jax"].config.update("jax_enable_x64", True)
+else:  # JAX reads this when it is first imported (by philc or by you): no import cost here
+    _os.environ["JAX_ENABLE_X64"] = "1"
 
-from . import errors  # noqa: E402
-from .costs import Cost, CostValue, InputEnergy, TimeSymmetry, Tracking, ViaPoints  # noqa: E402
-from .laws import GainSchedule, Law, LawState, Outcome, Request, VariationalSymmetryLaw  # noqa: E402
-from .plants import CallbackPlant, NoisyPlant, Plant, RestResult, SimulatedPlant, Trial  # noqa: E402
-from .schedulers import (  # noqa: E402
-    History,
-    Repetitive,
-    Reset,
-    TrialRecord,
-    run_frozen,
-    run_ilc,
-    run_repetitive,
-    step,
-)
-from .signals import TimeGrid, inner, norm, reverse, window  # noqa: E402
-from .simulation import Trajectory, simulate, simulate_batch  # noqa: E402
-from .symmetry import (  # noqa: E402
-    SymmetryDefects,
-    experiment_adjoint,
-    mechanical_T,
-    model_adjoint,
-    theorem1_defects,
-)
-from .systems import (  # noqa: E402
-    PortHamiltonianSystem,
-    TwoLinkArm,
-    linear_port_hamiltonian,
-    mass_spring_damper,
-    mass_spring_damper_chain,
-    pd_feedback,
-)
+#: Public names and the submodule each comes from (loaded on first use, PEP 562), so that
+#: ``import philc`` and ``philc --help`` do not import JAX.
+_EXPORTS = {
+    "Cost": "costs",
+    "CostValue": "costs",
+    "InputEnergy": "costs",
+    "TimeSymmetry": "costs",
+    "Tracking": "costs",
+    "ViaPoints": "costs",
+    "GainSchedule": "laws",
+    "Law": "laws",
+    "LawState": "laws",
+    "Outcome": "laws",
+    "Request": "laws",
+    "VariationalSymmetryLaw": "laws",
+    "CallbackPlant": "plants",
+    "NoisyPlant": "plants",
+    "Plant": "plants",
+    "RestResult": "plants",
+    "SimulatedPlant": "plants",
+    "Trial": "plants",
+    "History": "schedulers",
+    "Repetitive": "schedulers",
+    "Reset": "schedulers",
+    "TrialRecord": "schedulers",
+    "run_frozen": "schedulers",
+    "run_ilc": "schedulers",
+    "run_repetitive": "schedulers",
+    "step": "schedulers",
+    "TimeGrid": "signals",
+    "inner": "signals",
+    "norm": "signals",
+    "reverse": "signals",
+    "window": "signals",
+    "Trajectory": "simulation",
+    "simulate": "simulation",
+    "simulate_batch": "simulation",
+    "SymmetryDefects": "symmetry",
+    "experiment_adjoint": "symmetry",
+    "mechanical_T": "symmetry",
+    "model_adjoint": "symmetry",
+    "theorem1_defects": "symmetry",
+    "PortHamiltonianSystem": "systems",
+    "TwoLinkArm": "systems",
+    "linear_port_hamiltonian": "systems",
+    "mass_spring_damper": "systems",
+    "mass_spring_damper_chain": "systems",
+    "pd_feedback": "systems",
+    "RunSpec": "spec",
+    "register_law": "spec",
+}
 
 __version__ = "0.1.0"
 
@@ -55,7 +80,17 @@ _LAZY = (
     "experiments",
     "references",
 )
-_LAZY_NAMES = {"RunSpec": "spec", "register_law": "spec"}
+_LAZY += (
+    "errors",
+    "costs",
+    "laws",
+    "plants",
+    "schedulers",
+    "signals",
+    "simulation",
+    "symmetry",
+    "systems",
+)
 
 
 def __getattr__(name: str):  # noqa: ANN202 - PEP 562: heavier submodules load on first use
@@ -63,9 +98,15 @@ def __getattr__(name: str):  # noqa: ANN202 - PEP 562: heavier submodules load o
 
     if name in _LAZY:
         return importlib.import_module(f"{__name__}.{name}")
-    if name in _LAZY_NAMES:
-        return getattr(importlib.import_module(f"{__name__}.{_LAZY_NAMES[name]}"), name)
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+        globals()[name] = value  # later look-ups are plain attribute reads
+        return value
     raise AttributeError(f"module 'philc' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
 
 
 __all__ = [

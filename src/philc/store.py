@@ -38,7 +38,7 @@ from .laws.state import LawState
 from .schedulers.history import History, TrialRecord
 from .signals import TimeGrid
 
-__all__ = ["RunStore", "RunExistsError", "RunLockedError", "CorruptRunError", "open_run"]
+__all__ = ["RunStore", "RunExistsError", "RunLockedError", "CorruptRunError", "StoreWriteError", "open_run"]
 
 _ENGINE = "scipy"
 _KEEP_STATES = 2
@@ -57,6 +57,25 @@ class CorruptRunError(PhilcError, ValueError):
     """A stored file is damaged (truncated, edited, or not philc's)."""
 
 
+class StoreWriteError(PhilcError, OSError):
+    """A file of the run directory could not be written (full disk, permissions ...)."""
+
+
+def _write_failed(path: Path, exc: OSError) -> StoreWriteError:
+    hint = {
+        28: "free disk space",
+        27: "free disk space (the file-size limit was reached)",
+        13: "check the directory's permissions",
+        30: "the file system is read-only",
+    }.get(exc.errno or 0, "check the disk")
+    return StoreWriteError(
+        exc.errno or 0,
+        f"could not write {path}: {exc.strerror or exc}; {hint}, then `philc resume "
+        f"{path.parent if path.parent.name not in ('trials', 'states') else path.parent.parent}`: "
+        f"every period committed before is on disk",
+    )
+
+
 def _fsync_dir(path: Path) -> None:
     try:
         fd = os.open(path, os.O_RDONLY)
@@ -69,33 +88,47 @@ def _fsync_dir(path: Path) -> None:
 
 
 def _tmp_name(path: Path) -> Path:
+    """A temporary name unique to this writer, beside ``path`` (same file system: atomic rename)."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
+    os.chmod(tmp, 0o644)  # mkstemp makes 0600; run files are ordinary files
     return Path(tmp)
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a unique temporary file and a rename."""
-    tmp = _tmp_name(path)
+    try:
+        tmp = _tmp_name(path)
+    except OSError as exc:
+        raise _write_failed(path, exc) from exc
     try:
         with open(tmp, "wb") as fh:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise _write_failed(path, exc) from exc
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
 
 
 def _atomic_write_dataset(path: Path, ds: xr.Dataset) -> None:
-    tmp = _tmp_name(path)
+    try:
+        tmp = _tmp_name(path)
+    except OSError as exc:
+        raise _write_failed(path, exc) from exc
     try:
         ds.to_netcdf(tmp, engine=_ENGINE)
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
         _fsync_dir(path.parent)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise _write_failed(path, exc) from exc
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -246,6 +279,8 @@ class RunStore:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self._lock_fd: int | None = None
+        #: What this store repaired (restored files, stale locks taken over), for the user.
+        self.notes: list[str] = []
 
     @property
     def trials_dir(self) -> Path:
@@ -287,6 +322,8 @@ class RunStore:
         RunLockedError
             If a live process holds it.
         """
+        if self.path.exists() and not self.path.is_dir():
+            raise InvalidArgumentError(f"`{self.path}` is a file, not a directory; choose another --out")
         self.path.mkdir(parents=True, exist_ok=True)
         lock = self.path / "run.lock"
         note = None
@@ -351,8 +388,7 @@ class RunStore:
                 shutil.rmtree(self.path / name, ignore_errors=True)
             for name in ("run.json", "summary.json", "final_input.nc", "report.md", "config.toml"):
                 (self.path / name).unlink(missing_ok=True)
-        self.trials_dir.mkdir(parents=True, exist_ok=True)
-        self.states_dir.mkdir(exist_ok=True)
+        self.path.mkdir(parents=True, exist_ok=True)
         atomic_write_bytes(self.path / "config.toml", spec.to_toml().encode())
         self.write_meta(
             {
@@ -365,20 +401,57 @@ class RunStore:
                 "config": spec.to_dict(),
             }
         )
+        self.trials_dir.mkdir(exist_ok=True)  # after run.json: a directory with trials has one
+        self.states_dir.mkdir(exist_ok=True)
 
-    def read_meta(self) -> dict:
-        """run.json as a dict."""
-        path = self.path / "run.json"
+    def _check_dir(self) -> None:
+        if not self.path.exists():
+            raise InvalidArgumentError(f"`{self.path}`: no such run directory")
         if not self.path.is_dir():
-            raise InvalidArgumentError(f"`{self.path}` is not a directory (no run here)")
-        if not path.exists():
+            raise InvalidArgumentError(f"`{self.path}` is a file, not a run directory")
+
+    def require_run(self) -> None:
+        """Raise unless the directory holds a run (run.json or config.toml)."""
+        self._check_dir()
+        if not (self.path / "run.json").exists() and not (self.path / "config.toml").exists():
             raise InvalidArgumentError(f"`{self.path}` is not a philc run directory (no run.json)")
-        try:
-            meta = json.loads(path.read_text())
-        except (ValueError, UnicodeDecodeError):
-            raise CorruptRunError(f"{path}: not valid JSON (the file is damaged)") from None
-        if not isinstance(meta, dict) or "planned_periods" not in meta:
-            raise CorruptRunError(f"{path}: not a philc run.json")
+
+    def read_meta(self, *, repair: bool = False) -> dict:
+        """run.json as a dict; with ``repair``, a missing or damaged run.json is rebuilt from
+        config.toml (then edits of config.toml made before can no longer be detected)."""
+        self._check_dir()
+        path = self.path / "run.json"
+        problem = None
+        meta: Any = None
+        if not path.exists():
+            problem = "missing"
+        else:
+            try:
+                meta = json.loads(path.read_text())
+                if not isinstance(meta, dict) or "planned_periods" not in meta:
+                    problem = "not a philc run.json"
+            except (ValueError, UnicodeDecodeError):
+                problem = "not valid JSON"
+        if problem is None:
+            return meta
+        if not repair or not (self.path / "config.toml").exists():
+            if problem == "missing" and not self.trials_dir.exists():
+                raise InvalidArgumentError(f"`{self.path}` is not a philc run directory (no run.json)")
+            raise CorruptRunError(f"{path}: {problem} (the file is damaged)")
+        from . import __version__
+
+        spec = self.read_spec()
+        meta = {
+            "philc_version": __version__,
+            "fingerprint": spec.fingerprint(),
+            "planned_periods": spec.periods,
+            "status": "running",
+            "created": None,
+            "channels": spec.channel_names,
+            "config": spec.to_dict(),
+            "rebuilt": f"run.json was {problem}; rebuilt from config.toml",
+        }
+        self.write_meta(meta)
         return meta
 
     def write_meta(self, meta: dict) -> None:
@@ -392,10 +465,22 @@ class RunStore:
         self.write_meta(meta)
 
     def read_spec(self):  # noqa: ANN201 - a RunSpec
-        """The stored configuration (config.toml) as a RunSpec."""
+        """The stored configuration (config.toml) as a RunSpec; a missing config.toml is
+        restored from the copy in run.json."""
         from .spec import RunSpec
 
-        return RunSpec.from_toml(self.path / "config.toml")
+        self._check_dir()
+        cfg = self.path / "config.toml"
+        if not cfg.exists():
+            try:
+                stored = json.loads((self.path / "run.json").read_text())["config"]
+            except (OSError, ValueError, KeyError, TypeError):
+                raise InvalidArgumentError(
+                    f"`{self.path}` has no config.toml and no readable copy of it in run.json"
+                ) from None
+            atomic_write_bytes(cfg, RunSpec.from_dict(stored, f"{self.path}/run.json").to_toml().encode())
+            self.notes.append("config.toml was missing; restored it from run.json")
+        return RunSpec.from_toml(cfg)
 
     # -- trials ---------------------------------------------------------------------------
     def append(self, record: TrialRecord, grid: TimeGrid) -> None:

@@ -131,7 +131,10 @@ def _execute(
     except BaseException as exc:
         if store is not None:
             status = "failed" if isinstance(exc, Exception) else "interrupted"
-            store.set_status(status, error=str(exc) or type(exc).__name__, completed_periods=len(history))
+            try:
+                store.set_status(status, error=str(exc) or type(exc).__name__, completed_periods=len(history))
+            except (OSError, PhilcError):  # e.g. the disk is still full: the trials are what counts
+                pass
         raise
     finally:
         bar.close()
@@ -245,22 +248,20 @@ def resume_run(out: str | Path, *, periods: int | None = None, progress: bool | 
     in ``run.json`` is refused, naming the keys that changed. A finished run is left as it is.
     """
     store = RunStore(out)
-    meta = store.read_meta()
-    notes: list[str] = []
-    cfg = store.path / "config.toml"
-    if not cfg.exists() and "config" in meta:
-        from ..store import atomic_write_bytes
-
-        atomic_write_bytes(cfg, RunSpec.from_dict(meta["config"]).to_toml().encode())
-        notes.append("config.toml was missing; restored it from run.json")
-    spec = store.read_spec()
-    _check_unchanged(store, meta, spec)
-    planned = int(meta["planned_periods"]) if periods is None else int(periods)
-    setup = build(spec)
+    store.require_run()
     note = store.acquire()
-    if note:
-        notes.append(note)
     try:
+        notes = store.notes
+        if note:
+            notes.append(note)
+        spec = store.read_spec()
+        meta = store.read_meta(repair=True)
+        if meta.pop("rebuilt", None):
+            notes.append("run.json was missing or damaged; rebuilt it from config.toml")
+            store.write_meta(meta)
+        _check_unchanged(store, meta, spec)
+        planned = int(meta["planned_periods"]) if periods is None else int(periods)
+        setup = build(spec)
         loaded = store.load_history(setup.run_grid, repair=True)
         notes.extend(loaded.notes)
         history = ResumeResult(
@@ -270,6 +271,7 @@ def resume_run(out: str | Path, *, periods: int | None = None, progress: bool | 
         done = len(history)
         if done >= planned:
             history.final_state = store.read_state(done, loaded.digests[-1]) if done else None
+            _rebuild_summary(store, history, spec, notes)
             notes.append(f"the run is complete ({done} of {planned} periods); nothing to do")
             return history
         state = None
@@ -288,6 +290,20 @@ def resume_run(out: str | Path, *, periods: int | None = None, progress: bool | 
         return _execute(store, setup, history, state, planned, progress)
     finally:
         store.release()
+
+
+def _rebuild_summary(store: RunStore, history: History, spec: RunSpec, notes: list[str]) -> None:
+    """summary.json is derived from the trials: write it again when missing or damaged."""
+    path = store.path / "summary.json"
+    try:
+        import json
+
+        ok = len(json.loads(path.read_text())["periods"]) == len(history)
+    except (OSError, ValueError, KeyError, TypeError):
+        ok = False
+    if not ok:
+        store.write_summary(history, spec)
+        notes.append("summary.json was missing or damaged; rebuilt it from the trials")
 
 
 def finish(run_dir: str | Path, *, gifs: bool = True, figures: bool = True) -> list[Path]:

@@ -7,7 +7,9 @@ from collections.abc import Callable
 
 from .. import _validate as v
 from ..costs import Cost
-from ..errors import DivergenceError, SimulationError
+import numpy as np
+
+from ..errors import DivergenceError, InvalidArgumentError, SimulationError
 from ..laws.base import Law
 from ..laws.state import LawState
 from ..plants.base import Plant
@@ -24,6 +26,24 @@ def initial_state(plant: Plant, law: Law, state: LawState | None, history: Histo
     if history is not None and history.final_state is not None:
         return history.final_state
     return law.init(plant.grid.zeros(plant.n_inputs))
+
+
+def check_before_first_trial(plant: Plant, cost: Cost, state: LawState) -> None:
+    """What can be checked without an experiment: the input's shape against the plant, and
+    the cost's references against the plant's outputs (a dry evaluation on zeros)."""
+    want = (plant.grid.n_nodes, plant.n_inputs)
+    if state.u.shape != want:
+        raise InvalidArgumentError(
+            f"`u0` (the law's input) has shape {state.u.shape}, but the plant takes signals of "
+            f"shape (N + 1, m) = {want}"
+        )
+    try:
+        cost.value(plant.grid, state.u, np.zeros(want))
+    except InvalidArgumentError as exc:
+        raise InvalidArgumentError(
+            f"the cost does not fit the plant's {plant.n_inputs} outputs on {plant.grid.n_nodes} "
+            f"nodes (checked before the first trial): {exc}"
+        ) from None
 
 
 def drive(
@@ -54,6 +74,8 @@ def drive(
     )
     history = History(plant.grid) if history is None else history
     state = initial_state(plant, law, state, history)
+    if not len(history):
+        check_before_first_trial(plant, cost, state)
     history.final_state = state
     done = history.nominal_costs
     first_nominal: float | None = float(done[0]) if done.size else None

@@ -1,0 +1,227 @@
+"""What philc refuses and what it survives: damaged files, user errors, a full disk, kills."""
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from philc.experiments.runner import resume_run, run_spec
+from philc.spec import RunSpec
+from philc.store import CorruptRunError, RunStore, open_run
+
+PLUGIN = Path(__file__).resolve().parent / "plugins" / "slow_plant.py"
+CONFIG = f"""
+name = "durable"
+plugins = ["{PLUGIN}"]
+[grid]
+dt = 0.01
+[cost.tracking]
+reference = "rest-to-rest"
+[law]
+kind = "lbfgs"
+gain = 1000.0
+[tail]
+T = 1.0
+[scheduler]
+periods = {{periods}}
+"""
+
+
+def _toml(tmp_path: Path, periods: int = 6) -> Path:
+    path = tmp_path / "durable.toml"
+    path.write_text(CONFIG.format(periods=periods))
+    return path
+
+
+# A file-size limit stands in for a full disk (writes fail with EFBIG instead of ENOSPC); the
+# child sets it itself, so no code runs between fork and exec of this (threaded) process.
+SMALL_DISK = (
+    "import resource, runpy, signal, sys; signal.signal(signal.SIGXFSZ, signal.SIG_IGN); "
+    "n = int(sys.argv.pop(1)); resource.setrlimit(resource.RLIMIT_FSIZE, (n, n)); "
+    "sys.argv[0] = 'philc'; runpy.run_module('philc.cli', run_name='__main__')"
+)
+
+
+def _cli(*args, delay=0.0, wait=True, limit=None):
+    env = {**os.environ, "PHILC_TEST_DELAY": str(delay)}
+    cmd = [sys.executable, "-m", "philc.cli", *args]
+    if limit:
+        cmd = [sys.executable, "-c", SMALL_DISK, str(limit), *args]
+    if wait:
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+
+
+def _same(a_dir: Path, ref) -> None:
+    got = open_run(a_dir)
+    assert got.sizes["trial"] == len(ref)
+    for var in ("u", "y", "x_after"):
+        np.testing.assert_array_equal(got[var].values, np.stack([getattr(r, var) for r in ref.records]), var)
+    np.testing.assert_array_equal(got["cost"].values, ref.costs)
+    assert got["kind"].values.tolist() == ref.kinds
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    cfg = _toml(tmp_path_factory.mktemp("ref"))
+    return run_spec(RunSpec.from_toml(cfg), progress=False)
+
+
+def _done_run(tmp_path: Path) -> Path:
+    out = tmp_path / "run"
+    run_spec(_toml(tmp_path), out, progress=False)
+    return out
+
+
+def test_truncated_last_trial_is_moved_aside_and_run_again(tmp_path, reference):
+    out = _done_run(tmp_path)
+    last = out / "trials" / "00006.nc"
+    last.write_bytes(last.read_bytes()[: last.stat().st_size // 2])
+    h = resume_run(out, progress=False)
+    assert any("moved to" in n and "period 6 runs again" in n for n in h.notes), h.notes
+    assert len(list((out / "trials" / "corrupt").iterdir())) == 1
+    _same(out, reference)
+
+
+def test_a_damaged_trial_before_the_last_is_refused_naming_it(tmp_path):
+    out = _done_run(tmp_path)
+    mid = out / "trials" / "00003.nc"
+    data = bytearray(mid.read_bytes())
+    data[-40] ^= 0xFF  # one flipped byte in the signals
+    mid.write_bytes(bytes(data))
+    with pytest.raises(CorruptRunError, match=r"00003.nc: checksum mismatch.*period 3 of 6"):
+        resume_run(out, periods=8, progress=False)
+    res = _cli("resume", str(out), "--periods", "8")
+    assert res.returncode == 2 and "00003.nc" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_derived_files_are_rebuilt(tmp_path):
+    out = _done_run(tmp_path)
+    summary = json.loads((out / "summary.json").read_text())
+    (out / "summary.json").write_text("{garbage")
+    (out / "run.json").write_text("not json")
+    (out / "config.toml").unlink()
+    res = _cli("resume", str(out), "--no-figures")
+    assert res.returncode == 2 and "run.json" in res.stderr  # config.toml's copy lived in run.json
+    run_spec(_toml(tmp_path), out, force=True, progress=False)
+    (out / "config.toml").unlink()
+    (out / "summary.json").unlink()
+    h = resume_run(out, progress=False)
+    assert any("config.toml was missing" in n for n in h.notes)
+    assert any("summary.json was missing" in n for n in h.notes)
+    assert json.loads((out / "summary.json").read_text())["periods"] == summary["periods"]
+    (out / "run.json").write_text("{}")
+    h = resume_run(out, progress=False)
+    assert any("run.json was missing or damaged" in n for n in h.notes)
+    assert json.loads((out / "run.json").read_text())["planned_periods"] == 6
+
+
+@pytest.mark.parametrize(
+    "case",
+    ["binary config", "out is a file", "plot missing dir", "resume not a run", "ragged reference", "bad u0 channels"],
+)
+def test_user_errors_are_one_paragraph_and_no_traceback(tmp_path, case):
+    cfg = _toml(tmp_path)
+    if case == "binary config":
+        cfg.write_bytes(b"\x00\xff\xfegarbage")
+        args, want = ("run", str(cfg)), "not a text file"
+    elif case == "out is a file":
+        target = tmp_path / "file"
+        target.write_text("x")
+        args, want = ("run", str(cfg), "--out", str(target)), "is a file, not a directory"
+    elif case == "plot missing dir":
+        args, want = ("plot", str(tmp_path / "nowhere")), "no such run directory"
+    elif case == "resume not a run":
+        (tmp_path / "empty").mkdir()
+        args, want = ("resume", str(tmp_path / "empty")), "not a philc run directory"
+    elif case == "ragged reference":
+        cfg.write_text(
+            cfg.read_text().replace(
+                'reference = "rest-to-rest"', "reference = { t = [0.0, 4.0], values = [[0.0, 0.0], [1.0]] }"
+            )
+        )
+        args, want = ("run", str(cfg)), "values` row 1"
+    else:
+        cfg.write_text(cfg.read_text().replace("[grid]", "[plant]\nx0 = [0.0, 0.0, 0.0]\n[grid]"))
+        args, want = ("run", str(cfg)), "[plant] x0"
+    res = _cli(*args)
+    assert res.returncode != 0 and want in res.stderr, res.stderr
+    assert "Traceback" not in res.stderr and res.stderr.count("\n") <= 2, res.stderr
+    if case == "binary config":
+        dbg = _cli(*args, "--debug")
+        assert "Traceback" in dbg.stderr
+
+
+def test_plot_of_a_run_with_no_finished_period(tmp_path):
+    out = tmp_path / "empty-run"
+    proc = _cli("run", str(_toml(tmp_path)), "--out", str(out), "--no-figures", delay=5.0, wait=False)
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline and not (out / "run.json").exists():
+            time.sleep(0.05)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert not RunStore(out).trial_files()
+    res = _cli("plot", str(out))
+    assert res.returncode == 0, res.stderr
+    assert "no period has finished yet" in (out / "report.md").read_text()
+    status = _cli("status", str(out))
+    assert "0 of 6 periods" in status.stdout and "stale" in status.stdout
+
+
+def test_a_full_disk_fails_clearly_and_the_run_resumes(tmp_path, reference):
+    out = tmp_path / "small-disk"
+    res = _cli("run", str(_toml(tmp_path)), "--out", str(out), "--no-figures", limit=50_000)
+    assert res.returncode == 2, res.stderr
+    assert "File too large" in res.stderr and str(out) in res.stderr and "Traceback" not in res.stderr
+    kept = len(RunStore(out).trial_files())
+    assert 1 <= kept < 6
+    assert not list(out.rglob("*.tmp")), "temporary files are removed"
+    res = _cli("resume", str(out), "--no-figures")
+    assert res.returncode == 0, res.stderr
+    _same(out, reference)
+
+
+def test_random_kills_lose_nothing(tmp_path):
+    """A run SIGKILLed at 20 random instants (start-up, compile, trial, write), resumed after
+    each: every period committed before a kill survives, and the result equals an
+    uninterrupted run."""
+    cfg = _toml(tmp_path, periods=60)
+    out = tmp_path / "killed"
+    rng = random.Random(20261214)
+    kills, committed = 0, 0
+    while kills < 20:
+        started = (out / "run.json").exists()
+        args = ("resume", str(out)) if started else ("run", str(cfg), "--out", str(out), "--force")
+        log = tmp_path / f"log{kills}.txt"
+        env = {**os.environ, "PHILC_TEST_DELAY": "0.15"}
+        with open(log, "w") as fh:
+            proc = subprocess.Popen(
+                [sys.executable, "-m", "philc.cli", *args, "--no-figures"], stdout=fh, stderr=fh, env=env
+            )
+            time.sleep(rng.uniform(1.0, 5.0))
+            finished = proc.poll() is not None
+            if finished:
+                assert proc.returncode == 0, log.read_text()
+            else:
+                proc.send_signal(signal.SIGKILL)
+            proc.wait()
+        now = len(RunStore(out).trial_files()) if (out / "trials").exists() else 0
+        assert now >= committed, "a committed period was lost"
+        committed = now
+        if finished and now == 60:
+            break
+        kills += 0 if finished else 1
+    res = _cli("resume", str(out), "--no-figures")
+    assert res.returncode == 0, res.stderr
+    ref = run_spec(RunSpec.from_toml(cfg), progress=False)
+    _same(out, ref)
+    assert kills >= 15, kills
