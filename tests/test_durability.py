@@ -190,38 +190,49 @@ def test_a_full_disk_fails_clearly_and_the_run_resumes(tmp_path, reference):
     _same(out, reference)
 
 
+def _holder(out: Path) -> int | None:
+    holder = RunStore(out).lock_holder()
+    return None if holder is None else holder.get("pid")
+
+
 def test_random_kills_lose_nothing(tmp_path):
-    """A run SIGKILLed at 20 random instants (start-up, compile, trial, write), resumed after
-    each: every period committed before a kill survives, and the result equals an
-    uninterrupted run."""
-    cfg = _toml(tmp_path, periods=60)
+    """A run SIGKILLed 20 times at random instants, resumed after each: every period committed
+    before a kill survives, and the result equals an uninterrupted run. Each kill lands up to
+    2 s after the process took the lock: while it compiles, runs a trial, or writes."""
+    cfg = _toml(tmp_path, periods=80)
     out = tmp_path / "killed"
     rng = random.Random(20261214)
-    kills, committed = 0, 0
+    kills, committed, phases = 0, 0, []
+    env = {**os.environ, "PHILC_TEST_DELAY": "0.25"}
     while kills < 20:
         started = (out / "run.json").exists()
         args = ("resume", str(out)) if started else ("run", str(cfg), "--out", str(out), "--force")
         log = tmp_path / f"log{kills}.txt"
-        env = {**os.environ, "PHILC_TEST_DELAY": "0.15"}
         with open(log, "w") as fh:
             proc = subprocess.Popen(
                 [sys.executable, "-m", "philc.cli", *args, "--no-figures"], stdout=fh, stderr=fh, env=env
             )
-            time.sleep(rng.uniform(1.0, 5.0))
+            deadline = time.time() + 120
+            while proc.poll() is None and _holder(out) != proc.pid and time.time() < deadline:
+                time.sleep(0.01)
+            before = len(RunStore(out).trial_files())
+            time.sleep(rng.uniform(0.0, 2.0))
             finished = proc.poll() is not None
             if finished:
                 assert proc.returncode == 0, log.read_text()
             else:
                 proc.send_signal(signal.SIGKILL)
             proc.wait()
-        now = len(RunStore(out).trial_files()) if (out / "trials").exists() else 0
+        now = len(RunStore(out).trial_files())
         assert now >= committed, "a committed period was lost"
+        phases.append(now - before)
         committed = now
-        if finished and now == 60:
+        if finished:
             break
-        kills += 0 if finished else 1
+        kills += 1
     res = _cli("resume", str(out), "--no-figures")
     assert res.returncode == 0, res.stderr
     ref = run_spec(RunSpec.from_toml(cfg), progress=False)
     _same(out, ref)
-    assert kills >= 15, kills
+    assert kills == 20 and committed < 80, (kills, committed)
+    assert phases.count(0) >= 1 and max(phases) >= 1  # some kills before the first new period, some after

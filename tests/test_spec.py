@@ -222,3 +222,22 @@ def test_repeats_compare_updates_not_repeated_trials():
     want = [np.mean([r.cost for r in h.nominal if r.iteration == k]) for k in range(4)]
     np.testing.assert_allclose(h.nominal_costs, want, rtol=0, atol=0)
     assert h.monotone == bool(np.all(np.diff(want) <= 0))
+
+
+def test_shape_errors_are_caught_before_the_first_trial():
+    g = philc.TimeGrid(1.0, 0.01)
+    runs = []
+
+    def run(u):
+        runs.append(u)
+        return np.zeros((g.n_nodes, 2))
+
+    plant = philc.CallbackPlant(g, 2, run, lambda b, w: (0.0, True))
+    short = philc.Cost(philc.Tracking(np.zeros((50, 2))))
+    with pytest.raises(philc.errors.InvalidArgumentError, match="before the first trial.*shape \\(50, 2\\)"):
+        philc.run_repetitive(plant, philc.VariationalSymmetryLaw(short, g, 1.0), short, 2, 0.05)
+    cost = philc.Cost(philc.Tracking(g.zeros(2)))
+    law = philc.VariationalSymmetryLaw(cost, g, 1.0)
+    with pytest.raises(philc.errors.InvalidArgumentError, match="`u0`.*shape \\(101, 3\\)"):
+        philc.run_repetitive(plant, law, cost, 2, 0.05, state=law.init(g.zeros(3)))
+    assert runs == []  # no experiment was spent on either
