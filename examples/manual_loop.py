@@ -20,7 +20,9 @@ out = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/by-hand")
 store = RunStore(out)
 with store:  # one writer at a time
     if not store.exists():
-        spec = RunSpec.from_dict({"name": "by-hand", "grid": {"dt": 0.01}, "cost": {"tracking": {}}})
+        spec = RunSpec.from_dict(
+            {"name": "by-hand", "grid": {"dt": 0.01}, "cost": {"tracking": {}}}
+        )
         store.create(spec, spec.periods, philc.__version__)
     spec = store.read_spec()
     setup = build(spec)

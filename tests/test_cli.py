@@ -13,11 +13,11 @@ import pytest
 import xarray as xr
 
 from philc.cli import main
-from philc.spec import ConfigError, RunSpec
 from philc.experiments.runner import paper_config_path, run_config
+from philc.spec import ConfigError, RunSpec
+from philc.store import RunStore, open_run
 
 load = RunSpec.from_toml
-from philc.store import RunStore, open_run
 
 COARSE = """
 name = "{name}"
@@ -188,14 +188,21 @@ def test_shipped_configs_are_the_documented_defaults():
     assert t.law["gain"] == 120.0 and t.law["eps"] == 1.0 and t.scheduler["b"] == 0.05
     o = load(paper_config_path("optimal"))
     assert (
-        o.term("via_points")["weight"] == 100.0
-        and o.law["eps"] == 0.1
-        and o.scheduler["b"] == 0.02
+        o.term("via_points")["weight"] == 100.0 and o.law["eps"] == 0.1 and o.scheduler["b"] == 0.02
     )
     assert load(paper_config_path("rest-to-rest")).term("tracking")["reference"] == "rest-to-rest"
 
 
 def test_help_on_every_command():
-    for cmd in ([], ["reproduce"], ["run"], ["resume"], ["plot"], ["status"], ["compare"], ["theorem3"]):
+    for cmd in (
+        [],
+        ["reproduce"],
+        ["run"],
+        ["resume"],
+        ["plot"],
+        ["status"],
+        ["compare"],
+        ["theorem3"],
+    ):
         res = _cli(*cmd, "--help")
         assert res.returncode == 0 and "usage: philc" in res.stdout

@@ -4,12 +4,11 @@ import numpy as np
 import pytest
 
 import philc
-from philc.spec import RunSpec
 from philc.errors import InvalidArgumentError
 from philc.experiments import tracking_problem
 from philc.experiments.compare import apply_mismatch, compare, default_laws, parse_mismatch
 from philc.laws import PTypeLaw
-
+from philc.spec import RunSpec
 
 COARSE = """name = "tracking"
 [grid]
@@ -65,9 +64,7 @@ def test_paper_law_beats_ptype_by_100x_on_tracking():
     """200 periods each on the paper's tracking problem (repetitive scheme, b = 0.05)."""
     p = tracking_problem()
     paper = p.run(200).final_cost
-    h = philc.run_repetitive(
-        p.plant(), PTypeLaw(p.cost, p.grid, 2.0), p.cost, 200, p.b
-    )
+    h = philc.run_repetitive(p.plant(), PTypeLaw(p.cost, p.grid, 2.0), p.cost, 200, p.b)
     best_ptype = float(np.min(h.nominal_costs))
     assert paper * 100 <= best_ptype, (paper, best_ptype)  # measured 3.06e-5 against 0.030
 

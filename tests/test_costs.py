@@ -93,14 +93,28 @@ def test_tail_cost_gradients_match_central_differences(rng):
     assert support == G.n_nodes and ext.n_nodes == G.n_nodes + 100
     u, y, du, dy = (rng.normal(size=(ext.n_nodes, 2)) for _ in range(4))
     h = 1e-3
-    fd = (cost.value(ext, u + h * du, y + h * dy).total - cost.value(ext, u - h * du, y - h * dy).total) / (2 * h)
+    fd = (
+        cost.value(ext, u + h * du, y + h * dy).total
+        - cost.value(ext, u - h * du, y - h * dy).total
+    ) / (2 * h)
     an = philc.inner(ext, cost.grad_u(ext, u, y), du) + philc.inner(ext, cost.grad_y(ext, u, y), dy)
     assert fd == pytest.approx(an, rel=1e-9)
     # on [0, L] the restricted terms equal the period's own cost
     period = base.value(G, u[: G.n_nodes], y[: G.n_nodes])
-    assert cost.value(ext, u, y).total - cost.value(ext, u, y)["tail"] == pytest.approx(period.total, rel=1e-12)
+    assert cost.value(ext, u, y).total - cost.value(ext, u, y)["tail"] == pytest.approx(
+        period.total, rel=1e-12
+    )
 
 
 def test_submodules_named_in_the_readme_resolve():
-    for name in ("tail", "store", "spec", "laws", "plotting", "optimum", "linearize", "experiments"):
+    for name in (
+        "tail",
+        "store",
+        "spec",
+        "laws",
+        "plotting",
+        "optimum",
+        "linearize",
+        "experiments",
+    ):
         assert getattr(philc, name).__name__ == f"philc.{name}"

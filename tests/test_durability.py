@@ -63,7 +63,9 @@ def _same(a_dir: Path, ref) -> None:
     got = open_run(a_dir)
     assert got.sizes["trial"] == len(ref)
     for var in ("u", "y", "x_after"):
-        np.testing.assert_array_equal(got[var].values, np.stack([getattr(r, var) for r in ref.records]), var)
+        np.testing.assert_array_equal(
+            got[var].values, np.stack([getattr(r, var) for r in ref.records]), var
+        )
     np.testing.assert_array_equal(got["cost"].values, ref.costs)
     assert got["kind"].values.tolist() == ref.kinds
 
@@ -125,7 +127,14 @@ def test_derived_files_are_rebuilt(tmp_path):
 
 @pytest.mark.parametrize(
     "case",
-    ["binary config", "out is a file", "plot missing dir", "resume not a run", "ragged reference", "bad u0 channels"],
+    [
+        "binary config",
+        "out is a file",
+        "plot missing dir",
+        "resume not a run",
+        "ragged reference",
+        "bad u0 channels",
+    ],
 )
 def test_user_errors_are_one_paragraph_and_no_traceback(tmp_path, case):
     cfg = _toml(tmp_path)
@@ -144,7 +153,8 @@ def test_user_errors_are_one_paragraph_and_no_traceback(tmp_path, case):
     elif case == "ragged reference":
         cfg.write_text(
             cfg.read_text().replace(
-                'reference = "rest-to-rest"', "reference = { t = [0.0, 4.0], values = [[0.0, 0.0], [1.0]] }"
+                'reference = "rest-to-rest"',
+                "reference = { t = [0.0, 4.0], values = [[0.0, 0.0], [1.0]] }",
             )
         )
         args, want = ("run", str(cfg)), "values` row 1"
@@ -161,7 +171,9 @@ def test_user_errors_are_one_paragraph_and_no_traceback(tmp_path, case):
 
 def test_plot_of_a_run_with_no_finished_period(tmp_path):
     out = tmp_path / "empty-run"
-    proc = _cli("run", str(_toml(tmp_path)), "--out", str(out), "--no-figures", delay=5.0, wait=False)
+    proc = _cli(
+        "run", str(_toml(tmp_path)), "--out", str(out), "--no-figures", delay=5.0, wait=False
+    )
     try:
         deadline = time.time() + 60
         while time.time() < deadline and not (out / "run.json").exists():
@@ -181,7 +193,9 @@ def test_a_full_disk_fails_clearly_and_the_run_resumes(tmp_path, reference):
     out = tmp_path / "small-disk"
     res = _cli("run", str(_toml(tmp_path)), "--out", str(out), "--no-figures", limit=50_000)
     assert res.returncode == 2, res.stderr
-    assert "File too large" in res.stderr and str(out) in res.stderr and "Traceback" not in res.stderr
+    assert (
+        "File too large" in res.stderr and str(out) in res.stderr and "Traceback" not in res.stderr
+    )
     kept = len(RunStore(out).trial_files())
     assert 1 <= kept < 6
     assert not list(out.rglob("*.tmp")), "temporary files are removed"
@@ -210,7 +224,10 @@ def test_random_kills_lose_nothing(tmp_path):
         log = tmp_path / f"log{kills}.txt"
         with open(log, "w") as fh:
             proc = subprocess.Popen(
-                [sys.executable, "-m", "philc.cli", *args, "--no-figures"], stdout=fh, stderr=fh, env=env
+                [sys.executable, "-m", "philc.cli", *args, "--no-figures"],
+                stdout=fh,
+                stderr=fh,
+                env=env,
             )
             deadline = time.time() + 120
             while proc.poll() is None and _holder(out) != proc.pid and time.time() < deadline:
@@ -235,4 +252,6 @@ def test_random_kills_lose_nothing(tmp_path):
     ref = run_spec(RunSpec.from_toml(cfg), progress=False)
     _same(out, ref)
     assert kills == 20 and committed < 80, (kills, committed)
-    assert phases.count(0) >= 1 and max(phases) >= 1  # some kills before the first new period, some after
+    assert (
+        phases.count(0) >= 1 and max(phases) >= 1
+    )  # some kills before the first new period, some after

@@ -128,13 +128,17 @@ def test_resume_can_extend_a_run(tmp_path):
     run_spec(cfg, out, periods=3, progress=False)
     h = resume_run(out, periods=6, progress=False)
     ref = run_spec(RunSpec.from_toml(cfg).with_({"scheduler.periods": 6}), progress=False)
-    np.testing.assert_array_equal(np.stack([r.u for r in h.records]), np.stack([r.u for r in ref.records]))
+    np.testing.assert_array_equal(
+        np.stack([r.u for r in h.records]), np.stack([r.u for r in ref.records])
+    )
 
 
 def test_a_second_writer_is_refused_while_the_first_runs(tmp_path):
     cfg = _toml(tmp_path, "ptype")
     out = tmp_path / "busy"
-    proc = _cli("run", str(cfg), "--out", str(out), "--no-figures", "--periods", "60", delay=0.5, wait=False)
+    proc = _cli(
+        "run", str(cfg), "--out", str(out), "--no-figures", "--periods", "60", delay=0.5, wait=False
+    )
     try:
         deadline = time.time() + 60
         while time.time() < deadline and not (out / "run.lock").exists():

@@ -118,3 +118,15 @@ def test_on_record_sees_every_period_in_order():
     h = p.run(4, on_record=seen.append)
     assert [r.index for r in seen] == [1, 2, 3, 4] and seen == h.records
     assert h.final_input is not None and h.final_input.shape == (p.grid.n_nodes, 2)
+
+
+def test_an_error_that_is_not_a_simulation_error_keeps_the_periods():
+    """A gain schedule returning NaN at update 1 (the second update): the exception carries the
+    completed periods and says where the run stopped."""
+    p = tracking_problem(dt=1e-2)
+    law = philc.VariationalSymmetryLaw(p.cost, p.grid, lambda i: float("nan") if i == 1 else 120.0)
+    with pytest.raises(InvalidArgumentError, match=r"`gain\(1\)`") as info:
+        philc.run_repetitive(p.plant(), law, p.cost, 10, p.b)
+    err = info.value
+    assert len(err.history) == 3 and err.history.final_state.iteration == 1
+    assert any("stopped in period 4" in n for n in err.__notes__)

@@ -89,12 +89,16 @@ def test_docs_config_md_is_generated_from_the_registries():
             assert f"`{key}`" in shipped
 
 
-@pytest.mark.parametrize("name", ["tracking", "optimal", "rest-to-rest", "tracking-mujoco", "optimal-mujoco"])
+@pytest.mark.parametrize(
+    "name", ["tracking", "optimal", "rest-to-rest", "tracking-mujoco", "optimal-mujoco"]
+)
 def test_shipped_configs_round_trip_through_their_resolved_form(name):
     spec = RunSpec.from_toml(paper_config_path(name))
     again = RunSpec.from_dict(spec.to_dict())
     assert again.fingerprint() == spec.fingerprint() and not spec.diff(again)
-    assert RunSpec.from_dict(__import__("tomllib").loads(spec.to_toml())).to_dict() == spec.to_dict()
+    assert (
+        RunSpec.from_dict(__import__("tomllib").loads(spec.to_toml())).to_dict() == spec.to_dict()
+    )
 
 
 def test_every_law_kind_builds_from_toml_and_validates_its_keys(tmp_path):
@@ -115,7 +119,9 @@ def test_every_law_kind_builds_from_toml_and_validates_its_keys(tmp_path):
         RunSpec.from_dict({**base, "law": {"gain": [1.0, 2.0, 3.0]}})
     with pytest.raises(ConfigError, match=r"\[law\] bounds: must have lower <= upper"):
         RunSpec.from_dict({**base, "law": {"bounds": [1.0, -1.0]}})
-    with pytest.raises(ConfigError, match=r"\[law.model\] model: a model-based law needs a JAX model"):
+    with pytest.raises(
+        ConfigError, match=r"\[law.model\] model: a model-based law needs a JAX model"
+    ):
         RunSpec.from_dict({**base, "plant": {"model": "mujoco"}, "law": {"kind": "model-gradient"}})
 
 
@@ -140,7 +146,12 @@ def test_with_changes_keys_and_revalidates():
     spec = RunSpec.from_toml(paper_config_path("tracking"))
     other = spec.with_({"law.kind": "lbfgs", "law.gain": 60.0, "scheduler.b": 0.02})
     assert other.law.kind == "lbfgs" and other.law["gain"] == 60.0 and other.law["memory"] == 10
-    assert {k for k, _, _ in spec.diff(other)} >= {"law.kind", "law.gain", "scheduler.b", "law.memory"}
+    assert {k for k, _, _ in spec.diff(other)} >= {
+        "law.kind",
+        "law.gain",
+        "scheduler.b",
+        "law.memory",
+    }
     assert other.fingerprint() != spec.fingerprint()
     assert spec.with_({"scheduler.periods": 3}).fingerprint() == spec.fingerprint()
     with pytest.raises(ConfigError, match="must be positive"):
@@ -178,14 +189,42 @@ def test_a_user_law_runs_through_philc_run_after_one_registration(tmp_path):
 def test_bad_configuration_values_are_refused_before_anything_runs(tmp_path):
     base = {"grid": {"dt": 0.01}}
     cases = [
-        ({"cost": {"tracking": {"reference": {"t": [0.0, 2.0, 1.0, 4.0], "values": [[0, 0]] * 4}}}}, "strictly increasing"),
-        ({"cost": {"tracking": {"reference": {"t": [0.0, 3.0], "values": [[0, 0]] * 2}}}}, r"cover \[0, L\]"),
-        ({"cost": {"tracking": {"reference": {"t": [0.0, 4.0], "values": [[0, 0], [0]]}}}}, "row 1"),
-        ({"cost": {"tracking": {}}, "plant": {"x0": [0.0, 0.0]}}, r"\[plant\] x0: must have 4 entries"),
-        ({"cost": {"via_points": {"times": [0.0, 5.0], "values": [[0, 0], [1, 1]]}}}, r"must lie in \[0, L\]"),
-        ({"cost": {"via_points": {"times": [0.0], "values": [[0, 0], [1, 1]]}}}, "one row per time"),
-        ({"cost": {"tracking": {}}, "noise": {"std": -1.0}}, r"\[noise\] std: must be non-negative"),
-        ({"cost": {"tracking": {}}, "plugins": ["no_such_module_here"]}, "importing 'no_such_module_here' failed"),
+        (
+            {
+                "cost": {
+                    "tracking": {"reference": {"t": [0.0, 2.0, 1.0, 4.0], "values": [[0, 0]] * 4}}
+                }
+            },
+            "strictly increasing",
+        ),
+        (
+            {"cost": {"tracking": {"reference": {"t": [0.0, 3.0], "values": [[0, 0]] * 2}}}},
+            r"cover \[0, L\]",
+        ),
+        (
+            {"cost": {"tracking": {"reference": {"t": [0.0, 4.0], "values": [[0, 0], [0]]}}}},
+            "row 1",
+        ),
+        (
+            {"cost": {"tracking": {}}, "plant": {"x0": [0.0, 0.0]}},
+            r"\[plant\] x0: must have 4 entries",
+        ),
+        (
+            {"cost": {"via_points": {"times": [0.0, 5.0], "values": [[0, 0], [1, 1]]}}},
+            r"must lie in \[0, L\]",
+        ),
+        (
+            {"cost": {"via_points": {"times": [0.0], "values": [[0, 0], [1, 1]]}}},
+            "one row per time",
+        ),
+        (
+            {"cost": {"tracking": {}}, "noise": {"std": -1.0}},
+            r"\[noise\] std: must be non-negative",
+        ),
+        (
+            {"cost": {"tracking": {}}, "plugins": ["no_such_module_here"]},
+            "importing 'no_such_module_here' failed",
+        ),
         ({"cost": {}}, "needs at least one"),
     ]
     for extra, match in cases:
@@ -199,7 +238,12 @@ def test_bad_configuration_values_are_refused_before_anything_runs(tmp_path):
 
 def test_noise_from_toml_is_reproducible():
     spec = RunSpec.from_dict(
-        {"grid": {"dt": 0.01}, "cost": {"tracking": {}}, "noise": {"std": 1e-3, "seed": 3}, "scheduler": {"periods": 4}}
+        {
+            "grid": {"dt": 0.01},
+            "cost": {"tracking": {}},
+            "noise": {"std": 1e-3, "seed": 3},
+            "scheduler": {"periods": 4},
+        }
     )
     a, b = run_spec(spec, progress=False), run_spec(spec, progress=False)
     np.testing.assert_array_equal(a.records[-1].y, b.records[-1].y)
@@ -234,7 +278,9 @@ def test_shape_errors_are_caught_before_the_first_trial():
 
     plant = philc.CallbackPlant(g, 2, run, lambda b, w: (0.0, True))
     short = philc.Cost(philc.Tracking(np.zeros((50, 2))))
-    with pytest.raises(philc.errors.InvalidArgumentError, match="before the first trial.*shape \\(50, 2\\)"):
+    with pytest.raises(
+        philc.errors.InvalidArgumentError, match="before the first trial.*shape \\(50, 2\\)"
+    ):
         philc.run_repetitive(plant, philc.VariationalSymmetryLaw(short, g, 1.0), short, 2, 0.05)
     cost = philc.Cost(philc.Tracking(g.zeros(2)))
     law = philc.VariationalSymmetryLaw(cost, g, 1.0)

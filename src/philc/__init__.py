@@ -66,7 +66,7 @@ _EXPORTS = {
     "register_law": "spec",
 }
 
-__version__ = "0.1.0"
+__version__ = "0.2.0.dev0"
 
 _LAZY = (
     "spec",

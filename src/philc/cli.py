@@ -77,7 +77,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     res.add_argument("run_dir", type=Path)
     res.add_argument(
-        "--periods", type=_periods, help="run to this many periods in all (default: the planned number)"
+        "--periods",
+        type=_periods,
+        help="run to this many periods in all (default: the planned number)",
     )
 
     st = sub.add_parser(
@@ -99,9 +101,14 @@ def _parser() -> argparse.ArgumentParser:
     cp.add_argument(
         "problem", nargs="?", default="tracking", choices=("tracking", "optimal", "rest-to-rest")
     )
-    cp.add_argument("--config", type=Path, help="compare on this configuration instead of a shipped problem")
     cp.add_argument(
-        "--settle", type=float, default=0.05, help="threshold of the 'Δt ≤ ... from period' column [s]"
+        "--config", type=Path, help="compare on this configuration instead of a shipped problem"
+    )
+    cp.add_argument(
+        "--settle",
+        type=float,
+        default=0.05,
+        help="threshold of the 'Δt ≤ ... from period' column [s]",
     )
     cp.add_argument(
         "--periods", type=_periods, default=200, help="periods (trials) per law (default 200)"
@@ -123,7 +130,9 @@ def _parser() -> argparse.ArgumentParser:
         "the paper's law and with L-BFGS + observation tail; writes theorem3.md/.json/.png/.pdf.",
     )
     th.add_argument("--periods", type=_periods, default=200)
-    th.add_argument("--config", type=Path, help="study this configuration instead of rest-to-rest tracking")
+    th.add_argument(
+        "--config", type=Path, help="study this configuration instead of rest-to-rest tracking"
+    )
     th.add_argument("--out", type=Path, default=Path("results") / "theorem3")
 
     pl = sub.add_parser(
@@ -151,7 +160,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _dispatch(args)
     except KeyboardInterrupt:
-        print("philc: interrupted; every completed period is on disk (`philc resume` continues).", file=sys.stderr)
+        print(
+            "philc: interrupted; every completed period is on disk (`philc resume` continues).",
+            file=sys.stderr,
+        )
         return 130
     except Exception as exc:  # noqa: BLE001 - one paragraph for the user, the traceback on --debug
         if getattr(args, "debug", False):
@@ -161,12 +173,13 @@ def main(argv: list[str] | None = None) -> int:
 
 def _report(exc: BaseException) -> int:
     from .errors import PhilcError, SimulationError
-    
+
     if isinstance(exc, SimulationError):
         print(f"philc: the run stopped: {exc}\nEvery completed period is on disk.", file=sys.stderr)
         return 1
+    notes = "".join(f" {n}" for n in getattr(exc, "__notes__", []))
     if isinstance(exc, PhilcError):
-        print(f"philc: error: {exc}", file=sys.stderr)
+        print(f"philc: error: {exc}{notes}", file=sys.stderr)
         return 2
     if isinstance(exc, OSError):
         where = f" `{exc.filename}`" if exc.filename else ""
@@ -192,7 +205,12 @@ def _dispatch(args: argparse.Namespace) -> int:
     figures = not getattr(args, "no_figures", False)
     if args.command == "reproduce":
         done = runner.reproduce(
-            args.problem, args.out, periods=args.periods, force=args.force, gifs=gifs, figures=figures
+            args.problem,
+            args.out,
+            periods=args.periods,
+            force=args.force,
+            gifs=gifs,
+            figures=figures,
         )
         for name, path in done.items():
             print(f"{name}: {path}/report.md")
@@ -209,8 +227,12 @@ def _dispatch(args: argparse.Namespace) -> int:
 
         problem = args.config if args.config is not None else args.problem
         stem = args.problem if args.config is None else args.config.stem
-        out = args.out or Path("results") / (f"compare-{stem}" + ("-mismatch" if args.mismatch else ""))
-        result = compare(problem, periods=args.periods, mismatch=args.mismatch, out=out, settle=args.settle)
+        out = args.out or Path("results") / (
+            f"compare-{stem}" + ("-mismatch" if args.mismatch else "")
+        )
+        result = compare(
+            problem, periods=args.periods, mismatch=args.mismatch, out=out, settle=args.settle
+        )
         print(result.table())
         print(f"\n{out}/compare.json")
     elif args.command == "theorem3":

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .spec import RunSpec, build
 from .schedulers.history import History
+from .spec import RunSpec, build
 from .store import RunStore
 
 __all__ = ["write_report", "run_metrics"]
@@ -34,7 +34,9 @@ def run_metrics(history: History, spec: RunSpec, setup=None) -> dict:  # noqa: A
         "delta_t_median_last20": float(np.median(dt[-20:])),
         "reached_all": bool(all(r.reached for r in history.records)),
         "waits_not_reached": int(sum(not r.reached for r in history.records)),
-        "saturated": int(sum(0 if r.saturated is None else int(np.sum(r.saturated)) for r in history.records)),
+        "saturated": int(
+            sum(0 if r.saturated is None else int(np.sum(r.saturated)) for r in history.records)
+        ),
     }
     nominal = history.nominal
     rises = [
@@ -165,7 +167,13 @@ def write_report(run_dir: str | Path) -> Path:
 def _is_paper_problem(spec: RunSpec) -> bool:
     """Whether the run is one of the paper's problems (only those are compared with the paper)."""
     paper_plant = spec.plant.kind == "two-link-arm" or spec.plant.get("file") == "paper-arm"
-    return paper_plant and spec.name in ("tracking", "optimal", "rest-to-rest", "tracking-mujoco", "optimal-mujoco")
+    return paper_plant and spec.name in (
+        "tracking",
+        "optimal",
+        "rest-to-rest",
+        "tracking-mujoco",
+        "optimal-mujoco",
+    )
 
 
 def _rises(m: dict) -> str:
@@ -218,4 +226,3 @@ def _differences(spec: RunSpec, m: dict, b: float) -> list[str]:
             f"ε = {spec.law.get('eps', float('nan')):g} (docs/paper.md: the ε = 1 probe is strongly nonlinear for this problem)."
         )
     return out
-

@@ -38,11 +38,28 @@ from .laws.state import LawState
 from .schedulers.history import History, TrialRecord
 from .signals import TimeGrid
 
-__all__ = ["RunStore", "RunExistsError", "RunLockedError", "CorruptRunError", "StoreWriteError", "open_run"]
+__all__ = [
+    "RunStore",
+    "RunExistsError",
+    "RunLockedError",
+    "CorruptRunError",
+    "StoreWriteError",
+    "open_run",
+]
 
 _ENGINE = "scipy"
 _KEEP_STATES = 2
-_SCALARS = ("index", "kind", "t0", "cost", "delta_t", "reached", "requested", "iteration", "updated")
+_SCALARS = (
+    "index",
+    "kind",
+    "t0",
+    "cost",
+    "delta_t",
+    "reached",
+    "requested",
+    "iteration",
+    "updated",
+)
 
 
 class RunExistsError(InvalidArgumentError, FileExistsError):
@@ -249,7 +266,9 @@ def _dataset_record(ds: xr.Dataset, path: Path) -> TrialRecord:
     except (KeyError, ValueError, TypeError) as exc:
         if isinstance(exc, CorruptRunError):
             raise
-        raise CorruptRunError(f"{path}: not a philc trial file ({type(exc).__name__}: {exc})") from None
+        raise CorruptRunError(
+            f"{path}: not a philc trial file ({type(exc).__name__}: {exc})"
+        ) from None
 
 
 def _read_dataset(path: Path) -> xr.Dataset:
@@ -323,7 +342,9 @@ class RunStore:
             If a live process holds it.
         """
         if self.path.exists() and not self.path.is_dir():
-            raise InvalidArgumentError(f"`{self.path}` is a file, not a directory; choose another --out")
+            raise InvalidArgumentError(
+                f"`{self.path}` is a file, not a directory; choose another --out"
+            )
         self.path.mkdir(parents=True, exist_ok=True)
         lock = self.path / "run.lock"
         note = None
@@ -378,7 +399,9 @@ class RunStore:
     def create(self, spec: Any, planned_periods: int, version: str, force: bool = False) -> None:
         """Start a new run: write config.toml and run.json, with no trials yet."""
         if self.path.exists() and not self.path.is_dir():
-            raise InvalidArgumentError(f"`{self.path}` is a file, not a directory; choose another --out")
+            raise InvalidArgumentError(
+                f"`{self.path}` is a file, not a directory; choose another --out"
+            )
         if self.exists():
             if not force:
                 raise RunExistsError(
@@ -436,7 +459,9 @@ class RunStore:
             return meta
         if not repair or not (self.path / "config.toml").exists():
             if problem == "missing" and not self.trials_dir.exists():
-                raise InvalidArgumentError(f"`{self.path}` is not a philc run directory (no run.json)")
+                raise InvalidArgumentError(
+                    f"`{self.path}` is not a philc run directory (no run.json)"
+                )
             raise CorruptRunError(f"{path}: {problem} (the file is damaged)")
         from . import __version__
 
@@ -478,7 +503,9 @@ class RunStore:
                 raise InvalidArgumentError(
                     f"`{self.path}` has no config.toml and no readable copy of it in run.json"
                 ) from None
-            atomic_write_bytes(cfg, RunSpec.from_dict(stored, f"{self.path}/run.json").to_toml().encode())
+            atomic_write_bytes(
+                cfg, RunSpec.from_dict(stored, f"{self.path}/run.json").to_toml().encode()
+            )
             self.notes.append("config.toml was missing; restored it from run.json")
         return RunSpec.from_toml(cfg)
 
@@ -490,7 +517,9 @@ class RunStore:
             _atomic_write_dataset(
                 self.states_dir / f"{record.index:05d}.nc", _state_dataset(record.law_state)
             )
-        _atomic_write_dataset(self.trials_dir / f"{record.index:05d}.nc", _record_dataset(record, grid))
+        _atomic_write_dataset(
+            self.trials_dir / f"{record.index:05d}.nc", _record_dataset(record, grid)
+        )
         for old in self.state_files()[:-_KEEP_STATES]:
             old.unlink(missing_ok=True)
 
@@ -544,14 +573,18 @@ class RunStore:
                     aside.mkdir(exist_ok=True)
                     target = aside / f"{path.name}.{datetime.now(UTC).strftime('%Y%m%dT%H%M%S')}"
                     os.replace(path, target)
-                    notes.append(f"the last trial file was damaged ({exc}); moved to {target}, period {i} runs again")
+                    notes.append(
+                        f"the last trial file was damaged ({exc}); moved to {target}, period {i} runs again"
+                    )
                     break
                 raise CorruptRunError(
                     f"{exc}. It is period {i} of {len(files)}: the periods after it depend on it, "
                     f"so the run cannot continue; restore the file or start a new run"
                 ) from None
             if rec.index != i:
-                raise CorruptRunError(f"`{self.path}`: trial files are not contiguous at period {i}")
+                raise CorruptRunError(
+                    f"`{self.path}`: trial files are not contiguous at period {i}"
+                )
             hist.append(rec)
             digests.append(digest)
         if hist.records:

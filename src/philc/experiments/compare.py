@@ -111,9 +111,13 @@ def parse_mismatch(spec: str | None) -> dict[str, float]:
         try:
             factor = float(val)
         except ValueError:
-            raise InvalidArgumentError(f"`--mismatch` factor of {key} must be a number; got {val!r}") from None
+            raise InvalidArgumentError(
+                f"`--mismatch` factor of {key} must be a number; got {val!r}"
+            ) from None
         if not math.isfinite(factor) or factor <= 0:
-            raise InvalidArgumentError(f"`--mismatch` factor of {key} must be positive; got {factor}")
+            raise InvalidArgumentError(
+                f"`--mismatch` factor of {key} must be positive; got {factor}"
+            )
         out[key] = factor
     return out
 
@@ -127,9 +131,17 @@ def apply_mismatch(spec: RunSpec, factors: dict[str, float]) -> RunSpec:
         value = plant.get(key, fb.get(key))
         numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
         if section is None or not (numeric or isinstance(value, list)):
-            keys = [k for k, v in {**plant, **fb}.items() if isinstance(v, (int, float, list)) and k != "x0"]
-            raise InvalidArgumentError(f"`--mismatch`: {key!r} is not a numeric key of [plant] or [feedback]; expected one of {keys}")
-        changes[f"{section}.{key}"] = [x * f for x in value] if isinstance(value, list) else value * f
+            keys = [
+                k
+                for k, v in {**plant, **fb}.items()
+                if isinstance(v, (int, float, list)) and k != "x0"
+            ]
+            raise InvalidArgumentError(
+                f"`--mismatch`: {key!r} is not a numeric key of [plant] or [feedback]; expected one of {keys}"
+            )
+        changes[f"{section}.{key}"] = (
+            [x * f for x in value] if isinstance(value, list) else value * f
+        )
     return spec.with_(changes) if changes else spec
 
 
@@ -177,7 +189,12 @@ def _first_period(nominal_index: np.ndarray, nominal_cost: np.ndarray, level: fl
 
 
 def summarise(
-    entry: LawEntry, trials_per_update: int, hist: History, optimum: float, error: str | None, settle: float
+    entry: LawEntry,
+    trials_per_update: int,
+    hist: History,
+    optimum: float,
+    error: str | None,
+    settle: float,
 ) -> dict:
     """One row of the comparison (also the content of compare.json)."""
     base = np.array([r.cost - r.parts.get("tail", 0.0) for r in hist.records])
@@ -198,7 +215,9 @@ def summarise(
         "kinds": hist.kinds,
         "delta_t": hist.delta_t.tolist(),
     }
-    row["cost_at"] = {str(p): _cost_at(idx, nc, p) for p in (10, 50, 100, 200, len(hist))} if nc.size else {}
+    row["cost_at"] = (
+        {str(p): _cost_at(idx, nc, p) for p in (10, 50, 100, 200, len(hist))} if nc.size else {}
+    )
     row["best"] = float(nc.min()) if nc.size else float("nan")
     row["ratio_to_optimum"] = row["best"] / optimum if optimum > 0 else float("inf")
     row["periods_to_10x"] = _first_period(idx, nc, 10 * optimum) if nc.size else None
@@ -210,7 +229,9 @@ def summarise(
     return row
 
 
-def run_entry(base: RunSpec, entry: LawEntry, periods: int, nominal: dict | None) -> tuple[int, History, str | None]:
+def run_entry(
+    base: RunSpec, entry: LawEntry, periods: int, nominal: dict | None
+) -> tuple[int, History, str | None]:
     """Run one law of a comparison in memory: (trials per update, history, error or None)."""
     law = dict(entry.law)
     if entry.model_based and nominal is not None:

@@ -81,7 +81,9 @@ class Problem:
         out = dict(changes or {})
         for key, value in short.items():
             if key not in _SHORT:
-                raise InvalidArgumentError(f"`{key}` is not a short name; expected one of {sorted(_SHORT)}")
+                raise InvalidArgumentError(
+                    f"`{key}` is not a short name; expected one of {sorted(_SHORT)}"
+                )
             out[_SHORT[key]] = value
         return Problem(self.spec.with_(out))
 
@@ -146,7 +148,10 @@ def tracking_problem(
 
     ``variant`` is the reference: "continuous" (the file's), "literal" or "rest-to-rest".
     """
-    changes = {**_overrides(L=L, dt=dt, gain=gain, eps=eps, b=b, periods=periods), **_arm_changes(arm)}
+    changes = {
+        **_overrides(L=L, dt=dt, gain=gain, eps=eps, b=b, periods=periods),
+        **_arm_changes(arm),
+    }
     if variant is not None:
         changes["cost.tracking.reference"] = variant
         changes["name"] = f"tracking-{variant}"
@@ -174,7 +179,10 @@ def optimal_problem(
     ``via_point`` replaces the desired output at L/2; ``L`` moves the via points to 0, L/2, L.
     """
     spec = paper_spec("optimal")
-    changes = {**_overrides(L=L, dt=dt, gain=gain, eps=eps, b=b, periods=periods), **_arm_changes(arm)}
+    changes = {
+        **_overrides(L=L, dt=dt, gain=gain, eps=eps, b=b, periods=periods),
+        **_arm_changes(arm),
+    }
     vp = spec.term("via_points")
     if L is not None:
         changes["cost.via_points.times"] = [0.0, L / 2, L]

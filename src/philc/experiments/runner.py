@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..errors import InvalidArgumentError, PhilcError, SimulationError
+from ..errors import InvalidArgumentError, PhilcError
 from ..laws.base import Law
 from ..laws.state import LawState
 from ..plants.base import Trial
@@ -132,7 +132,9 @@ def _execute(
         if store is not None:
             status = "failed" if isinstance(exc, Exception) else "interrupted"
             try:
-                store.set_status(status, error=str(exc) or type(exc).__name__, completed_periods=len(history))
+                store.set_status(
+                    status, error=str(exc) or type(exc).__name__, completed_periods=len(history)
+                )
             except (OSError, PhilcError):  # e.g. the disk is still full: the trials are what counts
                 pass
         raise
@@ -205,7 +207,11 @@ def _check_unchanged(store: RunStore, meta: dict, spec: RunSpec) -> None:
         ]
     except (PhilcError, KeyError):
         pass
-    what = "; ".join(changes) if changes else "the configuration differs from the one stored in run.json"
+    what = (
+        "; ".join(changes)
+        if changes
+        else "the configuration differs from the one stored in run.json"
+    )
     raise ConfigError(
         f"`{store.path}/config.toml` was changed after the run started ({what}). Resuming would "
         f"mix two configurations in one run: restore those keys, or start a new run with "
@@ -239,7 +245,9 @@ def _replay(law: Law, setup: Setup, history: History, digests: list[str]) -> Law
     return state
 
 
-def resume_run(out: str | Path, *, periods: int | None = None, progress: bool | None = None) -> ResumeResult:
+def resume_run(
+    out: str | Path, *, periods: int | None = None, progress: bool | None = None
+) -> ResumeResult:
     """Continue an interrupted run to its planned number of periods (or to ``periods``).
 
     The law continues from the state stored with the last period (checked against its
@@ -277,9 +285,15 @@ def resume_run(out: str | Path, *, periods: int | None = None, progress: bool | 
         state = None
         if done:
             state = store.read_state(done, loaded.digests[-1])
-            previous = setup.initial_state(law) if done == 1 else store.read_state(done - 1, loaded.digests[-2])
+            previous = (
+                setup.initial_state(law)
+                if done == 1
+                else store.read_state(done - 1, loaded.digests[-2])
+            )
             if state is None:
-                notes.append(f"the law state after period {done} is missing; recomputed it from the stored trials")
+                notes.append(
+                    f"the law state after period {done} is missing; recomputed it from the stored trials"
+                )
                 state = _replay(law, setup, history, loaded.digests)
             elif previous is not None:
                 _verify_request(law, previous, history.records[-1])
@@ -336,4 +350,3 @@ def reproduce(
         finish(target, gifs=gifs, figures=figures)
         done[n] = target
     return done
-

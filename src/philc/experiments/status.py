@@ -44,12 +44,18 @@ def status_text(run_dir: str | Path) -> str:
         f"run `{s['name']}` in {run_dir}: {s['status']}, {s['done']} of {s['planned']} periods",
         f"last cost: {s['last_cost']:.6g}" if s["last_cost"] is not None else "last cost: -",
         f"integrity: {s['integrity']}; configuration "
-        + ("unchanged" if s["fingerprint_ok"] else "CHANGED since the run started (resume will refuse)"),
+        + (
+            "unchanged"
+            if s["fingerprint_ok"]
+            else "CHANGED since the run started (resume will refuse)"
+        ),
     ]
     lock = s["lock"]
     if lock is None:
         lines.append("lock: free")
     else:
         state = "running" if s.get("lock_alive") else "stale (process gone)"
-        lines.append(f"lock: process {lock.get('pid')} on {lock.get('host')} since {lock.get('since')} ({state})")
+        lines.append(
+            f"lock: process {lock.get('pid')} on {lock.get('host')} since {lock.get('since')} ({state})"
+        )
     return "\n".join(lines)

@@ -28,7 +28,11 @@ TAIL = {"T": 2.0, "w": 1.0}
 
 def _variants(base: RunSpec) -> dict[str, RunSpec]:
     own = base.law.to_dict()
-    lbfgs = {"kind": "lbfgs", "gain": float(np.max(own.get("gain", 120.0))), "eps": float(own.get("eps", 1.0))}
+    lbfgs = {
+        "kind": "lbfgs",
+        "gain": float(np.max(own.get("gain", 120.0))),
+        "eps": float(own.get("eps", 1.0)),
+    }
     return {"plain": base.with_(tail=None), "lbfgs_tail": base.with_(law=lbfgs, tail=TAIL)}
 
 

@@ -222,7 +222,10 @@ class Law(metaclass=_Immutable):
             raise InvalidArgumentError("`u0` must have at least one channel; got shape (N+1, 0)")
         if self.bounds is not None:
             m = u.shape[1]
-            lo, hi = (np.broadcast_to(b, (m,)) if b.ndim == 0 or b.size == m else None for b in self.bounds)
+            lo, hi = (
+                np.broadcast_to(b, (m,)) if b.ndim == 0 or b.size == m else None
+                for b in self.bounds
+            )
             if lo is None or hi is None:
                 raise InvalidArgumentError(
                     f"`bounds` must be scalars or have one value per channel ({m}) of `u0`; "
@@ -266,6 +269,8 @@ class Law(metaclass=_Immutable):
             )
         return v.finite_array("trial.y", y, state.u.shape)
 
-    def advance(self, state: LawState, outcome: Outcome, **changes: Any) -> tuple[LawState, Outcome]:
+    def advance(
+        self, state: LawState, outcome: Outcome, **changes: Any
+    ) -> tuple[LawState, Outcome]:
         """The new state (``trials`` + 1, plus ``changes``) and the outcome, for :meth:`update`."""
         return state.evolve(trials=state.trials + 1, **changes), outcome

@@ -103,7 +103,9 @@ class LBFGSLaw(Law):
     def _ip(self, a: np.ndarray, b: np.ndarray) -> float:
         return inner(self.grid, a, b)
 
-    def _direction(self, g: np.ndarray, S: np.ndarray, Y: np.ndarray, rejections: int) -> np.ndarray:
+    def _direction(
+        self, g: np.ndarray, S: np.ndarray, Y: np.ndarray, rejections: int
+    ) -> np.ndarray:
         if S.shape[0] == 0 or rejections >= self.max_rejections:
             return -self.gain * g
         s_last, y_last = S[-1], Y[-1]
@@ -138,9 +140,14 @@ class LBFGSLaw(Law):
         y = self.measured(state, trial)
         if state.stage == "nominal":
             value = self.cost.value(self.grid, state.u, y).total
-            return self.advance(state, Outcome("nominal"), stage="probe", data={"y": y, "cost": value})
+            return self.advance(
+                state, Outcome("nominal"), stage="probe", data={"y": y, "cost": value}
+            )
         if state.stage == "probe":
-            g = self.cost.grad_u(self.grid, state.u, state["y"]) + reverse(y - state["y"]) / self.eps
+            g = (
+                self.cost.grad_u(self.grid, state.u, state["y"])
+                + reverse(y - state["y"]) / self.eps
+            )
             S, Y = state["S"], state["Y"]
             if state["g"] is not None and state["prev_u"] is not None:
                 s, yy = state.u - state["prev_u"], g - state["g"]

@@ -23,10 +23,10 @@ from scipy.sparse.linalg import LinearOperator, cg
 from .. import _validate as v
 from .. import linearize
 from ..costs import Cost
+from ..errors import SimulationError
 from ..signals import TimeGrid
 from ..systems.porthamiltonian import PortHamiltonianSystem
 from .base import Law, LawState, Outcome, Request
-from ..errors import SimulationError
 from .model_gradient import check_channels, check_model, initial_state
 
 __all__ = ["NormOptimalLaw"]

@@ -104,7 +104,11 @@ class LawState:
             raise InvalidArgumentError(f"a stored law state lacks {missing}")
         data = {k[5:]: v for k, v in flat.items() if k.startswith("data.")}
         return cls(
-            np.asarray(flat["u"]), int(flat["iteration"]), int(flat["trials"]), str(flat["stage"]), data
+            np.asarray(flat["u"]),
+            int(flat["iteration"]),
+            int(flat["trials"]),
+            str(flat["stage"]),
+            data,
         )
 
     def digest(self) -> str:

@@ -59,7 +59,9 @@ class CallbackPlant:
         self._run, self._rest, self._reset = run, rest, reset
         self._time = 0.0
         self._state: np.ndarray | None = None
-        self.rest_point = None if rest_point is None else v.finite_array("rest_point", rest_point, (None,))
+        self.rest_point = (
+            None if rest_point is None else v.finite_array("rest_point", rest_point, (None,))
+        )
 
     @property
     def time(self) -> float:

@@ -274,7 +274,11 @@ class MujocoPlant:
         """u-bar = 0 (PD on) until the state is within ``b`` of ``center`` (the rest point,
         ``x0`` by default) at a grid node."""
         b = v.positive("b", b)
-        c = self.rest_point if center is None else v.finite_array("center", center, (2 * self.n_inputs,))
+        c = (
+            self.rest_point
+            if center is None
+            else v.finite_array("center", center, (2 * self.n_inputs,))
+        )
         steps_max = max(1, int(round(v.positive("max_wait", max_wait) / self.grid.dt)))
         zero = np.zeros(self.n_inputs)
         sat = np.zeros(self.n_inputs, dtype=int)

@@ -111,7 +111,11 @@ class SimulatedPlant:
         ``center`` is :math:`x_*` (the plant's ``rest_point`` when None).
         """
         b = v.positive("b", b)
-        c = self.rest_point if center is None else v.finite_array("center", center, (self.system.n_states,))
+        c = (
+            self.rest_point
+            if center is None
+            else v.finite_array("center", center, (self.system.n_states,))
+        )
         max_wait = v.positive("max_wait", max_wait)
         dt = self.grid.dt
         max_steps = max(1, int(round(max_wait / dt)))

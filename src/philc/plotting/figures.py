@@ -36,6 +36,7 @@ __all__ = [
     "plot_theorem3",
 ]
 
+
 def new_figure(  # noqa: ANN201
     rows: int = 1,
     cols: int = 1,
@@ -71,7 +72,6 @@ def _nominal_at(history: History, period: int):  # noqa: ANN202
     """The last nominal trial at or before ``period`` (the input the law stood at)."""
     recs = [r for r in history.records[:period] if r.kind == "nominal"]
     return recs[-1] if recs else history.records[period - 1]
-
 
 
 def plot_reference(
@@ -146,7 +146,9 @@ def plot_against_reference(
     n = min(t.size, yd.shape[0])
     for i, name in enumerate(names):
         (line,) = ax.plot(t, rec.y[:, i], label=f"{name}, period {period} ({rec.kind})")
-        ax.plot(t[:n], yd[:n, i], ls="--", color=line.get_color(), alpha=0.7, label=f"desired {name}")
+        ax.plot(
+            t[:n], yd[:n, i], ls="--", color=line.get_color(), alpha=0.7, label=f"desired {name}"
+        )
     ax.set(xlabel="time within the period [s]", ylabel="output", title=title)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
@@ -231,11 +233,12 @@ def plot_via_points(
     reference: np.ndarray,
     title: str,
     *,
+    times: Sequence[float] | None = None,
     channels: Sequence[str] | None = None,
     ax=None,  # noqa: ANN001
 ) -> Figure:
     """Every channel of the last nominal period, the via-point windows shaded and the targets
-    drawn on top."""
+    drawn on top (at ``times``; the windows' centres when not given)."""
     rec = history.nominal[-1]
     t = history.grid.t
     n = window.size
@@ -243,15 +246,34 @@ def plot_via_points(
     fig, ax = _axes(ax)
     inside = window > 0
     ax.fill_between(
-        t[:n], 0, 1, where=inside, transform=ax.get_xaxis_transform(), color="0.88",
+        t[:n],
+        0,
+        1,
+        where=inside,
+        transform=ax.get_xaxis_transform(),
+        color="0.88",
         label="via-point windows F(t) = 1",
     )
-    centres = [int(np.mean(g)) for g in np.split(np.flatnonzero(inside), np.flatnonzero(np.diff(np.flatnonzero(inside)) > 1) + 1) if g.size]
+    if times is not None:
+        centres = [int(np.argmin(np.abs(t[:n] - ti))) for ti in times]
+    else:
+        idx = np.flatnonzero(inside)
+        centres = [
+            int(np.mean(g)) for g in np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1) if g.size
+        ]
     for i, name in enumerate(names):
         (line,) = ax.plot(t, rec.y[:, i], label=f"{name}, period {rec.index}")
         ax.plot(
-            t[centres], reference[centres, i], ls="none", marker="D", ms=7, mfc="white",
-            mec=line.get_color(), mew=2, zorder=5, label=f"target {name}",
+            t[centres],
+            reference[centres, i],
+            ls="none",
+            marker="D",
+            ms=7,
+            mfc="white",
+            mec=line.get_color(),
+            mew=2,
+            zorder=5,
+            label=f"target {name}",
         )
     ax.set(xlabel="time within the period [s]", ylabel="output", title=title)
     ax.legend(fontsize=8)
@@ -260,7 +282,11 @@ def plot_via_points(
 
 
 def plot_input(
-    grid: TimeGrid, u: np.ndarray, title: str, *, ax=None  # noqa: ANN001
+    grid: TimeGrid,
+    u: np.ndarray,
+    title: str,
+    *,
+    ax=None,  # noqa: ANN001
 ) -> Figure:
     r"""The learned input :math:`\bar u` of every channel."""
     fig, ax = _axes(ax)
@@ -315,8 +341,15 @@ def plot_theorem3(data: dict, *, ax=None) -> Figure:  # noqa: ANN001
     r"""The settled excess time :math:`\Delta t_\infty(b)` against b, for both laws."""
     fig, ax = _axes(ax)
     b = [r["b"] for r in data["rows"]]
-    ax.semilogx(b, [r["plain"]["delta_t_inf"] for r in data["rows"]], "o-", label="paper's law, no tail")
-    ax.semilogx(b, [r["lbfgs_tail"]["delta_t_inf"] for r in data["rows"]], "s-", label="L-BFGS + tail (T = 2 s)")
+    ax.semilogx(
+        b, [r["plain"]["delta_t_inf"] for r in data["rows"]], "o-", label="paper's law, no tail"
+    )
+    ax.semilogx(
+        b,
+        [r["lbfgs_tail"]["delta_t_inf"] for r in data["rows"]],
+        "s-",
+        label="L-BFGS + tail (T = 2 s)",
+    )
     ax.set(
         xlabel="ball radius b",
         ylabel=r"$\Delta t_\infty(b)$ [s] (median of the last 10 nominal periods)",

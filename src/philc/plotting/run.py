@@ -91,6 +91,8 @@ def draw_run(run_dir: str | Path, *, gifs: bool = True) -> list[Path]:
                 np.asarray(vp.window),
                 np.asarray(vp.reference),
                 f"{name}: last nominal period and via-point windows",
+                times=spec.term("via_points")["times"],
+                channels=names,
             ),
             folder,
             "via_points",

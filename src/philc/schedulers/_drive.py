@@ -5,10 +5,10 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from .. import _validate as v
-from ..costs import Cost
 import numpy as np
 
+from .. import _validate as v
+from ..costs import Cost
 from ..errors import DivergenceError, InvalidArgumentError, SimulationError
 from ..laws.base import Law
 from ..laws.state import LawState
@@ -19,7 +19,9 @@ from .step import Repetitive, Reset, step
 OnRecord = Callable[[TrialRecord], None]
 
 
-def initial_state(plant: Plant, law: Law, state: LawState | None, history: History | None) -> LawState:
+def initial_state(
+    plant: Plant, law: Law, state: LawState | None, history: History | None
+) -> LawState:
     """The state to continue from: given, the history's last, or ``law.init(0)``."""
     if state is not None:
         return state
@@ -103,6 +105,11 @@ def drive(
     except BaseException as exc:  # Ctrl-C, a user's callback, a gain schedule ...: keep the periods
         try:
             exc.history = history  # type: ignore[attr-defined]
+            if isinstance(exc, Exception):
+                exc.add_note(
+                    f"philc: the run stopped in period {len(history) + 1} (t = {plant.time:.6g} s); "
+                    f"periods 1-{len(history)} are complete (exc.history)"
+                )
         except AttributeError:  # pragma: no cover - exceptions without a __dict__
             pass
         raise

@@ -68,9 +68,7 @@ class Reset:
 
     def __post_init__(self) -> None:
         if self.x0 is not None:
-            object.__setattr__(
-                self, "x0", tuple(v.finite_array("x0", self.x0, (None,)).tolist())
-            )
+            object.__setattr__(self, "x0", tuple(v.finite_array("x0", self.x0, (None,)).tolist()))
 
     def after_trial(self, plant: Plant) -> None:
         """Reset the plant (no wait: Δt = 0)."""

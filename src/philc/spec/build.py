@@ -118,7 +118,9 @@ class Setup:
     def law(self) -> Law:
         """The law the spec describes (immutable; start it with :meth:`initial_state`)."""
         spec = self.spec.law
-        ctx = LawContext(self.run_cost, self.run_grid, self.support, self.model, self.x0, self.n_channels)
+        ctx = LawContext(
+            self.run_cost, self.run_grid, self.support, self.model, self.x0, self.n_channels
+        )
         law = LAWS[spec.kind].build(spec.values(), ctx)
         if not isinstance(law, Law):
             raise InvalidArgumentError(

@@ -36,7 +36,9 @@ def _table(params: Mapping[str, Param], first: tuple[str, str] | None = None) ->
 def _kinds(registry: Registry, heading: str) -> list[str]:
     out: list[str] = []
     for kind in registry.kinds():
-        key = f"{registry.key} = \"{kind.name}\"" if registry.key else f"[{registry.table}.{kind.name}]"
+        key = (
+            f'{registry.key} = "{kind.name}"' if registry.key else f"[{registry.table}.{kind.name}]"
+        )
         out += ["", f"### {heading} `{key}`", "", kind.doc, ""]
         if kind.params:
             out += _table(kind.params)
@@ -88,7 +90,7 @@ def config_reference() -> str:
         "At least one term; the cost is their sum.",
     ]
     lines += _kinds(COSTS, "")
-    lines += ["", "### References (`[cost.tracking] reference = \"...\"`)", ""]
+    lines += ["", '### References (`[cost.tracking] reference = "..."`)', ""]
     lines += ["| name | meaning |", "| --- | --- |"]
     lines += [f"| `{k.name}` | {k.doc} |" for k in REFERENCES.kinds()]
     lines += [

@@ -93,7 +93,9 @@ class LawContext:
 
 # -- plants -------------------------------------------------------------------------------
 _ARM = TwoLinkArm()
-_X0 = Param(None, "initial (stationary) state x0 = (q, p); zeros when left out", optional(vector()), "list")
+_X0 = Param(
+    None, "initial (stationary) state x0 = (q, p); zeros when left out", optional(vector()), "list"
+)
 
 
 def _arm(params: dict, KP: list, KD: list) -> TwoLinkArm:
@@ -114,11 +116,18 @@ PLANTS.register(
     "two-link-arm",
     doc="The paper's two-link arm on a horizontal plane (Section IV), simulated in JAX.",
     params={
-        "b1": Param(_ARM.b1, "inertia parameter b1 of M(q) [kg m²]", number(positive=True), "float"),
-        "b2": Param(_ARM.b2, "inertia parameter b2 of M(q) [kg m²]", number(positive=True), "float"),
+        "b1": Param(
+            _ARM.b1, "inertia parameter b1 of M(q) [kg m²]", number(positive=True), "float"
+        ),
+        "b2": Param(
+            _ARM.b2, "inertia parameter b2 of M(q) [kg m²]", number(positive=True), "float"
+        ),
         "b3": Param(_ARM.b3, "inertia coupling b3 of M(q) [kg m²]; b3² < b1 b2", number(), "float"),
         "friction": Param(
-            list(_ARM.friction), "joint friction d1, d2 [N m s/rad]", vector(length=2, nonnegative=True), "list"
+            list(_ARM.friction),
+            "joint friction d1, d2 [N m s/rad]",
+            vector(length=2, nonnegative=True),
+            "list",
         ),
         "x0": _X0,
     },
@@ -148,8 +157,12 @@ PLANTS.register(
     doc="A chain of masses: wall -k1- m1 -k2- m2 ..., each mass damped to ground (linear).",
     params={
         "masses": Param([1.0], "the masses [kg]", vector(positive=True), "list"),
-        "stiffnesses": Param([1.0], "spring constants k1, k2, ... [N/m]", vector(nonnegative=True), "list"),
-        "dampings": Param([0.1], "damping of each mass to ground [N s/m]", vector(nonnegative=True), "list"),
+        "stiffnesses": Param(
+            [1.0], "spring constants k1, k2, ... [N/m]", vector(nonnegative=True), "list"
+        ),
+        "dampings": Param(
+            [0.1], "damping of each mass to ground [N s/m]", vector(nonnegative=True), "list"
+        ),
         "x0": _X0,
     },
     channels=lambda p: len(p["masses"]),
@@ -178,7 +191,11 @@ def _mujoco_plant(params: dict, KP: list, KD: list, grid: TimeGrid, x0: np.ndarr
 
 
 def _names(x: Any, ctx: Context) -> list:
-    if not isinstance(x, list) or not x or not all(isinstance(e, (str, int)) and not isinstance(e, bool) for e in x):
+    if (
+        not isinstance(x, list)
+        or not x
+        or not all(isinstance(e, (str, int)) and not isinstance(e, bool) for e in x)
+    ):
         raise ValueError(f"must be a non-empty list of names or indices; got {x!r}")
     return list(x)
 
@@ -206,12 +223,23 @@ PLANTS.register(
     doc="An MJCF model run by MuJoCo; the PD pre-feedback is applied inside the plant.",
     params={
         "file": Param(
-            "paper-arm", "MJCF path (relative to the TOML file), or 'paper-arm' for the shipped arm", _mjcf_file, "str"
+            "paper-arm",
+            "MJCF path (relative to the TOML file), or 'paper-arm' for the shipped arm",
+            _mjcf_file,
+            "str",
         ),
-        "actuators": Param(["tau1", "tau2"], "actuator names or indices, one per joint", _names, "list"),
-        "joints": Param(["theta1", "theta2"], "joint names or indices (outputs and state)", _names, "list"),
-        "substeps": Param(0, "physics steps per grid step; 0 keeps the model's timestep", integer(0), "int"),
-        "state": Param("qp", "reported state: 'qp' = (q, M(q) q̇), 'qv' = (q, q̇)", text(("qp", "qv")), "str"),
+        "actuators": Param(
+            ["tau1", "tau2"], "actuator names or indices, one per joint", _names, "list"
+        ),
+        "joints": Param(
+            ["theta1", "theta2"], "joint names or indices (outputs and state)", _names, "list"
+        ),
+        "substeps": Param(
+            0, "physics steps per grid step; 0 keeps the model's timestep", integer(0), "int"
+        ),
+        "state": Param(
+            "qp", "reported state: 'qp' = (q, M(q) q̇), 'qv' = (q, q̇)", text(("qp", "qv")), "str"
+        ),
         "x0": _X0,
     },
     channels=lambda p: len(p["joints"]),
@@ -232,9 +260,15 @@ def simulated_plant(params: dict, KP: list, KD: list, grid: TimeGrid, x0: np.nda
 
 # -- references ---------------------------------------------------------------------------
 for _variant, _doc in (
-    ("continuous", "the paper's tracking reference, our continuous reading of θ2_d (does not end at rest)"),
+    (
+        "continuous",
+        "the paper's tracking reference, our continuous reading of θ2_d (does not end at rest)",
+    ),
     ("literal", "the paper's tracking reference with θ2_d as printed (jumps at t = 3L/8)"),
-    ("rest-to-rest", "θ1_d as printed, θ2_d = ½ − ½cos(2π(t − 1)/3) from t = 1 s: at rest at 0 and L"),
+    (
+        "rest-to-rest",
+        "θ1_d as printed, θ2_d = ½ − ½cos(2π(t − 1)/3) from t = 1 s: at rest at 0 and L",
+    ),
 ):
     REFERENCES.register(
         _variant,
@@ -250,7 +284,9 @@ assert set(TRACKING_VARIANTS) <= set(REFERENCES.names())
 def _reference(x: Any, ctx: Context) -> Any:
     if isinstance(x, str):
         if x not in REFERENCES:
-            raise ValueError(f"must be one of {REFERENCES.names()} or a table {{t, values}}; got {x!r}")
+            raise ValueError(
+                f"must be one of {REFERENCES.names()} or a table {{t, values}}; got {x!r}"
+            )
         want = REFERENCES[x].extra.get("channels")
         if want is not None and ctx.n_channels is not None and want != ctx.n_channels:
             raise ValueError(
@@ -259,11 +295,15 @@ def _reference(x: Any, ctx: Context) -> Any:
         return x
     if isinstance(x, dict):
         if set(x) != {"t", "values"}:
-            raise ValueError(f"a table reference needs exactly `t` and `values`; got keys {sorted(x)}")
+            raise ValueError(
+                f"a table reference needs exactly `t` and `values`; got keys {sorted(x)}"
+            )
         t = vector(min_length=2)(x["t"], ctx)
         if any(b <= a for a, b in zip(t, t[1:], strict=False)):
             k = next(i for i, (a, b) in enumerate(zip(t, t[1:], strict=False)) if b <= a)
-            raise ValueError(f"`t` must be strictly increasing; t[{k + 1}] = {t[k + 1]} follows {t[k]}")
+            raise ValueError(
+                f"`t` must be strictly increasing; t[{k + 1}] = {t[k + 1]} follows {t[k]}"
+            )
         if ctx.L is not None and (t[0] > 0 or t[-1] < ctx.L - 1e-12):
             raise ValueError(f"`t` must cover [0, L] = [0, {ctx.L:g}]; got [{t[0]:g}, {t[-1]:g}]")
         rows = x["values"]
@@ -340,11 +380,18 @@ COSTS.register(
     doc="½ k_d ∫|F(t)(y − y_d)|² dt with F = 1 on [t_i − ε, t_i + ε], the first term of (10).",
     params={
         "times": Param(REQUIRED, "via-point times t_i in [0, L] [s]", _via_times, "list"),
-        "values": Param(REQUIRED, "desired outputs at t_i, one row per time, one value per channel", _via_values, "list of lists"),
+        "values": Param(
+            REQUIRED,
+            "desired outputs at t_i, one row per time, one value per channel",
+            _via_values,
+            "list of lists",
+        ),
         "half_width": Param(0.1, "half-width ε of each window [s]", number(positive=True), "float"),
         "weight": _weight("k_d"),
     },
-    build=lambda p, grid, m: ViaPoints.from_points(grid, p["times"], p["values"], p["half_width"], p["weight"]),
+    build=lambda p, grid, m: ViaPoints.from_points(
+        grid, p["times"], p["values"], p["half_width"], p["weight"]
+    ),
     validate=_check_via,
 )
 COSTS.register(
@@ -362,15 +409,24 @@ COSTS.register(
 
 
 # -- laws ---------------------------------------------------------------------------------
-_BOUNDS = Param(None, "box limits [lower, upper] on the input (numbers or one per channel)", optional(bounds()), "list")
+_BOUNDS = Param(
+    None,
+    "box limits [lower, upper] on the input (numbers or one per channel)",
+    optional(bounds()),
+    "list",
+)
 
 
 def _gain(default: Any, doc: str = "learning gain K ≥ 0 (a number, or one per channel)") -> Param:
     return Param(default, doc, gain(), "float | list")
 
 
-_DECAY = Param(0.0, "gain schedule K(i) = K / (1 + i)^gain_decay", number(nonnegative=True), "float")
-_EPS = Param(1.0, "probe scale ε > 0 (1 is the paper's probe u + 𝓡Γ_y)", number(positive=True), "float")
+_DECAY = Param(
+    0.0, "gain schedule K(i) = K / (1 + i)^gain_decay", number(nonnegative=True), "float"
+)
+_EPS = Param(
+    1.0, "probe scale ε > 0 (1 is the paper's probe u + 𝓡Γ_y)", number(positive=True), "float"
+)
 _MODEL = Param(
     None,
     "the model of a model-based law: a table with the keys of [plant] (and KP, KD); "
@@ -395,19 +451,31 @@ LAWS.register(
         "gain": _gain(120.0),
         "gain_decay": _DECAY,
         "eps": _EPS,
-        "repeats": Param(1, "average this many nominal and probe trials (against noise)", integer(1), "int"),
+        "repeats": Param(
+            1, "average this many nominal and probe trials (against noise)", integer(1), "int"
+        ),
         "bounds": _BOUNDS,
     },
     build=lambda p, c: VariationalSymmetryLaw(
-        c.cost, c.grid, _schedule(p), p["eps"], repeats=p["repeats"], bounds=_bounds(p), support=c.support
+        c.cost,
+        c.grid,
+        _schedule(p),
+        p["eps"],
+        repeats=p["repeats"],
+        bounds=_bounds(p),
+        support=c.support,
     ),
     tail=True,
     model_based=False,
 )
 _LBFGS_PARAMS = {
-    "gain": Param(120.0, "K0 > 0: the first step and the fall-back step", number(positive=True), "float"),
+    "gain": Param(
+        120.0, "K0 > 0: the first step and the fall-back step", number(positive=True), "float"
+    ),
     "eps": _EPS,
-    "max_rejections": Param(3, "rejections in a row before the plain step K0 g is used", integer(1), "int"),
+    "max_rejections": Param(
+        3, "rejections in a row before the plain step K0 g is used", integer(1), "int"
+    ),
     "bounds": _BOUNDS,
 }
 LAWS.register(
@@ -452,11 +520,18 @@ LAWS.register(
     params={
         "gain": _gain(1.0, "γ ≥ 0 (a number, or one per channel)"),
         "gain_decay": _DECAY,
-        "cutoff": Param(None, "Q-filter cut-off [Hz]; no filter when left out", optional(number(positive=True)), "float"),
+        "cutoff": Param(
+            None,
+            "Q-filter cut-off [Hz]; no filter when left out",
+            optional(number(positive=True)),
+            "float",
+        ),
         "order": Param(2, "Butterworth order of the Q-filter", integer(1), "int"),
         "bounds": _BOUNDS,
     },
-    build=lambda p, c: PTypeLaw(c.cost, c.grid, _schedule(p), p["cutoff"], p["order"], bounds=_bounds(p)),
+    build=lambda p, c: PTypeLaw(
+        c.cost, c.grid, _schedule(p), p["cutoff"], p["order"], bounds=_bounds(p)
+    ),
     tail=False,
     model_based=False,
 )
@@ -464,7 +539,9 @@ LAWS.register(
     "model-gradient",
     doc="Law (6) with the adjoint computed from a model (JAX VJP); one trial per update.",
     params={"gain": _gain(120.0), "gain_decay": _DECAY, "model": _MODEL, "bounds": _BOUNDS},
-    build=lambda p, c: ModelGradientLaw(c.cost, c.grid, c.model, _schedule(p), c.x0, bounds=_bounds(p)),
+    build=lambda p, c: ModelGradientLaw(
+        c.cost, c.grid, c.model, _schedule(p), c.x0, bounds=_bounds(p)
+    ),
     tail=False,
     model_based=True,
 )
@@ -472,7 +549,9 @@ LAWS.register(
     "norm-optimal",
     doc="Norm-optimal ILC (Amann–Owens) on the model's linearisation, solved by CG.",
     params={
-        "input_weight": Param(1e-4, "r > 0, the weight of the input change", number(positive=True), "float"),
+        "input_weight": Param(
+            1e-4, "r > 0, the weight of the input change", number(positive=True), "float"
+        ),
         "rtol": Param(1e-8, "relative tolerance of the CG solve", number(positive=True), "float"),
         "maxiter": Param(200, "CG iterations at most per update", integer(1), "int"),
         "model": _MODEL,
@@ -561,7 +640,9 @@ def register_law(
             if pname in _CONTEXT_ARGS or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
                 continue
             default = REQUIRED if p.default is p.empty else p.default
-            params[pname] = Param(default, _doc_of(cls, pname), _infer_check(default), type(default).__name__)
+            params[pname] = Param(
+                default, _doc_of(cls, pname), _infer_check(default), type(default).__name__
+            )
     if "bounds" in accepted and "bounds" not in params:
         params = {**params, "bounds": _BOUNDS}
     keys = [k for k in params if k != "bounds"]
@@ -573,7 +654,9 @@ def register_law(
         if "support" in accepted:
             kwargs["support"] = c.support
         elif c.support is not None:
-            raise InvalidArgumentError(f"law {name!r} does not take `support`: it cannot learn with [tail]")
+            raise InvalidArgumentError(
+                f"law {name!r} does not take `support`: it cannot learn with [tail]"
+            )
         return cls(c.cost, c.grid, **kwargs)
 
     first = (inspect.getdoc(cls) or name).splitlines()[0]
@@ -591,7 +674,10 @@ def register_law(
 # -- schedulers ---------------------------------------------------------------------------
 _PERIODS = Param(200, "number of periods (trials) to run", integer(1), "int")
 _DIVERGE = Param(
-    1e6, "stop when a nominal cost exceeds this multiple of the first one", number(positive=True), "float"
+    1e6,
+    "stop when a nominal cost exceeds this multiple of the first one",
+    number(positive=True),
+    "float",
 )
 SCHEDULERS.register(
     "repetitive",
@@ -599,7 +685,9 @@ SCHEDULERS.register(
     params={
         "b": Param(0.05, "radius b of the ball in (7)", number(positive=True), "float"),
         "max_wait": Param(20.0, "longest wait after a period [s]", number(positive=True), "float"),
-        "rest_point": Param(None, "centre x* of the ball; the plant's x0 when left out", optional(vector()), "list"),
+        "rest_point": Param(
+            None, "centre x* of the ball; the plant's x0 when left out", optional(vector()), "list"
+        ),
         "periods": _PERIODS,
         "divergence_factor": _DIVERGE,
     },

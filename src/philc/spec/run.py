@@ -33,23 +33,57 @@ from typing import Any
 from .kinds import COSTS, LAWS, PLANTS, SCHEDULERS
 from .schema import REQUIRED, ConfigError, Context, Kind, Param, integer, number, optional, vector
 
-__all__ = ["RunSpec", "Section", "ConfigError", "load_spec", "TAIL_PARAMS", "NOISE_PARAMS", "GRID_PARAMS"]
+__all__ = [
+    "RunSpec",
+    "Section",
+    "ConfigError",
+    "load_spec",
+    "TAIL_PARAMS",
+    "NOISE_PARAMS",
+    "GRID_PARAMS",
+]
 
 GRID_PARAMS: dict[str, Param] = {
     "L": Param(4.0, "period L [s]", number(positive=True), "float"),
-    "dt": Param(1e-3, "time step [s]; must divide L into whole steps", number(positive=True), "float"),
+    "dt": Param(
+        1e-3, "time step [s]; must divide L into whole steps", number(positive=True), "float"
+    ),
 }
 TAIL_PARAMS: dict[str, Param] = {
-    "T": Param(2.0, "length of the observation tail after each period [s]", number(positive=True), "float"),
-    "w": Param(1.0, "weight w of ½ w ∫_L^{L+T} |y − y_rest|² dt", number(nonnegative=True), "float"),
-    "y_rest": Param(None, "the output at rest; zeros when left out", optional(vector(per_channel=True)), "list"),
+    "T": Param(
+        2.0, "length of the observation tail after each period [s]", number(positive=True), "float"
+    ),
+    "w": Param(
+        1.0, "weight w of ½ w ∫_L^{L+T} |y − y_rest|² dt", number(nonnegative=True), "float"
+    ),
+    "y_rest": Param(
+        None, "the output at rest; zeros when left out", optional(vector(per_channel=True)), "list"
+    ),
 }
 NOISE_PARAMS: dict[str, Param] = {
-    "std": Param(0.0, "standard deviation of Gaussian noise added to every measured output", number(nonnegative=True), "float"),
-    "seed": Param(0, "seed of the noise (trial k draws from default_rng([seed, k]))", integer(0), "int"),
+    "std": Param(
+        0.0,
+        "standard deviation of Gaussian noise added to every measured output",
+        number(nonnegative=True),
+        "float",
+    ),
+    "seed": Param(
+        0, "seed of the noise (trial k draws from default_rng([seed, k]))", integer(0), "int"
+    ),
 }
 FEEDBACK_KEYS = ("KP", "KD")
-TOP_KEYS = ("name", "plugins", "plant", "feedback", "grid", "cost", "tail", "law", "scheduler", "noise")
+TOP_KEYS = (
+    "name",
+    "plugins",
+    "plant",
+    "feedback",
+    "grid",
+    "cost",
+    "tail",
+    "law",
+    "scheduler",
+    "noise",
+)
 #: Keys that may change between a run and its resume (they do not change any computed number).
 NOT_FINGERPRINTED = ("name", "scheduler.periods")
 
@@ -81,7 +115,11 @@ class Section:
         object.__setattr__(self, "params", _freeze(dict(self.params)))
 
     def __getitem__(self, key: str) -> Any:
-        return _thaw(self.params[key]) if isinstance(self.params[key], (tuple, Mapping)) else self.params[key]
+        return (
+            _thaw(self.params[key])
+            if isinstance(self.params[key], (tuple, Mapping))
+            else self.params[key]
+        )
 
     def get(self, key: str, default: Any = None) -> Any:
         return self[key] if key in self.params else default
@@ -173,7 +211,9 @@ def _load_plugins(w: _Where, plugins: Any, base_dir: Path | None) -> list[str]:
     if plugins is None:
         return []
     if not isinstance(plugins, list) or not all(isinstance(p, str) for p in plugins):
-        raise w.error("", "plugins", f"must be a list of module names or .py paths; got {plugins!r}")
+        raise w.error(
+            "", "plugins", f"must be a list of module names or .py paths; got {plugins!r}"
+        )
     resolved = []
     for item in plugins:
         try:
@@ -193,7 +233,9 @@ def _load_plugins(w: _Where, plugins: Any, base_dir: Path | None) -> list[str]:
             else:
                 importlib.import_module(item)
         except Exception as exc:  # noqa: BLE001 - the user's plugin: report what it raised
-            raise w.error("", "plugins", f"importing {item!r} failed: {type(exc).__name__}: {exc}") from None
+            raise w.error(
+                "", "plugins", f"importing {item!r} failed: {type(exc).__name__}: {exc}"
+            ) from None
         resolved.append(item)
     return resolved
 
@@ -220,7 +262,9 @@ def _model_table(w: _Where, given: Any, plant: Section, feedback: Section, ctx: 
             f"{[k.name for k in PLANTS.kinds() if k.extra.get('system')]}); {name!r} has none",
         )
     if kind.extra["channels"](params) != ctx.n_channels:
-        raise w.error("law.model", None, f"the model must have {ctx.n_channels} inputs like the plant")
+        raise w.error(
+            "law.model", None, f"the model must have {ctx.n_channels} inputs like the plant"
+        )
     fb = {k: given.get(k, feedback[k]) for k in FEEDBACK_KEYS}
     fb = _params(w, "law.model", fb, _feedback_params(None), ctx)
     return {"model": name, **params, **fb}
@@ -229,8 +273,18 @@ def _model_table(w: _Where, given: Any, plant: Section, feedback: Section, ctx: 
 def _feedback_params(defaults: dict | None) -> dict[str, Param]:
     d = defaults or {}
     return {
-        "KP": Param(d.get("KP", REQUIRED), "proportional gains of the PD pre-feedback, one per joint", vector(per_channel=True, nonnegative=True), "list"),
-        "KD": Param(d.get("KD", REQUIRED), "derivative gains of the PD pre-feedback, one per joint", vector(per_channel=True, nonnegative=True), "list"),
+        "KP": Param(
+            d.get("KP", REQUIRED),
+            "proportional gains of the PD pre-feedback, one per joint",
+            vector(per_channel=True, nonnegative=True),
+            "list",
+        ),
+        "KD": Param(
+            d.get("KD", REQUIRED),
+            "derivative gains of the PD pre-feedback, one per joint",
+            vector(per_channel=True, nonnegative=True),
+            "list",
+        ),
     }
 
 
@@ -257,12 +311,18 @@ class RunSpec:
     # -- construction ---------------------------------------------------------------------
     @classmethod
     def from_dict(
-        cls, raw: Mapping[str, Any], source: str = "<config>", text: str | None = None, base_dir: str | Path | None = None
+        cls,
+        raw: Mapping[str, Any],
+        source: str = "<config>",
+        text: str | None = None,
+        base_dir: str | Path | None = None,
     ) -> RunSpec:
         """Validate a configuration dict (as ``tomllib`` gives it) and resolve every default."""
         w = _Where(source, text)
         if not isinstance(raw, Mapping):
-            raise ConfigError(f"{source}: the configuration must be a table; got {type(raw).__name__}")
+            raise ConfigError(
+                f"{source}: the configuration must be a table; got {type(raw).__name__}"
+            )
         raw = copy.deepcopy(dict(raw))
         for key in raw:
             if key not in TOP_KEYS:
@@ -283,11 +343,17 @@ class RunSpec:
         m = int(pk.extra["channels"](pp))
         ctx.n_channels = m
         if pp.get("x0") is not None and len(pp["x0"]) != 2 * m:
-            raise w.error("plant", "x0", f"must have {2 * m} entries (q and p of {m} joints); got {len(pp['x0'])}")
+            raise w.error(
+                "plant",
+                "x0",
+                f"must have {2 * m} entries (q and p of {m} joints); got {len(pp['x0'])}",
+            )
         plant = Section(pk.name, {"model": pk.name, **pp})
         # feedback
         fdef = pk.extra.get("feedback_defaults", lambda p: None)(pp)
-        feedback = Section(None, _params(w, "feedback", raw.get("feedback"), _feedback_params(fdef), ctx))
+        feedback = Section(
+            None, _params(w, "feedback", raw.get("feedback"), _feedback_params(fdef), ctx)
+        )
         # grid
         g = _params(w, "grid", raw.get("grid"), GRID_PARAMS, ctx)
         steps = g["L"] / g["dt"]
@@ -302,7 +368,9 @@ class RunSpec:
         terms = []
         for term, tgiven in costs.items():
             if term not in COSTS:
-                raise w.error(f"cost.{term}", None, f"unknown cost term; expected one of {COSTS.names()}")
+                raise w.error(
+                    f"cost.{term}", None, f"unknown cost term; expected one of {COSTS.names()}"
+                )
             if not isinstance(tgiven, dict):
                 raise w.error("cost", term, "must be a table")
             tk = COSTS[term]
@@ -310,21 +378,40 @@ class RunSpec:
             _validate(w, tk, f"cost.{term}", tp)
             terms.append(Section(term, tp))
         # tail, noise
-        tail = None if raw.get("tail") is None else Section(None, _params(w, "tail", raw["tail"], TAIL_PARAMS, ctx))
-        noise = None if raw.get("noise") is None else Section(None, _params(w, "noise", raw["noise"], NOISE_PARAMS, ctx))
+        tail = (
+            None
+            if raw.get("tail") is None
+            else Section(None, _params(w, "tail", raw["tail"], TAIL_PARAMS, ctx))
+        )
+        noise = (
+            None
+            if raw.get("noise") is None
+            else Section(None, _params(w, "noise", raw["noise"], NOISE_PARAMS, ctx))
+        )
         # law
         lgiven = raw.get("law", {})
         if not isinstance(lgiven, dict):
             raise w.error("", "law", "must be a table")
         lk = _kind(w, LAWS, "law", lgiven, "variational-symmetry")
-        lp = _params(w, "law", {k: v for k, v in lgiven.items() if k != "model"}, {k: p for k, p in lk.params.items() if k != "model"}, ctx, skip=("kind", "model"))
+        lp = _params(
+            w,
+            "law",
+            {k: v for k, v in lgiven.items() if k != "model"},
+            {k: p for k, p in lk.params.items() if k != "model"},
+            ctx,
+            skip=("kind", "model"),
+        )
         if "model" in lk.params:
             lp["model"] = _model_table(w, lgiven.get("model"), plant, feedback, ctx)
         elif "model" in lgiven:
             raise w.error("law", "model", f"law {lk.name!r} is model-free: it takes no [law.model]")
         if tail is not None and not lk.extra.get("tail", False):
             tailed = [k.name for k in LAWS.kinds() if k.extra.get("tail")]
-            raise w.error("tail", None, f"law {lk.name!r} cannot learn with the observation tail; use one of {tailed}")
+            raise w.error(
+                "tail",
+                None,
+                f"law {lk.name!r} cannot learn with the observation tail; use one of {tailed}",
+            )
         law = Section(lk.name, {"kind": lk.name, **lp})
         # scheduler
         sgiven = raw.get("scheduler", {})
@@ -333,7 +420,11 @@ class RunSpec:
         sk = _kind(w, SCHEDULERS, "scheduler", sgiven, "repetitive")
         sp = _params(w, "scheduler", sgiven, sk.params, ctx, skip=("kind",))
         if sp.get("rest_point") is not None and len(sp["rest_point"]) != 2 * m:
-            raise w.error("scheduler", "rest_point", f"must have {2 * m} entries (the state); got {len(sp['rest_point'])}")
+            raise w.error(
+                "scheduler",
+                "rest_point",
+                f"must have {2 * m} entries (the state); got {len(sp['rest_point'])}",
+            )
         scheduler = Section(sk.name, {"kind": sk.name, **sp})
         return cls(
             name,
@@ -358,7 +449,9 @@ class RunSpec:
         try:
             text = p.read_text(encoding="utf-8")
         except UnicodeDecodeError:
-            raise ConfigError(f"{p}: not a text file (a TOML configuration is UTF-8 text)") from None
+            raise ConfigError(
+                f"{p}: not a text file (a TOML configuration is UTF-8 text)"
+            ) from None
         except OSError as exc:
             raise ConfigError(f"{p}: cannot be read: {exc.strerror}") from None
         try:
@@ -425,7 +518,9 @@ class RunSpec:
                 raw.pop(key, None)
             else:
                 raw[key] = copy.deepcopy(value)
-        ordered = sorted((changes or {}).items(), key=lambda kv: not kv[0].endswith((".kind", ".model")))
+        ordered = sorted(
+            (changes or {}).items(), key=lambda kv: not kv[0].endswith((".kind", ".model"))
+        )
         for dotted, value in ordered:
             parts = dotted.split(".")
             node = raw

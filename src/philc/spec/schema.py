@@ -104,7 +104,9 @@ class Registry:
     ) -> Kind:
         """Add kind ``name``; ``replace=True`` overrides an existing one."""
         if not isinstance(name, str) or not name:
-            raise InvalidArgumentError(f"a {self.what} name must be a non-empty string; got {name!r}")
+            raise InvalidArgumentError(
+                f"a {self.what} name must be a non-empty string; got {name!r}"
+            )
         if name in self._kinds and not replace:
             raise InvalidArgumentError(
                 f"{self.what} {name!r} is already registered (pass replace=True to override it)"
@@ -142,7 +144,9 @@ def _is_number(x: Any) -> bool:
     return not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x)
 
 
-def number(*, positive: bool = False, nonnegative: bool = False, below: float | None = None) -> Check:
+def number(
+    *, positive: bool = False, nonnegative: bool = False, below: float | None = None
+) -> Check:
     """A finite float (optionally > 0, >= 0, or < ``below``)."""
 
     def check(x: Any, ctx: Context) -> float:
