@@ -20,7 +20,6 @@ extra library), float64; :func:`open_run` concatenates them into one ``xarray.Da
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -34,7 +33,7 @@ import numpy as np
 import xarray as xr
 
 from .errors import InvalidArgumentError, PhilcError
-from .laws.state import LawState
+from .laws.state import LawState, hash_entries
 from .schedulers.history import History, TrialRecord
 from .signals import TimeGrid
 
@@ -151,20 +150,6 @@ def _atomic_write_dataset(path: Path, ds: xr.Dataset) -> None:
         raise
 
 
-def _hash_arrays(items: dict[str, Any]) -> str:
-    h = hashlib.sha256()
-    for key in sorted(items):
-        value = items[key]
-        h.update(key.encode())
-        if isinstance(value, np.ndarray):
-            arr = np.ascontiguousarray(value)
-            h.update(f"{arr.dtype.str}{arr.shape}".encode())
-            h.update(arr.tobytes())
-        else:
-            h.update(json.dumps(value, sort_keys=True, default=lambda o: o.item()).encode())
-    return h.hexdigest()
-
-
 # -- law state <-> dataset ------------------------------------------------------------------
 def _state_dataset(state: LawState) -> xr.Dataset:
     data, scalars, arrays = {}, {}, {}
@@ -231,7 +216,7 @@ def _record_attrs(rec: TrialRecord) -> dict[str, Any]:
 def _record_dataset(rec: TrialRecord, grid: TimeGrid) -> xr.Dataset:
     arrays = _record_arrays(rec)
     attrs = _record_attrs(rec)
-    attrs["checksum"] = _hash_arrays({**arrays, **attrs})
+    attrs["checksum"] = hash_entries({**arrays, **attrs})
     dims = {"u": ("time", "channel"), "y": ("time", "channel"), "saturated": ("channel",)}
     data = {k: (dims.get(k, ("state",)), v) for k, v in arrays.items()}
     return xr.Dataset(data, coords={"time": grid.t}, attrs=attrs)
@@ -242,7 +227,7 @@ def _dataset_record(ds: xr.Dataset, path: Path) -> TrialRecord:
     try:
         arrays = {k: np.asarray(ds[k].values) for k in ds.data_vars}
         checksum = a.pop("checksum")
-        if _hash_arrays({**arrays, **a}) != checksum:
+        if hash_entries({**arrays, **a}) != checksum:
             raise CorruptRunError(f"{path}: checksum mismatch (the file was changed or damaged)")
         return TrialRecord(
             index=int(a["index"]),

@@ -19,9 +19,24 @@ import numpy as np
 
 from ..errors import InvalidArgumentError
 
-__all__ = ["LawState"]
+__all__ = ["LawState", "hash_entries"]
 
 _SCALARS = (bool, int, float, str, type(None))
+
+
+def hash_entries(items: Mapping[str, Any]) -> str:
+    """SHA-256 of named arrays (dtype, shape and bytes) and JSON scalars, in name order."""
+    h = hashlib.sha256()
+    for key in sorted(items):
+        value = items[key]
+        h.update(key.encode())
+        if isinstance(value, np.ndarray):
+            arr = np.ascontiguousarray(value)
+            h.update(f"{arr.dtype.str}{arr.shape}".encode())
+            h.update(arr.tobytes())
+        else:
+            h.update(json.dumps(value, sort_keys=True, default=lambda o: o.item()).encode())
+    return h.hexdigest()
 
 
 def _freeze_value(key: str, value: Any) -> Any:
@@ -113,16 +128,7 @@ class LawState:
 
     def digest(self) -> str:
         """SHA-256 of every entry (names, dtypes, shapes and bytes): equal iff bit-identical."""
-        h = hashlib.sha256()
-        for key, value in sorted(self.to_flat().items()):
-            h.update(key.encode())
-            if isinstance(value, np.ndarray):
-                arr = np.ascontiguousarray(value)
-                h.update(f"{arr.dtype.str}{arr.shape}".encode())
-                h.update(arr.tobytes())
-            else:
-                h.update(json.dumps(value).encode())
-        return h.hexdigest()
+        return hash_entries(self.to_flat())
 
     def same_as(self, other: object) -> bool:
         """Whether ``other`` is a bit-identical state."""

@@ -478,21 +478,30 @@ _LBFGS_PARAMS = {
     ),
     "bounds": _BOUNDS,
 }
+
+
+def _quasi_newton(method: str):  # noqa: ANN202 - the builder of the lbfgs and bb kinds
+    def build(p: dict, c: LawContext) -> LBFGSLaw:
+        return LBFGSLaw(
+            c.cost,
+            c.grid,
+            p["gain"],
+            p["eps"],
+            memory=p.get("memory", 1),  # BB uses only the last pair
+            method=method,
+            max_rejections=p["max_rejections"],
+            bounds=_bounds(p),
+            support=c.support,
+        )
+
+    return build
+
+
 LAWS.register(
     "lbfgs",
     doc="L-BFGS steps on measured gradients; a candidate whose cost rises is rejected, the step halved.",
     params={**_LBFGS_PARAMS, "memory": Param(10, "number of (s, y) pairs kept", integer(1), "int")},
-    build=lambda p, c: LBFGSLaw(
-        c.cost,
-        c.grid,
-        p["gain"],
-        p["eps"],
-        memory=p["memory"],
-        method="lbfgs",
-        max_rejections=p["max_rejections"],
-        bounds=_bounds(p),
-        support=c.support,
-    ),
+    build=_quasi_newton("lbfgs"),
     tail=True,
     model_based=False,
 )
@@ -500,17 +509,7 @@ LAWS.register(
     "bb",
     doc="Barzilai–Borwein steps on measured gradients, with the same rejection as lbfgs.",
     params=dict(_LBFGS_PARAMS),
-    build=lambda p, c: LBFGSLaw(
-        c.cost,
-        c.grid,
-        p["gain"],
-        p["eps"],
-        memory=1,
-        method="bb",
-        max_rejections=p["max_rejections"],
-        bounds=_bounds(p),
-        support=c.support,
-    ),
+    build=_quasi_newton("bb"),
     tail=True,
     model_based=False,
 )
