@@ -211,16 +211,19 @@ def _holder(out: Path) -> int | None:
 
 def test_random_kills_lose_nothing(tmp_path):
     """A run SIGKILLed 20 times at random instants, resumed after each: every period committed
-    before a kill survives, and the result equals an uninterrupted run. Each kill lands up to
-    2 s after the process took the lock: while it compiles, runs a trial, or writes."""
-    cfg = _toml(tmp_path, periods=80)
+    before a kill survives, and the result equals an uninterrupted run. Half the kills land
+    0-1 s after the process took the lock (building, compiling), half 0-0.25 s after its 1st-3rd
+    new period was committed (inside a trial or a write); events, not wall time, pick the phase,
+    so the test means the same on a loaded machine."""
+    cfg = _toml(tmp_path, periods=60)
     out = tmp_path / "killed"
     rng = random.Random(20261214)
     kills, committed, phases = 0, 0, []
-    env = {**os.environ, "PHILC_TEST_DELAY": "0.25"}
+    env = {**os.environ, "PHILC_TEST_DELAY": "0.1"}
     while kills < 20:
         started = (out / "run.json").exists()
         args = ("resume", str(out)) if started else ("run", str(cfg), "--out", str(out), "--force")
+        phase = rng.choice(["start", "trial"])
         log = tmp_path / f"log{kills}.txt"
         with open(log, "w") as fh:
             proc = subprocess.Popen(
@@ -231,9 +234,15 @@ def test_random_kills_lose_nothing(tmp_path):
             )
             deadline = time.time() + 120
             while proc.poll() is None and _holder(out) != proc.pid and time.time() < deadline:
-                time.sleep(0.01)
+                time.sleep(0.005)
             before = len(RunStore(out).trial_files())
-            time.sleep(rng.uniform(0.0, 2.0))
+            if phase == "start":
+                time.sleep(rng.uniform(0.0, 1.0))
+            else:
+                target = before + rng.randint(1, 3)
+                while proc.poll() is None and len(RunStore(out).trial_files()) < target:
+                    time.sleep(0.005)
+                time.sleep(rng.uniform(0.0, 0.25))
             finished = proc.poll() is not None
             if finished:
                 assert proc.returncode == 0, log.read_text()
@@ -242,7 +251,7 @@ def test_random_kills_lose_nothing(tmp_path):
             proc.wait()
         now = len(RunStore(out).trial_files())
         assert now >= committed, "a committed period was lost"
-        phases.append(now - before)
+        phases.append((phase, now - before))
         committed = now
         if finished:
             break
@@ -251,7 +260,5 @@ def test_random_kills_lose_nothing(tmp_path):
     assert res.returncode == 0, res.stderr
     ref = run_spec(RunSpec.from_toml(cfg), progress=False)
     _same(out, ref)
-    assert kills == 20 and committed < 80, (kills, committed)
-    assert (
-        phases.count(0) >= 1 and max(phases) >= 1
-    )  # some kills before the first new period, some after
+    assert kills == 20 and committed < 60, (kills, committed)
+    assert {p for p, _ in phases} == {"start", "trial"}
