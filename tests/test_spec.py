@@ -21,7 +21,7 @@ LAYERS = [
     {"errors", "_validate", "signals", "__version__"},
     {"systems"},
     {"simulation", "linearize"},
-    {"symmetry", "costs", "references"},
+    {"symmetry", "costs", "references", "reference_files"},
     {"plants", "tail"},
     {"laws"},
     {"schedulers", "plotting.figures", "plotting.animation"},  # results hand off to figures

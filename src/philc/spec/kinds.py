@@ -28,6 +28,15 @@ from ..laws import (
 )
 from ..laws.base import GainSchedule
 from ..plants.simulated import SimulatedPlant
+from ..reference_files import (
+    REFERENCE_SUFFIXES,
+    SEGMENT_SHAPES,
+    ReferenceFileError,
+    check_reference,
+    read_reference,
+    resample,
+    waypoint_reference,
+)
 from ..references import TRACKING_VARIANTS, tracking_reference
 from ..signals import TimeGrid
 from ..systems import TwoLinkArm, mass_spring_damper_chain, pd_feedback
@@ -281,11 +290,41 @@ assert set(TRACKING_VARIANTS) <= set(REFERENCES.names())
 
 
 # -- cost terms ---------------------------------------------------------------------------
+def _file_digest(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _reference_file(x: Any, ctx: Context, digest: str | None = None) -> dict:
+    path = Path(x)
+    if not path.is_absolute() and ctx.base_dir is not None:
+        path = ctx.base_dir / path
+    try:
+        t, y, _ = read_reference(path)
+        if ctx.L is not None and ctx.n_channels is not None:
+            check_reference(path, t, y, ctx.L, ctx.n_channels)
+    except ReferenceFileError as exc:
+        raise ValueError(str(exc)) from None
+    now = _file_digest(path)
+    if digest is not None and digest != now:
+        raise ValueError(
+            f"{path} changed since the run started (its SHA-256 differs from the one stored); "
+            f"restore it or start a new run"
+        )
+    return {"file": str(path.resolve()), "sha256": now}
+
+
 def _reference(x: Any, ctx: Context) -> Any:
+    if x is None:
+        return None
+    if isinstance(x, str) and Path(x).suffix in REFERENCE_SUFFIXES:
+        return _reference_file(x, ctx)
     if isinstance(x, str):
         if x not in REFERENCES:
             raise ValueError(
-                f"must be one of {REFERENCES.names()} or a table {{t, values}}; got {x!r}"
+                f"must be one of {REFERENCES.names()}, a file ending in {list(REFERENCE_SUFFIXES)} "
+                f"or a table {{t, values}}; got {x!r}"
             )
         want = REFERENCES[x].extra.get("channels")
         if want is not None and ctx.n_channels is not None and want != ctx.n_channels:
@@ -293,6 +332,8 @@ def _reference(x: Any, ctx: Context) -> Any:
                 f"reference {x!r} has {want} channels but the plant has {ctx.n_channels} outputs"
             )
         return x
+    if isinstance(x, dict) and set(x) == {"file", "sha256"}:  # a resolved file reference
+        return _reference_file(x["file"], ctx, x["sha256"])
     if isinstance(x, dict):
         if set(x) != {"t", "values"}:
             raise ValueError(
@@ -316,11 +357,50 @@ def _reference(x: Any, ctx: Context) -> Any:
             except ValueError as exc:
                 raise ValueError(f"`values` row {i}: {exc}") from None
         return {"t": t, "values": vals}
-    raise ValueError(f"must be a reference name or a table {{t, values}}; got {x!r}")
+    raise ValueError(f"must be a reference name, a file or a table {{t, values}}; got {x!r}")
 
 
-def reference_signal(grid: TimeGrid, ref: Any, m: int) -> np.ndarray:
-    """The reference of a ``[cost.tracking]`` table on the grid (linear interpolation)."""
+def _waypoints(x: Any, ctx: Context) -> dict:
+    if (
+        not isinstance(x, dict)
+        or not {"times", "values"} <= set(x)
+        or set(x) - {"times", "values", "shape"}
+    ):
+        raise ValueError(
+            f"must be a table with `times`, `values` and optionally `shape`; got {x!r}"
+        )
+    times = vector()(x["times"], ctx)
+    if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+        raise ValueError(f"`times` must be strictly increasing; got {times}")
+    if ctx.L is not None and (times[0] < 0 or times[-1] > ctx.L):
+        raise ValueError(f"`times` must lie in [0, L] = [0, {ctx.L:g}]; got {times}")
+    rows = x["values"]
+    if not isinstance(rows, list) or len(rows) != len(times):
+        raise ValueError(f"`values` must have one row per time ({len(times)})")
+    vals = []
+    for i, row in enumerate(rows):
+        try:
+            vals.append(vector(per_channel=True)(row, ctx))
+        except ValueError as exc:
+            raise ValueError(f"`values` row {i}: {exc}") from None
+    shape = text(SEGMENT_SHAPES)(x.get("shape", "minimum-jerk"), ctx)
+    return {"times": times, "values": vals, "shape": shape}
+
+
+def _check_tracking(params: dict) -> None:
+    if params["reference"] is not None and params["waypoints"] is not None:
+        raise ValueError("give one of `reference` or `waypoints`, not both")
+    if params["reference"] is None and params["waypoints"] is None:
+        params["reference"] = "continuous"
+
+
+def reference_signal(grid: TimeGrid, ref: Any, m: int, waypoints: dict | None = None) -> np.ndarray:
+    """The reference of a ``[cost.tracking]`` table on the grid (files and tables: linear
+    interpolation; waypoints: rest-to-rest segments)."""
+    if waypoints is not None:
+        return waypoint_reference(
+            grid.t, waypoints["times"], waypoints["values"], waypoints["shape"]
+        )
     if isinstance(ref, str):
         out = np.asarray(REFERENCES[ref].build(grid.t, grid.L), dtype=float)
         if out.shape != (grid.n_nodes, m):
@@ -328,9 +408,12 @@ def reference_signal(grid: TimeGrid, ref: Any, m: int) -> np.ndarray:
                 f"reference {ref!r} gave shape {out.shape}; expected ({grid.n_nodes}, {m})"
             )
         return out
+    if "file" in ref:
+        t, y, _ = read_reference(ref["file"])
+        return resample(t, y, grid.t)
     t = np.asarray(ref["t"], dtype=float)
     vals = np.asarray(ref["values"], dtype=float).reshape(t.size, -1)
-    return np.stack([np.interp(grid.t, t, vals[:, j]) for j in range(m)], axis=1)
+    return resample(t, vals, grid.t)
 
 
 def _weight(doc: str = "weight of the term") -> Param:
@@ -363,17 +446,29 @@ def _check_via(params: dict) -> None:
 
 COSTS.register(
     "tracking",
-    doc="½ k ∫|y − y_d|² dt, cost (8).",
+    doc="½ k ∫|y − y_d|² dt, cost (8). The reference is `reference` or `waypoints` (one of them).",
     params={
         "reference": Param(
-            "continuous",
-            "a reference name (see [references]) or a table {t = [...], values = [[...], ...]}",
+            None,
+            "a reference name (see the table below), a file `.csv` (header `t,<name1>,...`), `.npz` "
+            "(arrays t, y) or `.nc` (variable y over t) relative to the TOML file, or a table "
+            '{t = [...], values = [[...], ...]}; "continuous" when neither this nor `waypoints` is given',
             _reference,
             "str | table",
         ),
+        "waypoints": Param(
+            None,
+            "rest-to-rest segments through waypoints: a table {times = [...], values = [[...], ...], "
+            'shape = "minimum-jerk" | "cosine"}',
+            optional(_waypoints),
+            "table",
+        ),
         "weight": _weight("k"),
     },
-    build=lambda p, grid, m: Tracking(reference_signal(grid, p["reference"], m), p["weight"]),
+    build=lambda p, grid, m: Tracking(
+        reference_signal(grid, p["reference"], m, p.get("waypoints")), p["weight"]
+    ),
+    validate=_check_tracking,
 )
 COSTS.register(
     "via_points",
