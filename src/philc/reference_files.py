@@ -144,7 +144,9 @@ def read_reference(path: str | Path) -> tuple[np.ndarray, np.ndarray, list[str]]
         bad = np.argwhere(~np.isfinite(arr))
         if bad.size:
             k = int(bad[0][0])
-            raise ReferenceFileError(f"{p}: row {k + 1} of `{what}` is not finite: {arr[k].tolist()!r}")
+            raise ReferenceFileError(
+                f"{p}: row {k + 1} of `{what}` is not finite: {arr[k].tolist()!r}"
+            )
     steps = np.diff(t)
     if np.any(steps <= 0):
         k = int(np.flatnonzero(steps <= 0)[0])
