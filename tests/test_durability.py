@@ -121,7 +121,9 @@ def test_derived_files_are_rebuilt(tmp_path):
     assert json.loads((out / "summary.json").read_text())["periods"] == summary["periods"]
     (out / "run.json").write_text("{}")
     h = resume_run(out, progress=False)
-    assert any("run.json was missing or damaged" in n for n in h.notes)
+    assert any(
+        "run.json was not a philc run.json; rebuilt it from config.toml" in n for n in h.notes
+    )
     assert json.loads((out / "run.json").read_text())["planned_periods"] == 6
 
 

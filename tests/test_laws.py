@@ -123,3 +123,22 @@ def test_stepping_interface_alternates():
     # the old states are untouched and requests are pure
     assert s0.stage == "nominal" and s1.stage == "probe"
     np.testing.assert_array_equal(law.request(s1).u, req.u)
+
+
+def test_law_state_is_immutable_shares_frozen_arrays_and_hashes_bits():
+    from philc.laws import LawState
+
+    u = np.ones((3, 2))
+    s = LawState(u, data={"v": np.zeros(2), "k": 1})
+    u[0, 0] = 5.0
+    assert s.u[0, 0] == 1.0  # an array the caller can still write is copied
+    with pytest.raises(ValueError):
+        s.u[0, 0] = 3.0
+    s2 = s.evolve(trials=1, data={"k": 2})
+    assert s2.u is s.u and s2["v"] is s["v"]  # evolve shares the frozen arrays, copies nothing
+    assert s.trials == 0 and s["k"] == 1  # the old state is untouched
+    again = LawState(np.ones((3, 2)), data={"v": np.zeros(2), "k": 1})
+    assert s.same_as(again) and not s.same_as(s2)
+    flipped = LawState(np.nextafter(np.ones((3, 2)), 2.0), data={"v": np.zeros(2), "k": 1})
+    assert not s.same_as(flipped)  # one ulp is a different state
+    assert LawState.from_flat(s.to_flat()).same_as(s)

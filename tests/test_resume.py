@@ -128,6 +128,7 @@ def test_resume_can_extend_a_run(tmp_path):
     run_spec(cfg, out, periods=3, progress=False)
     h = resume_run(out, periods=6, progress=False)
     ref = run_spec(RunSpec.from_toml(cfg).with_({"scheduler.periods": 6}), progress=False)
+    assert [f.name for f in RunStore(out).state_files()] == ["00005.nc", "00006.nc"]  # last two
     np.testing.assert_array_equal(
         np.stack([r.u for r in h.records]), np.stack([r.u for r in ref.records])
     )

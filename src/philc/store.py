@@ -25,6 +25,7 @@ import os
 import shutil
 import socket
 import tempfile
+from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -111,33 +112,18 @@ def _tmp_name(path: Path) -> Path:
     return Path(tmp)
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a unique temporary file and a rename."""
+def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    """``write(tmp)`` to a unique temporary file, sync it, rename it to ``path``, sync the folder.
+
+    An OS error (full disk, permissions) becomes a :class:`StoreWriteError` naming ``path``;
+    the temporary file never outlives a failure.
+    """
     try:
         tmp = _tmp_name(path)
     except OSError as exc:
         raise _write_failed(path, exc) from exc
     try:
-        with open(tmp, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise _write_failed(path, exc) from exc
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-
-
-def _atomic_write_dataset(path: Path, ds: xr.Dataset) -> None:
-    try:
-        tmp = _tmp_name(path)
-    except OSError as exc:
-        raise _write_failed(path, exc) from exc
-    try:
-        ds.to_netcdf(tmp, engine=_ENGINE)
+        write(tmp)
         with open(tmp, "rb") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -148,6 +134,15 @@ def _atomic_write_dataset(path: Path, ds: xr.Dataset) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (see :func:`_atomic_write`)."""
+    _atomic_write(path, lambda tmp: tmp.write_bytes(data))
+
+
+def _atomic_write_dataset(path: Path, ds: xr.Dataset) -> None:
+    _atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine=_ENGINE))
 
 
 # -- law state <-> dataset ------------------------------------------------------------------
@@ -459,9 +454,12 @@ class RunStore:
             "created": None,
             "channels": spec.channel_names,
             "config": spec.to_dict(),
-            "rebuilt": f"run.json was {problem}; rebuilt from config.toml",
         }
         self.write_meta(meta)
+        self.notes.append(
+            f"run.json was {problem}; rebuilt it from config.toml (edits of config.toml made "
+            f"before this can no longer be detected)"
+        )
         return meta
 
     def write_meta(self, meta: dict) -> None:

@@ -8,10 +8,9 @@ model-based laws keep (:func:`parse_mismatch`).
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +21,7 @@ from ..schedulers import History
 from ..simulation import simulate
 from ..spec import LAWS, RunSpec, build, load_spec
 from .runner import paper_spec, run_spec
+from .study import StudyResult
 
 __all__ = [
     "LawEntry",
@@ -248,11 +248,10 @@ def run_entry(
     return tpu, hist, error
 
 
-@dataclass
-class CompareResult:
+class CompareResult(StudyResult):
     """The outcome of :func:`compare`: ``data`` is the content of compare.json."""
 
-    data: dict = field(default_factory=dict)
+    stem = "compare"
 
     def table(self) -> str:
         """The comparison as a Markdown table."""
@@ -263,22 +262,6 @@ class CompareResult:
         from ..plotting.figures import plot_compare
 
         return plot_compare(self.data, ax=ax)
-
-    def save(self, out: str | Path) -> list[Path]:
-        """Write compare.json, compare.md and compare.png/.pdf into ``out``."""
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "compare.json").write_text(json.dumps(self.data, indent=1))
-        (out / "compare.md").write_text(self.table() + "\n")
-        fig = self.plot()
-        files = [out / "compare.json", out / "compare.md"]
-        for ext in ("png", "pdf"):
-            fig.savefig(out / f"compare.{ext}", dpi=150)
-            files.append(out / f"compare.{ext}")
-        return files
-
-    def __getitem__(self, key: str) -> Any:
-        return self.data[key]
 
 
 def compare(

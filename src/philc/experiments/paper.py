@@ -97,23 +97,7 @@ class Problem:
 
     def run(self, periods: int | None = None, on_record: OnRecord | None = None) -> History:
         """Run the problem in memory and return its history."""
-        if on_record is None:
-            return run_spec(self.spec, periods=periods, progress=False)
-        from ..schedulers._drive import drive
-
-        s = self.setup
-        plant = s.plant()
-        if self.spec.scheduler.kind == "ilc":
-            plant.reset()
-        return drive(
-            plant,
-            s.law(),
-            s.run_cost,
-            periods or self.periods,
-            s.schedule(),
-            on_record=on_record,
-            divergence_factor=self.spec.scheduler["divergence_factor"],
-        )
+        return run_spec(self.spec, periods=periods, progress=False, on_record=on_record)
 
 
 def _arm_changes(arm: TwoLinkArm | None) -> dict[str, Any]:

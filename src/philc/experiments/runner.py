@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -91,6 +92,7 @@ def _execute(
     state: LawState | None,
     planned: int,
     progress: bool | None,
+    on_record: Callable[[TrialRecord], None] | None = None,
 ) -> History:
     spec = setup.spec
     plant, law = setup.plant(), setup.law()
@@ -109,11 +111,13 @@ def _execute(
         state = setup.initial_state(law)
     bar = _Progress(planned, done, spec.name, progress)
 
-    def on_record(rec: TrialRecord) -> None:
+    def record(rec: TrialRecord) -> None:
         if store is not None:
             store.append(rec, setup.run_grid)
             store.write_summary(history, spec)
         bar.update(rec)
+        if on_record is not None:
+            on_record(rec)
 
     try:
         if planned > done:
@@ -124,7 +128,7 @@ def _execute(
                 planned - done,
                 schedule,
                 state=state,
-                on_record=on_record,
+                on_record=record,
                 divergence_factor=spec.scheduler["divergence_factor"],
                 history=history,
             )
@@ -154,10 +158,12 @@ def run_spec(
     periods: int | None = None,
     force: bool = False,
     progress: bool | None = None,
+    on_record: Callable[[TrialRecord], None] | None = None,
 ) -> History:
     """Run a spec (or a configuration dict or TOML path), into the run directory ``out`` if given.
 
-    Without ``out`` the run stays in memory (studies use this).
+    Without ``out`` the run stays in memory (studies use this). ``on_record`` is called with
+    each period's record once it is complete (and stored).
     """
     spec = load_spec(spec)
     if periods is not None:
@@ -168,12 +174,12 @@ def run_spec(
     setup.law()  # every check that needs no experiment runs before the first trial
     history = History(setup.run_grid, channels=tuple(spec.channel_names))
     if out is None:
-        return _execute(None, setup, history, None, spec.periods, progress)
+        return _execute(None, setup, history, None, spec.periods, progress, on_record)
     store = RunStore(out)
     store.acquire()
     try:
         store.create(spec, spec.periods, __version__, force=force)
-        return _execute(store, setup, history, None, spec.periods, progress)
+        return _execute(store, setup, history, None, spec.periods, progress, on_record)
     finally:
         store.release()
 
@@ -264,9 +270,6 @@ def resume_run(
             notes.append(note)
         spec = store.read_spec()
         meta = store.read_meta(repair=True)
-        if meta.pop("rebuilt", None):
-            notes.append("run.json was missing or damaged; rebuilt it from config.toml")
-            store.write_meta(meta)
         _check_unchanged(store, meta, spec)
         planned = int(meta["planned_periods"]) if periods is None else int(periods)
         setup = build(spec)

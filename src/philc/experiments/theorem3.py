@@ -8,9 +8,7 @@ as :math:`b \to 0` when learning achieves the tracking *including rest at* :math
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -18,6 +16,7 @@ import numpy as np
 
 from ..spec import RunSpec, load_spec
 from .runner import paper_spec, run_spec
+from .study import StudyResult
 
 __all__ = ["theorem3_study", "Theorem3Result", "B_VALUES", "table"]
 
@@ -65,11 +64,10 @@ def theorem3_study(
     return result
 
 
-@dataclass
-class Theorem3Result:
+class Theorem3Result(StudyResult):
     """The outcome of :func:`theorem3_study`: ``data`` is the content of theorem3.json."""
 
-    data: dict = field(default_factory=dict)
+    stem = "theorem3"
 
     def table(self) -> str:
         return table(self.data)
@@ -79,22 +77,6 @@ class Theorem3Result:
         from ..plotting.figures import plot_theorem3
 
         return plot_theorem3(self.data, ax=ax)
-
-    def save(self, out: str | Path) -> list[Path]:
-        """Write theorem3.json, theorem3.md and theorem3.png/.pdf into ``out``."""
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "theorem3.json").write_text(json.dumps(self.data, indent=1))
-        (out / "theorem3.md").write_text(self.table() + "\n")
-        fig = self.plot()
-        files = [out / "theorem3.json", out / "theorem3.md"]
-        for ext in ("png", "pdf"):
-            fig.savefig(out / f"theorem3.{ext}", dpi=150)
-            files.append(out / f"theorem3.{ext}")
-        return files
-
-    def __getitem__(self, key: str) -> Any:
-        return self.data[key]
 
 
 def table(data: dict) -> str:

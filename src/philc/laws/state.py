@@ -12,6 +12,7 @@ import hashlib
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from types import MappingProxyType
 from typing import Any
 
@@ -41,6 +42,8 @@ def hash_entries(items: Mapping[str, Any]) -> str:
 
 def _freeze_value(key: str, value: Any) -> Any:
     if isinstance(value, np.ndarray):
+        if not value.flags.writeable and value.flags.owndata:
+            return value  # frozen by an earlier state: share it (evolve copies nothing)
         arr = np.array(value, dtype=value.dtype, copy=True)
         arr.setflags(write=False)
         return arr
@@ -128,6 +131,10 @@ class LawState:
 
     def digest(self) -> str:
         """SHA-256 of every entry (names, dtypes, shapes and bytes): equal iff bit-identical."""
+        return self._digest
+
+    @cached_property
+    def _digest(self) -> str:  # the state is immutable: hash it once
         return hash_entries(self.to_flat())
 
     def same_as(self, other: object) -> bool:

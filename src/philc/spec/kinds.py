@@ -52,6 +52,7 @@ from .schema import (
     integer,
     number,
     optional,
+    rows,
     text,
     vector,
 )
@@ -214,9 +215,7 @@ def _mjcf_file(x: Any, ctx: Context) -> str:
         raise ValueError(f"must be a path or 'paper-arm'; got {x!r}")
     if x == "paper-arm":
         return x
-    path = Path(x)
-    if not path.is_absolute() and ctx.base_dir is not None:
-        path = ctx.base_dir / path
+    path = ctx.resolve(x)
     if not path.is_file():
         raise ValueError(f"no such MJCF file: {path}")
     return str(path.resolve())
@@ -297,9 +296,7 @@ def _file_digest(path: Path) -> str:
 
 
 def _reference_file(x: Any, ctx: Context, digest: str | None = None) -> dict:
-    path = Path(x)
-    if not path.is_absolute() and ctx.base_dir is not None:
-        path = ctx.base_dir / path
+    path = ctx.resolve(x)
     try:
         t, y, _ = read_reference(path)
         if ctx.L is not None and ctx.n_channels is not None:
@@ -339,23 +336,16 @@ def _reference(x: Any, ctx: Context) -> Any:
             raise ValueError(
                 f"a table reference needs exactly `t` and `values`; got keys {sorted(x)}"
             )
-        t = vector(min_length=2)(x["t"], ctx)
-        if any(b <= a for a, b in zip(t, t[1:], strict=False)):
-            k = next(i for i, (a, b) in enumerate(zip(t, t[1:], strict=False)) if b <= a)
-            raise ValueError(
-                f"`t` must be strictly increasing; t[{k + 1}] = {t[k + 1]} follows {t[k]}"
-            )
+        try:
+            t = vector(min_length=2, increasing=True)(x["t"], ctx)
+        except ValueError as exc:
+            raise ValueError(f"`t` {exc}") from None
         if ctx.L is not None and (t[0] > 0 or t[-1] < ctx.L - 1e-12):
             raise ValueError(f"`t` must cover [0, L] = [0, {ctx.L:g}]; got [{t[0]:g}, {t[-1]:g}]")
-        rows = x["values"]
-        if not isinstance(rows, list) or len(rows) != len(t):
-            raise ValueError(f"`values` must have one row per time ({len(t)})")
-        vals = []
-        for i, row in enumerate(rows):
-            try:
-                vals.append(vector(per_channel=True)(row if isinstance(row, list) else [row], ctx))
-            except ValueError as exc:
-                raise ValueError(f"`values` row {i}: {exc}") from None
+        try:
+            vals = rows(len(t))(x["values"], ctx)
+        except ValueError as exc:
+            raise ValueError(f"`values` {exc}") from None
         return {"t": t, "values": vals}
     raise ValueError(f"must be a reference name, a file or a table {{t, values}}; got {x!r}")
 
@@ -369,20 +359,16 @@ def _waypoints(x: Any, ctx: Context) -> dict:
         raise ValueError(
             f"must be a table with `times`, `values` and optionally `shape`; got {x!r}"
         )
-    times = vector()(x["times"], ctx)
-    if any(b <= a for a, b in zip(times, times[1:], strict=False)):
-        raise ValueError(f"`times` must be strictly increasing; got {times}")
+    try:
+        times = vector(increasing=True)(x["times"], ctx)
+    except ValueError as exc:
+        raise ValueError(f"`times` {exc}") from None
     if ctx.L is not None and (times[0] < 0 or times[-1] > ctx.L):
         raise ValueError(f"`times` must lie in [0, L] = [0, {ctx.L:g}]; got {times}")
-    rows = x["values"]
-    if not isinstance(rows, list) or len(rows) != len(times):
-        raise ValueError(f"`values` must have one row per time ({len(times)})")
-    vals = []
-    for i, row in enumerate(rows):
-        try:
-            vals.append(vector(per_channel=True)(row, ctx))
-        except ValueError as exc:
-            raise ValueError(f"`values` row {i}: {exc}") from None
+    try:
+        vals = rows(len(times))(x["values"], ctx)
+    except ValueError as exc:
+        raise ValueError(f"`values` {exc}") from None
     shape = text(SEGMENT_SHAPES)(x.get("shape", "minimum-jerk"), ctx)
     return {"times": times, "values": vals, "shape": shape}
 
@@ -430,13 +416,7 @@ def _via_times(x: Any, ctx: Context) -> list[float]:
 def _via_values(x: Any, ctx: Context) -> list[list[float]]:
     if not isinstance(x, list) or not x:
         raise ValueError(f"must be a list of rows, one per via-point time; got {x!r}")
-    out = []
-    for i, row in enumerate(x):
-        try:
-            out.append(vector(per_channel=True)(row, ctx))
-        except ValueError as exc:
-            raise ValueError(f"row {i}: {exc}") from None
-    return out
+    return rows(len(x))(x, ctx)
 
 
 def _check_via(params: dict) -> None:

@@ -218,9 +218,7 @@ def _load_plugins(w: _Where, plugins: Any, base_dir: Path | None) -> list[str]:
     for item in plugins:
         try:
             if item.endswith(".py"):
-                path = Path(item)
-                if not path.is_absolute() and base_dir is not None:
-                    path = base_dir / path
+                path = Context(base_dir=base_dir).resolve(item)
                 if not path.is_file():
                     raise FileNotFoundError(f"no such file: {path}")
                 item = str(path.resolve())

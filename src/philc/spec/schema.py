@@ -30,6 +30,7 @@ __all__ = [
     "boolean",
     "text",
     "vector",
+    "rows",
     "gain",
     "optional",
     "bounds",
@@ -59,6 +60,11 @@ class Context:
     dt: float | None = None
     base_dir: Path | None = None
     spec: dict[str, Any] = field(default_factory=dict)  # the sections resolved so far
+
+    def resolve(self, path: str | Path) -> Path:
+        """``path``, relative to the configuration file's folder unless absolute."""
+        p = Path(path)
+        return self.base_dir / p if not p.is_absolute() and self.base_dir is not None else p
 
 
 Check = Callable[[Any, Context], Any]
@@ -205,8 +211,10 @@ def vector(
     nonnegative: bool = False,
     positive: bool = False,
     min_length: int = 1,
+    increasing: bool = False,
 ) -> Check:
-    """A list of finite numbers (of ``length``, or one per channel with ``per_channel``)."""
+    """A list of finite numbers (of ``length``, or one per channel with ``per_channel``;
+    strictly increasing with ``increasing``)."""
     item = number(nonnegative=nonnegative, positive=positive)
 
     def check(x: Any, ctx: Context) -> list[float]:
@@ -224,6 +232,31 @@ def vector(
                 out.append(item(e, ctx))
             except ValueError as exc:
                 raise ValueError(f"entry {i}: {exc}") from None
+        if increasing:
+            bad = [k for k in range(1, len(out)) if out[k] <= out[k - 1]]
+            if bad:
+                k = bad[0]
+                raise ValueError(
+                    f"must be strictly increasing; entry {k} = {out[k]} follows {out[k - 1]}"
+                )
+        return out
+
+    return check
+
+
+def rows(count: int, what: str = "time") -> Check:
+    """A list of ``count`` rows, each one number per channel (a scalar row for one channel)."""
+    row = vector(per_channel=True)
+
+    def check(x: Any, ctx: Context) -> list[list[float]]:
+        if not isinstance(x, list) or len(x) != count:
+            raise ValueError(f"must have one row per {what} ({count}); got {x!r}")
+        out = []
+        for i, r in enumerate(x):
+            try:
+                out.append(row(r if isinstance(r, list) else [r], ctx))
+            except ValueError as exc:
+                raise ValueError(f"row {i}: {exc}") from None
         return out
 
     return check
