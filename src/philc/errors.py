@@ -15,6 +15,8 @@ __all__ = [
     "SimulationError",
     "DivergenceError",
     "MissingDependencyError",
+    "RestNotReachedError",
+    "PhilcWarning",
 ]
 
 
@@ -60,6 +62,14 @@ class SimulationError(PhilcError, RuntimeError):
 
 class DivergenceError(SimulationError):
     """Learning diverged: the cost became non-finite or grew past the allowed factor."""
+
+
+class RestNotReachedError(SimulationError):
+    """Several waits in a row ended at ``max_wait`` without reaching the ball around the rest point."""
+
+
+class PhilcWarning(UserWarning):
+    """Something that may spoil a run but need not (e.g. a joint limit near the rest point)."""
 
 
 class MissingDependencyError(PhilcError, ImportError):

@@ -28,7 +28,7 @@ from .errors import InvalidArgumentError, SimulationError
 from .signals import TimeGrid
 from .systems.porthamiltonian import PortHamiltonianSystem
 
-__all__ = ["Trajectory", "simulate", "simulate_batch", "rollout"]
+__all__ = ["Trajectory", "simulate", "simulate_batch", "rollout", "rk4_growth"]
 
 # Unrolling 2 steps per loop iteration: measured best trade-off of run time (per-op dispatch
 # dominates on CPU) against compile time (which grows with the unrolled body).
@@ -180,3 +180,30 @@ def simulate_batch(
                 time=t_bad,
             )
     return Trajectory(grid.t, x, ua, y)
+
+
+def rk4_growth(system: PortHamiltonianSystem, x: object, dt: float) -> tuple[float, float]:
+    r"""How RK4 at step ``dt`` treats the linearisation at ``x`` (with u = 0).
+
+    With :math:`\lambda_j` the eigenvalues of :math:`\partial f/\partial x` at x, RK4 multiplies
+    each mode by :math:`R(\lambda_j h)`, :math:`R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24`; a
+    dissipative loop needs :math:`|R| \le 1` for every mode with :math:`\operatorname{Re}\lambda < 0`,
+    else the simulated trial blows up although the plant is stable.
+
+    Returns
+    -------
+    growth : float
+        :math:`\max_j |R(\lambda_j h)|` over the decaying modes (≤ 1: stable).
+    fastest : float
+        :math:`\max_j |\lambda_j|` [1/s].
+    """
+    xa = v.finite_array("x", x, (system.n_states,))
+    h = v.positive("dt", dt)
+    u0 = jnp.zeros(system.n_inputs)
+    A = np.asarray(jax.jacfwd(lambda z: system.dynamics(z, u0))(jnp.asarray(xa)))
+    lam = np.linalg.eigvals(A)
+    z = lam * h
+    R = np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)
+    decaying = lam.real < -1e-9 * max(1.0, float(np.max(np.abs(lam))))
+    growth = float(np.max(R[decaying])) if decaying.any() else 1.0
+    return growth, float(np.max(np.abs(lam)))

@@ -18,6 +18,7 @@ from ..plants.base import Trial
 from ..schedulers import History, TrialRecord
 from ..schedulers._drive import drive
 from ..spec import ConfigError, RunSpec, Setup, build, load_spec
+from ..spec.preflight import preflight
 from ..store import CorruptRunError, RunStore
 
 __all__ = [
@@ -75,10 +76,13 @@ class _Progress:
             file=sys.stderr,
             dynamic_ncols=True,
         )
+        self.unreached = 0
 
     def update(self, rec: TrialRecord) -> None:
-        wait = f"{rec.delta_t:.3f}s" + ("" if rec.reached else " (max)")
-        self.bar.set_postfix(cost=f"{rec.cost:.3g}", dt=wait, kind=rec.kind[0])
+        wait = f"{rec.delta_t:.3f}s" + ("" if rec.reached else " (max_wait, ball not reached)")
+        self.unreached += not rec.reached
+        extra = {"unreached": self.unreached} if self.unreached else {}
+        self.bar.set_postfix(cost=f"{rec.cost:.3g}", dt=wait, kind=rec.kind[0], **extra)
         self.bar.update(1)
 
     def close(self) -> None:
@@ -131,6 +135,9 @@ def _execute(
                 on_record=record,
                 divergence_factor=spec.scheduler["divergence_factor"],
                 history=history,
+                stop_unreached=spec.scheduler.get("stop_unreached", 0),
+                rise_factor=spec.scheduler["rise_factor"],
+                rise_updates=spec.scheduler["rise_updates"],
             )
     except BaseException as exc:
         if store is not None:
@@ -172,6 +179,7 @@ def run_spec(
         spec = spec.with_({"scheduler.periods": periods})
     setup = build(spec)
     setup.law()  # every check that needs no experiment runs before the first trial
+    preflight(setup)
     history = History(setup.run_grid, channels=tuple(spec.channel_names))
     if out is None:
         return _execute(None, setup, history, None, spec.periods, progress, on_record)

@@ -7,7 +7,7 @@ from .simulated import SimulatedPlant
 
 
 def __getattr__(name: str):  # noqa: ANN202 - MuJoCo is optional: import it on first use
-    if name in ("MujocoPlant", "paper_arm_mjcf"):
+    if name in ("MujocoPlant", "paper_arm_mjcf", "planar_arm_mjcf"):
         from . import mujoco_plant
 
         return getattr(mujoco_plant, name)
@@ -23,4 +23,5 @@ __all__ = [
     "NoisyPlant",
     "MujocoPlant",
     "paper_arm_mjcf",
+    "planar_arm_mjcf",
 ]

@@ -4,9 +4,14 @@ Inside every physics step the plant applies the PD pre-feedback from the measure
 angles and velocities, plus the learning input (linearly interpolated between grid nodes and
 sampled at the middle of the physics step):
 
-.. math:: \tau = \bar u(t) - K_P q - K_D \dot q, \qquad \text{ctrl} = \operatorname{clip}(\tau / \text{gear}),
+.. math:: \tau = \bar u(t) - K_P (q - q_r) - K_D \dot q, \qquad \text{ctrl} = \operatorname{clip}(\tau / \text{gear}),
 
-so that the closed loop is the port-Hamiltonian system the method needs. Controls beyond an
+so that the closed loop is the port-Hamiltonian system the method needs. With gravity
+compensation, MuJoCo's own gravity forces are cancelled on the arm's bodies (``body_gravcomp``
+set to 1 on the loaded model in memory, never in the user's file; MuJoCo applies it as a
+passive force). The rest point (the centre of the waiting step's ball and the default ``x0``)
+is the closed loop's equilibrium, solved from MuJoCo's own forces:
+:math:`K_P(q_* - q_r) + f_{bias}(q_*, 0) - f_{passive}(q_*, 0) = 0`. Controls beyond an
 actuator's ``ctrlrange`` are clipped and counted (:attr:`Trial.saturated`). Needs the optional
 dependency ``mujoco`` (``pip install philc[mujoco]``).
 """
@@ -25,7 +30,7 @@ from ..signals import TimeGrid
 from ..systems.feedback import gain_matrix
 from .base import RestResult, Trial
 
-__all__ = ["MujocoPlant", "paper_arm_mjcf"]
+__all__ = ["MujocoPlant", "paper_arm_mjcf", "planar_arm_mjcf"]
 
 
 def paper_arm_mjcf() -> Path:
@@ -99,8 +104,13 @@ class MujocoPlant:
         The reported state: (q, p) with p = M(q) q̇ from MuJoCo's mass matrix (the
         port-Hamiltonian state, default) or (q, q̇).
     x0 : array_like (2 n,), optional
-        Initial state (zeros by default), in the ``state`` coordinates; also the default
-        centre of the waiting step's ball.
+        Initial state, in the ``state`` coordinates; the rest point by default.
+    setpoint : array_like (n,), optional
+        The PD setpoint q_r (zeros when None).
+    gravity_compensation : bool
+        Cancel gravity on the bodies the selected joints move.
+    rest_point : array_like (2 n,), optional
+        The rest point x*; computed (the closed loop's equilibrium) when None.
     """
 
     def __init__(
@@ -115,6 +125,9 @@ class MujocoPlant:
         substeps: int | None = None,
         state: str = "qp",
         x0: object | None = None,
+        setpoint: object | None = None,
+        gravity_compensation: bool = False,
+        rest_point: object | None = None,
     ) -> None:
         try:
             import mujoco
@@ -175,11 +188,103 @@ class MujocoPlant:
         else:
             self.substeps = v.positive_int("substeps", substeps)
             m.opt.timestep = grid.dt / self.substeps
+        self.setpoint = (
+            np.zeros(n) if setpoint is None else v.finite_array("setpoint", setpoint, (n,))
+        )
+        self.gravity_compensation = bool(gravity_compensation)
+        if self.gravity_compensation:
+            m = self.model = self._with_gravcomp(model)
+            if substeps is not None:
+                m.opt.timestep = grid.dt / self.substeps
         self.data = mujoco.MjData(m)
-        self.x0 = np.zeros(2 * n) if x0 is None else v.finite_array("x0", x0, (2 * n,))
-        self.rest_point = self.x0.copy()
         self._M = np.zeros((m.nv, m.nv))
+        self.rest_point = (
+            self.equilibrium()
+            if rest_point is None
+            else v.finite_array("rest_point", rest_point, (2 * n,))
+        )
+        self.x0 = self.rest_point.copy() if x0 is None else v.finite_array("x0", x0, (2 * n,))
         self.reset()
+
+    def _with_gravcomp(self, source: object):  # noqa: ANN202 - an MjModel
+        # body_gravcomp needs recompiling (MuJoCo counts gravcomp bodies at compile time), so
+        # the model is rebuilt from its MJCF through MjSpec, in memory
+        mj = self._mj
+        if isinstance(source, mj.MjModel):
+            raise InvalidArgumentError(
+                "gravity compensation needs the MJCF (a path or XML text), not a compiled "
+                "MjModel: philc recompiles it with body_gravcomp = 1 on the arm's bodies"
+            )
+        text = str(source)
+        spec = (
+            mj.MjSpec.from_string(text)
+            if text.lstrip().startswith("<")
+            else mj.MjSpec.from_file(text)
+        )
+        moved = self._moved_bodies()
+        bodies = list(spec.bodies)
+        names = [self.model.body(i).name for i in range(self.model.nbody)]
+        if len(bodies) != self.model.nbody or [b.name for b in bodies] != names:
+            raise InvalidArgumentError(  # pragma: no cover - MjSpec keeps the compiled order
+                "cannot match the MJCF's bodies to the compiled model for gravity compensation"
+            )
+        for i in moved:
+            bodies[i].gravcomp = 1.0
+        return spec.compile()
+
+    def _moved_bodies(self) -> np.ndarray:
+        """The bodies in the subtrees of the selected joints' bodies."""
+        m = self.model
+        moved = np.zeros(m.nbody, dtype=bool)
+        moved[[int(m.jnt_bodyid[j]) for j in self._jnt]] = True
+        for b in range(1, m.nbody):  # parents precede children in MuJoCo's body order
+            moved[b] |= moved[int(m.body_parentid[b])]
+        return np.flatnonzero(moved)
+
+    @property
+    def joint_limits(self) -> np.ndarray:
+        """Range of each selected joint, shape (n, 2); ±inf where the joint is not limited."""
+        m = self.model
+        out = np.tile([-np.inf, np.inf], (self.n_inputs, 1))
+        for i, j in enumerate(self._jnt):
+            if bool(m.jnt_limited[j]):
+                out[i] = m.jnt_range[j]
+        return out
+
+    def _static_residual(self, q: np.ndarray) -> np.ndarray:
+        d = self.data
+        mj = self._mj
+        mj.mj_resetData(self.model, d)
+        d.qpos[self._qadr] = q
+        mj.mj_forward(self.model, d)
+        f = d.qfrc_bias[self._dadr] - d.qfrc_passive[self._dadr]
+        return self.KP @ (q - self.setpoint) + f
+
+    def equilibrium(self) -> np.ndarray:
+        """The closed loop's rest point (q*, 0) from MuJoCo's gravity and passive forces.
+
+        Raises
+        ------
+        SimulationError
+            When no equilibrium is found near the setpoint.
+        """
+        from scipy.optimize import root
+
+        from ..errors import SimulationError
+
+        q = self.setpoint.copy()
+        scale = max(1.0, float(np.max(np.abs(self.KP))))
+        if np.max(np.abs(self._static_residual(q))) > 1e-12 * scale:
+            sol = root(self._static_residual, q, method="hybr", options={"xtol": 1e-13})
+            if not sol.success or np.max(np.abs(self._static_residual(sol.x))) > 1e-8 * scale:
+                raise SimulationError(
+                    f"could not find the MuJoCo closed loop's rest point near the setpoint "
+                    f"{self.setpoint.tolist()} ({sol.message}); raise KP, compensate gravity "
+                    f"([feedback] gravity_compensation = true) or give [scheduler] rest_point"
+                )
+            q = sol.x
+        self._mj.mj_resetData(self.model, self.data)
+        return np.concatenate([q, np.zeros(self.n_inputs)])
 
     # -- state ------------------------------------------------------------------------------
     @property
@@ -239,7 +344,7 @@ class MujocoPlant:
     def _physics_step(self, ubar: np.ndarray, saturated: np.ndarray) -> None:
         # hot loop (every physics step): views and preallocated arrays only
         d = self.data
-        tau = ubar - self.KP @ d.qpos[self._qsel] - self.KD @ d.qvel[self._dsel]
+        tau = ubar - self.KP @ (d.qpos[self._qsel] - self.setpoint) - self.KD @ d.qvel[self._dsel]
         ctrl = tau * self._inv_gear
         clipped = np.minimum(np.maximum(ctrl, self._lo), self._hi)
         if self._limited:
@@ -292,3 +397,69 @@ class MujocoPlant:
         waited = steps * self.grid.dt
         self._time += waited
         return RestResult(waited, dist <= b, self.state, dist)
+
+
+def planar_arm_mjcf(
+    arm: object,
+    *,
+    timestep: float = 0.0005,
+    ctrlrange: float | None = None,
+    joint_names: Sequence[str] | None = None,
+) -> str:
+    r"""The MJCF of a :class:`~philc.systems.PlanarArm` (the same physics, for MuJoCo).
+
+    The arm moves in the x-y plane (hinges about z), gravity ``-g`` along y, each link's
+    mass and inertia given explicitly (``inertiafromgeom`` off), friction as joint damping,
+    no contacts; joint limits as ``range`` when the arm has them (MuJoCo enforces them, the
+    JAX model does not). Motors ``tau1 … taun`` with gear 1, limited to ``±ctrlrange``
+    when given. Integrator RK4.
+
+    Returns
+    -------
+    str
+        The XML; load it with ``philc.MujocoPlant(xml, ...)`` or write it to a file.
+    """
+    from ..systems.planar_arm import PlanarArm
+
+    if not isinstance(arm, PlanarArm):
+        raise InvalidArgumentError(f"`arm` must be a philc.PlanarArm; got {type(arm).__name__}")
+    n = arm.n_joints
+    names = [f"q{i + 1}" for i in range(n)] if joint_names is None else list(joint_names)
+    if len(names) != n:
+        raise InvalidArgumentError(f"`joint_names` must have {n} entries; got {len(names)}")
+    v.positive("timestep", timestep)
+    lines = [
+        f'<mujoco model="philc planar {n}-link arm">',
+        '  <compiler angle="radian" inertiafromgeom="false"/>',
+        f'  <option timestep="{timestep!r}" integrator="RK4" gravity="0 {-arm.gravity!r} 0"/>',
+        "  <worldbody>",
+    ]
+    indent = "    "
+    for i in range(n):
+        pos = "0 0 0" if i == 0 else f"{arm.lengths[i - 1]!r} 0 0"
+        limit = ""
+        if arm.limits is not None:
+            lo, hi = arm.limits[i]
+            limit = f' limited="true" range="{lo!r} {hi!r}"'
+        inertia = arm.inertias[i]
+        lines += [
+            f'{indent}<body name="link{i + 1}" pos="{pos}">',
+            f'{indent}  <joint name="{names[i]}" type="hinge" axis="0 0 1" '
+            f'damping="{arm.friction[i]!r}"{limit}/>',
+            f'{indent}  <inertial pos="{arm.com[i]!r} 0 0" mass="{arm.masses[i]!r}" '
+            f'diaginertia="{inertia!r} {inertia!r} {inertia!r}"/>',
+            f'{indent}  <geom type="capsule" fromto="0 0 0 {arm.lengths[i]!r} 0 0" size="0.02" '
+            f'contype="0" conaffinity="0"/>',
+        ]
+        indent += "  "
+    for _ in range(n):
+        indent = indent[:-2]
+        lines.append(f"{indent}</body>")
+    lines += ["  </worldbody>", "  <actuator>"]
+    limit = (
+        "" if ctrlrange is None else f' ctrllimited="true" ctrlrange="{-ctrlrange!r} {ctrlrange!r}"'
+    )
+    for i in range(n):
+        lines.append(f'    <motor name="tau{i + 1}" joint="{names[i]}" gear="1"{limit}/>')
+    lines += ["  </actuator>", "</mujoco>", ""]
+    return "\n".join(lines)

@@ -9,7 +9,7 @@ import numpy as np
 
 from .. import _validate as v
 from ..costs import Cost
-from ..errors import DivergenceError, InvalidArgumentError, SimulationError
+from ..errors import DivergenceError, InvalidArgumentError, RestNotReachedError, SimulationError
 from ..laws.base import Law
 from ..laws.state import LawState
 from ..plants.base import Plant
@@ -48,6 +48,52 @@ def check_before_first_trial(plant: Plant, cost: Cost, state: LawState) -> None:
         ) from None
 
 
+def _center(plant: Plant, schedule: Repetitive) -> np.ndarray | None:
+    if schedule.rest_point is not None:
+        return np.asarray(schedule.rest_point)
+    rp = getattr(plant, "rest_point", None)
+    return None if rp is None else np.asarray(rp)
+
+
+def step_zero(plant: Plant, schedule: Repetitive | Reset) -> float | None:
+    """Step 0 of the repetitive scheme: the first period starts at rest.
+
+    A plant whose state is farther than b from the rest point waits (u = 0) first; if that
+    wait ends at ``max_wait`` the run stops before any trial. Returns the wait [s], or None
+    when the plant was already at rest (or reports no state).
+    """
+    if not isinstance(schedule, Repetitive):
+        return None
+    x, c = plant.state, _center(plant, schedule)
+    if x is None or c is None or np.shape(x) != np.shape(c):
+        return None
+    d = float(np.linalg.norm(np.asarray(x) - c))
+    if d <= schedule.b:
+        return None
+    rest = schedule.after_trial(plant)
+    if not rest.reached:
+        raise RestNotReachedError(
+            f"Step 0: the plant starts {d:.4g} from the rest point x* = {np.round(c, 6).tolist()} "
+            f"and did not come within b = {schedule.b:g} of it in max_wait = "
+            f"{schedule.max_wait:g} s (distance {rest.distance:.4g} at the end). Check that x* is "
+            f"the closed loop's equilibrium (leave [scheduler] rest_point out and philc computes "
+            f"it; under gravity set [feedback] gravity_compensation = true), and x0."
+        )
+    return rest.delta_t
+
+
+def _unreached_message(k: int, last: TrialRecord, schedule: Repetitive, center: object) -> str:
+    c = "the plant's rest point" if center is None else f"x* = {np.round(center, 6).tolist()}"
+    return (
+        f"the waits after the last {k} periods (up to period {last.index}) all ended at "
+        f"max_wait = {schedule.max_wait:g} s without ‖x − x*‖ ≤ b = {schedule.b:g} ({c}). Check "
+        f"that x* is the closed loop's rest point (leave [scheduler] rest_point out and philc "
+        f"computes it; under gravity set [feedback] gravity_compensation = true), that b is "
+        f"above the measurement noise, and that max_wait is long enough for the PD loop to "
+        f"settle (raise KD). [scheduler] stop_unreached = 0 runs on regardless."
+    )
+
+
 def drive(
     plant: Plant,
     law: Law,
@@ -59,8 +105,17 @@ def drive(
     on_record: OnRecord | None = None,
     divergence_factor: float = 1e6,
     history: History | None = None,
+    stop_unreached: int = 3,
+    rise_factor: float = 10.0,
+    rise_updates: int = 3,
 ) -> History:
     """Run ``periods`` periods of :func:`~philc.schedulers.step.step`.
+
+    Stops early (raising, with the history attached) when a nominal cost is not finite or
+    exceeds ``divergence_factor`` × the first (:class:`DivergenceError`); when the last
+    ``rise_updates`` nominal costs all exceed ``rise_factor`` × the best so far
+    (:class:`DivergenceError`; ``rise_factor = inf`` never); and when ``stop_unreached``
+    waits in a row end at ``max_wait`` (:class:`RestNotReachedError`; 0 never).
 
     Any exception (a failed simulation, divergence, Ctrl-C, an error in a user callback)
     leaves with the history of every completed period attached as ``exc.history``.
@@ -81,13 +136,28 @@ def drive(
     history.final_state = state
     done = history.nominal_costs
     first_nominal: float | None = float(done[0]) if done.size else None
+    best = float(np.min(done)) if done.size else math.inf
+    rising = 0
+    unreached = 0
+    for r in reversed(history.records):
+        if r.reached:
+            break
+        unreached += 1
     try:
+        if not len(history):
+            step_zero(plant, schedule)
         for _ in range(n):
             state, record = step(plant, law, state, cost, schedule, index=len(history) + 1)
             history.append(record)
             history.final_state = state
             if on_record is not None:
                 on_record(record)
+            unreached = 0 if record.reached else unreached + 1
+            if stop_unreached and unreached >= stop_unreached:
+                center = _center(plant, schedule) if isinstance(schedule, Repetitive) else None
+                raise RestNotReachedError(
+                    _unreached_message(unreached, record, schedule, center), trial=record.index
+                )
             if record.kind != "nominal":
                 continue
             if first_nominal is None:
@@ -97,6 +167,16 @@ def drive(
                     f"learning diverged at period {record.index}: cost {record.cost:.6g} against "
                     f"{first_nominal:.6g} at the first nominal trial (allowed factor "
                     f"{factor:g}); reduce the gain K",
+                    trial=record.index,
+                )
+            rising = rising + 1 if record.cost > rise_factor * best else 0
+            best = min(best, record.cost)
+            if rising >= rise_updates:
+                raise DivergenceError(
+                    f"learning is diverging at period {record.index}: the last {rising} nominal "
+                    f"costs (now {record.cost:.6g}) all exceed {rise_factor:g} × the best so far "
+                    f"({best:.6g}); reduce the gain K (or leave it out for lbfgs/bb, which then "
+                    f"choose their first step), or raise [scheduler] rise_factor",
                     trial=record.index,
                 )
     except SimulationError as exc:

@@ -24,6 +24,7 @@ def run_ilc(
     on_record: OnRecord | None = None,
     divergence_factor: float = 1e6,
     history: History | None = None,
+    **stops: float,
 ) -> History:
     """Run ``trials`` trials, resetting the plant to ``x0`` before each (Δt = 0).
 
@@ -51,4 +52,5 @@ def run_ilc(
         on_record=on_record,
         divergence_factor=divergence_factor,
         history=history,
+        **stops,
     )

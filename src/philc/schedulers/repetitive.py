@@ -33,6 +33,7 @@ def run_repetitive(
     on_record: OnRecord | None = None,
     divergence_factor: float = 1e6,
     history: History | None = None,
+    **stops: float,
 ) -> History:
     r"""Run the repetitive scheme for ``periods`` periods (each one trial, nominal or probe).
 
@@ -62,6 +63,10 @@ def run_repetitive(
         multiple of the first nominal cost, or is not finite.
     history : History, optional
         A history to continue (its records are kept and numbering goes on).
+    **stops
+        ``stop_unreached`` (3), ``rise_factor`` (10), ``rise_updates`` (3): when to stop a
+        run whose waits keep ending at ``max_wait`` or whose cost keeps rising (see
+        ``philc.schedulers._drive.drive``).
 
     Returns
     -------
@@ -84,4 +89,5 @@ def run_repetitive(
         on_record=on_record,
         divergence_factor=divergence_factor,
         history=history,
+        **stops,
     )

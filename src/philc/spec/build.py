@@ -18,7 +18,7 @@ from ..signals import TimeGrid
 from ..systems.porthamiltonian import PortHamiltonianSystem
 from ..tail import ObservationTail, extend
 from .kinds import COSTS, LAWS, PLANTS, LawContext, simulated_plant
-from .run import RunSpec
+from .run import FEEDBACK_KEYS, RunSpec
 
 __all__ = ["Setup", "build"]
 
@@ -49,9 +49,47 @@ class Setup:
         return Cost(*terms)
 
     @cached_property
+    def rest_point(self) -> np.ndarray:
+        r"""The closed loop's rest point :math:`x_*`: ``[scheduler] rest_point`` when given,
+        else the equilibrium of the JAX model (:func:`~philc.systems.equilibrium`, from the
+        setpoint), else the plant's own (MuJoCo computes it from its forces)."""
+        given = self.spec.scheduler.get("rest_point")
+        if given is not None:
+            return np.asarray(given, dtype=float)
+        if self.system is not None:
+            from ..systems.equilibrium import equilibrium
+
+            guess = np.zeros(2 * self.n_channels)
+            setpoint = self.spec.feedback.get("setpoint")
+            if setpoint is not None:
+                guess[: self.n_channels] = setpoint
+            return equilibrium(self.system, guess)
+        return np.asarray(self._make_plant(None, None).rest_point, dtype=float)
+
+    @cached_property
     def x0(self) -> np.ndarray:
+        """The initial state: ``[plant] x0`` when given, else the rest point."""
         x0 = self.spec.plant.get("x0")
-        return np.zeros(2 * self.n_channels) if x0 is None else np.asarray(x0, dtype=float)
+        return self.rest_point.copy() if x0 is None else np.asarray(x0, dtype=float)
+
+    @cached_property
+    def y_rest(self) -> np.ndarray:
+        """The output at the rest point (the tail's default target)."""
+        if self.system is not None:
+            return self.system.output_at(self.rest_point, np.zeros(self.n_channels))
+        return self.rest_point[: self.n_channels].copy()
+
+    @property
+    def joint_limits(self) -> np.ndarray | None:
+        """Joint ranges (n, 2), ±inf where unlimited; None when the plant declares none."""
+        p = self.spec.plant.values()
+        limits = PLANTS[p["model"]].extra.get("limits")
+        if limits is not None:
+            lim = limits(p)
+            return None if lim is None else np.asarray(lim, dtype=float)
+        if PLANTS[p["model"]].extra.get("plant") is not None:
+            return getattr(self._make_plant(None, None), "joint_limits", None)
+        return None
 
     @cached_property
     def _tail(self) -> tuple[TimeGrid, Cost, int | None]:
@@ -59,7 +97,8 @@ class Setup:
         if t is None:
             return self.grid, self.cost, None
         y_rest = t.get("y_rest")
-        tail = ObservationTail(t["T"], t["w"], None if y_rest is None else tuple(y_rest))
+        target = tuple(self.y_rest.tolist()) if y_rest is None else tuple(y_rest)
+        tail = ObservationTail(t["T"], t["w"], target)
         return extend(self.cost, self.grid, tail)
 
     @property
@@ -81,7 +120,8 @@ class Setup:
     def _system(self, table: dict) -> PortHamiltonianSystem | None:
         kind = PLANTS[table["model"]]
         make = kind.extra.get("system")
-        return None if make is None else make(table, table["KP"], table["KD"])
+        fb = {k: table.get(k) for k in FEEDBACK_KEYS}
+        return None if make is None else make(table, fb)
 
     @cached_property
     def system(self) -> PortHamiltonianSystem | None:
@@ -99,17 +139,19 @@ class Setup:
     def arm(self):  # noqa: ANN201 - the TwoLinkArm of a two-link-arm plant, else None
         p = self.spec.plant.to_dict()
         make = PLANTS[p["model"]].extra.get("arm")
-        fb = self.spec.feedback
-        return None if make is None else make(p, fb["KP"], fb["KD"])
+        return None if make is None else make(p, self.spec.feedback.values())
 
     # -- fresh objects --------------------------------------------------------------------
+    def _make_plant(self, x0: np.ndarray | None, rest: np.ndarray | None):  # noqa: ANN202
+        p = self.spec.plant.values()
+        make = PLANTS[p["model"]].extra.get("plant")
+        if make is None:
+            return simulated_plant(self.system, self.run_grid, x0, rest)
+        return make(p, self.spec.feedback.values(), self.run_grid, x0, rest)
+
     def plant(self):  # noqa: ANN201 - a Plant
         """A fresh plant at x0 on the run grid (with measurement noise if ``[noise]``)."""
-        p = self.spec.plant.values()
-        kind = PLANTS[p["model"]]
-        make = kind.extra.get("plant", simulated_plant)
-        fb = self.spec.feedback
-        plant = make(p, fb["KP"], fb["KD"], self.run_grid, self.x0, self.system)
+        plant = self._make_plant(self.x0, self.rest_point)
         n = self.spec.noise
         if n is not None and n["std"] > 0:
             plant = NoisyPlant(plant, n["std"], n["seed"])
@@ -137,8 +179,7 @@ class Setup:
         """What happens between trials."""
         s = self.spec.scheduler
         if s.kind == "repetitive":
-            rp = s.get("rest_point")
-            return Repetitive(s["b"], s["max_wait"], None if rp is None else tuple(rp))
+            return Repetitive(s["b"], s["max_wait"], tuple(self.rest_point.tolist()))
         return Reset(None)
 
 

@@ -108,10 +108,22 @@ _X0 = Param(
 )
 
 
-def _arm(params: dict, KP: list, KD: list) -> TwoLinkArm:
+def _arm(params: dict, fb: dict) -> TwoLinkArm:
     return TwoLinkArm(
-        params["b1"], params["b2"], params["b3"], tuple(params["friction"]), tuple(KP), tuple(KD)
+        params["b1"],
+        params["b2"],
+        params["b3"],
+        tuple(params["friction"]),
+        tuple(fb["KP"]),
+        tuple(fb["KD"]),
     )
+
+
+def _arm_system(params: dict, fb: dict) -> PortHamiltonianSystem:
+    arm = _arm(params, fb)
+    if fb.get("setpoint") is None:
+        return arm.closed_loop()
+    return pd_feedback(arm.open_loop(), fb["KP"], fb["KD"], setpoint=fb["setpoint"])
 
 
 def _check_arm(params: dict) -> None:
@@ -144,15 +156,15 @@ PLANTS.register(
     channels=lambda p: 2,
     channel_names=lambda p: ["θ1", "θ2"],
     feedback_defaults=lambda p: {"KP": list(_ARM.KP), "KD": list(_ARM.KD)},
-    system=lambda p, KP, KD: _arm(p, KP, KD).closed_loop(),
+    system=_arm_system,
     arm=_arm,
     validate=_check_arm,
 )
 
 
-def _chain(params: dict, KP: list, KD: list) -> PortHamiltonianSystem:
+def _chain(params: dict, fb: dict) -> PortHamiltonianSystem:
     open_ = mass_spring_damper_chain(params["masses"], params["stiffnesses"], params["dampings"])
-    return pd_feedback(open_, KP, KD)
+    return pd_feedback(open_, fb["KP"], fb["KD"], setpoint=fb.get("setpoint"))
 
 
 def _check_chain(params: dict) -> None:
@@ -183,7 +195,7 @@ PLANTS.register(
 )
 
 
-def _mujoco_plant(params: dict, KP: list, KD: list, grid: TimeGrid, x0: np.ndarray, system: Any):  # noqa: ANN202
+def _mujoco_plant(params: dict, fb: dict, grid: TimeGrid, x0: Any, rest: Any):  # noqa: ANN202
     from ..plants.mujoco_plant import MujocoPlant, paper_arm_mjcf
 
     path = paper_arm_mjcf() if params["file"] == "paper-arm" else params["file"]
@@ -192,11 +204,14 @@ def _mujoco_plant(params: dict, KP: list, KD: list, grid: TimeGrid, x0: np.ndarr
         grid,
         params["actuators"],
         params["joints"],
-        KP,
-        KD,
+        fb["KP"],
+        fb["KD"],
         substeps=params["substeps"] or None,
         state=params["state"],
         x0=x0,
+        setpoint=fb.get("setpoint"),
+        gravity_compensation=fb.get("gravity_compensation", False),
+        rest_point=rest,
     )
 
 
@@ -258,12 +273,123 @@ PLANTS.register(
     system=None,
     plant=_mujoco_plant,
     validate=_check_mujoco,
+    gravity=True,
 )
 
 
-def simulated_plant(params: dict, KP: list, KD: list, grid: TimeGrid, x0: np.ndarray, system: Any):  # noqa: ANN201
+# -- the planar n-link arm ----------------------------------------------------------------
+def _limits(x: Any, ctx: Context) -> list[list[float]] | None:
+    if x is None:
+        return None
+    if not isinstance(x, list) or (ctx.n_channels is not None and len(x) != ctx.n_channels):
+        raise ValueError(f"must be one [low, high] pair per joint; got {x!r}")
+    out = []
+    for i, pair in enumerate(x):
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise ValueError(f"entry {i}: must be [low, high]; got {pair!r}")
+        lo, hi = (number()(e, ctx) for e in pair)
+        if lo >= hi:
+            raise ValueError(f"entry {i}: low {lo} must be below high {hi}")
+        out.append([lo, hi])
+    return out
+
+
+def _planar_arm(params: dict):  # noqa: ANN202 - a PlanarArm
+    from ..systems.planar_arm import PlanarArm
+
+    return PlanarArm(
+        params["lengths"],
+        params["masses"],
+        params["inertias"],
+        params["com"],
+        params["friction"],
+        params["gravity"],
+        params["limits"],
+    )
+
+
+def _planar_system(params: dict, fb: dict) -> PortHamiltonianSystem:
+    return _planar_arm(params).closed_loop(
+        fb["KP"], fb["KD"], fb.get("setpoint"), fb.get("gravity_compensation", False)
+    )
+
+
+def _check_planar(params: dict) -> None:
+    n = len(params["lengths"])
+    for key in ("masses", "inertias", "com", "friction", "limits", "names"):
+        if params.get(key) is not None and len(params[key]) != n:
+            raise ValueError(f"`{key}` must have one entry per link ({n}); got {len(params[key])}")
+
+
+def _joint_names(x: Any, ctx: Context) -> list[str] | None:
+    if x is None:
+        return None
+    if not isinstance(x, list) or not all(isinstance(e, str) and e for e in x):
+        raise ValueError(f"must be a list of non-empty names; got {x!r}")
+    if len(set(x)) != len(x):
+        raise ValueError(f"must be distinct; got {x!r}")
+    return list(x)
+
+
+PLANTS.register(
+    "planar-arm",
+    doc="A planar arm of n links (serial chain, relative joint angles), simulated in JAX; "
+    "gravity along −y of its plane.",
+    params={
+        "lengths": Param(REQUIRED, "link lengths [m]", vector(positive=True), "list"),
+        "masses": Param(REQUIRED, "link masses [kg]", vector(positive=True), "list"),
+        "inertias": Param(
+            REQUIRED,
+            "inertia of each link about its centre of mass [kg m²]",
+            vector(nonnegative=True),
+            "list",
+        ),
+        "com": Param(
+            None,
+            "distance of each centre of mass from its joint [m]; half the length when left out",
+            optional(vector(nonnegative=True)),
+            "list",
+        ),
+        "friction": Param(
+            None,
+            "viscous joint friction [N m s/rad]; zeros when left out",
+            optional(vector(nonnegative=True)),
+            "list",
+        ),
+        "gravity": Param(
+            0.0,
+            "gravitational acceleration along −y of the arm's plane [m/s²]; 0 for a horizontal arm",
+            number(nonnegative=True),
+            "float",
+        ),
+        "limits": Param(
+            None,
+            "joint ranges [[low, high], ...] [rad], for the joint-limit check (not modelled as forces)",
+            _limits,
+            "list",
+        ),
+        "names": Param(
+            None,
+            "joint names for plots and reports; q1, q2, ... when left out",
+            _joint_names,
+            "list",
+        ),
+        "x0": _X0,
+    },
+    channels=lambda p: len(p["lengths"]),
+    channel_names=lambda p: p["names"] or [f"q{i + 1}" for i in range(len(p["lengths"]))],
+    feedback_defaults=lambda p: None,
+    system=_planar_system,
+    arm_model=_planar_arm,
+    limits=lambda p: p["limits"],
+    validate=_check_planar,
+    gravity=True,
+)
+
+
+def simulated_plant(system: Any, grid: TimeGrid, x0: np.ndarray, rest: np.ndarray):  # noqa: ANN201
     """The default plant of a JAX model: :class:`~philc.SimulatedPlant`."""
-    return SimulatedPlant(system, grid, x0)
+    return SimulatedPlant(system, grid, x0, rest)
 
 
 # -- references ---------------------------------------------------------------------------
@@ -753,6 +879,15 @@ _DIVERGE = Param(
     number(positive=True),
     "float",
 )
+_RISE = {
+    "rise_factor": Param(
+        10.0,
+        "stop when the last rise_updates nominal costs all exceed this multiple of the best so far",
+        number(positive=True),
+        "float",
+    ),
+    "rise_updates": Param(3, "consecutive rising updates that stop a run", integer(1), "int"),
+}
 SCHEDULERS.register(
     "repetitive",
     doc="The paper's repetitive scheme: after each period, u = 0 until ‖x − x*‖ ≤ b (7).",
@@ -764,10 +899,17 @@ SCHEDULERS.register(
         ),
         "periods": _PERIODS,
         "divergence_factor": _DIVERGE,
+        **_RISE,
+        "stop_unreached": Param(
+            3,
+            "stop after this many waits in a row end at max_wait without reaching the ball (0: never)",
+            integer(0),
+            "int",
+        ),
     },
 )
 SCHEDULERS.register(
     "ilc",
     doc="Reset-based ILC: every trial starts from x0 (Δt = 0).",
-    params={"periods": _PERIODS, "divergence_factor": _DIVERGE},
+    params={"periods": _PERIODS, "divergence_factor": _DIVERGE, **_RISE},
 )

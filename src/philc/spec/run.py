@@ -31,7 +31,18 @@ from types import MappingProxyType
 from typing import Any
 
 from .kinds import COSTS, LAWS, PLANTS, SCHEDULERS
-from .schema import REQUIRED, ConfigError, Context, Kind, Param, integer, number, optional, vector
+from .schema import (
+    REQUIRED,
+    ConfigError,
+    Context,
+    Kind,
+    Param,
+    boolean,
+    integer,
+    number,
+    optional,
+    vector,
+)
 
 __all__ = [
     "RunSpec",
@@ -71,7 +82,7 @@ NOISE_PARAMS: dict[str, Param] = {
         0, "seed of the noise (trial k draws from default_rng([seed, k]))", integer(0), "int"
     ),
 }
-FEEDBACK_KEYS = ("KP", "KD")
+FEEDBACK_KEYS = ("KP", "KD", "setpoint", "gravity_compensation")
 TOP_KEYS = (
     "name",
     "plugins",
@@ -283,6 +294,19 @@ def _feedback_params(defaults: dict | None) -> dict[str, Param]:
             vector(per_channel=True, nonnegative=True),
             "list",
         ),
+        "setpoint": Param(
+            None,
+            "PD setpoint q_r, one per joint: u = ū − KP (q − q_r) − KD q̇ (zeros when left out); "
+            "places the rest point, e.g. inside the joints' ranges",
+            optional(vector(per_channel=True)),
+            "list",
+        ),
+        "gravity_compensation": Param(
+            False,
+            "add the gravity torque ∂V/∂q to the pre-feedback (then the rest point is the setpoint)",
+            boolean(),
+            "bool",
+        ),
     }
 
 
@@ -352,6 +376,13 @@ class RunSpec:
         feedback = Section(
             None, _params(w, "feedback", raw.get("feedback"), _feedback_params(fdef), ctx)
         )
+        if feedback["gravity_compensation"] and not pk.extra.get("gravity", False):
+            raise w.error(
+                "feedback",
+                "gravity_compensation",
+                f"plant model {pk.name!r} has no gravity to compensate; models with gravity: "
+                f"{[k.name for k in PLANTS.kinds() if k.extra.get('gravity')]}",
+            )
         # grid
         g = _params(w, "grid", raw.get("grid"), GRID_PARAMS, ctx)
         steps = g["L"] / g["dt"]

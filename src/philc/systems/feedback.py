@@ -4,13 +4,14 @@ For a mechanical port-Hamiltonian system with :math:`x = (q, p)`,
 :math:`J = \begin{pmatrix} 0 & I \\ -I & 0 \end{pmatrix}`, dissipation only on p, and the input
 entering as a generalised force (:math:`H(x, u) = H_0(x) - q^\top u`), the pre-feedback
 
-.. math:: u = \bar u - K_P q - K_D \dot q + \partial V/\partial q^\top
+.. math:: u = \bar u - K_P (q - q_r) - K_D \dot q + \partial V/\partial q^\top
 
-gives again a port-Hamiltonian system in the new input :math:`\bar u`:
+(setpoint :math:`q_r`, zero by default; the last term is gravity compensation) gives again a
+port-Hamiltonian system in the new input :math:`\bar u`:
 
 .. math::
 
-    H_{cl}(x, \bar u) = H(x, \bar u) + \tfrac12 q^\top K_P q - V(q), \qquad
+    H_{cl}(x, \bar u) = H(x, \bar u) + \tfrac12 (q - q_r)^\top K_P (q - q_r) - V(q), \qquad
     R_{cl} = R + \begin{pmatrix} 0 & 0 \\ 0 & K_D \end{pmatrix},
 
 with the same J and the same output y = q (Section IV of the paper). :math:`K_D` enters R because
@@ -88,8 +89,9 @@ def pd_feedback(
     KP: object,
     KD: object,
     potential: Callable[[jax.Array], jax.Array] | None = None,
+    setpoint: object | None = None,
 ) -> PortHamiltonianSystem:
-    r"""Close the loop :math:`u = \bar u - K_P q - K_D \dot q + \partial V / \partial q^\top`.
+    r"""Close the loop :math:`u = \bar u - K_P (q - q_r) - K_D \dot q + \partial V / \partial q^\top`.
 
     Parameters
     ----------
@@ -99,11 +101,14 @@ def pd_feedback(
         Symmetric positive semi-definite stiffness and damping gains.
     potential : callable, optional
         The potential energy V(q) to cancel (gravity compensation); None for none.
+    setpoint : array_like (n_dof,), optional
+        The PD setpoint :math:`q_r` (zero when None): with K_P > 0 and no other potential,
+        the closed loop rests at q = q_r.
 
     Returns
     -------
     PortHamiltonianSystem
-        The closed loop with :math:`H_{cl} = H + \tfrac12 q^\top K_P q - V(q)` and
+        The closed loop with :math:`H_{cl} = H + \tfrac12 (q - q_r)^\top K_P (q - q_r) - V(q)` and
         :math:`R_{cl} = R + \operatorname{diag}(0, K_D)`, input :math:`\bar u`, output y = q.
     """
     m = _check_mechanical(system)
@@ -112,6 +117,8 @@ def pd_feedback(
     base = system.hamiltonian
     diagonal = bool(np.all(kp == np.diag(np.diag(kp))))
     kp_diag = np.diag(kp).copy()
+    qr = np.zeros(m) if setpoint is None else v.finite_array("setpoint", setpoint, (m,))
+    shifted = bool(np.any(qr != 0.0))
 
     def stiffness(q: jax.Array) -> jax.Array:
         # elementwise for a diagonal KP: one fused kernel instead of two small dots
@@ -119,7 +126,7 @@ def pd_feedback(
 
     def hamiltonian(x: jax.Array, u: jax.Array) -> jax.Array:
         q = x[:m]
-        h = base(x, u) + stiffness(q)
+        h = base(x, u) + stiffness(q - qr if shifted else q)
         return h - potential(q) if potential is not None else h
 
     R = system.R + np.block([[np.zeros((m, m)), np.zeros((m, m))], [np.zeros((m, m)), kd]])
