@@ -363,11 +363,20 @@ class Restricted:
     def grad_u(self, grid: TimeGrid, u: np.ndarray, y: np.ndarray) -> np.ndarray:
         return self._extend(self.term.grad_u(self.grid, self._cut(u), self._cut(y)), u, grid)
 
+    def _extend_action(self, h: np.ndarray, like: np.ndarray) -> np.ndarray:
+        # as _extend, for a grid of the same dt: t = L weighs dt/2 in the period, dt beyond
+        out = np.zeros_like(like)
+        out[: self.grid.n_nodes] = h
+        out[self.grid.n_nodes - 1] *= 0.5
+        return out
+
     def hess_y(self, v: np.ndarray) -> np.ndarray:
-        raise NotImplementedError("Gauss-Newton laws do not support the observation tail")
+        va = np.asarray(v, dtype=float)
+        return self._extend_action(self.term.hess_y(self._cut(va)), va)
 
     def hess_u(self, v: np.ndarray) -> np.ndarray:
-        raise NotImplementedError("Gauss-Newton laws do not support the observation tail")
+        va = np.asarray(v, dtype=float)
+        return self._extend_action(self.term.hess_u(self._cut(va)), va)
 
 
 @dataclass(frozen=True, eq=False)
@@ -410,7 +419,11 @@ class TailCost:
         return np.zeros_like(u)
 
     def hess_y(self, v: np.ndarray) -> np.ndarray:
-        raise NotImplementedError("Gauss-Newton laws do not support the observation tail")
+        # the Riesz representer of grad_y's action: w(t)/weights(t) is 1/2 at t = L, 1 beyond
+        out = np.zeros_like(np.asarray(v, dtype=float))
+        out[self.start :] = self.weight * np.asarray(v)[self.start :]
+        out[self.start] *= 0.5
+        return out
 
     def hess_u(self, v: np.ndarray) -> np.ndarray:
-        raise NotImplementedError("Gauss-Newton laws do not support the observation tail")
+        return np.zeros_like(np.asarray(v, dtype=float))

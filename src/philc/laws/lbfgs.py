@@ -10,7 +10,16 @@ paper's law (a nominal trial, then a time-reversed probe). Instead of the fixed 
 * BB: :math:`d = -\gamma g` with the same :math:`\gamma`.
 
 The first step, and every step after ``max_rejections`` rejections in a row, is the plain
-:math:`d = -K_0 g`. A candidate whose measured cost exceeds the last accepted cost is
+:math:`d = -K_0 g`. Without a given gain, :math:`K_0` is measured at every probe: the probe
+applied :math:`p = R\,\Gamma_y` and the plant answered :math:`w = (y_{probe} - y)/\epsilon
+= d\Sigma\, p`, so the cost's (Gauss–Newton) curvature along p is
+
+.. math:: \kappa = \frac{\langle p, \Gamma_{uu} p\rangle + \langle w, \Gamma_{yy} w\rangle}
+                       {\langle p, p\rangle}, \qquad K_0 = 1/\kappa,
+
+the exact minimising step for a static linear plant and a Rayleigh-quotient estimate otherwise
+(a step that is too long is rejected and halved). If the plant did not answer (κ ≤ 0), the
+Polyak step :math:`K_0 = \Gamma / \|g\|^2` is used. A candidate whose measured cost exceeds the last accepted cost is
 **rejected** (its trial is recorded with kind "rejected") and the step is halved. Accepted costs
 therefore never increase, and every trial, rejected ones included, counts as a period.
 No stability bound on :math:`K_0` is needed: too long a step is simply rejected and shortened.
@@ -38,8 +47,9 @@ class LBFGSLaw(Law):
     ----------
     cost, grid
         As for every law.
-    gain : float
-        :math:`K_0 > 0`, the plain step used first and as the fall-back.
+    gain : float, optional
+        :math:`K_0 > 0`, the plain step used first and as the fall-back; None (the default)
+        measures it from each probe (see the module docstring).
     eps : float
         Probe scale, as in the paper's law.
     memory : int
@@ -67,7 +77,7 @@ class LBFGSLaw(Law):
         self,
         cost: Cost,
         grid: TimeGrid,
-        gain: float,
+        gain: float | None = None,
         eps: float = 1.0,
         *,
         memory: int = 10,
@@ -77,7 +87,7 @@ class LBFGSLaw(Law):
         support: int | None = None,
     ) -> None:
         super().__init__(cost, grid, bounds=bounds, support=support)
-        self.gain = v.positive("gain", gain)
+        self.gain = None if gain is None else v.positive("gain", gain)
         self.eps = v.positive("eps", eps)
         self.memory = v.positive_int("memory", memory)
         if method not in ("lbfgs", "bb"):
@@ -93,6 +103,7 @@ class LBFGSLaw(Law):
             "g": None,
             "d": None,
             "alpha": 1.0,
+            "k0": np.nan if self.gain is None else self.gain,
             "rejections": 0,
             "rejected": 0,
             "prev_u": None,
@@ -103,11 +114,30 @@ class LBFGSLaw(Law):
     def _ip(self, a: np.ndarray, b: np.ndarray) -> float:
         return inner(self.grid, a, b)
 
+    def _first_step(
+        self, u: np.ndarray, y: np.ndarray, y_probe: np.ndarray, g: np.ndarray, value: float
+    ) -> float:
+        """K0 = 1/κ from the probe's response (module docstring); the given gain if any."""
+        if self.gain is not None:
+            return self.gain
+        p = reverse(self.cost.grad_y(self.grid, u, y))
+        w = (y_probe - y) / self.eps
+        pp = self._ip(p, p)
+        kappa = (
+            (self._ip(p, self.cost.hess_u(p)) + self._ip(w, self.cost.hess_y(w))) / pp
+            if pp > 0
+            else 0.0
+        )
+        if np.isfinite(kappa) and kappa > 0:
+            return 1.0 / kappa
+        gg = self._ip(g, g)
+        return value / gg if gg > 0 else 1.0
+
     def _direction(
-        self, g: np.ndarray, S: np.ndarray, Y: np.ndarray, rejections: int
+        self, g: np.ndarray, S: np.ndarray, Y: np.ndarray, rejections: int, k0: float
     ) -> np.ndarray:
         if S.shape[0] == 0 or rejections >= self.max_rejections:
-            return -self.gain * g
+            return -k0 * g
         s_last, y_last = S[-1], Y[-1]
         gamma = self._ip(s_last, y_last) / self._ip(y_last, y_last)
         if self.method == "bb":
@@ -154,19 +184,20 @@ class LBFGSLaw(Law):
                 if self._ip(s, yy) > 1e-300:
                     S = np.concatenate([S, s[None]])[-self.memory :]
                     Y = np.concatenate([Y, yy[None]])[-self.memory :]
-            d = self._direction(g, S, Y, state["rejections"])
+            k0 = self._first_step(state.u, state["y"], y, g, state["cost"])
+            d = self._direction(g, S, Y, state["rejections"], k0)
             return self.advance(
                 state,
-                Outcome("probe"),
+                Outcome("probe", info={"k0": k0}),
                 stage="candidate",
-                data={"g": g, "d": d, "alpha": 1.0, "S": S, "Y": Y},
+                data={"g": g, "d": d, "alpha": 1.0, "S": S, "Y": Y, "k0": k0},
             )
         candidate = self._candidate(state)
         value = self.cost.value(self.grid, candidate, y).total
         if value > state["cost"]:  # rejected: shorten the step, fall back after repeated failures
             rejections = state["rejections"] + 1
             if rejections == self.max_rejections:
-                d, alpha = -self.gain * state["g"], 1.0
+                d, alpha = -state["k0"] * state["g"], 1.0
             else:
                 d, alpha = state["d"], state["alpha"] * 0.5
             return self.advance(

@@ -45,7 +45,12 @@ class Setup:
     @cached_property
     def cost(self) -> Cost:
         m = self.n_channels
-        terms = [COSTS[t.kind].build(t.values(), self.grid, m) for t in self.spec.cost]
+        terms = []
+        for t in self.spec.cost:
+            kind = COSTS[t.kind]
+            # terms that may be written relative to the rest point get its output
+            extra = {"y_rest": self.y_rest} if kind.extra.get("relative") else {}
+            terms.append(kind.build(t.values(), self.grid, m, **extra))
         return Cost(*terms)
 
     @cached_property
@@ -64,7 +69,7 @@ class Setup:
             if setpoint is not None:
                 guess[: self.n_channels] = setpoint
             return equilibrium(self.system, guess)
-        return np.asarray(self._make_plant(None, None).rest_point, dtype=float)
+        return np.asarray(self._make_plant(None, None, self.grid).rest_point, dtype=float)
 
     @cached_property
     def x0(self) -> np.ndarray:
@@ -88,7 +93,7 @@ class Setup:
             lim = limits(p)
             return None if lim is None else np.asarray(lim, dtype=float)
         if PLANTS[p["model"]].extra.get("plant") is not None:
-            return getattr(self._make_plant(None, None), "joint_limits", None)
+            return getattr(self._make_plant(None, None, self.grid), "joint_limits", None)
         return None
 
     @cached_property
@@ -142,12 +147,17 @@ class Setup:
         return None if make is None else make(p, self.spec.feedback.values())
 
     # -- fresh objects --------------------------------------------------------------------
-    def _make_plant(self, x0: np.ndarray | None, rest: np.ndarray | None):  # noqa: ANN202
+    def _make_plant(
+        self, x0: np.ndarray | None, rest: np.ndarray | None, grid: TimeGrid | None = None
+    ):  # noqa: ANN202
+        # grid: the run grid, or (to find a black box's rest point before the tail exists)
+        # the period's
         p = self.spec.plant.values()
         make = PLANTS[p["model"]].extra.get("plant")
+        grid = grid or self.run_grid
         if make is None:
-            return simulated_plant(self.system, self.run_grid, x0, rest)
-        return make(p, self.spec.feedback.values(), self.run_grid, x0, rest)
+            return simulated_plant(self.system, grid, x0, rest)
+        return make(p, self.spec.feedback.values(), grid, x0, rest)
 
     def plant(self):  # noqa: ANN201 - a Plant
         """A fresh plant at x0 on the run grid (with measurement noise if ``[noise]``)."""

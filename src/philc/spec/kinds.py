@@ -47,6 +47,7 @@ from .schema import (
     Param,
     Registry,
     any_of,
+    boolean,
     bounds,
     gain,
     integer,
@@ -198,7 +199,11 @@ PLANTS.register(
 def _mujoco_plant(params: dict, fb: dict, grid: TimeGrid, x0: Any, rest: Any):  # noqa: ANN202
     from ..plants.mujoco_plant import MujocoPlant, paper_arm_mjcf
 
-    path = paper_arm_mjcf() if params["file"] == "paper-arm" else params["file"]
+    path = params["file"]
+    if path == "paper-arm":
+        path = paper_arm_mjcf()
+    elif path.startswith("package:"):
+        path = package_file(path)
     return MujocoPlant(
         path,
         grid,
@@ -225,10 +230,30 @@ def _names(x: Any, ctx: Context) -> list:
     return list(x)
 
 
+def package_file(x: str) -> Path:
+    """``package:<pkg>/<path>``: a file shipped inside an installed Python package."""
+    import importlib.util
+
+    name, _, rest = x[len("package:") :].partition("/")
+    try:
+        found = importlib.util.find_spec(name) if name else None
+    except (ImportError, ValueError):
+        found = None
+    if found is None or not found.submodule_search_locations:
+        raise ValueError(f"{x!r}: no installed package {name!r}")
+    path = Path(next(iter(found.submodule_search_locations))) / rest
+    if not path.is_file():
+        raise ValueError(f"{x!r}: no file {rest!r} in package {name!r} ({path})")
+    return path
+
+
 def _mjcf_file(x: Any, ctx: Context) -> str:
     if not isinstance(x, str):
         raise ValueError(f"must be a path or 'paper-arm'; got {x!r}")
     if x == "paper-arm":
+        return x
+    if x.startswith("package:"):
+        package_file(x)
         return x
     path = ctx.resolve(x)
     if not path.is_file():
@@ -247,7 +272,9 @@ PLANTS.register(
     params={
         "file": Param(
             "paper-arm",
-            "MJCF path (relative to the TOML file), or 'paper-arm' for the shipped arm",
+            "MJCF path (relative to the TOML file), 'package:<pkg>/<path>' for a file inside an "
+            "installed package (e.g. 'package:gymnasium/envs/mujoco/assets/reacher.xml'), or "
+            "'paper-arm' for the shipped arm",
             _mjcf_file,
             "str",
         ),
@@ -480,10 +507,10 @@ def _waypoints(x: Any, ctx: Context) -> dict:
     if (
         not isinstance(x, dict)
         or not {"times", "values"} <= set(x)
-        or set(x) - {"times", "values", "shape"}
+        or set(x) - {"times", "values", "shape", "relative"}
     ):
         raise ValueError(
-            f"must be a table with `times`, `values` and optionally `shape`; got {x!r}"
+            f"must be a table with `times`, `values` and optionally `shape`, `relative`; got {x!r}"
         )
     try:
         times = vector(increasing=True)(x["times"], ctx)
@@ -496,7 +523,11 @@ def _waypoints(x: Any, ctx: Context) -> dict:
     except ValueError as exc:
         raise ValueError(f"`values` {exc}") from None
     shape = text(SEGMENT_SHAPES)(x.get("shape", "minimum-jerk"), ctx)
-    return {"times": times, "values": vals, "shape": shape}
+    try:
+        relative = boolean()(x.get("relative", False), ctx)
+    except ValueError as exc:
+        raise ValueError(f"`relative` {exc}") from None
+    return {"times": times, "values": vals, "shape": shape, "relative": relative}
 
 
 def _check_tracking(params: dict) -> None:
@@ -506,13 +537,20 @@ def _check_tracking(params: dict) -> None:
         params["reference"] = "continuous"
 
 
-def reference_signal(grid: TimeGrid, ref: Any, m: int, waypoints: dict | None = None) -> np.ndarray:
+def reference_signal(
+    grid: TimeGrid,
+    ref: Any,
+    m: int,
+    waypoints: dict | None = None,
+    y_rest: np.ndarray | None = None,
+) -> np.ndarray:
     """The reference of a ``[cost.tracking]`` table on the grid (files and tables: linear
-    interpolation; waypoints: rest-to-rest segments)."""
+    interpolation; waypoints: rest-to-rest segments, offsets from ``y_rest`` when relative)."""
     if waypoints is not None:
-        return waypoint_reference(
-            grid.t, waypoints["times"], waypoints["values"], waypoints["shape"]
-        )
+        values = np.asarray(waypoints["values"], dtype=float)
+        if waypoints.get("relative"):
+            values = values + (np.zeros(m) if y_rest is None else np.asarray(y_rest))
+        return waypoint_reference(grid.t, waypoints["times"], values, waypoints["shape"])
     if isinstance(ref, str):
         out = np.asarray(REFERENCES[ref].build(grid.t, grid.L), dtype=float)
         if out.shape != (grid.n_nodes, m):
@@ -565,16 +603,18 @@ COSTS.register(
         "waypoints": Param(
             None,
             "rest-to-rest segments through waypoints: a table {times = [...], values = [[...], ...], "
-            'shape = "minimum-jerk" | "cosine"}',
+            'shape = "minimum-jerk" | "cosine", relative = false}; with relative = true the values '
+            "are offsets from the output at the rest point",
             optional(_waypoints),
             "table",
         ),
         "weight": _weight("k"),
     },
-    build=lambda p, grid, m: Tracking(
-        reference_signal(grid, p["reference"], m, p.get("waypoints")), p["weight"]
+    build=lambda p, grid, m, y_rest=None: Tracking(
+        reference_signal(grid, p["reference"], m, p.get("waypoints"), y_rest), p["weight"]
     ),
     validate=_check_tracking,
+    relative=True,
 )
 COSTS.register(
     "via_points",
@@ -671,7 +711,10 @@ LAWS.register(
 )
 _LBFGS_PARAMS = {
     "gain": Param(
-        120.0, "K0 > 0: the first step and the fall-back step", number(positive=True), "float"
+        None,
+        "K0 > 0: the first step and the fall-back step; measured from each probe when left out",
+        optional(number(positive=True)),
+        "float",
     ),
     "eps": _EPS,
     "max_rejections": Param(
