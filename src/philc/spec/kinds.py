@@ -404,7 +404,7 @@ PLANTS.register(
         "x0": _X0,
     },
     channels=lambda p: len(p["lengths"]),
-    channel_names=lambda p: p["names"] or [f"q{i + 1}" for i in range(len(p["lengths"]))],
+    channel_names=lambda p: p.get("names") or [f"q{i + 1}" for i in range(len(p["lengths"]))],
     feedback_defaults=lambda p: None,
     system=_planar_system,
     arm_model=_planar_arm,

@@ -112,15 +112,42 @@ def _check_limits(setup: Setup) -> list[str]:
     return found
 
 
+def _check_rest_point(setup: Setup) -> list[str]:
+    """A rest point the user gave that the closed loop does not rest at."""
+    given = setup.spec.scheduler.get("rest_point")
+    if given is None or setup.system is None:
+        return []
+    from ..systems.equilibrium import equilibrium
+
+    x = np.asarray(given, dtype=float)
+    xdot = setup.system.dynamics_at(x, np.zeros(setup.n_channels))
+    if np.max(np.abs(xdot)) <= 1e-8 * max(1.0, float(np.max(np.abs(x)))):
+        return []
+    guess = np.zeros_like(x)
+    guess[: setup.n_channels] = setup.spec.feedback.get("setpoint") or 0.0
+    try:
+        rests = f"; the closed loop rests at x* = {np.round(equilibrium(setup.system, guess), 4).tolist()}"
+    except Exception:  # noqa: BLE001 - only for the message
+        rests = ""
+    return [
+        f"[scheduler] rest_point = {x.tolist()} is not an equilibrium of the closed loop "
+        f"(|ẋ| = {np.max(np.abs(xdot)):.3g} there){rests}: the waits may never reach it. Leave "
+        f"rest_point out to use the computed one"
+    ]
+
+
 def preflight(setup: Setup) -> list[str]:
     """Run the checks; raise :class:`ConfigError` on an unstable step, warn on joint limits.
 
     Returns
     -------
     list of str
-        The warnings issued (also sent through :mod:`warnings` as :class:`PhilcWarning`).
+        The joint-limit warnings issued (every warning, a given rest point that is not an
+        equilibrium included, goes through :mod:`warnings` as :class:`PhilcWarning`).
     """
     _check_step(setup)
+    for text in _check_rest_point(setup):
+        warnings.warn(text, PhilcWarning, stacklevel=2)
     found = _check_limits(setup)
     for text in found:
         warnings.warn(
