@@ -26,6 +26,7 @@ test: $(VENV)/.stamp-test
 	$(BIN)/python -m pytest -q -n 2
 
 bench: $(VENV)/.stamp-test
+	$(BIN)/python -m pip install -q -e '.[bench]'
 	$(BIN)/python benchmarks/bench_simulate.py
 
 lint: $(VENV)/.stamp-test

@@ -42,15 +42,20 @@ def test_mujoco_trial_matches_the_jax_model():
     assert tr.saturated.tolist() == [0, 0]
 
 
-def test_actuator_limits_clip_and_are_counted():
+@pytest.mark.parametrize("engine", ["python", "rollout"])
+def test_actuator_limits_clip_and_are_counted(engine):
     xml = paper_arm_mjcf().read_text().replace('ctrlrange="-200 200"', 'ctrlrange="-1 1"')
     g = philc.TimeGrid(1.0, 1e-3)
-    plant = MujocoPlant(xml, g, ["tau1", "tau2"], ["theta1", "theta2"], ARM.KP, ARM.KD)
+    plant = MujocoPlant(
+        xml, g, ["tau1", "tau2"], ["theta1", "theta2"], ARM.KP, ARM.KD, engine=engine
+    )
     u = np.tile([50.0, 0.2], (g.n_nodes, 1))
     tr = plant.run(u)
     assert tr.saturated[0] == 2 * g.n_steps  # every physics step of channel 1 hit +1 N m
     assert 0 <= tr.saturated[1] < 2 * g.n_steps
-    assert np.all(np.abs(plant.data.ctrl) <= 1.0)
+    # the force on the joint never exceeds the motor's limit (python: ctrl clipped; rollout:
+    # the actuator's force range)
+    assert np.all(np.abs(plant.data.actuator_force) <= 1.0 + 1e-12)
 
 
 def test_law_projects_onto_box_limits():

@@ -93,10 +93,10 @@ def test_planar_arm_matches_mujoco_on_its_generated_mjcf(compensate: bool) -> No
         diff = plant.mass_matrix(q) - np.asarray(arm.mass_matrix(jnp.asarray(q)))
         assert np.max(np.abs(diff)) < 1e-12
         errors.append(np.max(np.abs(plant.run(u).y - ref.y)))
-    # measured 4.2e-5 / 2.1e-5 (of 0.6 rad of motion): MuJoCo holds the explicit PD over a
-    # physics step, a first-order error that halves with the step
-    assert errors[1] < 5e-5
-    assert 1.7 < errors[0] / errors[1] < 2.3
+    # measured 2.1e-8 / 5.3e-9 (of 0.6 rad of motion) with the PD inside MuJoCo's RK4: the
+    # input is held over each physics step (at its midpoint), a second-order error
+    assert errors[1] < 2e-8
+    assert 3.5 < errors[0] / errors[1] < 4.5
 
 
 def test_mjcf_writes_limits_and_ctrlrange() -> None:

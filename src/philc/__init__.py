@@ -4,10 +4,38 @@ Importing philc switches JAX to double precision (``jax_enable_x64``; before JAX
 through the ``JAX_ENABLE_X64`` environment variable), so every array it computes with is float64.
 Set it yourself before importing JAX code of your own if you build Hamiltonians in a separate
 process. Submodules and names load on first use, so ``import philc`` itself is fast.
+
+It also sets ``XLA_FLAGS`` to :data:`XLA_FLAGS` (XLA's CPU option that emits a small
+``while`` loop, such as one RK4 trial, as a single kernel instead of one kernel per operation:
+3x faster trials, identical results to 1e-16) -- but only when ``XLA_FLAGS`` is unset and JAX
+has not created its CPU backend yet. ``PHILC_XLA_FLAGS=0`` leaves XLA alone; a user who sets
+``XLA_FLAGS`` keeps exactly theirs.
 """
 
 import os as _os
 import sys as _sys
+
+#: What philc puts in ``XLA_FLAGS`` when it is unset (see the module docstring).
+XLA_FLAGS = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000"
+
+
+def _backend_started() -> bool:
+    if "jax" not in _sys.modules:
+        return False
+    try:
+        from jax._src import xla_bridge
+
+        return bool(xla_bridge.backends_are_initialized())
+    except Exception:  # noqa: BLE001 - a JAX without this probe: assume started, change nothing
+        return True
+
+
+if (
+    "XLA_FLAGS" not in _os.environ
+    and _os.environ.get("PHILC_XLA_FLAGS", "1") != "0"
+    and not _backend_started()
+):
+    _os.environ["XLA_FLAGS"] = XLA_FLAGS
 
 if "jax" in _sys.modules:  # JAX already imported: switch it now
     _sys.modules["jax"].config.update("jax_enable_x64", True)

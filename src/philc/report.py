@@ -10,7 +10,7 @@ from .schedulers.history import History
 from .spec import RunSpec, build
 from .store import RunStore
 
-__all__ = ["write_report", "run_metrics"]
+__all__ = ["write_report", "run_metrics", "is_paper_problem"]
 
 _PAPER_CLAIMS = {
     "tracking": "cost decreasing monotonically (Fig. 7) and L + Δt(i) converging to 4 s after period 58 (Fig. 8)",
@@ -152,7 +152,7 @@ def write_report(run_dir: str | Path) -> Path:
             + ".",
             f"- Time symmetry: max |y − 𝓡(y)| = {m['max_asymmetry']:.4f} rad.",
         ]
-    if _is_paper_problem(spec):
+    if is_paper_problem(spec):
         lines += ["", "## Against the paper", ""] + _differences(spec, m, b)
     lines += ["", "## Figures", ""]
     figs = sorted((store.path / "figures").glob("*.png")) + sorted(
@@ -164,7 +164,7 @@ def write_report(run_dir: str | Path) -> Path:
     return path
 
 
-def _is_paper_problem(spec: RunSpec) -> bool:
+def is_paper_problem(spec: RunSpec) -> bool:
     """Whether the run is one of the paper's problems (only those are compared with the paper)."""
     paper_plant = spec.plant.kind == "two-link-arm" or spec.plant.get("file") == "paper-arm"
     return paper_plant and spec.name in (

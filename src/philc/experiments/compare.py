@@ -236,7 +236,10 @@ def run_entry(
     law = dict(entry.law)
     if entry.model_based and nominal is not None:
         law["model"] = nominal
-    spec = base.with_({"scheduler.periods": periods}, law=law, tail=entry.tail)
+    # baselines may rise before they recover (or diverge, which is reported): no rising stop
+    spec = base.with_(
+        {"scheduler.periods": periods, "scheduler.rise_factor": 0.0}, law=law, tail=entry.tail
+    )
     tpu = build(spec).law().trials_per_update
     try:
         hist = run_spec(spec, progress=False)

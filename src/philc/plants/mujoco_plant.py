@@ -111,6 +111,11 @@ class MujocoPlant:
         Cancel gravity on the bodies the selected joints move.
     rest_point : array_like (2 n,), optional
         The rest point x*; computed (the closed loop's equilibrium) when None.
+    engine : {"auto", "rollout", "python"}
+        "rollout": the PD pre-feedback becomes MuJoCo's own actuators (on the model in memory)
+        and trials run in C through ``mujoco.rollout`` (:mod:`philc.plants.mujoco_rollout`);
+        "python": the PD is computed in Python at every physics step, held over the step
+        (needed for coupled, non-diagonal gains). "auto": rollout for diagonal gains.
     """
 
     def __init__(
@@ -128,6 +133,7 @@ class MujocoPlant:
         setpoint: object | None = None,
         gravity_compensation: bool = False,
         rest_point: object | None = None,
+        engine: str = "auto",
     ) -> None:
         try:
             import mujoco
@@ -198,6 +204,20 @@ class MujocoPlant:
                 m.opt.timestep = grid.dt / self.substeps
         self.data = mujoco.MjData(m)
         self._M = np.zeros((m.nv, m.nv))
+        diagonal = all(np.array_equal(g, np.diag(np.diag(g))) for g in (self.KP, self.KD))
+        if engine not in ("auto", "rollout", "python"):
+            raise InvalidArgumentError(f"`engine` must be 'auto', 'rollout' or 'python'; got {engine!r}")
+        if engine == "rollout" and not diagonal:
+            raise InvalidArgumentError(
+                "`engine='rollout'` needs diagonal KP and KD (each joint's PD is one actuator); "
+                "use engine='python' for coupled gains"
+            )
+        self.engine = "rollout" if engine == "auto" and diagonal else ("python" if engine == "auto" else engine)
+        self._rollout = None
+        if self.engine == "rollout":
+            from .mujoco_rollout import RolloutEngine
+
+            self._rollout = RolloutEngine(self)
         self.rest_point = (
             self.equilibrium()
             if rest_point is None
@@ -356,14 +376,17 @@ class MujocoPlant:
         """One period under ``u`` (N + 1, m) from the current state."""
         g, n, s = self.grid, self.n_inputs, self.substeps
         ua = g.check("u", u, n)
-        xs = np.empty((g.n_nodes, 2 * n))
-        xs[0] = self.state
-        sat = np.zeros(n, dtype=int)
-        frac = (np.arange(s) + 0.5) / s
-        for k in range(g.n_steps):
-            for f in frac:
-                self._physics_step((1.0 - f) * ua[k] + f * ua[k + 1], sat)
-            xs[k + 1] = self.state
+        if self._rollout is not None:
+            xs, sat = self._rollout.run(ua)
+        else:
+            xs = np.empty((g.n_nodes, 2 * n))
+            xs[0] = self.state
+            sat = np.zeros(n, dtype=int)
+            frac = (np.arange(s) + 0.5) / s
+            for k in range(g.n_steps):
+                for f in frac:
+                    self._physics_step((1.0 - f) * ua[k] + f * ua[k + 1], sat)
+                xs[k + 1] = self.state
         if not np.all(np.isfinite(xs)):
             from ..errors import SimulationError
 
@@ -385,6 +408,11 @@ class MujocoPlant:
             else v.finite_array("center", center, (2 * self.n_inputs,))
         )
         steps_max = max(1, int(round(v.positive("max_wait", max_wait) / self.grid.dt)))
+        if self._rollout is not None:
+            steps, dist = self._rollout.rest(b, steps_max, c)
+            waited = steps * self.grid.dt
+            self._time += waited
+            return RestResult(waited, dist <= b, self.state, dist)
         zero = np.zeros(self.n_inputs)
         sat = np.zeros(self.n_inputs, dtype=int)
         dist = float(np.linalg.norm(self.state - c))
@@ -405,6 +433,7 @@ def planar_arm_mjcf(
     timestep: float = 0.0005,
     ctrlrange: float | None = None,
     joint_names: Sequence[str] | None = None,
+    integrator: str = "RK4",
 ) -> str:
     r"""The MJCF of a :class:`~philc.systems.PlanarArm` (the same physics, for MuJoCo).
 
@@ -412,7 +441,7 @@ def planar_arm_mjcf(
     mass and inertia given explicitly (``inertiafromgeom`` off), friction as joint damping,
     no contacts; joint limits as ``range`` when the arm has them (MuJoCo enforces them, the
     JAX model does not). Motors ``tau1 … taun`` with gear 1, limited to ``±ctrlrange``
-    when given. Integrator RK4.
+    when given. ``integrator``: MuJoCo's ("RK4", "Euler", "implicit", "implicitfast").
 
     Returns
     -------
@@ -428,10 +457,14 @@ def planar_arm_mjcf(
     if len(names) != n:
         raise InvalidArgumentError(f"`joint_names` must have {n} entries; got {len(names)}")
     v.positive("timestep", timestep)
+    if integrator not in ("RK4", "Euler", "implicit", "implicitfast"):
+        raise InvalidArgumentError(
+            f"`integrator` must be RK4, Euler, implicit or implicitfast; got {integrator!r}"
+        )
     lines = [
         f'<mujoco model="philc planar {n}-link arm">',
         '  <compiler angle="radian" inertiafromgeom="false"/>',
-        f'  <option timestep="{timestep!r}" integrator="RK4" gravity="0 {-arm.gravity!r} 0"/>',
+        f'  <option timestep="{timestep!r}" integrator="{integrator}" gravity="0 {-arm.gravity!r} 0"/>',
         "  <worldbody>",
     ]
     indent = "    "

@@ -1,6 +1,6 @@
 """Figures from learning runs and stored run directories (matplotlib, no pyplot state)."""
 
-from .animation import animate_arm
+from .animation import animate_arm, arm_points, plot_arm_snapshots
 from .figures import (
     plot_against_reference,
     plot_cost,
@@ -16,6 +16,8 @@ from .run import draw_run
 
 __all__ = [
     "animate_arm",
+    "arm_points",
+    "plot_arm_snapshots",
     "draw_run",
     "plot_against_reference",
     "plot_cost",

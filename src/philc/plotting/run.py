@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..spec import build
+from ..report import is_paper_problem
+from ..spec import RunSpec, build
 from ..store import RunStore
-from .animation import animate_arm
+from .animation import animate_arm, plot_arm_snapshots
 from .figures import (
     plot_against_reference,
     plot_cost,
@@ -32,6 +33,16 @@ def _save(fig: Figure, folder: Path, stem: str, written: list[Path]) -> None:
         written.append(path)
 
 
+def arm_link_lengths(spec: RunSpec) -> tuple[float, ...] | None:
+    """Link lengths to draw a planar arm with (the paper's arm: schematic unit links), or None
+    for plants that are not planar serial arms."""
+    if spec.plant.kind == "planar-arm":
+        return tuple(spec.plant["lengths"])
+    if spec.plant.kind == "two-link-arm" or spec.plant.get("file") == "paper-arm":
+        return (1.0, 1.0)
+    return None
+
+
 def draw_run(run_dir: str | Path, *, gifs: bool = True) -> list[Path]:
     """(Re)draw the figures of the run in ``run_dir``; return the files written."""
     store = RunStore(run_dir)
@@ -48,16 +59,21 @@ def draw_run(run_dir: str | Path, *, gifs: bool = True) -> list[Path]:
     name = spec.name
     terms = {t.name: t for t in setup.cost.terms}
     n = len(hist)
+    paper = is_paper_problem(spec)
+
+    def fig(number: int) -> str:  # the paper's figure numbers, only for the paper's problems
+        return f" (Fig. {number})" if paper else ""
+
     if "tracking" in terms:
         yd = np.asarray(terms["tracking"].reference)
         _save(
-            plot_reference(setup.grid, yd, f"{name}: desired trajectory (Fig. 4)", channels=names),
+            plot_reference(setup.grid, yd, f"{name}: desired trajectory{fig(4)}", channels=names),
             folder,
             "fig04_reference",
             out,
         )
         _save(
-            plot_periods(hist, range(1, 9), f"{name}: periods 1-8 (Fig. 5)"),
+            plot_periods(hist, range(1, 9), f"{name}: periods 1-8{fig(5)}"),
             folder,
             "fig05_periods_1_8",
             out,
@@ -65,26 +81,25 @@ def draw_run(run_dir: str | Path, *, gifs: bool = True) -> list[Path]:
         p = min(55, n)
         _save(
             plot_against_reference(
-                hist, p, yd, f"{name}: period {p} against the reference (Fig. 6)"
+                hist, p, yd, f"{name}: period {p} against the reference{fig(6)}"
             ),
             folder,
             "fig06_period_vs_reference",
             out,
         )
-        _save(plot_cost(hist, f"{name}: tracking cost (Fig. 7)"), folder, "fig07_cost", out)
-        _save(plot_delta_t(hist, f"{name}: excess time (Fig. 8)"), folder, "fig08_delta_t", out)
+        _save(plot_cost(hist, f"{name}: tracking cost{fig(7)}"), folder, "fig07_cost", out)
+        _save(plot_delta_t(hist, f"{name}: excess time{fig(8)}"), folder, "fig08_delta_t", out)
     if "via_points" in terms:
         vp = terms["via_points"]
         for j, joint in enumerate(names):
-            fig9 = " (Fig. 9)" if j == 0 else ""
             _save(
-                plot_joint_periods(hist, j, (1, 2, 5, 10, 100), f"{name}: {joint}{fig9}"),
+                plot_joint_periods(hist, j, (1, 2, 5, 10, 100), f"{name}: {joint}{fig(9) if j == 0 else ''}"),
                 folder,
                 f"fig09_joint{j + 1}",
                 out,
             )
-        _save(plot_cost(hist, f"{name}: cost (10) (Fig. 10)"), folder, "fig10_cost", out)
-        _save(plot_delta_t(hist, f"{name}: excess time (Fig. 11)"), folder, "fig11_delta_t", out)
+        _save(plot_cost(hist, f"{name}: cost{' (10)' if paper else ''}{fig(10)}"), folder, "fig10_cost", out)
+        _save(plot_delta_t(hist, f"{name}: excess time{fig(11)}"), folder, "fig11_delta_t", out)
         _save(
             plot_via_points(
                 hist,
@@ -112,17 +127,34 @@ def draw_run(run_dir: str | Path, *, gifs: bool = True) -> list[Path]:
             "end_state",
             out,
         )
-    arm_like = spec.plant.kind == "two-link-arm" or spec.plant.get("file") == "paper-arm"
-    if gifs and arm_like and hist.nominal:
+    lengths = arm_link_lengths(spec)
+    if lengths is not None and hist.nominal:
         ref = np.asarray(terms["tracking"].reference) if "tracking" in terms else None
-        for label, rec in (("first", hist.nominal[0]), ("last", hist.nominal[-1])):
-            out.append(
-                animate_arm(
-                    setup.grid.t,
-                    rec.y,
-                    folder / f"arm_{label}_nominal.gif",
-                    reference=ref,
-                    title=f"{name}: period {rec.index}",
+        last = hist.nominal[-1]
+        t_period = setup.grid.t
+        q_last = last.y[: setup.grid.n_nodes]
+        _save(
+            plot_arm_snapshots(
+                t_period,
+                q_last,
+                reference=ref,
+                link_lengths=lengths,
+                title=f"{name}: period {last.index} (last nominal)",
+            ),
+            folder,
+            "arm_snapshots",
+            out,
+        )
+        if gifs:
+            for label, rec in (("first", hist.nominal[0]), ("last", last)):
+                out.append(
+                    animate_arm(
+                        t_period,
+                        rec.y[: setup.grid.n_nodes],
+                        folder / f"arm_{label}_nominal.gif",
+                        reference=ref,
+                        link_lengths=lengths,
+                        title=f"{name}: period {rec.index}",
+                    )
                 )
-            )
     return out

@@ -106,7 +106,7 @@ def drive(
     divergence_factor: float = 1e6,
     history: History | None = None,
     stop_unreached: int = 3,
-    rise_factor: float = 10.0,
+    rise_factor: float = 0.0,
     rise_updates: int = 3,
 ) -> History:
     """Run ``periods`` periods of :func:`~philc.schedulers.step.step`.
@@ -114,8 +114,9 @@ def drive(
     Stops early (raising, with the history attached) when a nominal cost is not finite or
     exceeds ``divergence_factor`` × the first (:class:`DivergenceError`); when the last
     ``rise_updates`` nominal costs all exceed ``rise_factor`` × the best so far
-    (:class:`DivergenceError`; ``rise_factor = inf`` never); and when ``stop_unreached``
-    waits in a row end at ``max_wait`` (:class:`RestNotReachedError`; 0 never).
+    (:class:`DivergenceError`; 0, the default here, never: a run from a configuration uses
+    ``[scheduler] rise_factor = 10``); and when ``stop_unreached`` waits in a row end at
+    ``max_wait`` (:class:`RestNotReachedError`; 0 never).
 
     Any exception (a failed simulation, divergence, Ctrl-C, an error in a user callback)
     leaves with the history of every completed period attached as ``exc.history``.
@@ -169,7 +170,7 @@ def drive(
                     f"{factor:g}); reduce the gain K",
                     trial=record.index,
                 )
-            rising = rising + 1 if record.cost > rise_factor * best else 0
+            rising = rising + 1 if rise_factor > 0 and record.cost > rise_factor * best else 0
             best = min(best, record.cost)
             if rising >= rise_updates:
                 raise DivergenceError(

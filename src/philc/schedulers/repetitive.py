@@ -64,7 +64,7 @@ def run_repetitive(
     history : History, optional
         A history to continue (its records are kept and numbering goes on).
     **stops
-        ``stop_unreached`` (3), ``rise_factor`` (10), ``rise_updates`` (3): when to stop a
+        ``stop_unreached`` (3), ``rise_factor`` (0: off), ``rise_updates`` (3): when to stop a
         run whose waits keep ending at ``max_wait`` or whose cost keeps rising (see
         ``philc.schedulers._drive.drive``).
 

@@ -217,6 +217,7 @@ def _mujoco_plant(params: dict, fb: dict, grid: TimeGrid, x0: Any, rest: Any):  
         setpoint=fb.get("setpoint"),
         gravity_compensation=fb.get("gravity_compensation", False),
         rest_point=rest,
+        engine=params.get("engine", "auto"),
     )
 
 
@@ -289,6 +290,13 @@ PLANTS.register(
         ),
         "state": Param(
             "qp", "reported state: 'qp' = (q, M(q) q̇), 'qv' = (q, q̇)", text(("qp", "qv")), "str"
+        ),
+        "engine": Param(
+            "auto",
+            "'rollout': the PD as MuJoCo actuators, trials in C (mujoco.rollout); 'python': the PD "
+            "in Python at each physics step (coupled gains); 'auto': rollout for diagonal gains",
+            text(("auto", "rollout", "python")),
+            "str",
         ),
         "x0": _X0,
     },
@@ -925,8 +933,9 @@ _DIVERGE = Param(
 _RISE = {
     "rise_factor": Param(
         10.0,
-        "stop when the last rise_updates nominal costs all exceed this multiple of the best so far",
-        number(positive=True),
+        "stop when the last rise_updates nominal costs all exceed this multiple of the best so "
+        "far (0: never)",
+        number(nonnegative=True),
         "float",
     ),
     "rise_updates": Param(3, "consecutive rising updates that stop a run", integer(1), "int"),
