@@ -198,7 +198,12 @@ def main() -> None:
     numba_x = None
     if nb is not None:
         numba_x = nb(u, x0, grid.dt)
-        rows.append(("numba RK4 of the same equations (compiled loop)", _median_time(lambda: nb(u, x0, grid.dt), args.repeats)))
+        rows.append(
+            (
+                "numba RK4 of the same equations (compiled loop)",
+                _median_time(lambda: nb(u, x0, grid.dt), args.repeats),
+            )
+        )
     fn = _numpy_arm(arm)
     rows.append(("plain numpy RK4 loop", _median_time(lambda: _numpy_rk4(fn, grid, u, x0), 3)))
     on_s, x_on = _trial_in_process("1", args.repeats)

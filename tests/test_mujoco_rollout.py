@@ -20,8 +20,14 @@ def _input(grid: philc.TimeGrid) -> np.ndarray:
 
 def _plant(engine: str, grid: philc.TimeGrid, **kw: object) -> MujocoPlant:
     return MujocoPlant(
-        paper_arm_mjcf(), grid, ["tau1", "tau2"], ["theta1", "theta2"], ARM.KP, ARM.KD,
-        engine=engine, **kw,
+        paper_arm_mjcf(),
+        grid,
+        ["tau1", "tau2"],
+        ["theta1", "theta2"],
+        ARM.KP,
+        ARM.KD,
+        engine=engine,
+        **kw,
     )
 
 
@@ -39,7 +45,8 @@ def test_rollout_engine_state_time_and_rest_match_the_protocol() -> None:
     grid = philc.TimeGrid(1.0, 1e-3)
     u = _input(grid)
     a, b = _plant("python", grid), _plant("rollout", grid)
-    ta, tb = a.run(u), b.run(u)
+    a.run(u)
+    tb = b.run(u)
     assert np.array_equal(tb.x[0], np.zeros(4)) and np.allclose(tb.x[-1], b.state, atol=1e-15)
     assert a.time == b.time == 1.0
     ra, rb = a.rest(0.05, 20.0), b.rest(0.05, 20.0)
@@ -68,10 +75,12 @@ def test_light_link_stable_with_mujocos_implicit_pd_where_the_python_pd_chatters
     u = np.zeros((grid.n_nodes, 2))
     u[: grid.n_nodes // 2, 1] = 0.05
     kw = dict(substeps=2)
-    python = MujocoPlant(xml, grid, ["tau1", "tau2"], ["q1", "q2"], [5.0, 0.5], [1.0, 1.0],
-                         engine="python", **kw)
-    rollout = MujocoPlant(xml, grid, ["tau1", "tau2"], ["q1", "q2"], [5.0, 0.5], [1.0, 1.0],
-                          engine="rollout", **kw)
+    python = MujocoPlant(
+        xml, grid, ["tau1", "tau2"], ["q1", "q2"], [5.0, 0.5], [1.0, 1.0], engine="python", **kw
+    )
+    rollout = MujocoPlant(
+        xml, grid, ["tau1", "tau2"], ["q1", "q2"], [5.0, 0.5], [1.0, 1.0], engine="rollout", **kw
+    )
     chatter = python.run(u)
     smooth = rollout.run(u)
     assert chatter.saturated[1] > 100  # the explicit PD oscillates into its limits
@@ -86,5 +95,12 @@ def test_coupled_gains_need_the_python_engine() -> None:
     plant = MujocoPlant(paper_arm_mjcf(), grid, ["tau1", "tau2"], ["theta1", "theta2"], KP, ARM.KD)
     assert plant.engine == "python"
     with pytest.raises(philc.errors.InvalidArgumentError, match="diagonal KP and KD"):
-        MujocoPlant(paper_arm_mjcf(), grid, ["tau1", "tau2"], ["theta1", "theta2"], KP, ARM.KD,
-                    engine="rollout")
+        MujocoPlant(
+            paper_arm_mjcf(),
+            grid,
+            ["tau1", "tau2"],
+            ["theta1", "theta2"],
+            KP,
+            ARM.KD,
+            engine="rollout",
+        )

@@ -206,13 +206,19 @@ class MujocoPlant:
         self._M = np.zeros((m.nv, m.nv))
         diagonal = all(np.array_equal(g, np.diag(np.diag(g))) for g in (self.KP, self.KD))
         if engine not in ("auto", "rollout", "python"):
-            raise InvalidArgumentError(f"`engine` must be 'auto', 'rollout' or 'python'; got {engine!r}")
+            raise InvalidArgumentError(
+                f"`engine` must be 'auto', 'rollout' or 'python'; got {engine!r}"
+            )
         if engine == "rollout" and not diagonal:
             raise InvalidArgumentError(
                 "`engine='rollout'` needs diagonal KP and KD (each joint's PD is one actuator); "
                 "use engine='python' for coupled gains"
             )
-        self.engine = "rollout" if engine == "auto" and diagonal else ("python" if engine == "auto" else engine)
+        self.engine = (
+            "rollout"
+            if engine == "auto" and diagonal
+            else ("python" if engine == "auto" else engine)
+        )
         self._rollout = None
         if self.engine == "rollout":
             from .mujoco_rollout import RolloutEngine

@@ -125,7 +125,10 @@ class RolloutEngine:
         p = self.plant
         s = p.substeps
         frac = (np.arange(s) + 0.5) / s
-        ua = ubar[:-1, None, :] * (1.0 - frac)[None, :, None] + ubar[1:, None, :] * frac[None, :, None]
+        ua = (
+            ubar[:-1, None, :] * (1.0 - frac)[None, :, None]
+            + ubar[1:, None, :] * frac[None, :, None]
+        )
         ctrl = np.zeros((ua.shape[0] * s, p.model.nu))
         ctrl[:, p._act] = ua.reshape(-1, p.n_inputs) * p._inv_gear
         return ctrl

@@ -23,7 +23,9 @@ def arm_points(q: np.ndarray, link_lengths: Sequence[float]) -> np.ndarray:
     qa = np.asarray(q, dtype=float)
     lengths = np.asarray(link_lengths, dtype=float)
     if qa.shape[-1] != lengths.size:
-        raise ValueError(f"`q` has {qa.shape[-1]} joints but {lengths.size} link lengths were given")
+        raise ValueError(
+            f"`q` has {qa.shape[-1]} joints but {lengths.size} link lengths were given"
+        )
     phi = np.cumsum(qa, axis=-1)
     steps = np.stack([np.cos(phi), np.sin(phi)], -1) * lengths[:, None]
     zero = np.zeros((*qa.shape[:-1], 1, 2))
@@ -67,7 +69,9 @@ def animate_arm(
     fig, ax = new_figure(size=(4.0, 4.0), layout=None)
     fig.subplots_adjust(left=0.16, right=0.97, bottom=0.12, top=0.92)
     _frame(ax, float(np.sum(link_lengths)), title)
-    ref_line = ax.plot([], [], "o-", color="0.75", lw=3, label="reference")[0] if ref is not None else None
+    ref_line = (
+        ax.plot([], [], "o-", color="0.75", lw=3, label="reference")[0] if ref is not None else None
+    )
     arm_line = ax.plot([], [], "o-", color="C0", lw=3, label="arm")[0]
     text = ax.text(0.02, 0.95, "", transform=ax.transAxes)
     ax.legend(loc="lower left", fontsize=7)

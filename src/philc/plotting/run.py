@@ -93,12 +93,19 @@ def draw_run(run_dir: str | Path, *, gifs: bool = True) -> list[Path]:
         vp = terms["via_points"]
         for j, joint in enumerate(names):
             _save(
-                plot_joint_periods(hist, j, (1, 2, 5, 10, 100), f"{name}: {joint}{fig(9) if j == 0 else ''}"),
+                plot_joint_periods(
+                    hist, j, (1, 2, 5, 10, 100), f"{name}: {joint}{fig(9) if j == 0 else ''}"
+                ),
                 folder,
                 f"fig09_joint{j + 1}",
                 out,
             )
-        _save(plot_cost(hist, f"{name}: cost{' (10)' if paper else ''}{fig(10)}"), folder, "fig10_cost", out)
+        _save(
+            plot_cost(hist, f"{name}: cost{' (10)' if paper else ''}{fig(10)}"),
+            folder,
+            "fig10_cost",
+            out,
+        )
         _save(plot_delta_t(hist, f"{name}: excess time{fig(11)}"), folder, "fig11_delta_t", out)
         _save(
             plot_via_points(
