@@ -95,7 +95,11 @@ def _numba_rk4(arm: philc.TwoLinkArm):  # noqa: ANN202 - None when numba is not 
         n = u.shape[0]
         x = np.empty((n, 4))
         x[0] = x0
-        a, b, c, d, tmp = (np.empty(4) for _ in range(5))
+        a = np.empty(4)
+        b = np.empty(4)
+        c = np.empty(4)
+        d = np.empty(4)
+        tmp = np.empty(4)
         for k in range(n - 1):
             um0 = 0.5 * (u[k, 0] + u[k + 1, 0])
             um1 = 0.5 * (u[k, 1] + u[k + 1, 1])
@@ -122,11 +126,16 @@ times = []
 for _ in range(int(sys.argv[2])):
     t = time.perf_counter(); philc.simulate(system, grid, u, np.zeros(4)); times.append(time.perf_counter() - t)
 np.save(sys.argv[1], x)
-print(float(np.median(times)))
+U = np.broadcast_to(u, (256, *u.shape)) * np.linspace(0.5, 1.5, 256)[:, None, None]
+philc.simulate_batch(system, grid, U, np.zeros(4))
+bt = []
+for _ in range(3):
+    t = time.perf_counter(); philc.simulate_batch(system, grid, U, np.zeros(4)); bt.append(time.perf_counter() - t)
+print(float(np.median(times)), float(np.median(bt)) / 256)
 """
 
 
-def _trial_in_process(env_flag: str, repeats: int) -> tuple[float, np.ndarray]:
+def _trial_in_process(env_flag: str, repeats: int) -> tuple[float, float, np.ndarray]:
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "x.npy")
         env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
@@ -138,7 +147,8 @@ def _trial_in_process(env_flag: str, repeats: int) -> tuple[float, np.ndarray]:
             check=True,
             env=env,
         )
-        return float(out.stdout.split()[-1]), np.load(path)
+        single, per_trial = (float(v) for v in out.stdout.split()[-2:])
+        return single, per_trial, np.load(path)
 
 
 _FULL_RUN = (
@@ -206,8 +216,8 @@ def main() -> None:
         )
     fn = _numpy_arm(arm)
     rows.append(("plain numpy RK4 loop", _median_time(lambda: _numpy_rk4(fn, grid, u, x0), 3)))
-    on_s, x_on = _trial_in_process("1", args.repeats)
-    off_s, x_off = _trial_in_process("0", args.repeats)
+    on_s, on_batch, x_on = _trial_in_process("1", args.repeats)
+    off_s, off_batch, x_off = _trial_in_process("0", args.repeats)
     U = np.broadcast_to(u, (256, *u.shape)) * np.linspace(0.5, 1.5, 256)[:, None, None]
     philc.simulate_batch(system, grid, U, x0)
     batch = _median_time(
@@ -231,6 +241,10 @@ def main() -> None:
     print(
         f"small-while-loop option fired: {'yes' if fired else 'NO'} (off / on = {off_s / on_s:.2f}x); "
         f"trajectories differ by {np.max(np.abs(x_on - x_off)):.2e}"
+    )
+    print(
+        f"simulate_batch (256) per trial, fresh process: option on {on_batch * 1e3:.2f} ms, "
+        f"off {off_batch * 1e3:.2f} ms"
     )
     if numba_x is not None:
         x_philc = philc.simulate(system, grid, u, x0).x
