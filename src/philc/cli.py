@@ -122,6 +122,12 @@ def _parser() -> argparse.ArgumentParser:
     cp.add_argument(
         "--out", type=Path, help="output directory (default: results/compare-<problem>[-mismatch])"
     )
+    cp.add_argument(
+        "--workers",
+        type=_periods,
+        help="run the laws in parallel on a Dask LocalCluster of this many processes",
+    )
+    cp.add_argument("--scheduler", metavar="ADDRESS", help="run the laws on this Dask scheduler")
 
     th = sub.add_parser(
         "theorem3",
@@ -134,6 +140,24 @@ def _parser() -> argparse.ArgumentParser:
         "--config", type=Path, help="study this configuration instead of rest-to-rest tracking"
     )
     th.add_argument("--out", type=Path, default=Path("results") / "theorem3")
+
+    sw = sub.add_parser(
+        "sweep",
+        help="many runs of one configuration on Dask (axes, random plants, seeds)",
+        description="Run every point of a sweep file (see docs/sweeps.md) as its own run "
+        "directory under OUT/points, in parallel on a Dask LocalCluster or an existing "
+        "scheduler; a rerun skips finished points and resumes interrupted ones. Writes "
+        "OUT/results.nc (xarray) and OUT/figures.",
+    )
+    sw.add_argument("sweep_file", type=Path)
+    sw.add_argument("--out", type=Path, help="sweep directory (default: results/sweep-<name>)")
+    sw.add_argument(
+        "--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://host:8786"
+    )
+    sw.add_argument(
+        "--workers", type=_periods, help="worker processes of the local cluster (default: cores)"
+    )
+    sw.add_argument("--no-figures", action="store_true", help="write only results.nc")
 
     pl = sub.add_parser(
         "plot",
@@ -231,7 +255,13 @@ def _dispatch(args: argparse.Namespace) -> int:
             f"compare-{stem}" + ("-mismatch" if args.mismatch else "")
         )
         result = compare(
-            problem, periods=args.periods, mismatch=args.mismatch, out=out, settle=args.settle
+            problem,
+            periods=args.periods,
+            mismatch=args.mismatch,
+            out=out,
+            settle=args.settle,
+            workers=args.workers,
+            address=args.scheduler,
         )
         print(result.table())
         print(f"\n{out}/compare.json")
@@ -248,6 +278,19 @@ def _dispatch(args: argparse.Namespace) -> int:
         if not any("nothing to do" in n for n in hist.notes):
             runner.finish(args.run_dir, gifs=gifs, figures=figures)
         print(f"{args.run_dir}/report.md")
+    elif args.command == "sweep":
+        from .experiments.sweep import SweepSpec
+        from .experiments.sweep_run import run_sweep
+
+        sweep = SweepSpec.from_toml(args.sweep_file)
+        out = args.out or Path("results") / f"sweep-{args.sweep_file.stem}"
+        result = run_sweep(sweep, out, address=args.scheduler, workers=args.workers)
+        if not args.no_figures:
+            from .plotting.sweep import sweep_figures
+
+            sweep_figures(result.dataset, out / "figures")
+        failed = int((result.dataset["error"] != "").sum())
+        print(f"{len(sweep.points)} points, {failed} with errors: {result.path}")
     elif args.command == "status":
         from .experiments.status import status_text
 

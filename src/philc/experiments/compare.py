@@ -251,6 +251,44 @@ def run_entry(
     return tpu, hist, error
 
 
+def _entry_task(raw: dict, base_dir: str | None, entry: LawEntry, periods: int, nominal):  # noqa: ANN001, ANN202
+    """A Dask task: one law of a comparison, its history without the law states (which
+    summarise does not read and which would be megabytes per period to send back)."""
+    import dataclasses
+
+    actual = RunSpec.from_dict(raw, "<compare>", None, base_dir)
+    tpu, hist, error = run_entry(actual, entry, periods, nominal)
+    hist.records = [dataclasses.replace(r, law_state=None) for r in hist.records]
+    hist.final_state = None
+    return tpu, hist, error
+
+
+def _optimum_task(raw: dict, base_dir: str | None):  # noqa: ANN202
+    return _optimum(RunSpec.from_dict(raw, "<compare>", None, base_dir))
+
+
+def _in_parallel(actual: RunSpec, entries: list, periods: int, nominal, workers, address):  # noqa: ANN001, ANN202
+    import tempfile
+
+    from .sweep_run import _client
+
+    raw, bdir = actual.to_dict(), actual.base_dir
+    with tempfile.TemporaryDirectory() as tmp:
+        client, cluster = _client(address, workers or 2, Path(tmp))
+        try:
+            # the longest first: the optimum and norm-optimal ILC dominate the wall time
+            opt = client.submit(_optimum_task, raw, bdir, pure=False, priority=10)
+            futures = [
+                client.submit(_entry_task, raw, bdir, e, periods, nominal, pure=False)
+                for e in entries
+            ]
+            return opt.result(), [f.result() for f in futures]
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
 class CompareResult(StudyResult):
     """The outcome of :func:`compare`: ``data`` is the content of compare.json."""
 
@@ -275,6 +313,8 @@ def compare(
     out: str | Path | None = None,
     laws: Sequence[LawEntry] | None = None,
     settle: float = 0.05,
+    workers: int | None = None,
+    address: str | None = None,
 ) -> CompareResult:
     """Run every law on the (possibly mismatched) plant; write into ``out`` if given.
 
@@ -291,6 +331,10 @@ def compare(
         :func:`default_laws` by default.
     settle : float
         The "Δt ≤ settle from period" column's threshold [s].
+    workers, address : optional
+        Run the laws (and the optimum) as parallel tasks on Dask: a ``LocalCluster`` of
+        ``workers`` processes, or the scheduler at ``address`` (the laws are the sweep's
+        axis; the results are the same as in sequence). None, None: in this process.
     """
     if isinstance(problem, str) and problem in PROBLEMS:
         base, name = paper_spec(problem), problem
@@ -300,11 +344,18 @@ def compare(
     factors = parse_mismatch(mismatch)
     actual = apply_mismatch(base, factors)
     nominal = _nominal_model(base)
-    optimum, optimum_parts, solver = _optimum(actual)
-    results = []
-    for entry in laws or default_laws(base):
-        tpu, hist, error = run_entry(actual, entry, periods, nominal)
-        results.append(summarise(entry, tpu, hist, optimum, error, settle))
+    entries = list(laws or default_laws(base))
+    if workers is None and address is None:
+        optimum, optimum_parts, solver = _optimum(actual)
+        runs = [run_entry(actual, entry, periods, nominal) for entry in entries]
+    else:
+        (optimum, optimum_parts, solver), runs = _in_parallel(
+            actual, entries, periods, nominal, workers, address
+        )
+    results = [
+        summarise(entry, tpu, hist, optimum, error, settle)
+        for entry, (tpu, hist, error) in zip(entries, runs, strict=True)
+    ]
     data = {
         "problem": name,
         "periods": periods,

@@ -1,0 +1,264 @@
+r"""Running a sweep on Dask: every point a normal run directory, resumable, one dataset.
+
+``<out>/sweep.json`` records the sweep's points (their keys and coordinates); each point runs in
+``<out>/points/<key>/`` exactly as ``philc run`` would (so ``philc plot``, ``philc resume`` and
+``philc status`` work on it). A rerun skips complete points, resumes interrupted ones and starts
+the rest. The engine is Dask distributed: a ``LocalCluster`` of worker processes (one thread
+each, spawned, sharing JAX's persistent compilation cache under ``<out>/.jax-cache``) by
+default, or an existing scheduler (``address``). ``<out>/results.nc`` holds the combined
+``xarray`` dataset.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InvalidArgumentError, PhilcError
+from ..spec import ConfigError
+from .sweep import SweepSpec
+
+__all__ = ["run_sweep", "SweepResult", "point_metrics"]
+
+_METRICS = (
+    "final_cost",
+    "best_cost",
+    "first_cost",
+    "ratio",
+    "periods_to_1e-2",
+    "periods_to_1e-3",
+    "delta_t_final",
+    "reached_fraction",
+    "saturated",
+    "monotone",
+    "periods",
+)
+
+
+def point_metrics(history: Any) -> dict[str, float]:
+    """What the dataset keeps of one run (nan where it has no value)."""
+    c = np.asarray(history.nominal_costs, dtype=float)
+    dt = np.asarray(history.delta_t, dtype=float)
+    nominal = history.nominal
+    out = {k: float("nan") for k in _METRICS}
+    out["periods"] = float(len(history))
+    if c.size:
+        out.update(
+            final_cost=c[-1],
+            best_cost=float(np.min(c)),
+            first_cost=c[0],
+            ratio=c[0] / c[-1] if c[-1] > 0 else float("inf"),
+            monotone=float(bool(np.all(np.diff(c) <= 0))),
+        )
+        for label, factor in (("periods_to_1e-2", 1e-2), ("periods_to_1e-3", 1e-3)):
+            hit = [r.index for r, v in zip(nominal, c, strict=True) if v <= factor * c[0]]
+            out[label] = float(hit[0]) if hit else float("nan")
+    if dt.size:
+        out["delta_t_final"] = float(np.median(dt[-10:]))
+        out["reached_fraction"] = float(np.mean([r.reached for r in history.records]))
+        out["saturated"] = float(
+            sum(0 if r.saturated is None else int(np.sum(r.saturated)) for r in history.records)
+        )
+    return {k: float(v) for k, v in out.items()}
+
+
+def _run_points(
+    jobs: list[tuple[str, dict, str | None, str]],
+) -> list[tuple[str, dict, str | None]]:
+    """A Dask task: run (or resume, or read) each point; (key, metrics, error) per point."""
+    from ..spec import RunSpec, build
+    from ..store import RunStore
+    from .runner import resume_run, run_spec
+
+    out = []
+    for key, raw, base_dir, folder in jobs:
+        spec = RunSpec.from_dict(raw, f"<sweep point {key}>", None, base_dir)
+        path = Path(folder)
+        error = None
+        try:
+            if (path / "run.json").is_file():
+                history = resume_run(path, progress=False)  # a finished run is only read
+            else:
+                history = run_spec(spec, path, progress=False)
+        except PhilcError as exc:  # diverged, failed simulation, ...: a result, not a crash
+            history = getattr(exc, "history", None)
+            error = f"{type(exc).__name__}: {exc}"
+            if history is None:  # e.g. refused before the first trial, or a resume that failed
+                try:
+                    history = RunStore(path).load_history(build(spec).run_grid).history
+                except (OSError, PhilcError):
+                    history = None
+        metrics = point_metrics(history) if history is not None and len(history) else {}
+        out.append((key, metrics, error))
+    return out
+
+
+@dataclass
+class SweepResult:
+    """The combined results: ``dataset`` (xarray) and where it lives."""
+
+    path: Path
+    dataset: Any
+
+    def table(self) -> str:
+        return str(self.dataset)
+
+    def plot(self, var: str = "final_cost", ax=None):  # noqa: ANN001, ANN201
+        from ..plotting.sweep import plot_sweep
+
+        return plot_sweep(self.dataset, var, ax=ax)
+
+
+def _client(address: str | None, workers: int, out: Path):  # noqa: ANN202
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError as exc:  # pragma: no cover
+        from ..errors import MissingDependencyError
+
+        raise MissingDependencyError(
+            "sweeps need Dask distributed: pip install 'philc[sweep]'"
+        ) from exc
+    if address is not None:
+        try:
+            return Client(address, timeout="10s"), None
+        except (OSError, TimeoutError) as exc:
+            raise InvalidArgumentError(
+                f"cannot reach the Dask scheduler at {address!r} ({type(exc).__name__}: {exc}); "
+                f"start one with `dask scheduler` (and workers with `dask worker {address}`) or "
+                f"leave --scheduler out for a local cluster"
+            ) from None
+    cache = out / ".jax-cache"
+    cache.mkdir(parents=True, exist_ok=True)
+    # spawned workers inherit the environment: one persistent compilation cache for all
+    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(cache))
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")
+    import dask
+
+    dask.config.set({"distributed.worker.multiprocessing-method": "spawn"})
+    cluster = LocalCluster(
+        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    return Client(cluster), cluster
+
+
+def _check_previous(out: Path, sweep: SweepSpec) -> None:
+    meta = out / "sweep.json"
+    if meta.is_file():
+        old = json.loads(meta.read_text())
+        if old.get("digest") != sweep.digest():
+            raise ConfigError(
+                f"{out} holds another sweep (its points differ from {sweep.source}'s); choose "
+                f"another --out or remove it"
+            )
+
+
+def run_sweep(
+    sweep: SweepSpec | str | Path,
+    out: str | Path,
+    *,
+    address: str | None = None,
+    workers: int | None = None,
+    progress: bool | None = None,
+    on_point: Callable[[str, dict, str | None], None] | None = None,
+) -> SweepResult:
+    """Run every point of a sweep (skipping complete ones) and write ``results.nc``.
+
+    Parameters
+    ----------
+    sweep : SweepSpec or path of a sweep TOML
+    out : path
+        The sweep directory.
+    address : str, optional
+        A running Dask scheduler (``tcp://host:8786``); a ``LocalCluster`` when None.
+    workers : int, optional
+        Worker processes of the local cluster (the number of cores by default).
+    """
+    import xarray as xr
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    sweep = sweep if isinstance(sweep, SweepSpec) else SweepSpec.from_toml(sweep)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    _check_previous(out, sweep)
+    points_dir = out / "points"
+    points_dir.mkdir(exist_ok=True)
+    (out / "sweep.json").write_text(
+        json.dumps(
+            {
+                "source": sweep.source,
+                "digest": sweep.digest(),
+                "dims": sweep.dims,
+                "points": [
+                    {
+                        "key": p.key,
+                        "coords": {k: _jsonable(v) for k, v in p.coords.items()},
+                        "changes": {k: _jsonable(v) for k, v in p.changes.items()},
+                    }
+                    for p in sweep.points
+                ],
+            },
+            indent=1,
+        )
+    )
+    jobs = [
+        (p.key, p.spec.to_dict(), p.spec.base_dir, str(points_dir / p.key)) for p in sweep.points
+    ]
+    n_workers = workers or os.cpu_count() or 1
+    client, cluster = _client(address, n_workers, out)
+    results: dict[str, tuple[dict, str | None]] = {}
+    try:
+        batches = [jobs[i : i + sweep.batch] for i in range(0, len(jobs), sweep.batch)]
+        futures = [client.submit(_run_points, b, pure=False) for b in batches]
+        on = sys.stderr.isatty() if progress is None else progress
+        bar = tqdm(total=len(jobs), unit="point", disable=not on, file=sys.stderr)
+        failed = 0
+        for fut in as_completed(futures):
+            for key, metrics, error in fut.result():
+                results[key] = (metrics, error)
+                failed += error is not None
+                if on_point is not None:
+                    on_point(key, metrics, error)
+                bar.update(1)
+                bar.set_postfix(done=len(results), running=len(jobs) - len(results), failed=failed)
+        bar.close()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    ds = _dataset(sweep, results, xr)
+    path = out / "results.nc"
+    tmp = out / "results.nc.tmp"
+    ds.to_netcdf(tmp)
+    tmp.replace(path)
+    return SweepResult(path, ds)
+
+
+def _jsonable(v: Any) -> Any:
+    return v.tolist() if isinstance(v, np.ndarray) else v
+
+
+def _dataset(sweep: SweepSpec, results: dict, xr):  # noqa: ANN001, ANN202
+    shape = sweep.shape
+    data = {k: np.full(shape, np.nan) for k in _METRICS}
+    errors = np.full(shape, "", dtype=object)
+    for flat_index, p in enumerate(sweep.points):
+        idx = np.unravel_index(flat_index, shape) if shape else ()
+        metrics, error = results.get(p.key, ({}, "not run"))
+        for k, v in metrics.items():
+            data[k][idx] = v
+        errors[idx] = error or ""
+    dims = sweep.dims
+    ds = xr.Dataset(
+        {k: (dims, v) for k, v in data.items()} | {"error": (dims, errors.astype(str))},
+        coords=sweep.coords(),
+        attrs={"source": sweep.source, "combine": sweep.combine},
+    )
+    return ds

@@ -1,0 +1,101 @@
+"""Figures of a sweep's dataset: lines over one axis, heat maps over two, robustness curves."""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from .figures import _axes, new_figure
+
+__all__ = ["plot_sweep", "plot_robustness", "sweep_figures"]
+
+_LOG = {"final_cost", "best_cost", "first_cost", "ratio"}
+
+
+def _reduce(da, keep: list[str]):  # noqa: ANN001, ANN202 - median over the other dimensions
+    other = [d for d in da.dims if d not in keep]
+    return da.median(other) if other else da
+
+
+def plot_sweep(ds, var: str = "final_cost", *, ax=None) -> Figure:  # noqa: ANN001
+    """``var`` against the sweep's axes: a line for one axis, a heat map for two (medians over
+    samples and any further axes)."""
+    axes = [d for d in ds[var].dims if d != "sample"]
+    fig, ax = _axes(ax)
+    da = ds[var]
+    if len(axes) <= 1:
+        dim = axes[0] if axes else None
+        y = _reduce(da, [dim] if dim else [])
+        x = np.arange(y.size) if dim is None else ds[dim].values
+        numeric = np.issubdtype(np.asarray(x).dtype, np.number)
+        xs = x if numeric else np.arange(len(x))
+        ax.plot(xs, np.atleast_1d(y.values), "o-")
+        if not numeric:
+            ax.set_xticks(xs, [str(v) for v in x], rotation=20)
+        ax.set(xlabel=dim or "", ylabel=var)
+        if var in _LOG:
+            ax.set_yscale("log")
+    else:
+        a, b = axes[:2]
+        z = _reduce(da, [a, b]).transpose(a, b).values
+        shown = np.log10(z) if var in _LOG else z
+        im = ax.imshow(shown, origin="lower", aspect="auto", cmap="viridis")
+        ax.set_yticks(range(len(ds[a])), [str(v) for v in ds[a].values])
+        ax.set_xticks(range(len(ds[b])), [str(v) for v in ds[b].values], rotation=20)
+        ax.set(ylabel=a, xlabel=b)
+        for i in range(z.shape[0]):
+            for j in range(z.shape[1]):
+                ax.text(j, i, f"{z[i, j]:.3g}", ha="center", va="center", color="w", fontsize=7)
+        fig.colorbar(im, ax=ax, label=f"log10 {var}" if var in _LOG else var)
+    ax.set_title(f"{var} ({'median over samples' if 'sample' in da.dims else 'per point'})")
+    return fig
+
+
+def plot_robustness(
+    ds, *, by: str = "law.kind", size: str = "mismatch", threshold: float = 1e-2
+) -> Figure:  # noqa: ANN001
+    """Per ``by`` value: the fraction of random plants whose cost fell below ``threshold`` ×
+    the first, and the median final cost, against the mismatch size."""
+    fig, (top, bottom) = new_figure(2, 1, (6.4, 6.0))
+    ratio = ds["final_cost"] / ds["first_cost"]
+    for value in ds[by].values:
+        r = ratio.sel({by: value})
+        frac = (r <= threshold).mean("sample")
+        top.plot(ds[size].values, frac.values, "o-", label=str(value))
+        bottom.plot(
+            ds[size].values,
+            ds["final_cost"].sel({by: value}).median("sample").values,
+            "o-",
+            label=str(value),
+        )
+    top.set(ylabel=f"fraction with cost ≤ {threshold:g} × first", ylim=(-0.05, 1.05))
+    bottom.set(
+        xlabel=f"{size} (relative half-width of the parameter errors)",
+        ylabel="median final cost",
+        yscale="log",
+    )
+    top.legend(fontsize=7)
+    for a in (top, bottom):
+        a.grid(alpha=0.3)
+    return fig
+
+
+def sweep_figures(ds, folder) -> list:  # noqa: ANN001
+    """Final cost and Δt∞ against the axes; robustness curves when the sweep has a mismatch
+    axis, samples and a second axis. Returns the files written (PNG and PDF)."""
+    from pathlib import Path
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    figs = {f"sweep_{v}": plot_sweep(ds, v) for v in ("final_cost", "delta_t_final")}
+    axes = [d for d in ds.dims if d != "sample"]
+    if "mismatch" in ds.dims and "sample" in ds.dims and len(axes) == 2:
+        by = next(d for d in axes if d != "mismatch")
+        figs["robustness"] = plot_robustness(ds, by=by)
+    for stem, fig in figs.items():
+        for ext in ("png", "pdf"):
+            path = folder / f"{stem}.{ext}"
+            fig.savefig(path, dpi=150)
+            out.append(path)
+    return out

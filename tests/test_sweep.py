@@ -1,0 +1,233 @@
+"""Sweeps on a real Dask cluster: same numbers as one-by-one runs, durable across SIGKILL,
+an external scheduler, and bad sweep files refused up front."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("distributed")
+import xarray as xr  # noqa: E402
+
+from philc.experiments.runner import run_spec  # noqa: E402
+from philc.experiments.sweep import SweepSpec  # noqa: E402
+from philc.experiments.sweep_run import run_sweep  # noqa: E402
+from philc.spec import ConfigError  # noqa: E402
+from philc.store import RunStore  # noqa: E402
+
+PLUGIN = Path(__file__).resolve().parent / "plugins" / "slow_plant.py"
+BASE = f"""
+name = "base"
+plugins = ["{PLUGIN}"]
+[grid]
+dt = 0.01
+[cost.tracking]
+reference = "rest-to-rest"
+[law]
+gain = 120.0
+[scheduler]
+periods = 6
+"""
+SWEEP = """
+[sweep]
+base = "base.toml"
+combine = "cross"
+[sweep.set]
+"scheduler.periods" = 6
+[sweep.axes]
+"law.gain" = [60.0, 120.0]
+"scheduler.b" = [0.05, 0.1]
+"""
+
+
+def _files(tmp_path: Path, sweep: str = SWEEP) -> Path:
+    (tmp_path / "base.toml").write_text(BASE)
+    path = tmp_path / "sweep.toml"
+    path.write_text(sweep)
+    return path
+
+
+def _cli(*args: str, delay: float = 0.0, wait: bool = True, **kw):  # noqa: ANN003, ANN202
+    env = {**os.environ, "PHILC_TEST_DELAY": str(delay)}
+    cmd = [sys.executable, "-m", "philc.cli", *args]
+    if wait:
+        return subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
+    return subprocess.Popen(
+        cmd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=env,
+        start_new_session=True,
+        **kw,
+    )
+
+
+def _one_by_one(sweep: SweepSpec) -> np.ndarray:
+    return np.array([run_spec(p.spec, progress=False).final_cost for p in sweep.points])
+
+
+def test_a_2x2_sweep_on_a_local_cluster_equals_the_runs_one_by_one(tmp_path):
+    sweep = SweepSpec.from_toml(_files(tmp_path))
+    result = run_sweep(sweep, tmp_path / "out", workers=2, progress=False)
+    ds = xr.open_dataset(result.path)
+    assert ds["final_cost"].dims == ("law.gain", "scheduler.b")
+    assert ds["law.gain"].values.tolist() == [60.0, 120.0]
+    np.testing.assert_array_equal(ds["final_cost"].values.ravel(), _one_by_one(sweep))
+    assert (ds["error"].values == "").all() and (ds["periods"].values == 6).all()
+    # every point is a normal run directory
+    for p in sweep.points:
+        store = RunStore(tmp_path / "out" / "points" / p.key)
+        assert store.read_meta()["status"] == "complete"
+
+
+def test_a_sweep_whose_client_is_killed_finishes_on_rerun_without_redoing_points(tmp_path):
+    path = _files(tmp_path)
+    out = tmp_path / "out"
+    proc = _cli(
+        "sweep",
+        str(path),
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--no-figures",
+        delay=0.4,
+        wait=False,
+    )
+    deadline = time.time() + 300
+    done: list[Path] = []
+    while time.time() < deadline:
+        done = [
+            p
+            for p in out.glob("points/*/run.json")
+            if json.loads(p.read_text()).get("status") == "complete"
+        ]
+        if done:
+            break
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the client and its local cluster
+    proc.wait()
+    assert done and len(done) < 4, "the kill must land between the first and the last point"
+    finished = {p.parent.name: p.parent.joinpath("trials").stat().st_mtime_ns for p in done}
+    trials_before = {k: len(list((out / "points" / k / "trials").glob("*.nc"))) for k in finished}
+    res = _cli("sweep", str(path), "--out", str(out), "--workers", "2", "--no-figures")
+    assert res.returncode == 0, res.stderr
+    ds = xr.open_dataset(out / "results.nc")
+    sweep = SweepSpec.from_toml(path)
+    np.testing.assert_array_equal(ds["final_cost"].values.ravel(), _one_by_one(sweep))
+    for key, mtime in finished.items():  # complete points were read, not computed again
+        trials = out / "points" / key / "trials"
+        assert trials.stat().st_mtime_ns == mtime
+        assert len(list(trials.glob("*.nc"))) == trials_before[key]
+
+
+def test_a_sweep_on_an_external_scheduler_and_worker(tmp_path):
+    path = _files(tmp_path)
+    bindir = Path(sys.executable).parent
+    info = tmp_path / "scheduler.json"
+    env = {**os.environ}
+    sched = subprocess.Popen(
+        [
+            str(bindir / "dask"),
+            "scheduler",
+            "--scheduler-file",
+            str(info),
+            "--port",
+            "0",
+            "--no-dashboard",
+        ],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    worker = None
+    try:
+        deadline = time.time() + 60
+        while not info.is_file() and time.time() < deadline:
+            time.sleep(0.1)
+        address = json.loads(info.read_text())["address"]
+        worker = subprocess.Popen(
+            [
+                str(bindir / "dask"),
+                "worker",
+                address,
+                "--nworkers",
+                "1",
+                "--nthreads",
+                "1",
+                "--no-dashboard",
+            ],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        res = _cli(
+            "sweep",
+            str(path),
+            "--out",
+            str(tmp_path / "out"),
+            "--scheduler",
+            address,
+            "--no-figures",
+        )
+        assert res.returncode == 0, res.stderr
+        ds = xr.open_dataset(tmp_path / "out" / "results.nc")
+        np.testing.assert_array_equal(
+            ds["final_cost"].values.ravel(), _one_by_one(SweepSpec.from_toml(path))
+        )
+    finally:
+        for p in (worker, sched):
+            if p is not None:
+                p.kill()
+                p.wait()
+
+
+@pytest.mark.parametrize(
+    "axes, message",
+    [
+        ('"law.gian" = [1.0]', "point 0.*law.gian"),
+        ('"law.gain" = []', "non-empty list"),
+        ('"law.gain" = [60.0, -1.0]', "point 1.*law.gain = -1.0.*gain"),
+        ('"scheduler.b" = [0.05, "x"]', "point 1"),
+    ],
+)
+def test_bad_sweep_files_are_refused_before_any_work(tmp_path, axes, message):
+    path = _files(tmp_path, SWEEP.split("[sweep.axes]")[0] + "[sweep.axes]\n" + axes + "\n")
+    with pytest.raises(ConfigError, match=message):
+        SweepSpec.from_toml(path)
+    res = _cli("sweep", str(path), "--out", str(tmp_path / "out"))
+    assert res.returncode == 2 and res.stderr.startswith("philc: error:")
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_unreachable_scheduler_is_one_clear_paragraph(tmp_path):
+    path = _files(tmp_path)
+    res = _cli(
+        "sweep", str(path), "--out", str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9"
+    )
+    assert res.returncode == 2, res.stderr
+    assert "cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_random_plants_are_common_across_the_other_axes(tmp_path):
+    sweep_text = (
+        SWEEP.split("[sweep.axes]")[0]
+        + '[sweep.axes]\n"law.gain" = [60.0, 120.0]\nmismatch = [0.0, 0.2]\n'
+        + '[sweep.random]\nn = 3\nseed = 4\n[sweep.random.factors]\n"plant.b1" = 1.0\n"plant.friction" = 0.5\n'
+    )
+    sweep = SweepSpec.from_toml(_files(tmp_path, sweep_text))
+    assert sweep.shape == (2, 2, 3) and len(sweep.points) == 12
+    b1 = np.array([p.spec.plant["b1"] for p in sweep.points]).reshape(sweep.shape)
+    np.testing.assert_array_equal(b1[0], b1[1])  # the same plants for both gains
+    assert np.all(b1[:, 0] == 2.292)  # mismatch 0: the nominal plant
+    assert np.all(np.abs(b1[:, 1] / 2.292 - 1) <= 0.2) and len(set(b1[0, 1])) == 3
