@@ -231,3 +231,24 @@ def test_random_plants_are_common_across_the_other_axes(tmp_path):
     np.testing.assert_array_equal(b1[0], b1[1])  # the same plants for both gains
     assert np.all(b1[:, 0] == 2.292)  # mismatch 0: the nominal plant
     assert np.all(np.abs(b1[:, 1] / 2.292 - 1) <= 0.2) and len(set(b1[0, 1])) == 3
+
+
+def test_compare_and_theorem3_in_parallel_give_the_sequential_results(tmp_path):
+    from philc.experiments.compare import LawEntry, compare
+    from philc.experiments.theorem3 import theorem3_study
+    from philc.spec import RunSpec
+
+    base = RunSpec.from_toml(_files(tmp_path).parent / "base.toml")
+    laws = [
+        LawEntry("paper", {"kind": "variational-symmetry", "gain": 120.0}),
+        LawEntry("L-BFGS + tail", {"kind": "lbfgs"}, {"T": 1.0, "w": 1.0}),
+        LawEntry("P-type", {"kind": "ptype", "gain": 1.0}),
+    ]
+    seq = compare(base, periods=4, laws=laws)
+    par = compare(base, periods=4, laws=laws, workers=2)
+    for a, b in zip(seq.data["laws"], par.data["laws"], strict=True):
+        assert a["name"] == b["name"] and a["costs"] == b["costs"] and a["delta_t"] == b["delta_t"]
+    assert seq.data["optimum"] == par.data["optimum"]
+    t_seq = theorem3_study((0.1, 0.05), periods=4, config=base)
+    t_par = theorem3_study((0.1, 0.05), periods=4, config=base, workers=2)
+    assert t_seq.data == t_par.data

@@ -140,6 +140,10 @@ def _parser() -> argparse.ArgumentParser:
         "--config", type=Path, help="study this configuration instead of rest-to-rest tracking"
     )
     th.add_argument("--out", type=Path, default=Path("results") / "theorem3")
+    th.add_argument(
+        "--workers", type=_periods, help="run in parallel on a Dask LocalCluster of N processes"
+    )
+    th.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler")
 
     sw = sub.add_parser(
         "sweep",
@@ -268,7 +272,13 @@ def _dispatch(args: argparse.Namespace) -> int:
     elif args.command == "theorem3":
         from .experiments.theorem3 import theorem3_study
 
-        result = theorem3_study(periods=args.periods, out=args.out, config=args.config)
+        result = theorem3_study(
+            periods=args.periods,
+            out=args.out,
+            config=args.config,
+            workers=args.workers,
+            address=args.scheduler,
+        )
         print(result.table())
         print(f"\n{args.out}/theorem3.json")
     elif args.command == "resume":

@@ -279,7 +279,16 @@ def _in_parallel(actual: RunSpec, entries: list, periods: int, nominal, workers,
             # the longest first: the optimum and norm-optimal ILC dominate the wall time
             opt = client.submit(_optimum_task, raw, bdir, pure=False, priority=10)
             futures = [
-                client.submit(_entry_task, raw, bdir, e, periods, nominal, pure=False)
+                client.submit(
+                    _entry_task,
+                    raw,
+                    bdir,
+                    e,
+                    periods,
+                    nominal,
+                    pure=False,
+                    priority=5 if e.law.get("kind") == "norm-optimal" else 0,
+                )
                 for e in entries
             ]
             return opt.result(), [f.result() for f in futures]

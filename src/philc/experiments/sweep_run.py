@@ -44,9 +44,11 @@ _METRICS = (
 
 def point_metrics(history: Any) -> dict[str, float]:
     """What the dataset keeps of one run (nan where it has no value)."""
-    c = np.asarray(history.nominal_costs, dtype=float)
-    dt = np.asarray(history.delta_t, dtype=float)
+    # the period's cost, without the observation tail's term (so laws with and without the
+    # tail compare on the same cost)
     nominal = history.nominal
+    c = np.array([r.cost - r.parts.get("tail", 0.0) for r in nominal], dtype=float)
+    dt = np.asarray(history.delta_t, dtype=float)
     out = {k: float("nan") for k in _METRICS}
     out["periods"] = float(len(history))
     if c.size:
@@ -73,6 +75,18 @@ def _run_points(
     jobs: list[tuple[str, dict, str | None, str]],
 ) -> list[tuple[str, dict, str | None]]:
     """A Dask task: run (or resume, or read) each point; (key, metrics, error) per point."""
+    import dask
+
+    # xarray takes its netCDF file locks from the active Dask scheduler: on a worker that is a
+    # distributed lock, a scheduler round trip per file access (runs 3x slower); each run
+    # directory has its own lock file, so process-local locks are enough
+    with dask.config.set(scheduler="synchronous"):
+        return _run_points_here(jobs)
+
+
+def _run_points_here(
+    jobs: list[tuple[str, dict, str | None, str]],
+) -> list[tuple[str, dict, str | None]]:
     from ..spec import RunSpec, build
     from ..store import RunStore
     from .runner import resume_run, run_spec
@@ -134,6 +148,10 @@ def _client(address: str | None, workers: int, out: Path):  # noqa: ANN202
                 f"start one with `dask scheduler` (and workers with `dask worker {address}`) or "
                 f"leave --scheduler out for a local cluster"
             ) from None
+    import logging
+
+    # closing a cluster whose workers still hold JAX threads logs "still alive ... killing"
+    logging.getLogger("distributed.nanny").setLevel(logging.ERROR)
     cache = out / ".jax-cache"
     cache.mkdir(parents=True, exist_ok=True)
     # spawned workers inherit the environment: one persistent compilation cache for all
@@ -141,6 +159,11 @@ def _client(address: str | None, workers: int, out: Path):  # noqa: ANN202
     os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")
     import dask
 
+    # runs are long, CPU-bound tasks: no statistical profiler or GIL monitor in the workers
+    # (environment variables, so the spawned workers see them too)
+    os.environ.setdefault("DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED", "False")
+    os.environ.setdefault("DASK_DISTRIBUTED__ADMIN__SYSTEM_MONITOR__GIL__ENABLED", "False")
+    dask.config.refresh()
     dask.config.set({"distributed.worker.multiprocessing-method": "spawn"})
     cluster = LocalCluster(
         n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None

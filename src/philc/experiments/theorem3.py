@@ -40,28 +40,61 @@ def theorem3_study(
     periods: int = 200,
     out: str | Path | None = None,
     config: RunSpec | str | Path | None = None,
+    workers: int | None = None,
+    address: str | None = None,
 ) -> Theorem3Result:
     """Run the study on ``config`` (the shipped rest-to-rest problem by default); write it into
-    ``out`` if given."""
+    ``out`` if given. With ``workers`` or ``address`` the runs (b values × laws, the axes of
+    the sweep) are parallel Dask tasks (see :func:`philc.experiments.compare.compare`)."""
     base = paper_spec("rest-to-rest") if config is None else load_spec(config)
     base = base.with_({"scheduler.periods": periods})
+    jobs = [
+        (b, name, spec.with_({"scheduler.b": b}))
+        for b in b_values
+        for name, spec in _variants(base).items()
+    ]
+    if workers is None and address is None:
+        done = [_one(spec.to_dict(), spec.base_dir) for _, _, spec in jobs]
+    else:
+        import tempfile
+
+        from .sweep_run import _client
+
+        with tempfile.TemporaryDirectory() as tmp:
+            client, cluster = _client(address, workers or 2, Path(tmp))
+            try:
+                futures = [
+                    client.submit(_one, spec.to_dict(), spec.base_dir, pure=False)
+                    for _, _, spec in jobs
+                ]
+                done = [f.result() for f in futures]
+            finally:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
     rows = []
     for b in b_values:
         row: dict[str, Any] = {"b": b}
-        for name, spec in _variants(base).items():
-            h = run_spec(spec.with_({"scheduler.b": b}), progress=False)
-            dts = np.array([r.delta_t for r in h.nominal])
-            costs = [r.cost - r.parts.get("tail", 0.0) for r in h.nominal]
-            row[name] = {
-                "delta_t_inf": float(np.median(dts[-10:])),
-                "final_cost": float(costs[-1]),
-                "delta_t": dts.tolist(),
-            }
+        for (jb, name, _), piece in zip(jobs, done, strict=True):
+            if jb == b:
+                row[name] = piece
         rows.append(row)
     result = Theorem3Result({"problem": base.name, "periods": periods, "rows": rows})
     if out is not None:
         result.save(out)
     return result
+
+
+def _one(raw: dict, base_dir: str | None) -> dict:
+    """One run of the study (a Dask task when parallel): Δt∞, final cost, Δt per update."""
+    h = run_spec(RunSpec.from_dict(raw, "<theorem3>", None, base_dir), progress=False)
+    dts = np.array([r.delta_t for r in h.nominal])
+    costs = [r.cost - r.parts.get("tail", 0.0) for r in h.nominal]
+    return {
+        "delta_t_inf": float(np.median(dts[-10:])),
+        "final_cost": float(costs[-1]),
+        "delta_t": dts.tolist(),
+    }
 
 
 class Theorem3Result(StudyResult):

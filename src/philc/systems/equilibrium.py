@@ -50,10 +50,12 @@ def equilibrium(system: PortHamiltonianSystem, guess: object | None = None) -> n
     n, m = system.n_states, system.n_inputs
     x = np.zeros(n) if guess is None else v.finite_array("guess", guess, (n,)).copy()
     zero_u = jnp.zeros(m)
-    grad = jax.jit(jax.grad(lambda z: system.hamiltonian(z, zero_u)))
-    hess = jax.jit(jax.hessian(lambda z: system.hamiltonian(z, zero_u)))
-    scale = max(1.0, float(np.max(np.abs(np.asarray(hess(jnp.asarray(x)))))))
+    grad = system._jitted("grad_H0", jax.grad(lambda z: system.hamiltonian(z, zero_u)))
+    hess = system._jitted("hess_H0", jax.hessian(lambda z: system.hamiltonian(z, zero_u)))
     g = np.asarray(grad(jnp.asarray(x)))
+    if not np.any(g):  # exactly at rest (e.g. no gravity, setpoint 0): nothing to solve
+        return x
+    scale = max(1.0, float(np.max(np.abs(np.asarray(hess(jnp.asarray(x)))))))
     for _ in range(100):
         if np.max(np.abs(g)) <= EQUILIBRIUM_TOL * scale:
             break
