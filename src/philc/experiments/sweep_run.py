@@ -250,7 +250,7 @@ def run_sweep(
                 if on_point is not None:
                     on_point(key, metrics, error)
                 bar.update(1)
-                bar.set_postfix(done=len(results), running=len(jobs) - len(results), failed=failed)
+                bar.set_postfix(done=len(results), left=len(jobs) - len(results), failed=failed)
         bar.close()
     finally:
         client.close()
