@@ -276,19 +276,9 @@ def _in_parallel(actual: RunSpec, entries: list, periods: int, nominal, workers,
     with tempfile.TemporaryDirectory() as tmp:
         client, cluster = _client(address, workers or 2, Path(tmp))
         try:
-            # the longest first: the optimum and norm-optimal ILC dominate the wall time
-            opt = client.submit(_optimum_task, raw, bdir, pure=False, priority=10)
+            opt = client.submit(_optimum_task, raw, bdir, pure=False)
             futures = [
-                client.submit(
-                    _entry_task,
-                    raw,
-                    bdir,
-                    e,
-                    periods,
-                    nominal,
-                    pure=False,
-                    priority=5 if e.law.get("kind") == "norm-optimal" else 0,
-                )
+                client.submit(_entry_task, raw, bdir, e, periods, nominal, pure=False)
                 for e in entries
             ]
             return opt.result(), [f.result() for f in futures]
