@@ -28,7 +28,7 @@ def summarise(name: str, history: philc.History, seconds: float) -> dict:
     small = dts <= 0.05
     # first period from which every later wait is <= 0.05 s
     settled = next((k + 1 for k in range(len(dts)) if small[k:].all()), None)
-    sat = sum(0 if r.saturated is None else int(np.sum(r.saturated)) for r in history.records)
+    sat = history.saturated_samples
     first_1000 = next((r.index for r in nominal if r.cost <= costs[0] / 1000), None)
     return {
         "robot": name,

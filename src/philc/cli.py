@@ -122,12 +122,6 @@ def _parser() -> argparse.ArgumentParser:
     cp.add_argument(
         "--out", type=Path, help="output directory (default: results/compare-<problem>[-mismatch])"
     )
-    cp.add_argument(
-        "--workers",
-        type=_periods,
-        help="run the laws in parallel on a Dask LocalCluster of this many processes",
-    )
-    cp.add_argument("--scheduler", metavar="ADDRESS", help="run the laws on this Dask scheduler")
 
     th = sub.add_parser(
         "theorem3",
@@ -140,10 +134,6 @@ def _parser() -> argparse.ArgumentParser:
         "--config", type=Path, help="study this configuration instead of rest-to-rest tracking"
     )
     th.add_argument("--out", type=Path, default=Path("results") / "theorem3")
-    th.add_argument(
-        "--workers", type=_periods, help="run in parallel on a Dask LocalCluster of N processes"
-    )
-    th.add_argument("--scheduler", metavar="ADDRESS", help="run on this Dask scheduler")
 
     sw = sub.add_parser(
         "sweep",
@@ -155,13 +145,18 @@ def _parser() -> argparse.ArgumentParser:
     )
     sw.add_argument("sweep_file", type=Path)
     sw.add_argument("--out", type=Path, help="sweep directory (default: results/sweep-<name>)")
-    sw.add_argument(
-        "--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://host:8786"
-    )
-    sw.add_argument(
-        "--workers", type=_periods, help="worker processes of the local cluster (default: cores)"
-    )
     sw.add_argument("--no-figures", action="store_true", help="write only results.nc")
+
+    for p in (cp, th, sw):  # the runs of a study, in parallel on Dask
+        p.add_argument(
+            "--workers",
+            type=_periods,
+            help="worker processes of a Dask LocalCluster (sweep: default the cores; "
+            "compare, theorem3: in this process when neither this nor --scheduler is given)",
+        )
+        p.add_argument(
+            "--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://host:8786"
+        )
 
     pl = sub.add_parser(
         "plot",

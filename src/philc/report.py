@@ -34,9 +34,7 @@ def run_metrics(history: History, spec: RunSpec, setup=None) -> dict:  # noqa: A
         "delta_t_median_last20": float(np.median(dt[-20:])),
         "reached_all": bool(all(r.reached for r in history.records)),
         "waits_not_reached": int(sum(not r.reached for r in history.records)),
-        "saturated": int(
-            sum(0 if r.saturated is None else int(np.sum(r.saturated)) for r in history.records)
-        ),
+        "saturated": history.saturated_samples,
     }
     nominal = history.nominal
     rises = [

@@ -268,24 +268,15 @@ def _optimum_task(raw: dict, base_dir: str | None):  # noqa: ANN202
 
 
 def _in_parallel(actual: RunSpec, entries: list, periods: int, nominal, workers, address):  # noqa: ANN001, ANN202
-    import tempfile
-
-    from .sweep_run import _client
+    from .sweep_run import dask_client
 
     raw, bdir = actual.to_dict(), actual.base_dir
-    with tempfile.TemporaryDirectory() as tmp:
-        client, cluster = _client(address, workers or 2, Path(tmp))
-        try:
-            opt = client.submit(_optimum_task, raw, bdir, pure=False)
-            futures = [
-                client.submit(_entry_task, raw, bdir, e, periods, nominal, pure=False)
-                for e in entries
-            ]
-            return opt.result(), [f.result() for f in futures]
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+    with dask_client(address, workers or 2) as client:
+        opt = client.submit(_optimum_task, raw, bdir, pure=False)
+        futures = [
+            client.submit(_entry_task, raw, bdir, e, periods, nominal, pure=False) for e in entries
+        ]
+        return opt.result(), [f.result() for f in futures]
 
 
 class CompareResult(StudyResult):

@@ -32,7 +32,6 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from ..spec import ConfigError, RunSpec
+from ..spec.run import read_toml
 
 __all__ = ["SweepSpec", "SweepPoint", "MISMATCH_AXIS"]
 
@@ -99,12 +99,7 @@ class SweepSpec:
     @classmethod
     def from_toml(cls, path: str | Path) -> SweepSpec:
         p = Path(path)
-        if not p.is_file():
-            raise ConfigError(f"{p}: no such sweep file")
-        try:
-            raw = tomllib.loads(p.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+        raw, _ = read_toml(p, "sweep")
         return cls.from_dict(raw, str(p), p.parent.resolve())
 
     @classmethod

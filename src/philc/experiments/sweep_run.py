@@ -14,7 +14,8 @@ from __future__ import annotations
 import json
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,7 +26,7 @@ from ..errors import InvalidArgumentError, PhilcError
 from ..spec import ConfigError
 from .sweep import SweepSpec
 
-__all__ = ["run_sweep", "SweepResult", "point_metrics"]
+__all__ = ["run_sweep", "SweepResult", "point_metrics", "dask_client"]
 
 _METRICS = (
     "final_cost",
@@ -65,9 +66,7 @@ def point_metrics(history: Any) -> dict[str, float]:
     if dt.size:
         out["delta_t_final"] = float(np.median(dt[-10:]))
         out["reached_fraction"] = float(np.mean([r.reached for r in history.records]))
-        out["saturated"] = float(
-            sum(0 if r.saturated is None else int(np.sum(r.saturated)) for r in history.records)
-        )
+        out["saturated"] = float(history.saturated_samples)
     return {k: float(v) for k, v in out.items()}
 
 
@@ -130,7 +129,15 @@ class SweepResult:
         return plot_sweep(self.dataset, var, ax=ax)
 
 
-def _client(address: str | None, workers: int, out: Path):  # noqa: ANN202
+@contextmanager
+def dask_client(address: str | None, workers: int, cache: Path | None = None) -> Iterator[Any]:
+    """A Dask client on the scheduler at ``address``, or on a new ``LocalCluster`` of
+    ``workers`` processes (one thread each, spawned: JAX is not fork-safe), closed on exit.
+
+    The local workers get JAX's persistent compilation cache in ``cache`` (if given; set in the
+    workers' environment, not in this process's) and run without Dask's statistical profiler
+    and GIL monitor (runs are long CPU-bound tasks).
+    """
     try:
         from distributed import Client, LocalCluster
     except ImportError as exc:  # pragma: no cover
@@ -141,34 +148,47 @@ def _client(address: str | None, workers: int, out: Path):  # noqa: ANN202
         ) from exc
     if address is not None:
         try:
-            return Client(address, timeout="10s"), None
+            client = Client(address, timeout="10s")
         except (OSError, TimeoutError) as exc:
             raise InvalidArgumentError(
                 f"cannot reach the Dask scheduler at {address!r} ({type(exc).__name__}: {exc}); "
                 f"start one with `dask scheduler` (and workers with `dask worker {address}`) or "
                 f"leave --scheduler out for a local cluster"
             ) from None
+        with client:
+            yield client
+        return
     import logging
+
+    import dask
 
     # closing a cluster whose workers still hold JAX threads logs "still alive ... killing"
     logging.getLogger("distributed.nanny").setLevel(logging.ERROR)
-    cache = out / ".jax-cache"
-    cache.mkdir(parents=True, exist_ok=True)
-    # spawned workers inherit the environment: one persistent compilation cache for all
-    os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(cache))
-    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.1")
-    import dask
-
-    # runs are long, CPU-bound tasks: no statistical profiler or GIL monitor in the workers
-    # (environment variables, so the spawned workers see them too)
-    os.environ.setdefault("DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED", "False")
-    os.environ.setdefault("DASK_DISTRIBUTED__ADMIN__SYSTEM_MONITOR__GIL__ENABLED", "False")
-    dask.config.refresh()
-    dask.config.set({"distributed.worker.multiprocessing-method": "spawn"})
-    cluster = LocalCluster(
-        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
-    )
-    return Client(cluster), cluster
+    env = {}
+    if cache is not None:
+        cache.mkdir(parents=True, exist_ok=True)
+        env = {
+            "JAX_COMPILATION_CACHE_DIR": str(cache),
+            "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0.1",
+        }
+    # the nanny hands its Dask configuration to the workers it spawns
+    config = {
+        "distributed.worker.multiprocessing-method": "spawn",
+        "distributed.worker.profile.enabled": False,
+        "distributed.admin.system-monitor.gil.enabled": False,
+    }
+    with (
+        dask.config.set(config),  # for the whole life of the cluster: restarted workers too
+        LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            env=env,  # set in each worker process, not in this one
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        yield client
 
 
 def _check_previous(out: Path, sweep: SweepSpec) -> None:
@@ -234,28 +254,21 @@ def run_sweep(
     jobs = [
         (p.key, p.spec.to_dict(), p.spec.base_dir, str(points_dir / p.key)) for p in sweep.points
     ]
-    n_workers = workers or os.cpu_count() or 1
-    client, cluster = _client(address, n_workers, out)
     results: dict[str, tuple[dict, str | None]] = {}
-    try:
+    with dask_client(address, workers or os.cpu_count() or 1, out / ".jax-cache") as client:
         batches = [jobs[i : i + sweep.batch] for i in range(0, len(jobs), sweep.batch)]
         futures = [client.submit(_run_points, b, pure=False) for b in batches]
         on = sys.stderr.isatty() if progress is None else progress
-        bar = tqdm(total=len(jobs), unit="point", disable=not on, file=sys.stderr)
         failed = 0
-        for fut in as_completed(futures):
-            for key, metrics, error in fut.result():
-                results[key] = (metrics, error)
-                failed += error is not None
-                if on_point is not None:
-                    on_point(key, metrics, error)
-                bar.update(1)
-                bar.set_postfix(done=len(results), left=len(jobs) - len(results), failed=failed)
-        bar.close()
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        with tqdm(total=len(jobs), unit="point", disable=not on, file=sys.stderr) as bar:
+            for fut in as_completed(futures):
+                for key, metrics, error in fut.result():
+                    results[key] = (metrics, error)
+                    failed += error is not None
+                    if on_point is not None:
+                        on_point(key, metrics, error)
+                    bar.update(1)
+                    bar.set_postfix(done=len(results), left=len(jobs) - len(results), failed=failed)
     ds = _dataset(sweep, results, xr)
     path = out / "results.nc"
     tmp = out / "results.nc.tmp"

@@ -56,22 +56,14 @@ def theorem3_study(
     if workers is None and address is None:
         done = [_one(spec.to_dict(), spec.base_dir) for _, _, spec in jobs]
     else:
-        import tempfile
+        from .sweep_run import dask_client
 
-        from .sweep_run import _client
-
-        with tempfile.TemporaryDirectory() as tmp:
-            client, cluster = _client(address, workers or 2, Path(tmp))
-            try:
-                futures = [
-                    client.submit(_one, spec.to_dict(), spec.base_dir, pure=False)
-                    for _, _, spec in jobs
-                ]
-                done = [f.result() for f in futures]
-            finally:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
+        with dask_client(address, workers or 2) as client:
+            futures = [
+                client.submit(_one, spec.to_dict(), spec.base_dir, pure=False)
+                for _, _, spec in jobs
+            ]
+            done = [f.result() for f in futures]
     rows = []
     for b in b_values:
         row: dict[str, Any] = {"b": b}

@@ -161,7 +161,9 @@ class RolloutEngine:
     def rest(self, b: float, steps_max: int, center: np.ndarray) -> tuple[int, float]:
         """ū = 0 until ‖x − center‖ ≤ b at a node (or ``steps_max`` nodes): nodes waited, distance."""
         p = self.plant
-        chunk = p.grid.n_steps
+        # an eighth of a period per rollout: a wait ends mid-chunk, and what is simulated past
+        # its end is thrown away
+        chunk = max(1, p.grid.n_steps // 8)
         zero = np.zeros((chunk * p.substeps, p.model.nu))
         dist = float(np.linalg.norm(p.state - center))
         steps = 0

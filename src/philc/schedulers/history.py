@@ -172,6 +172,12 @@ class History:
         return "\n".join(lines)
 
     @property
+    def saturated_samples(self) -> int:
+        """Input samples clipped at an actuator limit, over every trial (0 for plants that
+        report none)."""
+        return sum(0 if r.saturated is None else int(np.sum(r.saturated)) for r in self.records)
+
+    @property
     def monotone(self) -> bool:
         """Whether the nominal cost never increased from one update to the next."""
         c = self.nominal_costs

@@ -56,20 +56,24 @@ class Setup:
     @cached_property
     def rest_point(self) -> np.ndarray:
         r"""The closed loop's rest point :math:`x_*`: ``[scheduler] rest_point`` when given,
-        else the equilibrium of the JAX model (:func:`~philc.systems.equilibrium`, from the
-        setpoint), else the plant's own (MuJoCo computes it from its forces)."""
+        else :attr:`equilibrium`."""
         given = self.spec.scheduler.get("rest_point")
-        if given is not None:
-            return np.asarray(given, dtype=float)
-        if self.system is not None:
-            from ..systems.equilibrium import equilibrium
+        return self.equilibrium if given is None else np.asarray(given, dtype=float)
 
-            guess = np.zeros(2 * self.n_channels)
-            setpoint = self.spec.feedback.get("setpoint")
-            if setpoint is not None:
-                guess[: self.n_channels] = setpoint
-            return equilibrium(self.system, guess)
-        return np.asarray(self._make_plant(None, None, self.grid).rest_point, dtype=float)
+    @cached_property
+    def equilibrium(self) -> np.ndarray:
+        """Where the closed loop rests: the JAX model's equilibrium
+        (:func:`~philc.systems.equilibrium`, Newton from the setpoint), else the plant's own
+        (MuJoCo solves it from its forces)."""
+        if self.system is None:
+            return np.asarray(self._probe.rest_point, dtype=float)
+        from ..systems.equilibrium import equilibrium
+
+        guess = np.zeros(2 * self.n_channels)
+        setpoint = self.spec.feedback.get("setpoint")
+        if setpoint is not None:
+            guess[: self.n_channels] = setpoint
+        return equilibrium(self.system, guess)
 
     @cached_property
     def x0(self) -> np.ndarray:
@@ -93,7 +97,7 @@ class Setup:
             lim = limits(p)
             return None if lim is None else np.asarray(lim, dtype=float)
         if PLANTS[p["model"]].extra.get("plant") is not None:
-            return getattr(self._make_plant(None, None, self.grid), "joint_limits", None)
+            return getattr(self._probe, "joint_limits", None)
         return None
 
     @cached_property
@@ -147,6 +151,12 @@ class Setup:
         return None if make is None else make(p, self.spec.feedback.values())
 
     # -- fresh objects --------------------------------------------------------------------
+    @cached_property
+    def _probe(self):  # noqa: ANN202 - a black-box plant, built once
+        # what a black box knows about itself (rest point, joint limits), asked before the tail
+        # (and so the run grid) exists: one plant on the period's grid, not one per question
+        return self._make_plant(None, None, self.grid)
+
     def _make_plant(
         self, x0: np.ndarray | None, rest: np.ndarray | None, grid: TimeGrid | None = None
     ):  # noqa: ANN202

@@ -16,7 +16,7 @@ import warnings
 import numpy as np
 
 from ..costs import Tracking, ViaPoints
-from ..errors import PhilcWarning
+from ..errors import PhilcWarning, SimulationError
 from .build import Setup
 from .schema import ConfigError
 
@@ -59,13 +59,14 @@ def _check_step(setup: Setup) -> None:
 
 
 def _nice_step(limit: float, L: float) -> float:
-    for k in range(-6, 1):
+    """The largest of 1, 2, 5 × 10^k (k = −6 … 0) below 0.9 × ``limit`` that divides L."""
+    for k in range(0, -7, -1):
         for mant in (5, 2, 1):
             step = mant * 10.0**k
             n = L / step
-            if step <= limit * 0.9 and abs(n - round(n)) < 1e-9 * n:
-                best = step
-    return best if "best" in locals() else limit
+            if step <= 0.9 * limit and abs(n - round(n)) < 1e-9 * n:
+                return step
+    return limit
 
 
 def _reference_rows(setup: Setup) -> np.ndarray | None:
@@ -117,17 +118,13 @@ def _check_rest_point(setup: Setup) -> list[str]:
     given = setup.spec.scheduler.get("rest_point")
     if given is None or setup.system is None:
         return []
-    from ..systems.equilibrium import equilibrium
-
     x = np.asarray(given, dtype=float)
     xdot = setup.system.dynamics_at(x, np.zeros(setup.n_channels))
     if np.max(np.abs(xdot)) <= 1e-8 * max(1.0, float(np.max(np.abs(x)))):
         return []
-    guess = np.zeros_like(x)
-    guess[: setup.n_channels] = setup.spec.feedback.get("setpoint") or 0.0
     try:
-        rests = f"; the closed loop rests at x* = {np.round(equilibrium(setup.system, guess), 4).tolist()}"
-    except Exception:  # noqa: BLE001 - only for the message
+        rests = f"; the closed loop rests at x* = {np.round(setup.equilibrium, 4).tolist()}"
+    except SimulationError:  # no stable rest point to name: the message goes without it
         rests = ""
     return [
         f"[scheduler] rest_point = {x.tolist()} is not an equilibrium of the closed loop "

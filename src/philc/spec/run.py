@@ -49,6 +49,7 @@ __all__ = [
     "Section",
     "ConfigError",
     "load_spec",
+    "read_toml",
     "TAIL_PARAMS",
     "NOISE_PARAMS",
     "GRID_PARAMS",
@@ -310,6 +311,23 @@ def _feedback_params(defaults: dict | None) -> dict[str, Param]:
     }
 
 
+def read_toml(path: str | Path, what: str = "configuration") -> tuple[dict, str]:
+    """The table and the text of a TOML file; :class:`ConfigError` naming the file otherwise."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"{p}: no such {what} file")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"{p}: not a text file (a TOML {what} is UTF-8 text)") from None
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot be read: {exc.strerror}") from None
+    try:
+        return tomllib.loads(text), text
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """A validated, fully resolved description of one learning run (see the module docstring).
@@ -473,20 +491,7 @@ class RunSpec:
     def from_toml(cls, path: str | Path) -> RunSpec:
         """Read and validate a TOML configuration file."""
         p = Path(path)
-        if not p.is_file():
-            raise ConfigError(f"{p}: no such configuration file")
-        try:
-            text = p.read_text(encoding="utf-8")
-        except UnicodeDecodeError:
-            raise ConfigError(
-                f"{p}: not a text file (a TOML configuration is UTF-8 text)"
-            ) from None
-        except OSError as exc:
-            raise ConfigError(f"{p}: cannot be read: {exc.strerror}") from None
-        try:
-            raw = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"{p}: not valid TOML: {exc}") from None
+        raw, text = read_toml(p, "configuration")
         return cls.from_dict(raw, str(p), text, p.parent.resolve())
 
     # -- views ----------------------------------------------------------------------------
