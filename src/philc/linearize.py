@@ -5,9 +5,18 @@ of the discretised map; see :func:`philc.symmetry.model_adjoint` for the adjoint
 inner products). Both are JAX transformations of :func:`philc.simulation.rollout`, compiled once
 per (system, dt) and cached on the system. They need the model: they are what the model-based
 baselines and the oracles use, never the paper's law.
+
+Each call of :func:`jvp` or :func:`vjp` integrates the nominal trajectory again. A solver that
+applies G and Gᵀ many times at one input (norm-optimal ILC's conjugate gradients) uses
+:func:`linearization`: the trajectory and the residuals of its linearisation are computed once
+(:func:`jax.linearize`), then each product is a tangent or a transposed pass only (about half
+of the cost of :func:`jvp` plus :func:`vjp` on the two-link arm; ``benchmarks/bench_noilc.py``).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -18,7 +27,7 @@ from .signals import TimeGrid
 from .simulation import rollout
 from .systems.porthamiltonian import PortHamiltonianSystem
 
-__all__ = ["jvp", "vjp", "output"]
+__all__ = ["jvp", "vjp", "output", "linearization", "Linearization"]
 
 
 def _prep(system: PortHamiltonianSystem, grid: TimeGrid, x0: object, u: object):  # noqa: ANN202
@@ -65,3 +74,60 @@ def vjp(
 
         system._cache[key] = jax.jit(fn)
     return np.asarray(system._cache[key](xa, ua, jnp.asarray(wa)))
+
+
+@dataclass(frozen=True, eq=False)
+class Linearization:
+    r"""The model's output and its linearisation :math:`G` at one input, computed once.
+
+    Attributes
+    ----------
+    y : ndarray (N + 1, m)
+        :math:`y = \Sigma(u)`.
+    """
+
+    y: np.ndarray
+    _linear: Any
+    _u: jax.Array
+    _apply: Any
+    _transpose: Any
+
+    def jvp(self, du: np.ndarray) -> np.ndarray:
+        r""":math:`G\,\delta u` (shape (N + 1, m))."""
+        return np.asarray(self._apply(self._linear, jnp.asarray(du, dtype=self._u.dtype)))
+
+    def vjp(self, w: np.ndarray) -> np.ndarray:
+        r""":math:`G^\top w` (Euclidean; shape (N + 1, m))."""
+        return np.asarray(
+            self._transpose(self._linear, jnp.asarray(w, dtype=self._u.dtype), self._u)
+        )
+
+
+def linearization(
+    system: PortHamiltonianSystem, grid: TimeGrid, x0: object, u: object
+) -> Linearization:
+    r"""Linearise the model's input–output map at ``u`` once, for many products with G and Gᵀ.
+
+    Products agree with :func:`jvp` and :func:`vjp` to rounding (the same operations, without
+    integrating the nominal trajectory again). The residuals are held in memory: a few arrays
+    of the trajectory's size per RK4 stage.
+    """
+    xa, ua = _prep(system, grid, x0, u)
+    key = ("linearize", grid.dt)
+    if key not in system._cache:
+
+        def lin(x0_: jax.Array, u_: jax.Array) -> tuple:
+            return jax.linearize(lambda uu: rollout(system, grid.dt, x0_, uu)[1], u_)
+
+        def transpose(f: Any, w: jax.Array, u_like: jax.Array) -> jax.Array:
+            return jax.linear_transpose(f, u_like)(w)[0]
+
+        system._cache[key] = (
+            jax.jit(lin),
+            jax.jit(lambda f, d: f(d)),
+            jax.jit(transpose),
+        )
+    lin, apply, transpose = system._cache[key]
+    u_dev = jnp.asarray(ua)
+    y, f = lin(jnp.asarray(xa), u_dev)
+    return Linearization(np.asarray(y), f, u_dev, apply, transpose)

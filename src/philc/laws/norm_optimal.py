@@ -12,7 +12,12 @@ exactly for the quadratic costs of :mod:`philc.costs`:
 trapezoid weights, :math:`H_y, H_u` the cost's (constant) Hessians. For the tracking cost this
 is Amann–Owens NOILC with error weight 1 and input-change weight r:
 :math:`u^{(k+1)} = u^{(k)} + (G^* G + r)^{-1} G^* e^{(k)}`. The system is solved matrix-free by
-conjugate gradients on JAX JVP/VJP products (no N-by-N matrix is formed). One trial per update.
+conjugate gradients on products with G and Gᵀ of a linearisation computed once per update
+(:func:`philc.linearize.linearization`; no N-by-N matrix is formed). One trial per update.
+
+CG starts from zero. A warm start from the previous step (as is, or scaled by its Galerkin
+factor) changed the 200-period tracking cost by under 0.3 % and no solve stopped before
+``maxiter`` with it, so it would only add a product per update; it is not used.
 """
 
 from __future__ import annotations
@@ -87,16 +92,15 @@ class NormOptimalLaw(Law):
         shape = u.shape
         W = g.weights[:, None]
         c = self.cost
+        lin = linearize.linearization(self.model, g, x0, u)
+
+        def apply(du: np.ndarray) -> np.ndarray:
+            return lin.vjp(W * c.hess_y(lin.jvp(du))) + W * (c.hess_u(du) + self.r * du)
 
         def matvec(flat: np.ndarray) -> np.ndarray:
-            du = flat.reshape(shape)
-            gdu = linearize.jvp(self.model, g, x0, u, du)
-            out = linearize.vjp(self.model, g, x0, u, W * c.hess_y(gdu)) + W * (
-                c.hess_u(du) + self.r * du
-            )
-            return out.ravel()
+            return apply(flat.reshape(shape)).ravel()
 
-        rhs = -(linearize.vjp(self.model, g, x0, u, W * c.grad_y(g, u, y)) + W * c.grad_u(g, u, y))
+        rhs = -(lin.vjp(W * c.grad_y(g, u, y)) + W * c.grad_u(g, u, y))
         count = [0]
 
         def counter(_: np.ndarray) -> None:
