@@ -1,7 +1,29 @@
+import os
+import shutil
+import tempfile
+
 import numpy as np
 import pytest
 
 import philc
+
+_CACHE_ENV = "PHILC_COMPILATION_CACHE"
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    # One JAX compilation cache for the whole session: every xdist worker and every CLI
+    # subprocess a test starts inherit the variable, so a model is compiled once per session
+    # (and nothing is written to the user's ~/.cache).
+    if _CACHE_ENV not in os.environ and not hasattr(config, "workerinput"):
+        os.environ[_CACHE_ENV] = tempfile.mkdtemp(prefix="philc-test-jax-")
+        config._philc_cache = os.environ[_CACHE_ENV]
+    philc.enable_compilation_cache()
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    made = getattr(config, "_philc_cache", None)
+    if made is not None:
+        shutil.rmtree(made, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")

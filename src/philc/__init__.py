@@ -59,6 +59,7 @@ _EXPORTS = {
     "VariationalSymmetryLaw": "laws",
     "CallbackPlant": "plants",
     "NoisyPlant": "plants",
+    "DelayedPlant": "plants",
     "Plant": "plants",
     "RestResult": "plants",
     "SimulatedPlant": "plants",
@@ -94,6 +95,7 @@ _EXPORTS = {
     "pd_feedback": "systems",
     "RunSpec": "spec",
     "register_law": "spec",
+    "enable_compilation_cache": "compile_cache",
 }
 
 __version__ = "0.2.0.dev0"
@@ -109,6 +111,7 @@ _LAZY = (
     "tail",
     "experiments",
     "references",
+    "compile_cache",
 )
 _LAZY += (
     "errors",
@@ -164,6 +167,7 @@ __all__ = [
     "SimulatedPlant",
     "CallbackPlant",
     "NoisyPlant",
+    "DelayedPlant",
     "History",
     "TrialRecord",
     "run_repetitive",
@@ -190,4 +194,5 @@ __all__ = [
     "mass_spring_damper",
     "mass_spring_damper_chain",
     "pd_feedback",
+    "enable_compilation_cache",
 ]

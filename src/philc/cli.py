@@ -222,7 +222,10 @@ def _report(exc: BaseException) -> int:
 
 
 def _dispatch(args: argparse.Namespace) -> int:
+    from .compile_cache import enable_compilation_cache
     from .experiments import runner  # imported here so that --help stays fast
+
+    enable_compilation_cache()
 
     gifs = not getattr(args, "no_gifs", False)
     figures = not getattr(args, "no_figures", False)

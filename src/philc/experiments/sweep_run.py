@@ -4,8 +4,8 @@ r"""Running a sweep on Dask: every point a normal run directory, resumable, one 
 ``<out>/points/<key>/`` exactly as ``philc run`` would (so ``philc plot``, ``philc resume`` and
 ``philc status`` work on it). A rerun skips complete points, resumes interrupted ones and starts
 the rest. The engine is Dask distributed: a ``LocalCluster`` of worker processes (one thread
-each, spawned, sharing JAX's persistent compilation cache under ``<out>/.jax-cache``) by
-default, or an existing scheduler (``address``). ``<out>/results.nc`` holds the combined
+each, spawned, sharing this process's persistent compilation cache
+(:mod:`philc.compile_cache`; ``<out>/.jax-cache`` when this process has none) by default, or an existing scheduler (``address``). ``<out>/results.nc`` holds the combined
 ``xarray`` dataset.
 """
 
@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ..compile_cache import worker_cache, worker_environment
 from ..errors import InvalidArgumentError, PhilcError
 from ..spec import ConfigError
 from .sweep import SweepSpec
@@ -134,9 +135,9 @@ def dask_client(address: str | None, workers: int, cache: Path | None = None) ->
     """A Dask client on the scheduler at ``address``, or on a new ``LocalCluster`` of
     ``workers`` processes (one thread each, spawned: JAX is not fork-safe), closed on exit.
 
-    The local workers get JAX's persistent compilation cache in ``cache`` (if given; set in the
-    workers' environment, not in this process's) and run without Dask's statistical profiler
-    and GIL monitor (runs are long CPU-bound tasks).
+    The local workers get JAX's persistent compilation cache in ``cache`` (default: this
+    process's, if it has one; set in the workers' environment, not in this process's) and run
+    without Dask's statistical profiler and GIL monitor (runs are long CPU-bound tasks).
     """
     try:
         from distributed import Client, LocalCluster
@@ -165,12 +166,10 @@ def dask_client(address: str | None, workers: int, cache: Path | None = None) ->
     # closing a cluster whose workers still hold JAX threads logs "still alive ... killing"
     logging.getLogger("distributed.nanny").setLevel(logging.ERROR)
     env = {}
+    cache = cache if cache is not None else worker_cache(None)
     if cache is not None:
         cache.mkdir(parents=True, exist_ok=True)
-        env = {
-            "JAX_COMPILATION_CACHE_DIR": str(cache),
-            "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0.1",
-        }
+        env = worker_environment(cache)
     # the nanny hands its Dask configuration to the workers it spawns
     config = {
         "distributed.worker.multiprocessing-method": "spawn",
@@ -255,7 +254,8 @@ def run_sweep(
         (p.key, p.spec.to_dict(), p.spec.base_dir, str(points_dir / p.key)) for p in sweep.points
     ]
     results: dict[str, tuple[dict, str | None]] = {}
-    with dask_client(address, workers or os.cpu_count() or 1, out / ".jax-cache") as client:
+    cache = worker_cache(out / ".jax-cache")
+    with dask_client(address, workers or os.cpu_count() or 1, cache) as client:
         batches = [jobs[i : i + sweep.batch] for i in range(0, len(jobs), sweep.batch)]
         futures = [client.submit(_run_points, b, pure=False) for b in batches]
         on = sys.stderr.isatty() if progress is None else progress
