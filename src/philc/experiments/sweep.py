@@ -15,6 +15,8 @@ A sweep file names a base run configuration and how the runs differ from it::
     seed = 1
     [sweep.random.factors]        # key = relative half-width h: value × U(1 − h s, 1 + h s)
     "plant.b1" = 1.0              # s = the value of the axis "mismatch" (1 without that axis)
+    [sweep.scaled]                # optional, with the axis "mismatch": key = value × s
+    "plant.input_delay" = 0.02    # e.g. an input delay growing with the mismatch: 10 ms at s = 0.5
 
 An axis whose name is not a configuration key takes *variants*: tables with a ``name`` and the
 overrides that make it (dotted keys or whole sections), e.g. laws with their tails::
@@ -45,7 +47,7 @@ __all__ = ["SweepSpec", "SweepPoint", "MISMATCH_AXIS"]
 
 #: The axis that scales random factors (not a configuration key).
 MISMATCH_AXIS = "mismatch"
-_SWEEP_KEYS = {"base", "combine", "set", "axes", "random", "batch"}
+_SWEEP_KEYS = {"base", "combine", "set", "axes", "random", "scaled", "batch"}
 _RANDOM_KEYS = {"n", "seed", "factors"}
 
 
@@ -92,6 +94,7 @@ class SweepSpec:
     random_n: int
     random_seed: int
     factors: dict[str, float]
+    scaled: dict[str, Any]
     batch: int
     points: tuple[SweepPoint, ...]
 
@@ -164,10 +167,18 @@ class SweepSpec:
             raise err("random.factors", "must map dotted keys to half-widths >= 0")
         if n and not factors:
             raise err("random.factors", "needs at least one key to perturb")
+        scaled = sweep.get("scaled", {})
+        if not isinstance(scaled, dict) or not all(
+            _is_number(x) or (isinstance(x, list) and x and all(_is_number(y) for y in x))
+            for x in scaled.values()
+        ):
+            raise err("scaled", "must map dotted keys to numbers or lists of numbers")
+        if scaled and MISMATCH_AXIS not in axes:
+            raise err("scaled", f"scales with the axis {MISMATCH_AXIS!r}, which the sweep lacks")
         batch = sweep.get("batch", 1)
         if not isinstance(batch, int) or batch < 1:
             raise err("batch", f"must be a positive integer (runs per task); got {batch!r}")
-        points = _points(base, fixed, axes, combine, n, seed, factors, source)
+        points = _points(base, fixed, axes, combine, n, seed, factors, scaled, source)
         if not points:
             raise err("axes", "the sweep has no points")
         return cls(
@@ -179,6 +190,7 @@ class SweepSpec:
             n,
             seed,
             dict(factors),
+            dict(scaled),
             batch,
             tuple(points),
         )
@@ -223,6 +235,7 @@ def _points(
     n: int,
     seed: int,
     factors: dict,
+    scaled: dict,
     source: str,
 ) -> list[SweepPoint]:
     names = list(axes)
@@ -236,6 +249,9 @@ def _points(
         else [()]
     )
     flat = base.flat()
+    for key in scaled:
+        if key not in flat:
+            raise ConfigError(f"{source}: [sweep.scaled] {key!r}: no such key in the base")
     out = []
     for combo in combos:
         coords = dict(zip(names, combo, strict=True))
@@ -254,6 +270,8 @@ def _points(
                     plain[k] = v
             changes.update(fixed)
             changes.update(plain)
+            for key, value in scaled.items():
+                changes[key] = (np.asarray(value, dtype=float) * size).tolist()
             index = len(out)
             if s is not None:
                 # common random plants: the same draws for every point of the other axes;
@@ -290,6 +308,10 @@ def _points(
                     ) from None
             out.append(SweepPoint(index, coords, changes, spec))
     return out
+
+
+def _is_number(x: object) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
 def _describe(coords: dict) -> str:

@@ -2,6 +2,7 @@
 
 from .base import Plant, RestResult, Trial
 from .callback import CallbackPlant
+from .delay import DelayedPlant
 from .noise import NoisyPlant
 from .simulated import SimulatedPlant
 
@@ -21,6 +22,7 @@ __all__ = [
     "SimulatedPlant",
     "CallbackPlant",
     "NoisyPlant",
+    "DelayedPlant",
     "MujocoPlant",
     "paper_arm_mjcf",
     "planar_arm_mjcf",

@@ -12,6 +12,7 @@ from ..costs import Cost
 from ..errors import InvalidArgumentError
 from ..laws.base import Law
 from ..laws.state import LawState
+from ..plants.delay import DelayedPlant
 from ..plants.noise import NoisyPlant
 from ..schedulers.step import Repetitive, Reset
 from ..signals import TimeGrid
@@ -170,8 +171,12 @@ class Setup:
         return make(p, self.spec.feedback.values(), grid, x0, rest)
 
     def plant(self):  # noqa: ANN201 - a Plant
-        """A fresh plant at x0 on the run grid (with measurement noise if ``[noise]``)."""
+        """A fresh plant at x0 on the run grid (with an input delay if ``[plant] input_delay``,
+        measurement noise if ``[noise]``)."""
         plant = self._make_plant(self.x0, self.rest_point)
+        delay = float(self.spec.plant.values().get("input_delay", 0.0))
+        if delay > 0:
+            plant = DelayedPlant(plant, delay)
         n = self.spec.noise
         if n is not None and n["std"] > 0:
             plant = NoisyPlant(plant, n["std"], n["seed"])

@@ -107,6 +107,12 @@ _ARM = TwoLinkArm()
 _X0 = Param(
     None, "initial (stationary) state x0 = (q, p); zeros when left out", optional(vector()), "list"
 )
+_DELAY = Param(
+    0.0,
+    "input delay d [s]: the actuators apply u(t − d), zero before d (philc.DelayedPlant)",
+    number(nonnegative=True),
+    "float",
+)
 
 
 def _arm(params: dict, fb: dict) -> TwoLinkArm:
@@ -153,6 +159,7 @@ PLANTS.register(
             "list",
         ),
         "x0": _X0,
+        "input_delay": _DELAY,
     },
     channels=lambda p: 2,
     channel_names=lambda p: ["θ1", "θ2"],
@@ -187,6 +194,7 @@ PLANTS.register(
             [0.1], "damping of each mass to ground [N s/m]", vector(nonnegative=True), "list"
         ),
         "x0": _X0,
+        "input_delay": _DELAY,
     },
     channels=lambda p: len(p["masses"]),
     channel_names=lambda p: [f"q{i + 1}" for i in range(len(p["masses"]))],
@@ -299,6 +307,7 @@ PLANTS.register(
             "str",
         ),
         "x0": _X0,
+        "input_delay": _DELAY,
     },
     channels=lambda p: len(p["joints"]),
     channel_names=lambda p: [str(j) for j in p["joints"]],
@@ -410,6 +419,7 @@ PLANTS.register(
             "list",
         ),
         "x0": _X0,
+        "input_delay": _DELAY,
     },
     channels=lambda p: len(p["lengths"]),
     channel_names=lambda p: p.get("names") or [f"q{i + 1}" for i in range(len(p["lengths"]))],

@@ -98,6 +98,9 @@ TOP_KEYS = (
 )
 #: Keys that may change between a run and its resume (they do not change any computed number).
 NOT_FINGERPRINTED = ("name", "scheduler.periods")
+#: Keys added after run directories already existed, with the value that reproduces the older
+#: behaviour: left out of the fingerprint at that value, so that older runs still resume.
+LATER_KEYS = {"plant.input_delay": 0.0}
 
 
 def _freeze(value: Any) -> Any:
@@ -408,6 +411,12 @@ class RunSpec:
             raise w.error("grid", "dt", f"must divide L = {g['L']} into whole steps; got {g['dt']}")
         ctx.L, ctx.dt = g["L"], g["dt"]
         grid = Section(None, g)
+        if pp.get("input_delay", 0.0) >= g["L"]:
+            raise w.error(
+                "plant",
+                "input_delay",
+                f"must be shorter than the period L = {g['L']} s; got {pp['input_delay']}",
+            )
         # cost
         costs = raw.get("cost", {})
         if not isinstance(costs, dict) or not costs:
@@ -589,7 +598,11 @@ class RunSpec:
     def fingerprint(self) -> str:
         """SHA-256 of every key that determines the run's numbers (not ``name`` or
         ``scheduler.periods``)."""
-        flat = {k: v for k, v in self.flat().items() if k not in NOT_FINGERPRINTED}
+        flat = {
+            k: v
+            for k, v in self.flat().items()
+            if k not in NOT_FINGERPRINTED and not (k in LATER_KEYS and v == LATER_KEYS[k])
+        }
         return hashlib.sha256(json.dumps(flat, sort_keys=True).encode()).hexdigest()
 
     def diff(self, other: RunSpec) -> list[tuple[str, Any, Any]]:

@@ -1,0 +1,86 @@
+r"""Input delay on any plant: the actuator applies the command ``delay`` seconds late."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from .. import _validate as v
+from ..errors import InvalidArgumentError
+from .base import Plant, RestResult, Trial
+
+__all__ = ["DelayedPlant", "delay_signal"]
+
+
+def delay_signal(t: np.ndarray, u: np.ndarray, delay: float) -> np.ndarray:
+    r"""The signal :math:`u_d(t) = u(t - d)` on the nodes ``t``, zero for :math:`t < d`.
+
+    ``t`` is a uniform grid. A delay of a whole number of steps moves the samples exactly; any
+    other delay interpolates linearly between nodes (as the simulated plants read ``u``).
+    """
+    steps = delay / (t[1] - t[0])
+    k = round(steps)
+    if abs(steps - k) <= 1e-9 * max(1.0, steps):  # whole steps: move the samples exactly
+        out = np.zeros_like(u, dtype=float)
+        out[k:] = u[: len(u) - k]
+        return out
+    s = t - delay
+    out = np.empty_like(u, dtype=float)
+    for j in range(u.shape[1]):
+        out[:, j] = np.interp(s, t, u[:, j], left=0.0)
+    return out
+
+
+class DelayedPlant:
+    r"""Wrap ``plant`` so that its actuators apply the command late by ``delay`` seconds.
+
+    The wrapped plant receives :math:`u_d(t) = u(t - d)` (:func:`delay_signal`): zero for
+    :math:`t < d` (the input during the wait before the period is zero) and the command's last
+    :math:`d` seconds never (the wait after the period sets the input to zero). The trial keeps
+    the *commanded* input in ``trial.u``, as a controller that knows what it sent but not when it
+    arrived; the cost is evaluated on that command.
+
+    Parameters
+    ----------
+    plant : Plant
+    delay : float
+        :math:`d \ge 0` [s], less than the period.
+    """
+
+    def __init__(self, plant: Plant, delay: float) -> None:
+        self.plant = plant
+        self.delay = v.nonnegative("delay", delay)
+        self.grid = plant.grid
+        self.n_inputs = plant.n_inputs
+        if self.delay >= self.grid.t[-1]:
+            raise InvalidArgumentError(
+                f"`delay` must be shorter than the trial ({self.grid.t[-1]:g} s); got {delay!r} s"
+            )
+
+    @property
+    def time(self) -> float:
+        return self.plant.time
+
+    @property
+    def state(self) -> np.ndarray | None:
+        return getattr(self.plant, "state", None)
+
+    def run(self, u: np.ndarray) -> Trial:
+        command = np.asarray(u, dtype=float)
+        trial = self.plant.run(delay_signal(self.grid.t, command, self.delay))
+        return replace(trial, u=command)
+
+    def rest(self, b: float, max_wait: float, center: np.ndarray | None = None) -> RestResult:
+        return self.plant.rest(b, max_wait, center)
+
+    def reset(self, x0: np.ndarray | None = None) -> None:
+        self.plant.reset(x0)
+
+    def restore(self, x: np.ndarray | None, time: float, trials: int = 0) -> None:
+        self.plant.restore(x, time, trials)
+
+    def __getattr__(self, name: str):  # noqa: ANN204 - everything else is the wrapped plant's
+        if name == "plant":
+            raise AttributeError(name)
+        return getattr(self.plant, name)
