@@ -233,6 +233,33 @@ def test_random_plants_are_common_across_the_other_axes(tmp_path):
     assert np.all(np.abs(b1[:, 1] / 2.292 - 1) <= 0.2) and len(set(b1[0, 1])) == 3
 
 
+def test_identical_points_run_once_and_link_to_their_twin(tmp_path):
+    sweep_text = (
+        SWEEP.split("[sweep.axes]")[0].replace('"scheduler.periods" = 6', '"scheduler.periods" = 3')
+        + "[sweep.axes]\nmismatch = [0.0, 0.3]\n"
+        + '[sweep.random]\nn = 2\nseed = 4\n[sweep.random.factors]\n"plant.b1" = 1.0\n'
+    )
+    sweep = SweepSpec.from_toml(_files(tmp_path, sweep_text))
+    keys = [p.key for p in sweep.points]
+    ran: list[str] = []
+    out = tmp_path / "out"
+    result = run_sweep(
+        sweep, out, workers=2, progress=False, on_point=lambda k, m, e: ran.append(k)
+    )
+    # mismatch 0: both samples are the nominal plant, run once; mismatch 0.3: two plants
+    assert sorted(ran) == sorted([keys[0], keys[2], keys[3]])
+    link = out / "points" / keys[1]
+    assert link.is_symlink() and link.resolve() == (out / "points" / keys[0]).resolve()
+    final = result.dataset["final_cost"].values
+    assert final[0, 0] == final[0, 1] and final[1, 0] != final[1, 1]
+    assert np.isfinite(final).all()
+    # a rerun reads the three runs and keeps the link
+    ran.clear()
+    again = run_sweep(sweep, out, workers=1, progress=False, on_point=lambda k, m, e: ran.append(k))
+    assert len(ran) == 3 and link.is_symlink()
+    np.testing.assert_array_equal(again.dataset["final_cost"].values, final)
+
+
 def test_compare_and_theorem3_in_parallel_give_the_sequential_results(tmp_path):
     from philc.experiments.compare import LawEntry, compare
     from philc.experiments.theorem3 import theorem3_study

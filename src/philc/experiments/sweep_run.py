@@ -250,9 +250,8 @@ def run_sweep(
             indent=1,
         )
     )
-    jobs = [
-        (p.key, p.spec.to_dict(), p.spec.base_dir, str(points_dir / p.key)) for p in sweep.points
-    ]
+    runs, same_as = _distinct(sweep, points_dir)
+    jobs = [(p.key, p.spec.to_dict(), p.spec.base_dir, str(points_dir / p.key)) for p in runs]
     results: dict[str, tuple[dict, str | None]] = {}
     cache = worker_cache(out / ".jax-cache")
     with dask_client(address, workers or os.cpu_count() or 1, cache) as client:
@@ -269,12 +268,39 @@ def run_sweep(
                         on_point(key, metrics, error)
                     bar.update(1)
                     bar.set_postfix(done=len(results), left=len(jobs) - len(results), failed=failed)
+    for key, twin in same_as.items():
+        results[key] = results[twin]
     ds = _dataset(sweep, results, xr)
     path = out / "results.nc"
     tmp = out / "results.nc.tmp"
     ds.to_netcdf(tmp)
     tmp.replace(path)
     return SweepResult(path, ds)
+
+
+def _distinct(sweep: SweepSpec, points_dir: Path) -> tuple[list, dict[str, str]]:
+    """The points to run, and {key: key of its twin} for points whose resolved configuration
+    equals an earlier point's (e.g. every random plant at mismatch 0): those run once, and
+    ``points/<key>`` is a symbolic link to the twin's directory. A point that already has a
+    directory of its own keeps it."""
+    first: dict[str, Any] = {}
+    runs, same_as = [], {}
+    for p in sweep.points:
+        fp = p.spec.fingerprint()
+        own = points_dir / p.key
+        if fp not in first or (own.is_dir() and not own.is_symlink()):
+            first.setdefault(fp, p)
+            runs.append(p)
+            continue
+        twin = first[fp].key
+        try:
+            if not own.is_symlink():
+                own.symlink_to(twin, target_is_directory=True)
+        except OSError:  # no symbolic links here: run it as a point of its own
+            runs.append(p)
+            continue
+        same_as[p.key] = twin
+    return runs, same_as
 
 
 def _jsonable(v: Any) -> Any:
