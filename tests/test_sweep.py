@@ -129,6 +129,54 @@ def test_a_sweep_whose_client_is_killed_finishes_on_rerun_without_redoing_points
         assert len(list(trials.glob("*.nc"))) == trials_before[key]
 
 
+def test_a_sweep_whose_worker_is_killed_finishes_and_keeps_the_finished_trials(tmp_path):
+    psutil = pytest.importorskip("psutil")
+    path = _files(tmp_path)
+    out = tmp_path / "out"
+    proc = _cli(
+        "sweep",
+        str(path),
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        "--no-figures",
+        delay=0.4,
+        wait=False,
+    )
+    try:
+        deadline = time.time() + 300
+        started: list[Path] = []
+        while time.time() < deadline and not started:
+            started = [
+                t.parent
+                for t in out.glob("points/*/trials")
+                if len(list(t.glob("*.nc"))) >= 2
+                and json.loads((t.parent / "run.json").read_text()).get("status") != "complete"
+            ]
+            time.sleep(0.05)
+        assert started, "no point reached its second period"
+        # the worker processes are the nannies' children; kill them all mid-point
+        kids = psutil.Process(proc.pid).children(recursive=True)
+        workers = [k for k in kids if "spawn_main" in " ".join(k.cmdline())]
+        assert workers, [k.cmdline() for k in kids]
+        before = {
+            f: f.stat().st_mtime_ns for point in started for f in (point / "trials").glob("*.nc")
+        }
+        for w in workers:
+            w.send_signal(signal.SIGKILL)
+        assert proc.wait(timeout=600) == 0  # the nannies restart them and the tasks run again
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    ds = xr.open_dataset(out / "results.nc")
+    sweep = SweepSpec.from_toml(path)
+    np.testing.assert_array_equal(ds["final_cost"].values.ravel(), _one_by_one(sweep))
+    assert (ds["error"].values == "").all()
+    for f, mtime in before.items():  # trials finished before the kill were kept, not redone
+        assert f.stat().st_mtime_ns == mtime
+
+
 def test_a_sweep_on_an_external_scheduler_and_worker(tmp_path):
     path = _files(tmp_path)
     bindir = Path(sys.executable).parent
