@@ -86,6 +86,21 @@ def test_run_writes_every_file_and_summary_matches_records(tmp_path):
     assert "| 1 |" in report and "Δt(i)" in report and "rest-to-rest" in report
 
 
+def test_reproduce_all_in_parallel_equals_the_sequential_runs(tmp_path, capsys):
+    import json
+
+    for workers, out in (("1", tmp_path / "seq"), ("2", tmp_path / "par")):
+        args = ["reproduce", "all", "--out", str(out), "--periods", "3", "--no-figures"]
+        assert main([*args, "--workers", workers]) == 0
+    text = capsys.readouterr().out
+    assert text.count("wall time [s]") == 2 and "learning" in text
+    for name in ("tracking", "optimal", "rest-to-rest"):
+        seq = json.loads((tmp_path / "seq" / name / "summary.json").read_text())
+        par = json.loads((tmp_path / "par" / name / "summary.json").read_text())
+        assert seq["periods"] == par["periods"] and len(seq["periods"]) == 3
+        assert seq["final_cost"] == par["final_cost"]
+
+
 def test_reproduce_optimal_draws_its_figures(tmp_path):
     assert (
         main(["reproduce", "optimal", "--out", str(tmp_path), "--periods", "4", "--no-gifs"]) == 0

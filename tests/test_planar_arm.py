@@ -163,3 +163,30 @@ def test_planar_arm_configuration_errors_name_the_key() -> None:
     del missing["feedback"]
     with pytest.raises(ConfigError, match="KP"):
         philc.RunSpec.from_dict(missing)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_closed_form_kinetic_energy_matches_a_dense_solve(n) -> None:
+    import jax
+
+    from philc.systems.planar_arm import half_inverse_quadratic
+
+    rng = np.random.default_rng(n)
+    A = rng.normal(size=(n, n))
+    M = jnp.asarray(A @ A.T + 0.1 * np.eye(n))  # condition numbers up to ~1e3
+    p = jnp.asarray(rng.normal(size=n))
+
+    def dense(M_, p_):
+        return 0.5 * p_ @ jnp.linalg.solve(M_, p_)
+
+    def on_symmetric(f):  # the closed forms read one triangle; M(q) is symmetric for every q
+        return jax.jit(lambda T, p_: f(0.5 * (T + T.T), p_))
+
+    ref = float(dense(M, p))
+    assert abs(float(half_inverse_quadratic(M, p)) - ref) <= 1e-12 * ref
+    # first and second derivatives: the vector field and its linearisation
+    for f in (jax.grad, jax.hessian):
+        for arg in (0, 1):
+            a = np.asarray(jax.jit(f(on_symmetric(half_inverse_quadratic), argnums=arg))(M, p))
+            b = np.asarray(jax.jit(f(on_symmetric(dense), argnums=arg))(M, p))
+            assert np.max(np.abs(a - b)) <= 1e-10 * np.max(np.abs(b))

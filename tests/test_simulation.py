@@ -72,6 +72,19 @@ def test_batch_equals_single_runs(arm_system, rng):
     assert shared.x.shape == (3, g.n_nodes, 4)
 
 
+def test_batch_split_over_threads_equals_one_call(arm_system, rng):
+    g = philc.TimeGrid(1.0, 1e-2)
+    U = rng.normal(size=(7, g.n_nodes, 2))  # 7 trials on 3 threads: chunks of 3, 2 padded
+    X0 = rng.normal(size=(7, 4)) * 0.1
+    one = philc.simulate_batch(arm_system, g, U, X0, threads=1)
+    split = philc.simulate_batch(arm_system, g, U, X0, threads=3)
+    assert split.x.shape == one.x.shape == (7, g.n_nodes, 4)
+    np.testing.assert_allclose(split.x, one.x, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(split.y, one.y, rtol=1e-13, atol=1e-13)
+    with pytest.raises(philc.errors.InvalidArgumentError, match="threads"):
+        philc.simulate_batch(arm_system, g, U, X0, threads=0)
+
+
 def test_linear_msd_matches_matrix_exponential():
     """The msd step response: RK4 at 1 ms is within 1e-9 of the exact solution (expm)."""
     from scipy.linalg import expm

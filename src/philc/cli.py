@@ -49,6 +49,12 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument(
         "--periods", type=_periods, help="number of periods (default: the configuration's)"
     )
+    rp.add_argument(
+        "--workers",
+        type=_periods,
+        help="processes for 'all' (default: one per problem, at most the cores; 1: in this "
+        "process)",
+    )
 
     run = sub.add_parser(
         "run",
@@ -221,6 +227,17 @@ def _report(exc: BaseException) -> int:
     return 3
 
 
+def _timings(done: list) -> str:
+    """Wall time of each part of each reproduced problem, as a small table."""
+    parts = ["learning", "figures", "GIFs", "report"]
+    width = max([len("wall time [s]")] + [len(r.name) for r in done])
+    lines = [f"{'wall time [s]':<{width}}  " + "  ".join(f"{p:>8}" for p in parts)]
+    for r in done:
+        cells = [f"{r.seconds[p]:8.1f}" if p in r.seconds else f"{'-':>8}" for p in parts]
+        lines.append(f"{r.name:<{width}}  " + "  ".join(cells))
+    return "\n".join(lines)
+
+
 def _dispatch(args: argparse.Namespace) -> int:
     from .compile_cache import enable_compilation_cache
     from .experiments import runner  # imported here so that --help stays fast
@@ -237,9 +254,11 @@ def _dispatch(args: argparse.Namespace) -> int:
             force=args.force,
             gifs=gifs,
             figures=figures,
+            workers=args.workers,
         )
-        for name, path in done.items():
-            print(f"{name}: {path}/report.md")
+        for r in done:
+            print(f"{r.name}: {r.path}/report.md")
+        print(_timings(done))
     elif args.command == "run":
         from .spec import RunSpec
 

@@ -147,14 +147,25 @@ def simulate(system: PortHamiltonianSystem, grid: TimeGrid, u: object, x0: objec
 
 
 def simulate_batch(
-    system: PortHamiltonianSystem, grid: TimeGrid, u: object, x0: object
+    system: PortHamiltonianSystem,
+    grid: TimeGrid,
+    u: object,
+    x0: object,
+    *,
+    threads: int | None = None,
 ) -> Trajectory:
-    """Simulate B trials at once (``jax.vmap``).
+    """Simulate B trials at once (``jax.vmap``), split over threads.
 
     Parameters
     ----------
     u : array_like, shape (B, N + 1, n_inputs)
     x0 : array_like, shape (n_states,) (shared) or (B, n_states)
+    threads : int, optional
+        The batch runs as this many equal chunks on as many threads (XLA releases the GIL, so
+        they use as many cores); default: the cores, at most one chunk per 32 trials. On the
+        two-link arm, 256 trials on 2 threads take 0.6x the time of one call
+        (``benchmarks/bench_simulate.py``). Each trial's numbers do not depend on the split
+        beyond rounding (tested to 1e-13).
 
     Returns
     -------
@@ -170,8 +181,30 @@ def simulate_batch(
         raise InvalidArgumentError(
             f"`x0` must have shape ({system.n_states},) or ({B}, {system.n_states}); got {xa.shape}"
         )
-    x, y = _compiled(system, grid.dt, batched=True)(xa, ua)
-    x, y = np.asarray(x), np.asarray(y)
+    if threads is None:
+        import os
+
+        threads = max(1, min(os.cpu_count() or 1, B // 32))
+    threads = min(v.positive_int("threads", threads), B)
+    fn = _compiled(system, grid.dt, batched=True)
+    if threads == 1:
+        x, y = (np.asarray(a) for a in fn(xa, ua))
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        size = -(-B // threads)  # equal chunks (one compilation); the last padded by repeats
+        pad = size * threads - B
+        xp = np.concatenate([xa, np.repeat(xa[-1:], pad, 0)]) if pad else xa
+        up = np.concatenate([ua, np.repeat(ua[-1:], pad, 0)]) if pad else ua
+
+        def chunk(i: int) -> tuple[np.ndarray, np.ndarray]:
+            sl = slice(i * size, (i + 1) * size)
+            return tuple(np.asarray(a) for a in fn(xp[sl], up[sl]))
+
+        with ThreadPoolExecutor(threads) as pool:
+            parts = list(pool.map(chunk, range(threads)))
+        x = np.concatenate([p[0] for p in parts])[:B]
+        y = np.concatenate([p[1] for p in parts])[:B]
     for b in range(B):
         t_bad = _first_nonfinite(x[b], grid.dt)
         if t_bad is not None:

@@ -340,6 +340,47 @@ def finish(run_dir: str | Path, *, gifs: bool = True, figures: bool = True) -> l
     return [*files, write_report(run_dir)]
 
 
+@dataclass(frozen=True)
+class Reproduced:
+    """One reproduced problem: its run directory and the wall time of each part [s]."""
+
+    name: str
+    path: Path
+    seconds: dict[str, float]
+
+
+def _reproduce_one(
+    name: str,
+    target: str,
+    periods: int | None,
+    force: bool,
+    gifs: bool,
+    figures: bool,
+    progress: bool | None,
+    cache: str | None,
+) -> Reproduced:
+    """Run one shipped configuration and draw it, timing each part (also a process-pool task)."""
+    from time import perf_counter
+
+    from ..plotting.run import draw_run
+    from ..report import write_report
+
+    if cache is not None:  # a worker process: the parent's compilation cache
+        from ..compile_cache import enable_compilation_cache
+
+        enable_compilation_cache(cache)
+    seconds: dict[str, float] = {}
+    t = perf_counter()
+    run_spec(paper_config_path(name), target, periods=periods, force=force, progress=progress)
+    seconds["learning"] = perf_counter() - t
+    if figures:
+        draw_run(target, gifs=gifs, seconds=seconds)
+    t = perf_counter()
+    write_report(target)
+    seconds["report"] = perf_counter() - t
+    return Reproduced(name, Path(target), seconds)
+
+
 def reproduce(
     name: str,
     out: str | Path = "results",
@@ -349,15 +390,31 @@ def reproduce(
     gifs: bool = True,
     figures: bool = True,
     progress: bool | None = None,
-) -> dict[str, Path]:
-    """Run the shipped configuration(s) ``name`` ("all" for every one) into ``out/<name>``."""
+    workers: int | None = None,
+) -> list[Reproduced]:
+    """Run the shipped configuration(s) ``name`` ("all" for every one) into ``out/<name>``.
+
+    With several problems and ``workers`` != 1, each problem (learning, figures, GIFs, report)
+    runs in its own spawned process, ``min(problems, cores)`` at a time (default), sharing this
+    process's compilation cache; the numbers are those of a sequential run.
+    """
+    import os
+
     names = list(PAPER_CONFIGS) if name == "all" else [name]
     for n in names:
         paper_config_path(n)  # validates the name before anything runs
-    done: dict[str, Path] = {}
-    for n in names:
-        target = Path(out) / n
-        run_spec(paper_config_path(n), target, periods=periods, force=force, progress=progress)
-        finish(target, gifs=gifs, figures=figures)
-        done[n] = target
-    return done
+    jobs = [(n, str(Path(out) / n), periods, force, gifs, figures) for n in names]
+    pool = min(len(names), workers or os.cpu_count() or 1)
+    if pool <= 1:
+        return [_reproduce_one(*job, progress, None) for job in jobs]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from ..compile_cache import active_compilation_cache, worker_cache
+
+    cache = worker_cache(None)
+    cache = str(cache) if cache is not None and cache == active_compilation_cache() else None
+    ctx = multiprocessing.get_context("spawn")  # JAX is not fork-safe
+    with ProcessPoolExecutor(pool, mp_context=ctx) as ex:
+        futures = [ex.submit(_reproduce_one, *job, False, cache) for job in jobs]
+        return [f.result() for f in futures]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -43,8 +44,15 @@ def arm_link_lengths(spec: RunSpec) -> tuple[float, ...] | None:
     return None
 
 
-def draw_run(run_dir: str | Path, *, gifs: bool = True) -> list[Path]:
-    """(Re)draw the figures of the run in ``run_dir``; return the files written."""
+def draw_run(
+    run_dir: str | Path, *, gifs: bool = True, seconds: dict[str, float] | None = None
+) -> list[Path]:
+    """(Re)draw the figures of the run in ``run_dir``; return the files written.
+
+    ``seconds``, if given, receives the wall time of the figures and of the GIFs.
+    """
+    start = time.perf_counter()
+    gif_time = 0.0
     store = RunStore(run_dir)
     spec = store.read_spec()
     setup = build(spec)
@@ -153,6 +161,7 @@ def draw_run(run_dir: str | Path, *, gifs: bool = True) -> list[Path]:
             out,
         )
         if gifs:
+            t_gif = time.perf_counter()
             for label, rec in (("first", hist.nominal[0]), ("last", last)):
                 out.append(
                     animate_arm(
@@ -164,4 +173,8 @@ def draw_run(run_dir: str | Path, *, gifs: bool = True) -> list[Path]:
                         title=f"{name}: period {rec.index}",
                     )
                 )
+            gif_time = time.perf_counter() - t_gif
+    if seconds is not None:
+        seconds["figures"] = time.perf_counter() - start - gif_time
+        seconds["GIFs"] = gif_time
     return out

@@ -54,28 +54,31 @@ def plot_sweep(ds, var: str = "final_cost", *, ax=None) -> Figure:  # noqa: ANN0
 def plot_robustness(
     ds, *, by: str = "law.kind", size: str = "mismatch", threshold: float = 1e-2
 ) -> Figure:  # noqa: ANN001
-    """Per ``by`` value: the fraction of random plants whose cost fell below ``threshold`` ×
-    the first, and the median final cost, against the mismatch size."""
-    fig, (top, bottom) = new_figure(2, 1, (6.4, 6.0))
+    """Per ``by`` value, against the mismatch size: the fraction of random plants whose cost
+    fell below ``threshold`` × the first, the fraction of runs that ended early (a rising-cost
+    stop, a refused configuration or a failed simulation), and the median final cost with the
+    10-90 % range of the plants."""
+    fig, (top, middle, bottom) = new_figure(3, 1, (6.4, 8.4))
     ratio = ds["final_cost"] / ds["first_cost"]
+    x = ds[size].values
     for value in ds[by].values:
         r = ratio.sel({by: value})
-        frac = (r <= threshold).mean("sample")
-        top.plot(ds[size].values, frac.values, "o-", label=str(value))
-        bottom.plot(
-            ds[size].values,
-            ds["final_cost"].sel({by: value}).median("sample").values,
-            "o-",
-            label=str(value),
-        )
+        top.plot(x, (r <= threshold).mean("sample").values, "o-", label=str(value))
+        stopped = (ds["error"].sel({by: value}) != "").mean("sample")
+        middle.plot(x, stopped.values, "o-", label=str(value))
+        final = ds["final_cost"].sel({by: value})
+        (line,) = bottom.plot(x, final.median("sample").values, "o-", label=str(value))
+        lo, hi = (final.quantile(q, "sample", skipna=True).values for q in (0.1, 0.9))
+        bottom.fill_between(x, lo, hi, color=line.get_color(), alpha=0.15, linewidth=0)
     top.set(ylabel=f"fraction with cost ≤ {threshold:g} × first", ylim=(-0.05, 1.05))
+    middle.set(ylabel="fraction ended early", ylim=(-0.02, None))
     bottom.set(
         xlabel=f"{size} (relative half-width of the parameter errors)",
-        ylabel="median final cost",
+        ylabel="final cost: median, 10-90 %",
         yscale="log",
     )
     top.legend(fontsize=7)
-    for a in (top, bottom):
+    for a in (top, middle, bottom):
         a.grid(alpha=0.3)
     return fig
 

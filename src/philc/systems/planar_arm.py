@@ -52,6 +52,38 @@ def _vector(name: str, value: object, n: int | None, *, positive: bool = False) 
     return arr
 
 
+def half_inverse_quadratic(M: jax.Array, p: jax.Array) -> jax.Array:
+    r""":math:`\tfrac12 p^\top M^{-1} p` for a symmetric positive definite M (n × n).
+
+    For n ≤ 3 by the adjugate, :math:`M^{-1} = \operatorname{adj}(M)/\det M` (polynomials in
+    the entries of the upper triangle and one division): XLA fuses these scalar operations into
+    the trial's loop, 14-27x faster trials than ``jnp.linalg.solve`` (a LAPACK call at every
+    evaluation of the vector field), for 1.5-5 s more compilation of a linearisation. Larger n
+    use ``jnp.linalg.solve``: unrolled factorisations made the first VJP of a 7-link arm compile
+    for minutes.
+    """
+    n = p.shape[0]
+    if n == 1:
+        return 0.5 * p[0] ** 2 / M[0, 0]
+    if n == 2:
+        a, b, d = M[0, 0], M[0, 1], M[1, 1]
+        return 0.5 * (d * p[0] ** 2 - 2.0 * b * p[0] * p[1] + a * p[1] ** 2) / (a * d - b * b)
+    if n == 3:
+        a, b, c = M[0, 0], M[0, 1], M[0, 2]
+        d, e, f = M[1, 1], M[1, 2], M[2, 2]
+        c11, c22, c33 = d * f - e * e, a * f - c * c, a * d - b * b  # cofactors
+        c12, c13, c23 = c * e - b * f, b * e - c * d, b * c - a * e
+        x, y, z = p[0], p[1], p[2]
+        quad = (
+            c11 * x * x
+            + c22 * y * y
+            + c33 * z * z
+            + 2.0 * (c12 * x * y + c13 * x * z + c23 * y * z)
+        )
+        return 0.5 * quad / (a * c11 + b * c12 + c * c13)
+    return 0.5 * p @ jnp.linalg.solve(M, p)
+
+
 @dataclass(frozen=True, eq=False)
 class PlanarArm:
     r"""A planar serial arm of n links (see the module docstring for the model).
@@ -160,7 +192,7 @@ class PlanarArm:
 
         def hamiltonian(x: jax.Array, u: jax.Array) -> jax.Array:
             q, p = x[:n], x[n:]
-            kinetic = 0.5 * p @ jnp.linalg.solve(self.mass_matrix(q), p)
+            kinetic = half_inverse_quadratic(self.mass_matrix(q), p)
             h = kinetic - q @ u
             return h + self.potential(q) if has_gravity else h
 
