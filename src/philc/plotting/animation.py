@@ -10,7 +10,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.figure import Figure
 
 from .figures import new_figure
@@ -59,6 +58,8 @@ def animate_arm(
     ``link_lengths`` (n,) draw the links (for the paper's arm, schematic unit lengths: the
     paper gives only the inertia parameters b1..b3). A reference, if given, is a faint arm.
     """
+    from PIL import Image
+
     t = np.asarray(t, dtype=float)
     q = np.asarray(q, dtype=float)
     step = max(1, int(round(1.0 / (fps * (t[1] - t[0])))))
@@ -67,6 +68,7 @@ def animate_arm(
     ref = None if reference is None else arm_points(reference, link_lengths)
     # a fixed layout: a layout engine would re-measure every text on every frame
     fig, ax = new_figure(size=(4.0, 4.0), layout=None)
+    fig.set_dpi(80)
     fig.subplots_adjust(left=0.16, right=0.97, bottom=0.12, top=0.92)
     _frame(ax, float(np.sum(link_lengths)), title)
     ref_line = (
@@ -75,17 +77,27 @@ def animate_arm(
     arm_line = ax.plot([], [], "o-", color="C0", lw=3, label="arm")[0]
     text = ax.text(0.02, 0.95, "", transform=ax.transAxes)
     ax.legend(loc="lower left", fontsize=7)
-
-    def draw(k: int):  # noqa: ANN202
+    moving = [a for a in (ref_line, arm_line, text) if a is not None]
+    for a in moving:
+        a.set_animated(True)  # left out of the background
+    # blitting: the axes, ticks, labels and legend are drawn once; each frame restores that
+    # background and draws only the arms and the time (a full redraw per frame is 10x slower)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for k in frames:
+        canvas.restore_region(background)
         arm_line.set_data(pts[k, :, 0], pts[k, :, 1])
         if ref_line is not None:
             ref_line.set_data(ref[k, :, 0], ref[k, :, 1])
         text.set_text(f"t = {t[k]:.2f} s")
-        return (arm_line, text)
-
-    anim = FuncAnimation(fig, draw, frames=frames, blit=False)
+        for a in moving:
+            ax.draw_artist(a)
+        rgb = np.asarray(canvas.buffer_rgba())[..., :3]
+        images.append(Image.fromarray(rgb).convert("P", palette=Image.Palette.ADAPTIVE))
     out = Path(path)
-    anim.save(out, writer=PillowWriter(fps=fps), dpi=80)
+    images[0].save(out, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
     return out
 
 
