@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -80,16 +81,20 @@ class TimeGrid:
         """Number of nodes, N + 1."""
         return self.n_steps + 1
 
-    @property
+    @cached_property
     def t(self) -> np.ndarray:
-        """The node times, shape (N + 1,)."""
-        return np.linspace(0.0, self.L, self.n_nodes)
+        """The node times, shape (N + 1,) (read-only, computed once)."""
+        t = np.linspace(0.0, self.L, self.n_nodes)
+        t.setflags(write=False)
+        return t
 
-    @property
+    @cached_property
     def weights(self) -> np.ndarray:
-        r"""Trapezoid weights :math:`w_k`: :math:`\Delta t`, halved at both ends. Shape (N + 1,)."""
+        r"""Trapezoid weights :math:`w_k`: :math:`\Delta t`, halved at both ends. Shape (N + 1,)
+        (read-only, computed once)."""
         w = np.full(self.n_nodes, self.dt)
         w[0] = w[-1] = 0.5 * self.dt
+        w.setflags(write=False)
         return w
 
     def sample(

@@ -102,6 +102,8 @@ def _compiled(system: PortHamiltonianSystem, dt: float, batched: bool):  # noqa:
 
 
 def _first_nonfinite(x: np.ndarray, dt: float) -> float | None:
+    if np.isfinite(np.sum(x)):  # fast path (a sum that overflows is checked below)
+        return None
     bad = ~np.all(np.isfinite(x), axis=-1)
     if not bad.any():
         return None

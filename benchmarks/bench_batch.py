@@ -1,0 +1,63 @@
+"""Batches of trials: trials per second against the batch size (the paper's arm) and against the
+number of joints (planar arms, n = 2..7), with ``simulate_batch`` on one thread and split over
+the cores, side by side in one run. Medians of ``--repeats`` calls, compiled beforehand.
+
+    .venv/bin/python benchmarks/bench_batch.py [--repeats 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+import philc
+
+
+def _rate(system, grid, U, threads: int, repeats: int) -> float:  # noqa: ANN001
+    x0 = np.zeros(system.n_states)
+    philc.simulate_batch(system, grid, U, x0, threads=threads)  # compile this chunk size
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        philc.simulate_batch(system, grid, U, x0, threads=threads)
+        times.append(time.perf_counter() - t)
+    return U.shape[0] / float(np.median(times))
+
+
+def _inputs(grid: philc.TimeGrid, n: int, batch: int) -> np.ndarray:
+    u = np.stack([np.sin((j + 1) * grid.t) for j in range(n)], -1)
+    return u[None] * np.linspace(0.5, 1.5, batch)[:, None, None]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    cores = os.cpu_count() or 1
+    grid = philc.TimeGrid(4.0, 1e-3)
+    arm = philc.TwoLinkArm().closed_loop()
+    single = _rate(arm, grid, _inputs(grid, 2, 1), 1, args.repeats)
+    print(f"paper's arm, 4 s at 1 ms; {cores} cores; one trial alone: {single:7.0f} trials/s")
+    print(f"{'batch':>6s} {'1 thread':>12s} {f'{cores} threads':>12s}   per core vs one trial")
+    for b in (1, 4, 16, 64, 256, 1024):
+        U = _inputs(grid, 2, b)
+        one = _rate(arm, grid, U, 1, args.repeats)
+        split = _rate(arm, grid, U, min(cores, b), args.repeats)
+        print(f"{b:6d} {one:10.0f}/s {split:10.0f}/s   {split / cores / single:6.2f}x")
+    print("planar n-link arms (g = 9.81, KP = 20, KD = 5), batch of 256 split over the cores:")
+    print(f"{'joints':>6s} {'one trial':>12s} {'batch 256':>12s}   per core vs one trial")
+    for n in range(2, 8):
+        links = philc.PlanarArm(
+            (0.5,) * n, (1.0,) * n, (0.02,) * n, friction=(0.1,) * n, gravity=9.81
+        )
+        system = links.closed_loop([20.0] * n, [5.0] * n)
+        one = _rate(system, grid, _inputs(grid, n, 1), 1, max(3, args.repeats // 2))
+        batch = _rate(system, grid, _inputs(grid, n, 256), cores, max(2, args.repeats // 3))
+        print(f"{n:6d} {one:10.1f}/s {batch:10.1f}/s   {batch / cores / one:6.2f}x")
+
+
+if __name__ == "__main__":
+    main()
