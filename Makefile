@@ -28,6 +28,9 @@ test: $(VENV)/.stamp-test
 bench: $(VENV)/.stamp-test
 	$(BIN)/python -m pip install -q -e '.[bench]'
 	$(BIN)/python benchmarks/bench_simulate.py
+	$(BIN)/python benchmarks/bench_batch.py
+	$(BIN)/python benchmarks/bench_noilc.py
+	$(BIN)/python benchmarks/bench_mujoco.py
 
 lint: $(VENV)/.stamp-test
 	$(BIN)/python -m pip install -q 'ruff>=0.5'

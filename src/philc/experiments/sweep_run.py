@@ -267,7 +267,11 @@ def run_sweep(
                     if on_point is not None:
                         on_point(key, metrics, error)
                     bar.update(1)
-                    bar.set_postfix(done=len(results), left=len(jobs) - len(results), failed=failed)
+                    running = sum(len(t) for t in client.processing().values()) * sweep.batch
+                    left = len(jobs) - len(results)
+                    bar.set_postfix(
+                        done=len(results), running=min(running, left), failed=failed, left=left
+                    )
     for key, twin in same_as.items():
         results[key] = results[twin]
     ds = _dataset(sweep, results, xr)
