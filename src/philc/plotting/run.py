@@ -32,6 +32,8 @@ def _save(fig: Figure, folder: Path, stem: str, written: list[Path]) -> None:
         path = folder / f"{stem}.{ext}"
         fig.savefig(path, dpi=150)
         written.append(path)
+        # the layout of the first save holds for the second (same size): not computed again
+        fig.set_layout_engine("none")
 
 
 def arm_link_lengths(spec: RunSpec) -> tuple[float, ...] | None:
