@@ -410,11 +410,10 @@ def reproduce(
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from ..compile_cache import active_compilation_cache, worker_cache
+    from ..compile_cache import worker_cache
 
-    cache = worker_cache(None)
-    cache = str(cache) if cache is not None and cache == active_compilation_cache() else None
+    cache = worker_cache(None)  # this process's cache, if it has one
     ctx = multiprocessing.get_context("spawn")  # JAX is not fork-safe
     with ProcessPoolExecutor(pool, mp_context=ctx) as ex:
-        futures = [ex.submit(_reproduce_one, *job, False, cache) for job in jobs]
+        futures = [ex.submit(_reproduce_one, *job, False, cache and str(cache)) for job in jobs]
         return [f.result() for f in futures]
