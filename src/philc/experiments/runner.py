@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
@@ -35,6 +36,9 @@ __all__ = [
 ]
 
 #: The configurations shipped with philc, by the name ``philc reproduce`` knows them.
+#: Seconds between rewrites of summary.json while a run goes on (it is always written at the end,
+#: and when a run fails or is interrupted).
+SUMMARY_INTERVAL = 1.0
 PAPER_CONFIGS = {
     "tracking": "tracking.toml",
     "optimal": "optimal.toml",
@@ -115,10 +119,16 @@ def _execute(
         state = setup.initial_state(law)
     bar = _Progress(planned, done, spec.name, progress)
 
+    last_summary = [time.monotonic()]
+
     def record(rec: TrialRecord) -> None:
         if store is not None:
             store.append(rec, setup.run_grid)
-            store.write_summary(history, spec)
+            # summary.json is derived from the trial files and rewritten whole: at most once a
+            # second while running (every period made a 200-period run's writes O(n^2): 2.3 s)
+            if time.monotonic() - last_summary[0] >= SUMMARY_INTERVAL:
+                store.write_summary(history, spec)
+                last_summary[0] = time.monotonic()
         bar.update(rec)
         if on_record is not None:
             on_record(rec)
@@ -143,6 +153,7 @@ def _execute(
         if store is not None:
             status = "failed" if isinstance(exc, Exception) else "interrupted"
             try:
+                store.write_summary(history, spec)
                 store.set_status(
                     status, error=str(exc) or type(exc).__name__, completed_periods=len(history)
                 )
