@@ -1,6 +1,8 @@
 """Batches of trials: trials per second against the batch size (the paper's arm) and against the
 number of joints (planar arms, n = 2..7), with ``simulate_batch`` on one thread and split over
-the cores, side by side in one run. Medians of ``--repeats`` calls, compiled beforehand.
+the cores, side by side in one run; and, for planar arms of 2 and 3 joints, the adjugate kinetic
+energy against a LAPACK solve (one trial, and the first call of a linearisation: its trace and
+compilation). Medians of ``--repeats`` calls, compiled beforehand.
 
     .venv/bin/python benchmarks/bench_batch.py [--repeats 5]
 """
@@ -11,9 +13,12 @@ import argparse
 import os
 import time
 
+import jax.numpy as jnp
 import numpy as np
 
 import philc
+from philc import linearize
+from philc.systems import planar_arm
 
 
 def _rate(system, grid, U, threads: int, repeats: int) -> float:  # noqa: ANN001
@@ -25,6 +30,46 @@ def _rate(system, grid, U, threads: int, repeats: int) -> float:  # noqa: ANN001
         philc.simulate_batch(system, grid, U, x0, threads=threads)
         times.append(time.perf_counter() - t)
     return U.shape[0] / float(np.median(times))
+
+
+def _planar(n: int):  # noqa: ANN202
+    arm = philc.PlanarArm((0.5,) * n, (1.0,) * n, (0.02,) * n, friction=(0.1,) * n, gravity=9.81)
+    return arm.closed_loop([20.0] * n, [5.0] * n)
+
+
+def _adjugate_against_solve(grid: philc.TimeGrid, repeats: int) -> None:
+    adjugate = planar_arm.half_inverse_quadratic
+
+    def solve(M, p):  # noqa: ANN001, ANN202
+        return 0.5 * p @ jnp.linalg.solve(M, p)
+
+    print("planar arms, ½pᵀM⁻¹p by the adjugate (philc) against jnp.linalg.solve:")
+    print(f"{'joints':>6s} {'trial':>18s} {'first VJP (compile)':>24s}")
+    for n in (2, 3):
+        u = _inputs(grid, n, 1)[0]
+        x0 = np.zeros(2 * n)
+        trial, first = {}, {}
+        for name, fn in (("adjugate", adjugate), ("solve", solve)):
+            planar_arm.half_inverse_quadratic = fn  # read when the system is first traced
+            try:
+                system = _planar(n)
+                t = time.perf_counter()
+                linearize.vjp(system, grid, x0, u, u)
+                first[name] = time.perf_counter() - t
+                philc.simulate(system, grid, u, x0)
+                times = []
+                for _ in range(repeats):
+                    t = time.perf_counter()
+                    philc.simulate(system, grid, u, x0)
+                    times.append(time.perf_counter() - t)
+                trial[name] = float(np.median(times))
+            finally:
+                planar_arm.half_inverse_quadratic = adjugate
+        print(
+            f"{n:6d} {trial['adjugate'] * 1e3:6.1f} / {trial['solve'] * 1e3:5.1f} ms "
+            f"({trial['solve'] / trial['adjugate']:4.1f}x)   "
+            f"{first['adjugate']:5.1f} / {first['solve']:5.1f} s"
+        )
 
 
 def _inputs(grid: philc.TimeGrid, n: int, batch: int) -> np.ndarray:
@@ -57,6 +102,7 @@ def main() -> None:
         one = _rate(system, grid, _inputs(grid, n, 1), 1, max(3, args.repeats // 2))
         batch = _rate(system, grid, _inputs(grid, n, 256), cores, max(2, args.repeats // 3))
         print(f"{n:6d} {one:10.1f}/s {batch:10.1f}/s   {batch / cores / one:6.2f}x")
+    _adjugate_against_solve(grid, max(3, args.repeats))
 
 
 if __name__ == "__main__":

@@ -70,6 +70,12 @@ def _cli(*args: str, delay: float = 0.0, wait: bool = True, **kw):  # noqa: ANN0
     )
 
 
+def _slow_sweep(path: Path, out: Path) -> subprocess.Popen:
+    """`philc sweep` on 2 local workers in the background, 0.4 s per simulated period."""
+    args = ("sweep", str(path), "--out", str(out), "--workers", "2", "--no-figures")
+    return _cli(*args, delay=0.4, wait=False)
+
+
 def _one_by_one(sweep: SweepSpec) -> np.ndarray:
     return np.array([run_spec(p.spec, progress=False).final_cost for p in sweep.points])
 
@@ -91,17 +97,7 @@ def test_a_2x2_sweep_on_a_local_cluster_equals_the_runs_one_by_one(tmp_path):
 def test_a_sweep_whose_client_is_killed_finishes_on_rerun_without_redoing_points(tmp_path):
     path = _files(tmp_path)
     out = tmp_path / "out"
-    proc = _cli(
-        "sweep",
-        str(path),
-        "--out",
-        str(out),
-        "--workers",
-        "2",
-        "--no-figures",
-        delay=0.4,
-        wait=False,
-    )
+    proc = _slow_sweep(path, out)
     deadline = time.time() + 300
     done: list[Path] = []
     while time.time() < deadline:
@@ -133,17 +129,7 @@ def test_a_sweep_whose_worker_is_killed_finishes_and_keeps_the_finished_trials(t
     psutil = pytest.importorskip("psutil")
     path = _files(tmp_path)
     out = tmp_path / "out"
-    proc = _cli(
-        "sweep",
-        str(path),
-        "--out",
-        str(out),
-        "--workers",
-        "2",
-        "--no-figures",
-        delay=0.4,
-        wait=False,
-    )
+    proc = _slow_sweep(path, out)
     try:
         deadline = time.time() + 300
         started: list[Path] = []

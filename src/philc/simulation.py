@@ -164,10 +164,9 @@ def simulate_batch(
     x0 : array_like, shape (n_states,) (shared) or (B, n_states)
     threads : int, optional
         The batch runs as this many equal chunks on as many threads (XLA releases the GIL, so
-        they use as many cores); default: the cores, at most one chunk per 32 trials. On the
-        two-link arm, 256 trials on 2 threads take 0.6x the time of one call
-        (``benchmarks/bench_simulate.py``). Each trial's numbers do not depend on the split
-        beyond rounding (tested to 1e-13).
+        they use as many cores); default: the cores, at most one chunk per 32 trials
+        (trials/s on 1 and 2 threads: ``benchmarks/bench_batch.py``). Each trial's numbers do
+        not depend on the split beyond rounding (tested to 1e-13).
 
     Returns
     -------

@@ -342,13 +342,26 @@ def _rebuild_summary(store: RunStore, history: History, spec: RunSpec, notes: li
         notes.append("summary.json was missing or damaged; rebuilt it from the trials")
 
 
-def finish(run_dir: str | Path, *, gifs: bool = True, figures: bool = True) -> list[Path]:
-    """Draw the figures (unless ``figures`` is False) and write ``report.md``; return the files."""
+def finish(
+    run_dir: str | Path,
+    *,
+    gifs: bool = True,
+    figures: bool = True,
+    seconds: dict[str, float] | None = None,
+) -> list[Path]:
+    """Draw the figures (unless ``figures`` is False) and write ``report.md``; return the files.
+
+    ``seconds``, if given, receives the wall time of the figures, the GIFs and the report.
+    """
     from ..plotting.run import draw_run
     from ..report import write_report
 
-    files = draw_run(run_dir, gifs=gifs) if figures else []
-    return [*files, write_report(run_dir)]
+    files = draw_run(run_dir, gifs=gifs, seconds=seconds) if figures else []
+    t = time.perf_counter()
+    report = write_report(run_dir)
+    if seconds is not None:
+        seconds["report"] = time.perf_counter() - t
+    return [*files, report]
 
 
 @dataclass(frozen=True)
@@ -371,24 +384,14 @@ def _reproduce_one(
     cache: str | None,
 ) -> Reproduced:
     """Run one shipped configuration and draw it, timing each part (also a process-pool task)."""
-    from time import perf_counter
-
-    from ..plotting.run import draw_run
-    from ..report import write_report
-
     if cache is not None:  # a worker process: the parent's compilation cache
         from ..compile_cache import enable_compilation_cache
 
         enable_compilation_cache(cache)
-    seconds: dict[str, float] = {}
-    t = perf_counter()
+    t = time.perf_counter()
     run_spec(paper_config_path(name), target, periods=periods, force=force, progress=progress)
-    seconds["learning"] = perf_counter() - t
-    if figures:
-        draw_run(target, gifs=gifs, seconds=seconds)
-    t = perf_counter()
-    write_report(target)
-    seconds["report"] = perf_counter() - t
+    seconds = {"learning": time.perf_counter() - t}
+    finish(target, gifs=gifs, figures=figures, seconds=seconds)
     return Reproduced(name, Path(target), seconds)
 
 

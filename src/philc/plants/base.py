@@ -14,7 +14,7 @@ import numpy as np
 
 from ..signals import TimeGrid
 
-__all__ = ["Plant", "Trial", "RestResult"]
+__all__ = ["Plant", "Trial", "RestResult", "PlantWrapper"]
 
 
 @dataclass(frozen=True)
@@ -117,3 +117,38 @@ class Plant(Protocol):
     def restore(self, x: np.ndarray | None, time: float, trials: int = 0) -> None:
         """Continue a stored run: state ``x`` at absolute ``time`` after ``trials`` trials."""
         ...
+
+
+class PlantWrapper:
+    """Base of plants that change one aspect of another plant (noise, delay): everything not
+    overridden is the wrapped plant's, attributes included."""
+
+    def __init__(self, plant: Plant) -> None:
+        self.plant = plant
+        self.grid = plant.grid
+        self.n_inputs = plant.n_inputs
+
+    @property
+    def time(self) -> float:
+        return self.plant.time
+
+    @property
+    def state(self) -> np.ndarray | None:
+        return getattr(self.plant, "state", None)
+
+    def run(self, u: np.ndarray) -> Trial:
+        return self.plant.run(u)
+
+    def rest(self, b: float, max_wait: float, center: np.ndarray | None = None) -> RestResult:
+        return self.plant.rest(b, max_wait, center)
+
+    def reset(self, x0: np.ndarray | None = None) -> None:
+        self.plant.reset(x0)
+
+    def restore(self, x: np.ndarray | None, time: float, trials: int = 0) -> None:
+        self.plant.restore(x, time, trials)
+
+    def __getattr__(self, name: str):  # noqa: ANN204 - everything else is the wrapped plant's
+        if name == "plant":
+            raise AttributeError(name)
+        return getattr(self.plant, name)

@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import _validate as v
 from ..errors import InvalidArgumentError
-from .base import Plant, RestResult, Trial
+from .base import Plant, PlantWrapper, Trial
 
 __all__ = ["DelayedPlant", "delay_signal"]
 
@@ -32,7 +32,7 @@ def delay_signal(t: np.ndarray, u: np.ndarray, delay: float) -> np.ndarray:
     return out
 
 
-class DelayedPlant:
+class DelayedPlant(PlantWrapper):
     r"""Wrap ``plant`` so that its actuators apply the command late by ``delay`` seconds.
 
     The wrapped plant receives :math:`u_d(t) = u(t - d)` (:func:`delay_signal`): zero for
@@ -49,38 +49,14 @@ class DelayedPlant:
     """
 
     def __init__(self, plant: Plant, delay: float) -> None:
-        self.plant = plant
+        super().__init__(plant)
         self.delay = v.nonnegative("delay", delay)
-        self.grid = plant.grid
-        self.n_inputs = plant.n_inputs
         if self.delay >= self.grid.t[-1]:
             raise InvalidArgumentError(
                 f"`delay` must be shorter than the trial ({self.grid.t[-1]:g} s); got {delay!r} s"
             )
 
-    @property
-    def time(self) -> float:
-        return self.plant.time
-
-    @property
-    def state(self) -> np.ndarray | None:
-        return getattr(self.plant, "state", None)
-
     def run(self, u: np.ndarray) -> Trial:
         command = np.asarray(u, dtype=float)
         trial = self.plant.run(delay_signal(self.grid.t, command, self.delay))
         return replace(trial, u=command)
-
-    def rest(self, b: float, max_wait: float, center: np.ndarray | None = None) -> RestResult:
-        return self.plant.rest(b, max_wait, center)
-
-    def reset(self, x0: np.ndarray | None = None) -> None:
-        self.plant.reset(x0)
-
-    def restore(self, x: np.ndarray | None, time: float, trials: int = 0) -> None:
-        self.plant.restore(x, time, trials)
-
-    def __getattr__(self, name: str):  # noqa: ANN204 - everything else is the wrapped plant's
-        if name == "plant":
-            raise AttributeError(name)
-        return getattr(self.plant, name)

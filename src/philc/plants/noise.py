@@ -7,12 +7,12 @@ from dataclasses import replace
 import numpy as np
 
 from .. import _validate as v
-from .base import Plant, RestResult, Trial
+from .base import Plant, PlantWrapper, Trial
 
 __all__ = ["NoisyPlant"]
 
 
-class NoisyPlant:
+class NoisyPlant(PlantWrapper):
     r"""Wrap ``plant`` so that every trial's output is :math:`y + \sigma\,\nu`, :math:`\nu \sim N(0, I)`.
 
     Parameters
@@ -33,20 +33,10 @@ class NoisyPlant:
     """
 
     def __init__(self, plant: Plant, std: float, seed: int = 0) -> None:
-        self.plant = plant
+        super().__init__(plant)
         self.std = v.nonnegative("std", std)
         self.seed = int(v.nonnegative("seed", seed))
-        self.grid = plant.grid
-        self.n_inputs = plant.n_inputs
         self._trials = 0
-
-    @property
-    def time(self) -> float:
-        return self.plant.time
-
-    @property
-    def state(self) -> np.ndarray | None:
-        return getattr(self.plant, "state", None)
 
     def run(self, u: np.ndarray) -> Trial:
         trial = self.plant.run(u)
@@ -54,17 +44,6 @@ class NoisyPlant:
         self._trials += 1
         return replace(trial, y=trial.y + self.std * rng.standard_normal(trial.y.shape))
 
-    def rest(self, b: float, max_wait: float, center: np.ndarray | None = None) -> RestResult:
-        return self.plant.rest(b, max_wait, center)
-
-    def reset(self, x0: np.ndarray | None = None) -> None:
-        self.plant.reset(x0)
-
     def restore(self, x: np.ndarray | None, time: float, trials: int = 0) -> None:
-        self.plant.restore(x, time, trials)
+        super().restore(x, time, trials)
         self._trials = int(trials)
-
-    def __getattr__(self, name: str):  # noqa: ANN204 - everything else is the wrapped plant's
-        if name == "plant":
-            raise AttributeError(name)
-        return getattr(self.plant, name)

@@ -57,10 +57,9 @@ def half_inverse_quadratic(M: jax.Array, p: jax.Array) -> jax.Array:
 
     For n ≤ 3 by the adjugate, :math:`M^{-1} = \operatorname{adj}(M)/\det M` (polynomials in
     the entries of the upper triangle and one division): XLA fuses these scalar operations into
-    the trial's loop, 14-27x faster trials than ``jnp.linalg.solve`` (a LAPACK call at every
-    evaluation of the vector field), for 1.5-5 s more compilation of a linearisation. Larger n
-    use ``jnp.linalg.solve``: unrolled factorisations made the first VJP of a 7-link arm compile
-    for minutes.
+    the trial's loop, and a trial is 14-29x faster than with ``jnp.linalg.solve`` (a LAPACK call
+    at every evaluation of the vector field), for 3-7 s more compilation of the first
+    linearisation (``benchmarks/bench_batch.py``). Larger n use ``jnp.linalg.solve``.
     """
     n = p.shape[0]
     if n == 1:
