@@ -186,3 +186,22 @@ def test_paper_problems_on_mujoco_match_the_jax_model(problem):
         assert h.monotone
         finals.append(h.final_cost)
     assert abs(finals[1] / finals[0] - 1) <= 0.10, finals
+
+
+def test_integrator_from_a_configuration_and_the_fingerprint_at_its_default():
+    import mujoco
+
+    base = {"name": "mj", "plant": {"model": "mujoco"}, "cost": {"tracking": {}}}
+    spec = RunSpec.from_dict({**base, "plant": {"model": "mujoco", "integrator": "implicitfast"}})
+    plant = build(spec).plant()
+    assert plant.model.opt.integrator == int(mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
+    default = RunSpec.from_dict(base)
+    assert build(default).plant().model.opt.integrator == int(
+        mujoco.mjtIntegrator.mjINT_RK4
+    )  # 'model' keeps the file's RK4
+    # run directories made before the key existed still resume: it is not fingerprinted at
+    # 'model', and is at any other value
+    explicit = RunSpec.from_dict({**base, "plant": {"model": "mujoco", "integrator": "model"}})
+    assert explicit.fingerprint() == default.fingerprint() != spec.fingerprint()
+    with pytest.raises(Exception, match="integrator"):
+        RunSpec.from_dict({**base, "plant": {"model": "mujoco", "integrator": "rk4"}})

@@ -104,3 +104,90 @@ def test_coupled_gains_need_the_python_engine() -> None:
             ARM.KD,
             engine="rollout",
         )
+
+
+# hinge joints off their bodies' origins with tilted axes, a slide joint, armature, gravity:
+# every term of the sensor momentum p_j = a_j·(L + (c - o_j) × m v) + r_j q̇_j is exercised
+_MIXED = """
+<mujoco>
+  <option timestep="0.0005" gravity="0 0 -9.81"/>
+  <worldbody>
+    <body name="a" pos="0 0 1">
+      <joint name="j1" type="hinge" axis="0 0.3 1" pos="0.1 0 0" armature="0.02" damping="0.3"/>
+      <inertial pos="0.4 0.05 0" mass="1.5" diaginertia="0.08 0.1 0.12"/>
+      <body pos="0.8 0 0">
+        <joint name="j2" type="slide" axis="1 0.2 0" armature="0.05" damping="0.5"/>
+        <inertial pos="0.1 0 0.02" mass="0.7" diaginertia="0.01 0.02 0.015"/>
+        <body pos="0.3 0 0">
+          <joint name="j3" type="hinge" axis="1 1 0" pos="0 0.05 0" damping="0.2"/>
+          <inertial pos="0.2 0 0" mass="0.4" diaginertia="0.004 0.006 0.005"/>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor name="m1" joint="j1"/> <motor name="m2" joint="j2" gear="2"/> <motor name="m3" joint="j3"/>
+  </actuator>
+</mujoco>
+"""
+
+
+def _mixed(source: object, grid: philc.TimeGrid) -> MujocoPlant:
+    names = ["j1", "j2", "j3"]
+    return MujocoPlant(
+        source, grid, ["m1", "m2", "m3"], names, [30.0, 40.0, 5.0], [3.0, 4.0, 0.5],
+        gravity_compensation=isinstance(source, str),
+    )  # fmt: skip
+
+
+def test_momenta_from_sensors_equal_the_mass_matrix_product() -> None:
+    grid = philc.TimeGrid(1.0, 1e-3)
+    # the compiled model cannot take the sensors (nor gravity compensation): both plants are
+    # then built from the same MJCF with gravity compensation off, and differ only in that
+    xml = _MIXED.replace("-9.81", "0")
+    sensed = MujocoPlant(xml, grid, ["m1", "m2", "m3"], ["j1", "j2", "j3"], 30.0, 3.0)
+    compiled = mujoco.MjModel.from_xml_string(xml)
+    per_node = MujocoPlant(compiled, grid, ["m1", "m2", "m3"], ["j1", "j2", "j3"], 30.0, 3.0)
+    assert sensed._rollout.sensors is not None and per_node._rollout.sensors is None
+    t = grid.t[:, None]
+    u = np.array([20.0, 30.0, 2.0]) * np.sin(np.array([3.0, 5.0, 7.0]) * t)
+    ta, tb = sensed.run(u), per_node.run(u)
+    assert np.min(np.max(np.abs(tb.x[:, 3:]), axis=0)) > 0.01  # every momentum moves
+    # same physics (the sensors do not act), momenta as two evaluations of M(q) q̇: 1e-12
+    np.testing.assert_allclose(ta.x, tb.x, rtol=0, atol=1e-12)
+    # at every node, including the last (its sensors come from a forward pass)
+    x = sensed.state
+    np.testing.assert_allclose(ta.x[-1], x, rtol=0, atol=1e-13)
+    ra, rb = sensed.rest(0.05, 20.0), per_node.rest(0.05, 20.0)
+    assert ra.delta_t == rb.delta_t and abs(ra.distance - rb.distance) < 1e-12
+
+
+def test_sensor_momenta_with_gravity_compensation_and_unnamed_bodies() -> None:
+    grid = philc.TimeGrid(0.5, 1e-3)
+    plant = _mixed(_MIXED, grid)
+    assert plant._rollout.sensors is not None
+    u = np.ones((grid.n_nodes, 3))
+    x = plant.run(u).x
+    # against M(q) q̇ from MuJoCo's full mass matrix at the last node
+    d = plant.data
+    M = np.zeros((3, 3))
+    mujoco.mj_fullM(plant.model, d, M) if not hasattr(d, "qM") else mujoco.mj_fullM(
+        plant.model, M, d.qM
+    )
+    np.testing.assert_allclose(x[-1, 3:], M @ d.qvel, rtol=0, atol=1e-12)
+    # the user's file is unchanged and the added sites/sensors are in memory only
+    assert "philc" not in _MIXED and plant.model.nsensor == 15
+
+
+def test_integrator_option_trades_accuracy_for_steps() -> None:
+    grid = philc.TimeGrid(2.0, 1e-3)
+    u = _input(grid)
+    ref = philc.simulate(ARM.closed_loop(), grid, u, np.zeros(4)).x
+    fast = _plant("rollout", grid, integrator="implicitfast")
+    assert fast.model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    err = np.max(np.abs(fast.run(u).x - ref))
+    # measured 4.8e-4 over 4 s (first order in the 0.5 ms step): inside the 1e-3 JAX–MuJoCo
+    # bound, and far from RK4's 2.6e-7
+    assert 1e-5 < err < 1e-3
+    with pytest.raises(philc.errors.InvalidArgumentError, match="`integrator` must be one of"):
+        _plant("rollout", grid, integrator="rk4")

@@ -33,6 +33,14 @@ from .base import RestResult, Trial
 __all__ = ["MujocoPlant", "paper_arm_mjcf", "planar_arm_mjcf"]
 
 
+INTEGRATORS = {
+    "RK4": "mjINT_RK4",
+    "Euler": "mjINT_EULER",
+    "implicit": "mjINT_IMPLICIT",
+    "implicitfast": "mjINT_IMPLICITFAST",
+}
+
+
 def paper_arm_mjcf() -> Path:
     """The path of the shipped MJCF of the paper's two-link arm."""
     return Path(str(resources.files("philc.plants").joinpath("assets/two_link_arm.xml")))
@@ -111,6 +119,11 @@ class MujocoPlant:
         Cancel gravity on the bodies the selected joints move.
     rest_point : array_like (2 n,), optional
         The rest point x*; computed (the closed loop's equilibrium) when None.
+    integrator : {None, "RK4", "Euler", "implicit", "implicitfast"}
+        MuJoCo's integrator, set on the model in memory; None keeps the model's. RK4 agrees with
+        philc's own RK4 simulation to ~1e-7 on the paper's arm; the first-order ones are about
+        3× cheaper per physics step and integrate the PD's damping implicitly (stable for light
+        links), at a larger discretisation error (``benchmarks/bench_mujoco.py`` prints both).
     engine : {"auto", "rollout", "python"}
         "rollout": the PD pre-feedback becomes MuJoCo's own actuators (on the model in memory)
         and trials run in C through ``mujoco.rollout`` (:mod:`philc.plants.mujoco_rollout`);
@@ -133,6 +146,7 @@ class MujocoPlant:
         setpoint: object | None = None,
         gravity_compensation: bool = False,
         rest_point: object | None = None,
+        integrator: str | None = None,
         engine: str = "auto",
     ) -> None:
         try:
@@ -198,12 +212,6 @@ class MujocoPlant:
             np.zeros(n) if setpoint is None else v.finite_array("setpoint", setpoint, (n,))
         )
         self.gravity_compensation = bool(gravity_compensation)
-        if self.gravity_compensation:
-            m = self.model = self._with_gravcomp(model)
-            if substeps is not None:
-                m.opt.timestep = grid.dt / self.substeps
-        self.data = mujoco.MjData(m)
-        self._M = np.zeros((m.nv, m.nv))
         diagonal = all(np.array_equal(g, np.diag(np.diag(g))) for g in (self.KP, self.KD))
         if engine not in ("auto", "rollout", "python"):
             raise InvalidArgumentError(
@@ -219,6 +227,27 @@ class MujocoPlant:
             if engine == "auto" and diagonal
             else ("python" if engine == "auto" else engine)
         )
+        # the rollout reads momenta from sensors when p = M q̇ involves only the selected
+        # joints (they are all of the model's degrees of freedom) and the MJCF can be edited
+        sensors = (
+            self.engine == "rollout"
+            and state == "qp"
+            and m.nv == n
+            and not isinstance(model, mujoco.MjModel)
+            and not m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        )
+        if self.gravity_compensation or sensors:
+            m = self.model = self._recompiled(model, sensors)
+            if substeps is not None:
+                m.opt.timestep = grid.dt / self.substeps
+        if integrator is not None:
+            if integrator not in INTEGRATORS:
+                raise InvalidArgumentError(
+                    f"`integrator` must be one of {list(INTEGRATORS)} or None; got {integrator!r}"
+                )
+            m.opt.integrator = int(getattr(mujoco.mjtIntegrator, INTEGRATORS[integrator]))
+        self.data = mujoco.MjData(m)
+        self._M = np.zeros((m.nv, m.nv))
         self._rollout = None
         if self.engine == "rollout":
             from .mujoco_rollout import RolloutEngine
@@ -232,9 +261,10 @@ class MujocoPlant:
         self.x0 = self.rest_point.copy() if x0 is None else v.finite_array("x0", x0, (2 * n,))
         self.reset()
 
-    def _with_gravcomp(self, source: object):  # noqa: ANN202 - an MjModel
-        # body_gravcomp needs recompiling (MuJoCo counts gravcomp bodies at compile time), so
-        # the model is rebuilt from its MJCF through MjSpec, in memory
+    def _recompiled(self, source: object, sensors: bool):  # noqa: ANN202 - an MjModel
+        """The MJCF rebuilt through MjSpec, in memory: ``body_gravcomp`` = 1 on the arm's bodies
+        with gravity compensation (MuJoCo counts gravcomp bodies at compile time), and the
+        momentum sensors of :mod:`philc.plants.mujoco_momentum` when ``sensors``."""
         mj = self._mj
         if isinstance(source, mj.MjModel):
             raise InvalidArgumentError(
@@ -247,15 +277,19 @@ class MujocoPlant:
             if text.lstrip().startswith("<")
             else mj.MjSpec.from_file(text)
         )
-        moved = self._moved_bodies()
         bodies = list(spec.bodies)
         names = [self.model.body(i).name for i in range(self.model.nbody)]
         if len(bodies) != self.model.nbody or [b.name for b in bodies] != names:
             raise InvalidArgumentError(  # pragma: no cover - MjSpec keeps the compiled order
-                "cannot match the MJCF's bodies to the compiled model for gravity compensation"
+                "cannot match the MJCF's bodies to the compiled model"
             )
-        for i in moved:
-            bodies[i].gravcomp = 1.0
+        if self.gravity_compensation:
+            for i in self._moved_bodies():
+                bodies[i].gravcomp = 1.0
+        if sensors:
+            from .mujoco_momentum import add_momentum_sensors
+
+            add_momentum_sensors(mj, spec, self.model, self._jnt)
         return spec.compile()
 
     def _moved_bodies(self) -> np.ndarray:
@@ -463,7 +497,7 @@ def planar_arm_mjcf(
     if len(names) != n:
         raise InvalidArgumentError(f"`joint_names` must have {n} entries; got {len(names)}")
     v.positive("timestep", timestep)
-    if integrator not in ("RK4", "Euler", "implicit", "implicitfast"):
+    if integrator not in INTEGRATORS:
         raise InvalidArgumentError(
             f"`integrator` must be RK4, Euler, implicit or implicitfast; got {integrator!r}"
         )

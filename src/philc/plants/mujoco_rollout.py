@@ -65,6 +65,7 @@ class RolloutEngine:
         self._vel = np.zeros(m.nv)
         self._res = np.zeros(m.nv)
         self._check_layout()
+        self.sensors = self._momentum_sensors() if plant.state_kind == "qp" else None
 
     def _check_layout(self) -> None:
         # FULLPHYSICS = (time, qpos, qvel, ...): checked once rather than assumed
@@ -77,31 +78,71 @@ class RolloutEngine:
             raise RuntimeError("unexpected MuJoCo state layout; use engine='python'")
         mj.mj_resetData(m, d)
 
+    def _momentum_sensors(self):  # noqa: ANN202 - MomentumSensors or None
+        """The model's momentum sensors, checked against M(q) q̇ at a probe state; None when
+        the model has none (the momenta are then computed node by node)."""
+        from .mujoco_momentum import MomentumSensors
+
+        mj, p = self.mj, self.plant
+        m = p.model
+        try:
+            sensors = MomentumSensors(mj, m, p._jnt)
+        except ValueError:
+            return None
+        rng = np.random.default_rng(0)
+        probe = np.zeros(self.nstate)
+        probe[1 : 1 + m.nq] = m.qpos0 + 0.3 * rng.standard_normal(m.nq)
+        probe[1 + m.nq : 1 + m.nq + m.nv] = rng.standard_normal(m.nv)
+        if m.nq != m.nv:  # pragma: no cover - only hinge and slide joints reach here
+            return None
+        d = self._scratch
+        mj.mj_setState(m, d, probe, self.spec)
+        mj.mj_forward(m, d)
+        v = probe[None, 1 + m.nq + p._dadr]
+        got = sensors.momenta(d.sensordata[None], v)
+        want = self._states_at(probe[None])[:, p.n_inputs :]
+        if not np.allclose(got, want, rtol=1e-9, atol=1e-12):  # pragma: no cover
+            return None
+        return sensors
+
+    def _sensor_rows(self, states: np.ndarray, sensordata: np.ndarray) -> np.ndarray:
+        """Sensor rows of the nodes ``states[s - 1 :: s]`` of one rollout: a row is read at the
+        start of the next physics step, so the last node's comes from a forward pass."""
+        s = self.plant.substeps
+        d = self._scratch
+        self.mj.mj_setState(self.plant.model, d, states[-1], self.spec)
+        self.mj.mj_forward(self.plant.model, d)
+        return np.concatenate([sensordata[s::s], d.sensordata[None]])
+
     def _state(self) -> np.ndarray:
         s = np.empty(self.nstate)
         self.mj.mj_getState(self.plant.model, self.plant.data, s, self.spec)
         return s
 
-    def _rollout(self, control: np.ndarray) -> np.ndarray:
-        """States after each physics step, (nstep, nstate); the plant's data ends at the last."""
+    def _rollout(self, control: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """States after each physics step (nstep, nstate) and the sensors at the start of each
+        (nstep, nsensordata)."""
         from mujoco import rollout
 
         p = self.plant
-        state, _ = rollout.rollout(p.model, p.data, self._state()[None], control[None])
-        return state[0]
+        state, sensordata = rollout.rollout(p.model, p.data, self._state()[None], control[None])
+        return state[0], sensordata[0]
 
     def set_state(self, s: np.ndarray) -> None:
         self.mj.mj_setState(self.plant.model, self.plant.data, s, self.spec)
         self.mj.mj_forward(self.plant.model, self.plant.data)
 
-    def _states_at(self, states: np.ndarray) -> np.ndarray:
-        """(q, p or q̇) of the selected joints at each stored state."""
+    def _states_at(self, states: np.ndarray, sensors: np.ndarray | None = None) -> np.ndarray:
+        """(q, p or q̇) of the selected joints at each stored state; p from the momentum
+        sensors' rows ``sensors`` when given, else M(q) q̇ state by state."""
         p = self.plant
         nq = p.model.nq
         q = states[:, 1 + p._qadr]
         v = states[:, 1 + nq + p._dadr]
         if p.state_kind == "qv":
             return np.concatenate([q, v], axis=1)
+        if sensors is not None:
+            return np.concatenate([q, self.sensors.momenta(sensors, v)], axis=1)
         mj, m = self.mj, p.model
         d = self._scratch
         qpos, vel, res = d.qpos, self._vel, self._res
@@ -152,11 +193,14 @@ class RolloutEngine:
         p = self.plant
         start = self._state()
         control = self._controls(ubar)
-        states = self._rollout(control)
+        states, sensordata = self._rollout(control)
         nodes = np.concatenate([start[None], states[p.substeps - 1 :: p.substeps]])
+        rows = None
+        if self.sensors is not None:
+            rows = np.concatenate([sensordata[:1], self._sensor_rows(states, sensordata)])
         self.set_state(states[-1])
         before = np.concatenate([start[None], states[:-1]])
-        return self._states_at(nodes), self._saturated(control, before)
+        return self._states_at(nodes, rows), self._saturated(control, before)
 
     def rest(self, b: float, steps_max: int, center: np.ndarray) -> tuple[int, float]:
         """ū = 0 until ‖x − center‖ ≤ b at a node (or ``steps_max`` nodes): nodes waited, distance."""
@@ -169,8 +213,13 @@ class RolloutEngine:
         steps = 0
         while dist > b and steps < steps_max:
             start = self._state()
-            states = self._rollout(zero)[p.substeps - 1 :: p.substeps][: steps_max - steps]
-            d = np.linalg.norm(self._states_at(states) - center, axis=1)
+            states, sensordata = self._rollout(zero)
+            rows = None if self.sensors is None else self._sensor_rows(states, sensordata)
+            states = states[p.substeps - 1 :: p.substeps]
+            if rows is not None:
+                rows = rows[: steps_max - steps]
+            states = states[: steps_max - steps]
+            d = np.linalg.norm(self._states_at(states, rows) - center, axis=1)
             inside = np.flatnonzero(d <= b)
             k = int(inside[0]) + 1 if inside.size else d.size
             self.set_state(states[k - 1] if k else start)

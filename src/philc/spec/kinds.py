@@ -225,6 +225,7 @@ def _mujoco_plant(params: dict, fb: dict, grid: TimeGrid, x0: Any, rest: Any):  
         setpoint=fb.get("setpoint"),
         gravity_compensation=fb.get("gravity_compensation", False),
         rest_point=rest,
+        integrator=None if params["integrator"] == "model" else params["integrator"],
         engine=params.get("engine", "auto"),
     )
 
@@ -298,6 +299,14 @@ PLANTS.register(
         ),
         "state": Param(
             "qp", "reported state: 'qp' = (q, M(q) q̇), 'qv' = (q, q̇)", text(("qp", "qv")), "str"
+        ),
+        "integrator": Param(
+            "model",
+            "MuJoCo's integrator, set in memory: 'model' keeps the file's; 'RK4', 'Euler', "
+            "'implicit' or 'implicitfast' (first order, about 3x cheaper per step than RK4, the "
+            "PD damping integrated implicitly)",
+            text(("model", "RK4", "Euler", "implicit", "implicitfast")),
+            "str",
         ),
         "engine": Param(
             "auto",

@@ -100,7 +100,7 @@ TOP_KEYS = (
 NOT_FINGERPRINTED = ("name", "scheduler.periods")
 #: Keys added after run directories already existed, with the value that reproduces the older
 #: behaviour: left out of the fingerprint at that value, so that older runs still resume.
-LATER_KEYS = {"plant.input_delay": 0.0}
+LATER_KEYS = {"plant.input_delay": 0.0, "plant.integrator": "model"}
 
 
 def _freeze(value: Any) -> Any:
