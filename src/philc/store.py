@@ -15,7 +15,8 @@ A period is committed when its trial file is renamed into place (``os.replace``)
 state is written (and synced) before, so a process killed at any instant leaves only whole
 periods, each with its state. Every trial file carries a SHA-256 checksum of its arrays and
 scalars, verified when the run is read. The files are netCDF-3 (xarray's scipy backend, no
-extra library), float64; :func:`open_run` concatenates them into one ``xarray.Dataset``.
+extra library; written and read by :mod:`philc._netcdf` in the layout xarray writes), float64;
+:func:`open_run` concatenates them into one ``xarray.Dataset``.
 """
 
 from __future__ import annotations
@@ -28,15 +29,18 @@ import tempfile
 from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
-import xarray as xr
 
+from ._netcdf import read_netcdf, write_netcdf
 from .errors import InvalidArgumentError, PhilcError
 from .laws.state import LawState, hash_entries
 from .schedulers.history import History, TrialRecord
 from .signals import TimeGrid
+
+if TYPE_CHECKING:
+    import xarray as xr
 
 __all__ = [
     "RunStore",
@@ -47,7 +51,6 @@ __all__ = [
     "open_run",
 ]
 
-_ENGINE = "scipy"
 _KEEP_STATES = 2
 _SCALARS = (
     "index",
@@ -141,12 +144,19 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     _atomic_write(path, lambda tmp: tmp.write_bytes(data))
 
 
-def _atomic_write_dataset(path: Path, ds: xr.Dataset) -> None:
-    _atomic_write(path, lambda tmp: ds.to_netcdf(tmp, engine=_ENGINE))
+class _File(NamedTuple):
+    """One stored netCDF file: data variables and global attributes."""
+
+    arrays: dict[str, np.ndarray]
+    attrs: dict[str, Any]
 
 
-# -- law state <-> dataset ------------------------------------------------------------------
-def _state_dataset(state: LawState) -> xr.Dataset:
+def _atomic_write_file(path: Path, variables: dict, attrs: dict) -> None:
+    _atomic_write(path, lambda tmp: write_netcdf(tmp, variables, attrs))
+
+
+# -- law state <-> file ---------------------------------------------------------------------
+def _state_file(state: LawState) -> tuple[dict, dict]:
     data, scalars, arrays = {}, {}, {}
     for key, value in state.to_flat().items():
         if isinstance(value, np.ndarray):
@@ -162,15 +172,15 @@ def _state_dataset(state: LawState) -> xr.Dataset:
         "law_arrays": json.dumps(arrays),
         "digest": state.digest(),
     }
-    return xr.Dataset(data, attrs=attrs)
+    return data, attrs
 
 
-def _dataset_state(ds: xr.Dataset) -> LawState:
+def _file_state(ds: _File) -> LawState:
     flat: dict[str, Any] = dict(json.loads(ds.attrs["law_scalars"]))
     for key, (shape, dtype) in json.loads(ds.attrs["law_arrays"]).items():
         name = "s__" + key.replace(".", "__")
-        if name in ds:
-            flat[key] = np.asarray(ds[name].values, dtype=np.dtype(dtype)).reshape(shape)
+        if name in ds.arrays:
+            flat[key] = np.asarray(ds.arrays[name], dtype=np.dtype(dtype)).reshape(shape)
         else:
             flat[key] = np.zeros(shape, dtype=np.dtype(dtype))
     state = LawState.from_flat(flat)
@@ -208,19 +218,20 @@ def _record_attrs(rec: TrialRecord) -> dict[str, Any]:
     }
 
 
-def _record_dataset(rec: TrialRecord, grid: TimeGrid) -> xr.Dataset:
+def _record_file(rec: TrialRecord, grid: TimeGrid) -> tuple[dict, dict]:
     arrays = _record_arrays(rec)
     attrs = _record_attrs(rec)
     attrs["checksum"] = hash_entries({**arrays, **attrs})
     dims = {"u": ("time", "channel"), "y": ("time", "channel"), "saturated": ("channel",)}
     data = {k: (dims.get(k, ("state",)), v) for k, v in arrays.items()}
-    return xr.Dataset(data, coords={"time": grid.t}, attrs=attrs)
+    data["time"] = (("time",), grid.t)
+    return data, attrs
 
 
-def _dataset_record(ds: xr.Dataset, path: Path) -> TrialRecord:
+def _file_record(ds: _File, path: Path) -> TrialRecord:
     a = dict(ds.attrs)
     try:
-        arrays = {k: np.asarray(ds[k].values) for k in ds.data_vars}
+        arrays = dict(ds.arrays)
         checksum = a.pop("checksum")
         if hash_entries({**arrays, **a}) != checksum:
             raise CorruptRunError(f"{path}: checksum mismatch (the file was changed or damaged)")
@@ -251,11 +262,10 @@ def _dataset_record(ds: xr.Dataset, path: Path) -> TrialRecord:
         ) from None
 
 
-def _read_dataset(path: Path) -> xr.Dataset:
+def _read_file(path: Path) -> _File:
     try:
-        with xr.open_dataset(path, engine=_ENGINE) as ds:
-            return ds.load()
-    except Exception as exc:  # noqa: BLE001 - scipy/xarray raise many kinds for a damaged file
+        return _File(*read_netcdf(path))
+    except Exception as exc:  # noqa: BLE001 - scipy raises many kinds for a damaged file
         raise CorruptRunError(f"{path}: unreadable ({type(exc).__name__}: {exc})") from None
 
 
@@ -497,12 +507,10 @@ class RunStore:
         """Commit one finished period: its law state first, then its trial file."""
         if record.law_state is not None:
             self.states_dir.mkdir(exist_ok=True)
-            _atomic_write_dataset(
-                self.states_dir / f"{record.index:05d}.nc", _state_dataset(record.law_state)
+            _atomic_write_file(
+                self.states_dir / f"{record.index:05d}.nc", *_state_file(record.law_state)
             )
-        _atomic_write_dataset(
-            self.trials_dir / f"{record.index:05d}.nc", _record_dataset(record, grid)
-        )
+        _atomic_write_file(self.trials_dir / f"{record.index:05d}.nc", *_record_file(record, grid))
         for old in self.state_files()[:-_KEEP_STATES]:
             old.unlink(missing_ok=True)
 
@@ -524,7 +532,7 @@ class RunStore:
         if not path.exists() or not digest:
             return None
         try:
-            state = _dataset_state(_read_dataset(path))
+            state = _file_state(_read_file(path))
         except CorruptRunError:
             return None
         return state if state.digest() == digest else None
@@ -547,8 +555,8 @@ class RunStore:
         files = self.trial_files()
         for i, path in enumerate(files, start=1):
             try:
-                ds = _read_dataset(path)
-                rec = _dataset_record(ds, path)
+                ds = _read_file(path)
+                rec = _file_record(ds, path)
                 digest = str(ds.attrs.get("law_state_digest", ""))
             except CorruptRunError as exc:
                 if repair and i == len(files):
@@ -576,12 +584,12 @@ class RunStore:
 
     def write_final_input(self, u: np.ndarray, grid: TimeGrid) -> None:
         """Store the learned nominal input."""
-        ds = xr.Dataset(
-            {"u": (("time", "channel"), np.asarray(u))},
-            coords={"time": grid.t[: np.asarray(u).shape[0]]},
-            attrs={"description": "learned nominal input u-bar after the last update"},
+        u = np.asarray(u, dtype=float)
+        _atomic_write_file(
+            self.path / "final_input.nc",
+            {"u": (("time", "channel"), u), "time": (("time",), grid.t[: u.shape[0]])},
+            {"description": "learned nominal input u-bar after the last update"},
         )
-        _atomic_write_dataset(self.path / "final_input.nc", ds)
 
     def write_summary(self, history: History, spec: Any) -> dict:
         """Write summary.json from the history; return it."""
@@ -619,10 +627,16 @@ def open_run(path: str | Path) -> xr.Dataset:
     files = store.trial_files()
     if not files:
         raise InvalidArgumentError(f"`{path}` holds no stored trials")
+    import xarray as xr
+
     parts = []
     for f in files:
-        ds = _read_dataset(f)
-        _dataset_record(ds, f)  # verifies the checksum
+        _file_record(_read_file(f), f)  # verifies the checksum
+        try:
+            with xr.open_dataset(f, engine="scipy") as opened:
+                ds = opened.load()
+        except Exception as exc:  # noqa: BLE001 - as _read_file
+            raise CorruptRunError(f"{f}: unreadable ({type(exc).__name__}: {exc})") from None
         scalars = {k: ds.attrs[k] for k in _SCALARS}
         ds = ds.assign({k: ((), v) for k, v in scalars.items()})
         ds.attrs = {}

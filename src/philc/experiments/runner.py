@@ -353,10 +353,13 @@ def finish(
 
     ``seconds``, if given, receives the wall time of the figures, the GIFs and the report.
     """
-    from ..plotting.run import draw_run
     from ..report import write_report
 
-    files = draw_run(run_dir, gifs=gifs, seconds=seconds) if figures else []
+    files = []
+    if figures:  # matplotlib only when drawing
+        from ..plotting.run import draw_run
+
+        files = draw_run(run_dir, gifs=gifs, seconds=seconds)
     t = time.perf_counter()
     report = write_report(run_dir)
     if seconds is not None:
