@@ -1,0 +1,90 @@
+"""The run directory's netCDF files: philc's own writer and reader against xarray's."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from philc._netcdf import read_netcdf, write_netcdf
+from philc.experiments.runner import resume_run, run_spec
+from philc.spec import RunSpec
+from philc.store import RunStore, _file_state, _read_file, open_run
+
+CONFIG = """
+name = "nc"
+[grid]
+L = 1.0
+dt = 0.01
+[cost.tracking]
+reference = "rest-to-rest"
+[law]
+kind = "lbfgs"
+gain = 1000.0
+[scheduler]
+periods = {periods}
+"""
+
+
+def _rewrite_with_xarray(path: Path) -> None:
+    """Replace a file by the one xarray's scipy backend writes from its contents (as philc
+    before 0.2 wrote every run file)."""
+    with xr.open_dataset(path, engine="scipy") as ds:
+        ds = ds.load()
+    path.unlink()
+    ds.to_netcdf(path, engine="scipy")
+
+
+def test_files_match_xarray_both_ways(tmp_path):
+    rng = np.random.default_rng(0)
+    u, t = rng.standard_normal((11, 2)), np.linspace(0.0, 1.0, 11)
+    sat = np.array([1, 2], dtype=np.int32)
+    attrs = {"index": 3, "kind": "probe", "t0": 1.25, "cost": 1e-300, "empty": "", "j": '{"a": 1}'}
+    ours, theirs = tmp_path / "ours.nc", tmp_path / "theirs.nc"
+    variables = {"u": (("time", "channel"), u), "s": (("channel",), sat), "time": (("time",), t)}
+    write_netcdf(ours, variables, attrs)
+    xr.Dataset(
+        {"u": (("time", "channel"), u), "s": (("channel",), sat)}, coords={"time": t}, attrs=attrs
+    ).to_netcdf(theirs, engine="scipy")
+    for path in (ours, theirs):
+        arrays, got = read_netcdf(path)
+        assert got == attrs and sorted(arrays) == ["s", "u"]  # the coordinate is left out
+        np.testing.assert_array_equal(arrays["u"], u)
+        assert arrays["u"].dtype == np.float64 and arrays["s"].dtype == np.int32
+        assert arrays["u"].dtype.isnative
+        with xr.open_dataset(path, engine="scipy") as ds:
+            np.testing.assert_array_equal(ds["u"].values, u)
+            np.testing.assert_array_equal(ds["time"].values, t)
+            assert {k: ds.attrs[k] for k in attrs} == attrs
+
+
+def test_bad_contents_are_refused_by_name(tmp_path):
+    path = tmp_path / "x.nc"
+    with pytest.raises(ValueError, match="'big'.*int32"):
+        write_netcdf(path, {}, {"big": 2**40})
+    with pytest.raises(TypeError, match="'obj'.*list"):
+        write_netcdf(path, {}, {"obj": [1, 2]})
+    with pytest.raises(TypeError, match="'c'.*dtype"):
+        write_netcdf(path, {"c": (("n",), np.array([1j]))}, {})
+    with pytest.raises(ValueError, match="dimension 'n'"):
+        write_netcdf(path, {"a": (("n",), np.zeros(2)), "b": (("n",), np.zeros(3))}, {})
+
+
+def test_a_run_written_by_xarray_reads_and_resumes_identically(tmp_path):
+    cfg = tmp_path / "nc.toml"
+    cfg.write_text(CONFIG.format(periods=6))
+    full = run_spec(RunSpec.from_toml(cfg), tmp_path / "full", progress=False)
+    cfg.write_text(CONFIG.format(periods=3))
+    run_spec(RunSpec.from_toml(cfg), tmp_path / "old", progress=False)
+    store = RunStore(tmp_path / "old")
+    for path in [*store.trial_files(), *store.state_files(), tmp_path / "old" / "final_input.nc"]:
+        _rewrite_with_xarray(path)
+    # the checksums and the law states' digests verify on the files xarray wrote
+    for path in store.state_files():
+        _file_state(_read_file(path))
+    # and the run continues bit for bit
+    resumed = resume_run(tmp_path / "old", periods=6, progress=False)
+    for a, b in zip(full.records, resumed.records, strict=True):
+        np.testing.assert_array_equal(a.u, b.u)
+        np.testing.assert_array_equal(a.y, b.y)
+    assert open_run(tmp_path / "old").sizes["trial"] == 6
