@@ -89,8 +89,12 @@ def test_run_writes_every_file_and_summary_matches_records(tmp_path):
 def test_reproduce_all_in_parallel_equals_the_sequential_runs(tmp_path, capsys):
     import json
 
-    for workers, out in (("1", tmp_path / "seq"), ("2", tmp_path / "par")):
-        args = ["reproduce", "all", "--out", str(out), "--periods", "3", "--no-figures"]
+    # in parallel the learning, figures, GIFs and report of each problem are separate tasks
+    for workers, out, draw in (
+        ("1", tmp_path / "seq", ["--no-figures"]),
+        ("2", tmp_path / "par", []),
+    ):
+        args = ["reproduce", "all", "--out", str(out), "--periods", "3", *draw]
         assert main([*args, "--workers", workers]) == 0
     text = capsys.readouterr().out
     assert text.count("wall time [s]") == 2 and "learning" in text
@@ -99,6 +103,15 @@ def test_reproduce_all_in_parallel_equals_the_sequential_runs(tmp_path, capsys):
         par = json.loads((tmp_path / "par" / name / "summary.json").read_text())
         assert seq["periods"] == par["periods"] and len(seq["periods"]) == 3
         assert seq["final_cost"] == par["final_cost"]
+        figures = tmp_path / "par" / name / "figures"
+        pngs = sorted(p.stem for p in figures.glob("*.png"))
+        assert len(pngs) >= 7 and pngs == sorted(p.stem for p in figures.glob("*.pdf"))
+        gifs = sorted(p.name for p in figures.glob("*.gif"))
+        assert gifs == ["arm_first_nominal.gif", "arm_last_nominal.gif"]
+        # the report, written after both drawing tasks, shows every figure and GIF
+        report = (tmp_path / "par" / name / "report.md").read_text()
+        assert all(f"figures/{f}.png" in report for f in pngs)
+        assert all(f"figures/{g}" in report for g in gifs)
 
 
 def test_reproduce_optimal_draws_its_figures(tmp_path):

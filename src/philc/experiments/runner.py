@@ -376,6 +376,44 @@ class Reproduced:
     seconds: dict[str, float]
 
 
+def _worker_cache(cache: str | None) -> None:
+    if cache is not None:  # a worker process: the parent's compilation cache
+        from ..compile_cache import enable_compilation_cache
+
+        enable_compilation_cache(cache)
+
+
+def _learn(
+    name: str,
+    target: str,
+    periods: int | None,
+    force: bool,
+    progress: bool | None,
+    cache: str | None,
+) -> float:
+    """Run one shipped configuration into ``target``; its wall time (also a pool task)."""
+    _worker_cache(cache)
+    t = time.perf_counter()
+    run_spec(paper_config_path(name), target, periods=periods, force=force, progress=progress)
+    return time.perf_counter() - t
+
+
+def _draw(target: str, part: str, cache: str | None) -> dict[str, float]:
+    """One drawing part of a run, "figures", "GIFs" or "report" (a pool task); its wall time."""
+    _worker_cache(cache)
+    if part == "report":
+        from ..report import write_report
+
+        t = time.perf_counter()
+        write_report(target)
+        return {"report": time.perf_counter() - t}
+    from ..plotting.run import draw_run
+
+    seconds: dict[str, float] = {}
+    draw_run(target, figures=part == "figures", gifs=part == "GIFs", seconds=seconds)
+    return {part: seconds[part]}
+
+
 def _reproduce_one(
     name: str,
     target: str,
@@ -384,18 +422,60 @@ def _reproduce_one(
     gifs: bool,
     figures: bool,
     progress: bool | None,
-    cache: str | None,
 ) -> Reproduced:
-    """Run one shipped configuration and draw it, timing each part (also a process-pool task)."""
-    if cache is not None:  # a worker process: the parent's compilation cache
-        from ..compile_cache import enable_compilation_cache
-
-        enable_compilation_cache(cache)
-    t = time.perf_counter()
-    run_spec(paper_config_path(name), target, periods=periods, force=force, progress=progress)
-    seconds = {"learning": time.perf_counter() - t}
+    """Run one shipped configuration and draw it, timing each part."""
+    seconds = {"learning": _learn(name, target, periods, force, progress, None)}
     finish(target, gifs=gifs, figures=figures, seconds=seconds)
     return Reproduced(name, Path(target), seconds)
+
+
+def _reproduce_parallel(
+    jobs: list[tuple], pool: int, gifs: bool, figures: bool
+) -> list[Reproduced]:
+    """The problems' parts as tasks of one pool of spawned processes: each problem's learning,
+    then its figures and its GIFs side by side, then its report (which lists the figures)."""
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    from ..compile_cache import worker_cache
+
+    cache = worker_cache(None)  # this process's cache, if it has one
+    cache = cache and str(cache)
+    drawing = [p for p, on in (("figures", figures), ("GIFs", figures and gifs)) if on]
+    seconds = {job[0]: {"figures": 0.0, "GIFs": 0.0} for job in jobs}
+    left = {job[0]: len(drawing) for job in jobs}
+    ctx = multiprocessing.get_context("spawn")  # JAX is not fork-safe
+    with ProcessPoolExecutor(pool, mp_context=ctx) as ex:
+        tasks = {
+            ex.submit(_learn, name, target, periods, force, False, cache): (
+                name,
+                target,
+                "learning",
+            )
+            for name, target, periods, force in jobs
+        }
+        try:
+            while tasks:
+                done, _ = wait(tasks, return_when=FIRST_COMPLETED)
+                for future in done:
+                    name, target, part = tasks.pop(future)
+                    result = future.result()
+                    if part == "learning":
+                        seconds[name]["learning"] = result
+                        after = drawing or ["report"]
+                    elif part == "report":
+                        seconds[name].update(result)
+                        after = []
+                    else:
+                        seconds[name].update(result)
+                        left[name] -= 1
+                        after = [] if left[name] else ["report"]
+                    for p in after:
+                        tasks[ex.submit(_draw, target, p, cache)] = (name, target, p)
+        except BaseException:
+            ex.shutdown(cancel_futures=True)
+            raise
+    return [Reproduced(name, Path(target), seconds[name]) for name, target, *_ in jobs]
 
 
 def reproduce(
@@ -411,26 +491,18 @@ def reproduce(
 ) -> list[Reproduced]:
     """Run the shipped configuration(s) ``name`` ("all" for every one) into ``out/<name>``.
 
-    With several problems and ``workers`` != 1, each problem (learning, figures, GIFs, report)
-    runs in its own spawned process, ``min(problems, cores)`` at a time (default), sharing this
-    process's compilation cache; the numbers are those of a sequential run.
+    With several problems and ``workers`` != 1, the parts of the problems (learning; then
+    figures and GIFs side by side; then the report) are tasks of ``min(problems, cores)``
+    spawned processes (default), which share this process's compilation cache; the numbers are
+    those of a sequential run.
     """
     import os
 
     names = list(PAPER_CONFIGS) if name == "all" else [name]
     for n in names:
         paper_config_path(n)  # validates the name before anything runs
-    jobs = [(n, str(Path(out) / n), periods, force, gifs, figures) for n in names]
+    jobs = [(n, str(Path(out) / n), periods, force) for n in names]
     pool = min(len(names), workers or os.cpu_count() or 1)
     if pool <= 1:
-        return [_reproduce_one(*job, progress, None) for job in jobs]
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    from ..compile_cache import worker_cache
-
-    cache = worker_cache(None)  # this process's cache, if it has one
-    ctx = multiprocessing.get_context("spawn")  # JAX is not fork-safe
-    with ProcessPoolExecutor(pool, mp_context=ctx) as ex:
-        futures = [ex.submit(_reproduce_one, *job, False, cache and str(cache)) for job in jobs]
-        return [f.result() for f in futures]
+        return [_reproduce_one(*job, gifs, figures, progress) for job in jobs]
+    return _reproduce_parallel(jobs, pool, gifs, figures)

@@ -47,25 +47,69 @@ def arm_link_lengths(spec: RunSpec) -> tuple[float, ...] | None:
 
 
 def draw_run(
-    run_dir: str | Path, *, gifs: bool = True, seconds: dict[str, float] | None = None
+    run_dir: str | Path,
+    *,
+    gifs: bool = True,
+    figures: bool = True,
+    seconds: dict[str, float] | None = None,
 ) -> list[Path]:
     """(Re)draw the figures of the run in ``run_dir``; return the files written.
 
+    ``figures`` / ``gifs``: draw the static figures (PNG and PDF) / the arm's animated GIFs.
     ``seconds``, if given, receives the wall time of the figures and of the GIFs.
     """
     start = time.perf_counter()
-    gif_time = 0.0
     store = RunStore(run_dir)
     spec = store.read_spec()
     setup = build(spec)
     hist = store.load_history(setup.run_grid).history
     if not len(hist):
         return []
-    names = spec.channel_names
-    hist.channels = tuple(names)
+    hist.channels = tuple(spec.channel_names)
     folder = store.path / "figures"
     folder.mkdir(exist_ok=True)
     out: list[Path] = []
+    if figures:
+        _static_figures(spec, setup, hist, folder, out)
+    drawn = time.perf_counter()
+    if gifs:
+        _gifs(spec, setup, hist, folder, out)
+    if seconds is not None:
+        seconds["figures"] = drawn - start if figures else 0.0
+        seconds["GIFs"] = time.perf_counter() - drawn
+    return out
+
+
+def _arm_motion(spec: RunSpec, setup, hist):  # noqa: ANN001, ANN202
+    """(link lengths, reference, time, last nominal period) for drawing the arm, or None."""
+    lengths = arm_link_lengths(spec)
+    if lengths is None or not hist.nominal:
+        return None
+    terms = {t.name: t for t in setup.cost.terms}
+    ref = np.asarray(terms["tracking"].reference) if "tracking" in terms else None
+    return lengths, ref, setup.grid.t, hist.nominal[-1]
+
+
+def _gifs(spec: RunSpec, setup, hist, folder: Path, out: list[Path]) -> None:  # noqa: ANN001
+    arm = _arm_motion(spec, setup, hist)
+    if arm is None:
+        return
+    lengths, ref, t_period, last = arm
+    for label, rec in (("first", hist.nominal[0]), ("last", last)):
+        out.append(
+            animate_arm(
+                t_period,
+                rec.y[: setup.grid.n_nodes],
+                folder / f"arm_{label}_nominal.gif",
+                reference=ref,
+                link_lengths=lengths,
+                title=f"{spec.name}: period {rec.index}",
+            )
+        )
+
+
+def _static_figures(spec: RunSpec, setup, hist, folder: Path, out: list[Path]) -> None:  # noqa: ANN001
+    names = spec.channel_names
     name = spec.name
     terms = {t.name: t for t in setup.cost.terms}
     n = len(hist)
@@ -144,16 +188,13 @@ def draw_run(
             "end_state",
             out,
         )
-    lengths = arm_link_lengths(spec)
-    if lengths is not None and hist.nominal:
-        ref = np.asarray(terms["tracking"].reference) if "tracking" in terms else None
-        last = hist.nominal[-1]
-        t_period = setup.grid.t
-        q_last = last.y[: setup.grid.n_nodes]
+    arm = _arm_motion(spec, setup, hist)
+    if arm is not None:
+        lengths, ref, t_period, last = arm
         _save(
             plot_arm_snapshots(
                 t_period,
-                q_last,
+                last.y[: setup.grid.n_nodes],
                 reference=ref,
                 link_lengths=lengths,
                 title=f"{name}: period {last.index} (last nominal)",
@@ -162,21 +203,3 @@ def draw_run(
             "arm_snapshots",
             out,
         )
-        if gifs:
-            t_gif = time.perf_counter()
-            for label, rec in (("first", hist.nominal[0]), ("last", last)):
-                out.append(
-                    animate_arm(
-                        t_period,
-                        rec.y[: setup.grid.n_nodes],
-                        folder / f"arm_{label}_nominal.gif",
-                        reference=ref,
-                        link_lengths=lengths,
-                        title=f"{name}: period {rec.index}",
-                    )
-                )
-            gif_time = time.perf_counter() - t_gif
-    if seconds is not None:
-        seconds["figures"] = time.perf_counter() - start - gif_time
-        seconds["GIFs"] = gif_time
-    return out
