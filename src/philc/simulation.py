@@ -28,7 +28,7 @@ from .errors import InvalidArgumentError, SimulationError
 from .signals import TimeGrid
 from .systems.porthamiltonian import PortHamiltonianSystem
 
-__all__ = ["Trajectory", "simulate", "simulate_batch", "rollout", "rk4_growth"]
+__all__ = ["Trajectory", "simulate", "simulate_batch", "rollout", "rollout_batch", "rk4_growth"]
 
 # Unrolling 2 steps per loop iteration: measured best trade-off of run time (per-op dispatch
 # dominates on CPU) against compile time (which grows with the unrolled body).
@@ -71,8 +71,13 @@ def rollout(
     x : (N + 1, n) array
     y : (N + 1, m) array
     """
-    f = system.dynamics
-    h = dt
+    x = _rk4(system.dynamics, dt, x0, u)
+    y = jax.vmap(system.output)(x, u)
+    return x, y
+
+
+def _rk4(f, h: float, x0: jax.Array, u: jax.Array) -> jax.Array:  # noqa: ANN001
+    """RK4 of ẋ = f(x, u) from x0, u linear between nodes (the node axis first): all nodes."""
 
     def step(x: jax.Array, uu: tuple[jax.Array, jax.Array]) -> tuple[jax.Array, jax.Array]:
         u0, u1 = uu
@@ -85,19 +90,35 @@ def rollout(
         return x_next, x_next
 
     _, xs = jax.lax.scan(step, x0, (u[:-1], u[1:]), unroll=_UNROLL)
-    x = jnp.concatenate([x0[None, :], xs], axis=0)
-    y = jax.vmap(system.output)(x, u)
-    return x, y
+    return jnp.concatenate([x0[None], xs], axis=0)
+
+
+def rollout_batch(
+    system: PortHamiltonianSystem, dt: float, x0: jax.Array, u: jax.Array
+) -> tuple[jax.Array, jax.Array]:
+    """:func:`rollout` of B trials, x0 (B, n) and u (B, N + 1, m), to x (B, N + 1, n) and y.
+
+    The same map as ``jax.vmap(rollout)``, but inside the loop the batch is the *last* axis
+    (the state is n rows of B values), so every operation of the vector field runs over a
+    contiguous B-vector: 1.35–1.5× the trials per second of ``vmap`` on the arm
+    (``benchmarks/bench_batch.py``), equal to rounding (tested).
+    """
+    f = jax.vmap(system.dynamics, in_axes=(1, 1), out_axes=1)
+    output = jax.vmap(jax.vmap(system.output, in_axes=(1, 1), out_axes=1))
+    ut = jnp.moveaxis(u, 0, -1)  # (N + 1, m, B)
+    x = _rk4(f, dt, x0.T, ut)  # (N + 1, n, B)
+    return jnp.moveaxis(x, -1, 0), jnp.moveaxis(output(x, ut), -1, 0)
 
 
 def _compiled(system: PortHamiltonianSystem, dt: float, batched: bool):  # noqa: ANN202
     key = ("rollout-batch" if batched else "rollout", dt)
     if key not in system._cache:
+        kernel = rollout_batch if batched else rollout
 
         def fn(x0: jax.Array, u: jax.Array) -> tuple[jax.Array, jax.Array]:
-            return rollout(system, dt, x0, u)
+            return kernel(system, dt, x0, u)
 
-        system._cache[key] = jax.jit(jax.vmap(fn) if batched else fn)
+        system._cache[key] = jax.jit(fn)
     return system._cache[key]
 
 
