@@ -89,12 +89,12 @@ class RolloutEngine:
             sensors = MomentumSensors(mj, m, p._jnt)
         except ValueError:
             return None
+        if m.nq != m.nv:  # pragma: no cover - only hinge and slide joints reach here
+            return None
         rng = np.random.default_rng(0)
         probe = np.zeros(self.nstate)
         probe[1 : 1 + m.nq] = m.qpos0 + 0.3 * rng.standard_normal(m.nq)
         probe[1 + m.nq : 1 + m.nq + m.nv] = rng.standard_normal(m.nv)
-        if m.nq != m.nv:  # pragma: no cover - only hinge and slide joints reach here
-            return None
         d = self._scratch
         mj.mj_setState(m, d, probe, self.spec)
         mj.mj_forward(m, d)
