@@ -110,7 +110,9 @@ class MujocoPlant:
         dt / substeps. If None, the model's timestep is kept and must divide dt.
     state : {"qp", "qv"}
         The reported state: (q, p) with p = M(q) q̇ from MuJoCo's mass matrix (the
-        port-Hamiltonian state, default) or (q, q̇).
+        port-Hamiltonian state, default) or (q, q̇). With the rollout engine, an MJCF source and
+        the joints being all of the model's degrees of freedom, p is read from sensors added in
+        memory (:mod:`philc.plants.mujoco_momentum`), otherwise computed node by node.
     x0 : array_like (2 n,), optional
         Initial state, in the ``state`` coordinates; the rest point by default.
     setpoint : array_like (n,), optional
