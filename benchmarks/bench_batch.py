@@ -1,8 +1,8 @@
 """Batches of trials: trials per second against the batch size (the paper's arm) and against the
 number of joints (planar arms, n = 2..7), with ``simulate_batch`` on one thread and split over
-the cores, side by side in one run; and, for planar arms of 2 and 3 joints, the adjugate kinetic
-energy against a LAPACK solve (one trial, and the first call of a linearisation: its trace and
-compilation). Medians of ``--repeats`` calls, compiled beforehand.
+the cores, side by side in one run; and, for planar arms of 2, 3, 4 and 7 joints, philc's kinetic
+energy (the adjugate for n ≤ 3, a written-out Cholesky factorisation beyond) against a LAPACK solve
+(one trial, and the first call of a linearisation: its trace and compilation). Medians of ``--repeats`` calls, compiled beforehand.
 
     .venv/bin/python benchmarks/bench_batch.py [--repeats 5]
 """
@@ -37,19 +37,22 @@ def _planar(n: int):  # noqa: ANN202
     return arm.closed_loop([20.0] * n, [5.0] * n)
 
 
-def _adjugate_against_solve(grid: philc.TimeGrid, repeats: int) -> None:
-    adjugate = planar_arm.half_inverse_quadratic
+def _closed_form_against_solve(grid: philc.TimeGrid, repeats: int) -> None:
+    closed = planar_arm.half_inverse_quadratic
 
     def solve(M, p):  # noqa: ANN001, ANN202
         return 0.5 * p @ jnp.linalg.solve(M, p)
 
-    print("planar arms, ½pᵀM⁻¹p by the adjugate (philc) against jnp.linalg.solve:")
+    print(
+        "planar arms, ½pᵀM⁻¹p as philc computes it (n ≤ 3 the adjugate, else its written-out "
+        "Cholesky) against jnp.linalg.solve:"
+    )
     print(f"{'joints':>6s} {'trial':>18s} {'first VJP (compile)':>24s}")
-    for n in (2, 3):
+    for n in (2, 3, 4, 7):
         u = _inputs(grid, n, 1)[0]
         x0 = np.zeros(2 * n)
         trial, first = {}, {}
-        for name, fn in (("adjugate", adjugate), ("solve", solve)):
+        for name, fn in (("philc", closed), ("solve", solve)):
             planar_arm.half_inverse_quadratic = fn  # read when the system is first traced
             try:
                 system = _planar(n)
@@ -64,11 +67,11 @@ def _adjugate_against_solve(grid: philc.TimeGrid, repeats: int) -> None:
                     times.append(time.perf_counter() - t)
                 trial[name] = float(np.median(times))
             finally:
-                planar_arm.half_inverse_quadratic = adjugate
+                planar_arm.half_inverse_quadratic = closed
         print(
-            f"{n:6d} {trial['adjugate'] * 1e3:6.1f} / {trial['solve'] * 1e3:5.1f} ms "
-            f"({trial['solve'] / trial['adjugate']:4.1f}x)   "
-            f"{first['adjugate']:5.1f} / {first['solve']:5.1f} s"
+            f"{n:6d} {trial['philc'] * 1e3:6.1f} / {trial['solve'] * 1e3:5.1f} ms "
+            f"({trial['solve'] / trial['philc']:4.1f}x)   "
+            f"{first['philc']:5.1f} / {first['solve']:5.1f} s"
         )
 
 
@@ -102,7 +105,7 @@ def main() -> None:
         one = _rate(system, grid, _inputs(grid, n, 1), 1, max(3, args.repeats // 2))
         batch = _rate(system, grid, _inputs(grid, n, 256), cores, max(2, args.repeats // 3))
         print(f"{n:6d} {one:10.1f}/s {batch:10.1f}/s   {batch / cores / one:6.2f}x")
-    _adjugate_against_solve(grid, max(3, args.repeats))
+    _closed_form_against_solve(grid, max(3, args.repeats))
 
 
 if __name__ == "__main__":

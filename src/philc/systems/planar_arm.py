@@ -52,14 +52,55 @@ def _vector(name: str, value: object, n: int | None, *, positive: bool = False) 
     return arr
 
 
+def _cholesky(M: jax.Array) -> list[list[jax.Array]]:
+    """The lower Cholesky factor of an SPD M, entry by entry (n static and small)."""
+    n = M.shape[0]
+    L: list[list[jax.Array]] = [[jnp.zeros(())] * n for _ in range(n)]
+    for j in range(n):
+        L[j][j] = jnp.sqrt(M[j, j] - sum((L[j][k] * L[j][k] for k in range(j)), 0.0))
+        inv = 1.0 / L[j][j]
+        for i in range(j + 1, n):
+            L[i][j] = (M[i, j] - sum((L[i][k] * L[j][k] for k in range(j)), 0.0)) * inv
+    return L
+
+
+def _cholesky_solve(L: list[list[jax.Array]], b: jax.Array) -> jax.Array:
+    """x with L Lᵀ x = b: forward then back substitution."""
+    n = b.shape[0]
+    y: list[jax.Array] = []
+    for i in range(n):
+        y.append((b[i] - sum((L[i][k] * y[k] for k in range(i)), 0.0)) / L[i][i])
+    x: list[jax.Array] = [jnp.zeros(())] * n
+    for i in reversed(range(n)):
+        x[i] = (y[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), 0.0)) / L[i][i]
+    return jnp.stack(x)
+
+
+def solve_spd(M: jax.Array, b: jax.Array) -> jax.Array:
+    r""":math:`M^{-1} b` for a symmetric positive definite M, in scalar operations XLA fuses.
+
+    The Cholesky factor :math:`M = L L^\top` is written out entry by entry and wrapped in
+    ``jax.lax.custom_linear_solve`` with the factorisation under ``stop_gradient`` (as
+    ``jnp.linalg.solve`` does with its LU factors): derivatives go through the product
+    :math:`M x` and further solves with the same factor, :math:`d(M^{-1}b) = M^{-1}(db - dM\,
+    M^{-1}b)`, never through the factorisation, so the graphs of the vector field's first and
+    second derivatives stay small.
+    """
+    L = _cholesky(jax.lax.stop_gradient(M))
+    return jax.lax.custom_linear_solve(
+        lambda x: M @ x, b, solve=lambda _, r: _cholesky_solve(L, r), symmetric=True
+    )
+
+
 def half_inverse_quadratic(M: jax.Array, p: jax.Array) -> jax.Array:
     r""":math:`\tfrac12 p^\top M^{-1} p` for a symmetric positive definite M (n × n).
 
     For n ≤ 3 by the adjugate, :math:`M^{-1} = \operatorname{adj}(M)/\det M` (polynomials in
-    the entries of the upper triangle and one division): XLA fuses these scalar operations into
-    the trial's loop, and a trial is 14-29x faster than with ``jnp.linalg.solve`` (a LAPACK call
-    at every evaluation of the vector field), for 3-7 s more compilation of the first
-    linearisation (``benchmarks/bench_batch.py``). Larger n use ``jnp.linalg.solve``.
+    the entries of the upper triangle and one division); for larger n by :func:`solve_spd`
+    (a Cholesky factorisation written out entry by entry). XLA fuses these scalar operations
+    into the trial's loop instead of calling LAPACK at every evaluation of the vector field, as
+    ``jnp.linalg.solve`` does: trial and compilation times against it are printed by
+    ``benchmarks/bench_batch.py``.
     """
     n = p.shape[0]
     if n == 1:
@@ -80,7 +121,7 @@ def half_inverse_quadratic(M: jax.Array, p: jax.Array) -> jax.Array:
             + 2.0 * (c12 * x * y + c13 * x * z + c23 * y * z)
         )
         return 0.5 * quad / (a * c11 + b * c12 + c * c13)
-    return 0.5 * p @ jnp.linalg.solve(M, p)
+    return 0.5 * p @ solve_spd(M, p)
 
 
 @dataclass(frozen=True, eq=False)
