@@ -1,7 +1,7 @@
 """Batches of trials: trials per second against the batch size (the paper's arm) and against the
 number of joints (planar arms, n = 2..7), with ``simulate_batch`` on one thread and split over
 the cores, side by side in one run; and, for planar arms of 2, 3, 4 and 7 joints, philc's kinetic
-energy (the adjugate for n ≤ 3, a written-out Cholesky factorisation beyond) against a LAPACK solve
+energy (the adjugate for n ≤ 2, a written-out Cholesky factorisation beyond) against a LAPACK solve
 (one trial, and the first call of a linearisation: its trace and compilation). Medians of ``--repeats`` calls, compiled beforehand.
 
     .venv/bin/python benchmarks/bench_batch.py [--repeats 5]
@@ -44,7 +44,7 @@ def _closed_form_against_solve(grid: philc.TimeGrid, repeats: int) -> None:
         return 0.5 * p @ jnp.linalg.solve(M, p)
 
     print(
-        "planar arms, ½pᵀM⁻¹p as philc computes it (n ≤ 3 the adjugate, else its written-out "
+        "planar arms, ½pᵀM⁻¹p as philc computes it (n ≤ 2 the adjugate, else its written-out "
         "Cholesky) against jnp.linalg.solve:"
     )
     print(f"{'joints':>6s} {'trial':>18s} {'first VJP (compile)':>24s}")

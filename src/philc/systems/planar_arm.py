@@ -95,12 +95,11 @@ def solve_spd(M: jax.Array, b: jax.Array) -> jax.Array:
 def half_inverse_quadratic(M: jax.Array, p: jax.Array) -> jax.Array:
     r""":math:`\tfrac12 p^\top M^{-1} p` for a symmetric positive definite M (n × n).
 
-    For n ≤ 3 by the adjugate, :math:`M^{-1} = \operatorname{adj}(M)/\det M` (polynomials in
-    the entries of the upper triangle and one division); for larger n by :func:`solve_spd`
-    (a Cholesky factorisation written out entry by entry). XLA fuses these scalar operations
-    into the trial's loop instead of calling LAPACK at every evaluation of the vector field, as
-    ``jnp.linalg.solve`` does: trial and compilation times against it are printed by
-    ``benchmarks/bench_batch.py``.
+    For n ≤ 2 in closed form (the adjugate: polynomials in the entries and one division); for
+    larger n by :func:`solve_spd` (a Cholesky factorisation written out entry by entry). XLA
+    fuses these scalar operations into the trial's loop instead of calling LAPACK at every
+    evaluation of the vector field, as ``jnp.linalg.solve`` does: trial and compilation times
+    against it are printed by ``benchmarks/bench_batch.py``.
     """
     n = p.shape[0]
     if n == 1:
@@ -108,19 +107,6 @@ def half_inverse_quadratic(M: jax.Array, p: jax.Array) -> jax.Array:
     if n == 2:
         a, b, d = M[0, 0], M[0, 1], M[1, 1]
         return 0.5 * (d * p[0] ** 2 - 2.0 * b * p[0] * p[1] + a * p[1] ** 2) / (a * d - b * b)
-    if n == 3:
-        a, b, c = M[0, 0], M[0, 1], M[0, 2]
-        d, e, f = M[1, 1], M[1, 2], M[2, 2]
-        c11, c22, c33 = d * f - e * e, a * f - c * c, a * d - b * b  # cofactors
-        c12, c13, c23 = c * e - b * f, b * e - c * d, b * c - a * e
-        x, y, z = p[0], p[1], p[2]
-        quad = (
-            c11 * x * x
-            + c22 * y * y
-            + c33 * z * z
-            + 2.0 * (c12 * x * y + c13 * x * z + c23 * y * z)
-        )
-        return 0.5 * quad / (a * c11 + b * c12 + c * c13)
     return 0.5 * p @ solve_spd(M, p)
 
 
