@@ -191,3 +191,32 @@ def test_integrator_option_trades_accuracy_for_steps() -> None:
     assert 1e-5 < err < 1e-3
     with pytest.raises(philc.errors.InvalidArgumentError, match="`integrator` must be one of"):
         _plant("rollout", grid, integrator="rk4")
+
+
+def test_a_model_without_constraints_skips_the_constraint_pipeline_with_the_same_numbers(
+    monkeypatch,
+) -> None:
+    from philc.plants import mujoco_plant
+
+    grid = philc.TimeGrid(1.0, 1e-3)
+    u = _input(grid)
+    bits = mujoco.mjtDisableBit
+    skipped = int(bits.mjDSBL_CONTACT | bits.mjDSBL_CONSTRAINT)
+    fast = _plant("rollout", grid)
+    assert fast.model.opt.disableflags & skipped == skipped
+    monkeypatch.setattr(mujoco_plant, "constraint_free", lambda m: False)
+    full = _plant("rollout", grid)
+    assert full.model.opt.disableflags & skipped == 0
+    np.testing.assert_array_equal(fast.run(u).x, full.run(u).x)
+    ra, rb = fast.rest(0.05, 20.0), full.rest(0.05, 20.0)
+    assert ra.delta_t == rb.delta_t and ra.distance == rb.distance
+    # a joint limit, a possible contact or an equality constraint keeps the pipeline
+    monkeypatch.undo()
+    limited = _MIXED.replace('<joint name="j3" type="hinge"', '<joint name="j3" limited="true" '
+                             'range="-1 1" type="hinge"')  # fmt: skip
+    assert not mujoco_plant.constraint_free(mujoco.MjModel.from_xml_string(limited))
+    touching = _MIXED.replace(
+        '<inertial pos="0.2 0 0"', '<geom size="0.05" contype="1" conaffinity="1"/><inertial pos="0.2 0 0"'
+    )  # fmt: skip
+    assert not mujoco_plant.constraint_free(mujoco.MjModel.from_xml_string(touching))
+    assert mujoco_plant.constraint_free(mujoco.MjModel.from_xml_string(_MIXED))

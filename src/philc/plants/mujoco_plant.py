@@ -61,6 +61,24 @@ def _load(mujoco, model: object):  # noqa: ANN001, ANN202
         raise InvalidArgumentError(f"`model` does not parse as MJCF: {exc}") from None
 
 
+def constraint_free(m) -> bool:  # noqa: ANN001 - an MjModel
+    """Whether no constraint can ever be active in ``m``: no contact can be generated (no
+    contype bit of any geom meets a conaffinity bit of any geom, no explicit pairs), and there
+    are no equality constraints, joint or tendon limits, friction loss or flexes."""
+    types = int(np.bitwise_or.reduce(m.geom_contype, initial=0))
+    affinities = int(np.bitwise_or.reduce(m.geom_conaffinity, initial=0))
+    return (
+        types & affinities == 0
+        and m.npair == 0
+        and m.neq == 0
+        and not np.any(m.jnt_limited)
+        and not np.any(m.dof_frictionloss)
+        and not np.any(m.tendon_limited)
+        and not np.any(m.tendon_frictionloss)
+        and getattr(m, "nflex", 0) == 0
+    )
+
+
 def _ids(mujoco, m, kind, names: Sequence[str | int], what: str) -> list[int]:  # noqa: ANN001
     count = {"actuator": m.nu, "joint": m.njnt}[what]
     known = [mujoco.mj_id2name(m, kind, i) for i in range(count)]
@@ -248,6 +266,11 @@ class MujocoPlant:
                     f"`integrator` must be one of {list(INTEGRATORS)} or None; got {integrator!r}"
                 )
             m.opt.integrator = int(getattr(mujoco.mjtIntegrator, INTEGRATORS[integrator]))
+        if constraint_free(m):
+            # nothing for the constraint pipeline to do: skip it (the same numbers; about a
+            # fifth of an RK4 step of the paper's arm, benchmarks/bench_mujoco.py)
+            bits = mujoco.mjtDisableBit
+            m.opt.disableflags |= int(bits.mjDSBL_CONTACT | bits.mjDSBL_CONSTRAINT)
         self.data = mujoco.MjData(m)
         self._M = np.zeros((m.nv, m.nv))
         self._rollout = None
