@@ -66,6 +66,8 @@ def test_bad_contents_are_refused_by_name(tmp_path):
         write_netcdf(path, {}, {"obj": [1, 2]})
     with pytest.raises(TypeError, match="'c'.*dtype"):
         write_netcdf(path, {"c": (("n",), np.array([1j]))}, {})
+    with pytest.raises(ValueError, match="'i'.*int32"):
+        write_netcdf(path, {"i": (("n",), np.array([2**40]))}, {})
     with pytest.raises(ValueError, match="dimension 'n'"):
         write_netcdf(path, {"a": (("n",), np.zeros(2)), "b": (("n",), np.zeros(3))}, {})
 
