@@ -148,6 +148,8 @@ def test_momenta_from_sensors_equal_the_mass_matrix_product() -> None:
     sensed = MujocoPlant(xml, grid, ["m1", "m2", "m3"], ["j1", "j2", "j3"], 30.0, 3.0)
     compiled = mujoco.MjModel.from_xml_string(xml)
     per_node = MujocoPlant(compiled, grid, ["m1", "m2", "m3"], ["j1", "j2", "j3"], 30.0, 3.0)
+    # the caller's compiled model is left as it was (the plant rewrote a copy's actuators)
+    assert compiled.actuator_biastype[0] == 0 and per_node.model.actuator_biastype[0] != 0
     assert sensed._rollout.sensors is not None and per_node._rollout.sensors is None
     t = grid.t[:, None]
     u = np.array([20.0, 30.0, 2.0]) * np.sin(np.array([3.0, 5.0, 7.0]) * t)

@@ -48,8 +48,10 @@ def write_netcdf(
         if arr.dtype.kind == "f":
             arr = arr.astype(np.float64, copy=False)
         elif arr.dtype.kind in "iub":
-            if arr.size and arr.dtype.kind != "b" and not (
-                _INT32.min <= int(arr.min()) and int(arr.max()) <= _INT32.max
+            if (
+                arr.size
+                and arr.dtype.kind != "b"
+                and not (_INT32.min <= int(arr.min()) and int(arr.max()) <= _INT32.max)
             ):
                 raise ValueError(f"variable {name!r}: values beyond netCDF-3's int32")
             arr = arr.astype(np.int32, copy=False)

@@ -18,6 +18,7 @@ dependency ``mujoco`` (``pip install philc[mujoco]``).
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
@@ -48,7 +49,7 @@ def paper_arm_mjcf() -> Path:
 
 def _load(mujoco, model: object):  # noqa: ANN001, ANN202
     if isinstance(model, mujoco.MjModel):
-        return model
+        return copy.copy(model)  # the plant changes its model in memory: never the caller's
     text = str(model)
     try:
         if text.lstrip().startswith("<"):
@@ -114,7 +115,8 @@ class MujocoPlant:
     Parameters
     ----------
     model : str, Path or mujoco.MjModel
-        An MJCF path or XML string.
+        An MJCF path or XML string, or a compiled model (copied: the plant changes its own
+        model in memory — actuators, integrator, disabled stages — never the caller's).
     grid : TimeGrid
     actuators : sequence of str or int
         The actuators that take the inputs (names or indices), one per joint, each a joint
