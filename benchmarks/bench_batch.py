@@ -1,8 +1,10 @@
 """Batches of trials: trials per second against the batch size (the paper's arm) and against the
 number of joints (planar arms, n = 2..7), with ``simulate_batch`` on one thread and split over
-the cores, side by side in one run; and, for planar arms of 2, 3, 4 and 7 joints, philc's kinetic
-energy (the adjugate for n ≤ 2, a written-out Cholesky factorisation beyond) against a LAPACK solve
-(one trial, and the first call of a linearisation: its trace and compilation). Medians of ``--repeats`` calls, compiled beforehand.
+the cores, side by side in one run; philc's batched loop (the batch as the last axis) against
+``jax.vmap`` of one trial; and, for planar arms of 2, 3, 4 and 7 joints, philc's kinetic energy
+(the adjugate for n ≤ 2, a written-out Cholesky factorisation beyond) against a LAPACK solve (one
+trial, and the first call of a linearisation: its trace and compilation). Medians of
+``--repeats`` calls, compiled beforehand.
 
     .venv/bin/python benchmarks/bench_batch.py [--repeats 5]
 """
@@ -13,11 +15,13 @@ import argparse
 import os
 import time
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 import philc
 from philc import linearize
+from philc.simulation import rollout, rollout_batch
 from philc.systems import planar_arm
 
 
@@ -75,6 +79,30 @@ def _closed_form_against_solve(grid: philc.TimeGrid, repeats: int) -> None:
         )
 
 
+def _layout_against_vmap(arm, grid: philc.TimeGrid, repeats: int) -> None:  # noqa: ANN001
+    """philc's batched loop (the batch as the last axis) against ``jax.vmap`` of one trial."""
+    U = _inputs(grid, 2, 256)
+    X0 = np.zeros((256, 4))
+    kernels = {
+        "philc (batch last)": jax.jit(lambda x0, u: rollout_batch(arm, grid.dt, x0, u)),
+        "jax.vmap(rollout)": jax.jit(jax.vmap(lambda x0, u: rollout(arm, grid.dt, x0, u))),
+    }
+    times = {k: [] for k in kernels}
+    out = {k: jax.block_until_ready(f(X0, U)) for k, f in kernels.items()}
+    for _ in range(repeats):  # interleaved
+        for k, f in kernels.items():
+            t = time.perf_counter()
+            jax.block_until_ready(f(X0, U))
+            times[k].append(time.perf_counter() - t)
+    diff = max(float(np.max(np.abs(a - b))) for a, b in zip(*out.values(), strict=True))
+    base = float(np.median(times["philc (batch last)"]))
+    print("paper's arm, 256 trials on one thread, the batch's layout inside the loop:")
+    for k, ts in times.items():
+        med = float(np.median(ts))
+        print(f"  {k:20s} {256 / med:8.0f} trials/s  {med / base:5.2f}x the time")
+    print(f"  largest difference of x, y: {diff:.1e}")
+
+
 def _inputs(grid: philc.TimeGrid, n: int, batch: int) -> np.ndarray:
     u = np.stack([np.sin((j + 1) * grid.t) for j in range(n)], -1)
     return u[None] * np.linspace(0.5, 1.5, batch)[:, None, None]
@@ -95,13 +123,11 @@ def main() -> None:
         one = _rate(arm, grid, U, 1, args.repeats)
         split = _rate(arm, grid, U, min(cores, b), args.repeats)
         print(f"{b:6d} {one:10.0f}/s {split:10.0f}/s   {split / cores / single:6.2f}x")
+    _layout_against_vmap(arm, grid, args.repeats)
     print("planar n-link arms (g = 9.81, KP = 20, KD = 5), batch of 256 split over the cores:")
     print(f"{'joints':>6s} {'one trial':>12s} {'batch 256':>12s}   per core vs one trial")
     for n in range(2, 8):
-        links = philc.PlanarArm(
-            (0.5,) * n, (1.0,) * n, (0.02,) * n, friction=(0.1,) * n, gravity=9.81
-        )
-        system = links.closed_loop([20.0] * n, [5.0] * n)
+        system = _planar(n)
         one = _rate(system, grid, _inputs(grid, n, 1), 1, max(3, args.repeats // 2))
         batch = _rate(system, grid, _inputs(grid, n, 256), cores, max(2, args.repeats // 3))
         print(f"{n:6d} {one:10.1f}/s {batch:10.1f}/s   {batch / cores / one:6.2f}x")

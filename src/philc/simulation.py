@@ -100,8 +100,8 @@ def rollout_batch(
 
     The same map as ``jax.vmap(rollout)``, but inside the loop the batch is the *last* axis
     (the state is n rows of B values), so every operation of the vector field runs over a
-    contiguous B-vector: 1.35–1.5× the trials per second of ``vmap`` on the arm
-    (``benchmarks/bench_batch.py``), equal to rounding (tested).
+    contiguous B-vector (trials per second of both: ``benchmarks/bench_batch.py``); each
+    trial equals :func:`rollout` to rounding (tested).
     """
     f = jax.vmap(system.dynamics, in_axes=(1, 1), out_axes=1)
     output = jax.vmap(jax.vmap(system.output, in_axes=(1, 1), out_axes=1))
@@ -177,7 +177,7 @@ def simulate_batch(
     *,
     threads: int | None = None,
 ) -> Trajectory:
-    """Simulate B trials at once (``jax.vmap``), split over threads.
+    """Simulate B trials at once (:func:`rollout_batch`), split over threads.
 
     Parameters
     ----------

@@ -35,10 +35,10 @@ __all__ = [
     "reproduce",
 ]
 
-#: The configurations shipped with philc, by the name ``philc reproduce`` knows them.
 #: Seconds between rewrites of summary.json while a run goes on (it is always written at the end,
 #: and when a run fails or is interrupted).
 SUMMARY_INTERVAL = 1.0
+#: The configurations shipped with philc, by the name ``philc reproduce`` knows them.
 PAPER_CONFIGS = {
     "tracking": "tracking.toml",
     "optimal": "optimal.toml",
@@ -401,15 +401,12 @@ def _learn(
 def _draw(target: str, part: str, cache: str | None) -> dict[str, float]:
     """One drawing part of a run, "figures", "GIFs" or "report" (a pool task); its wall time."""
     _worker_cache(cache)
+    seconds: dict[str, float] = {}
     if part == "report":
-        from ..report import write_report
-
-        t = time.perf_counter()
-        write_report(target)
-        return {"report": time.perf_counter() - t}
+        finish(target, figures=False, seconds=seconds)
+        return seconds
     from ..plotting.run import draw_run
 
-    seconds: dict[str, float] = {}
     draw_run(target, figures=part == "figures", gifs=part == "GIFs", seconds=seconds)
     return {part: seconds[part]}
 
@@ -442,7 +439,7 @@ def _reproduce_parallel(
     cache = worker_cache(None)  # this process's cache, if it has one
     cache = cache and str(cache)
     drawing = [p for p, on in (("figures", figures), ("GIFs", figures and gifs)) if on]
-    seconds = {job[0]: {"figures": 0.0, "GIFs": 0.0} for job in jobs}
+    seconds: dict[str, dict[str, float]] = {job[0]: {} for job in jobs}
     left = {job[0]: len(drawing) for job in jobs}
     ctx = multiprocessing.get_context("spawn")  # JAX is not fork-safe
     with ProcessPoolExecutor(pool, mp_context=ctx) as ex:

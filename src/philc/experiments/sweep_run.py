@@ -4,9 +4,9 @@ r"""Running a sweep on Dask: every point a normal run directory, resumable, one 
 ``<out>/points/<key>/`` exactly as ``philc run`` would (so ``philc plot``, ``philc resume`` and
 ``philc status`` work on it). A rerun skips complete points, resumes interrupted ones and starts
 the rest. The engine is Dask distributed: a ``LocalCluster`` of worker processes (one thread
-each, spawned, sharing this process's persistent compilation cache
-(:mod:`philc.compile_cache`; ``<out>/.jax-cache`` when this process has none) by default, or an existing scheduler (``address``). ``<out>/results.nc`` holds the combined
-``xarray`` dataset.
+each, spawned, sharing this process's persistent compilation cache, :mod:`philc.compile_cache`,
+or ``<out>/.jax-cache`` when this process has none) by default, or an existing scheduler
+(``address``). ``<out>/results.nc`` holds the combined ``xarray`` dataset.
 """
 
 from __future__ import annotations

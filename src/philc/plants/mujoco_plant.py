@@ -526,7 +526,7 @@ def planar_arm_mjcf(
     v.positive("timestep", timestep)
     if integrator not in INTEGRATORS:
         raise InvalidArgumentError(
-            f"`integrator` must be RK4, Euler, implicit or implicitfast; got {integrator!r}"
+            f"`integrator` must be one of {list(INTEGRATORS)}; got {integrator!r}"
         )
     lines = [
         f'<mujoco model="philc planar {n}-link arm">',
