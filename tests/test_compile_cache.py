@@ -23,7 +23,8 @@ print(path, events.count("/jax/compilation_cache/cache_hits"))
 
 def _run(tmp_path: Path, out: str, **env: str) -> tuple[str, int]:
     full = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION", "PHILC_"))}
-    full.update(XDG_CACHE_HOME=str(tmp_path / "xdg"), **env)
+    # trials in XLA (not compiled C), so that they go through JAX's cache
+    full.update(XDG_CACHE_HOME=str(tmp_path / "xdg"), PHILC_C_KERNELS="0", **env)
     res = subprocess.run(
         [sys.executable, "-c", SCRIPT, str(tmp_path / out)],
         env=full,

@@ -10,9 +10,16 @@ Classical fourth-order Runge–Kutta with the input linearly interpolated inside
 
     x_{k+1} = x_k + \tfrac h6 (k_1 + 2k_2 + 2k_3 + k_4),
 
-and the output is taken at the nodes, :math:`y_k = -\nabla_u H(x_k, u_k)`. The loop is a
-``jax.lax.scan``, jit-compiled once per (system, dt) and cached on the system; batches use
-``jax.vmap``.
+and the output is taken at the nodes, :math:`y_k = -\nabla_u H(x_k, u_k)`.
+
+:func:`rollout` is this map as a pure JAX function (a ``jax.lax.scan``): what linearisations
+and model-based adjoints differentiate. :func:`simulate` and :func:`simulate_batch` run the
+same loop as compiled C when they can: the vector field and output map are translated from the
+system's own jaxprs into C (no model is written twice), compiled once per model with the
+machine's C compiler and cached on disk (``$PHILC_C_KERNELS``, default ``~/.cache/philc/c``).
+A model with an operation the translation does not cover, a machine without a compiler, or
+``PHILC_C_KERNELS=0`` runs the scan in XLA instead; :func:`trial_backend` says which. Both
+give the same trials to rounding (tested to 1e-12 against each other).
 """
 
 from __future__ import annotations
@@ -23,12 +30,21 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _ckernel
 from . import _validate as v
 from .errors import InvalidArgumentError, SimulationError
 from .signals import TimeGrid
 from .systems.porthamiltonian import PortHamiltonianSystem
 
-__all__ = ["Trajectory", "simulate", "simulate_batch", "rollout", "rollout_batch", "rk4_growth"]
+__all__ = [
+    "Trajectory",
+    "simulate",
+    "simulate_batch",
+    "rollout",
+    "rollout_batch",
+    "rk4_growth",
+    "trial_backend",
+]
 
 # Unrolling 2 steps per loop iteration: measured best trade-off of run time (per-op dispatch
 # dominates on CPU) against compile time (which grows with the unrolled body).
@@ -122,6 +138,18 @@ def _compiled(system: PortHamiltonianSystem, dt: float, batched: bool):  # noqa:
     return system._cache[key]
 
 
+def trial_backend(system: PortHamiltonianSystem) -> str:
+    """How :func:`simulate` runs ``system``'s trials: ``"C"``, or ``"XLA: <why not C>"``.
+
+    The first call translates and compiles the model (cached on the system and on disk).
+    """
+    if not isinstance(system, PortHamiltonianSystem):
+        raise InvalidArgumentError(
+            f"`system` must be a PortHamiltonianSystem; got {type(system).__name__}"
+        )
+    return _ckernel.status(system)
+
+
 def _first_nonfinite(x: np.ndarray, dt: float) -> float | None:
     if np.isfinite(np.sum(x)):  # fast path (a sum that overflows is checked below)
         return None
@@ -159,8 +187,11 @@ def simulate(system: PortHamiltonianSystem, grid: TimeGrid, u: object, x0: objec
         )
     ua = grid.check("u", u, system.n_inputs)
     xa = v.finite_array("x0", x0, (system.n_states,))
-    x, y = _compiled(system, grid.dt, batched=False)(xa, ua)
-    x, y = np.asarray(x), np.asarray(y)
+    kernel = _ckernel.kernel_for(system)
+    if kernel is not None:
+        x, y = (a[0] for a in kernel.rollout(xa[None], ua[None], grid.dt))
+    else:
+        x, y = (np.asarray(a) for a in _compiled(system, grid.dt, batched=False)(xa, ua))
     t_bad = _first_nonfinite(x, grid.dt)
     if t_bad is not None:
         raise SimulationError(
@@ -177,17 +208,17 @@ def simulate_batch(
     *,
     threads: int | None = None,
 ) -> Trajectory:
-    """Simulate B trials at once (:func:`rollout_batch`), split over threads.
+    """Simulate B trials at once, split over threads (compiled C, else :func:`rollout_batch`).
 
     Parameters
     ----------
     u : array_like, shape (B, N + 1, n_inputs)
     x0 : array_like, shape (n_states,) (shared) or (B, n_states)
     threads : int, optional
-        The batch runs as this many equal chunks on as many threads (XLA releases the GIL, so
-        they use as many cores); default: the cores, at most one chunk per 32 trials
-        (trials/s on 1 and 2 threads: ``benchmarks/bench_batch.py``). Each trial's numbers do
-        not depend on the split beyond rounding (tested to 1e-13).
+        The batch runs as this many equal chunks on as many threads (C and XLA both release
+        the GIL, so they use as many cores); default: the cores (in XLA at most one chunk per
+        32 trials; trials/s on 1 and 2 threads: ``benchmarks/bench_batch.py``). Each trial's
+        numbers do not depend on the split (C: identical; XLA: to rounding, tested to 1e-13).
 
     Returns
     -------
@@ -203,17 +234,22 @@ def simulate_batch(
         raise InvalidArgumentError(
             f"`x0` must have shape ({system.n_states},) or ({B}, {system.n_states}); got {xa.shape}"
         )
+    kernel = _ckernel.kernel_for(system)
     if threads is None:
         import os
 
-        threads = max(1, min(os.cpu_count() or 1, B // 32))
+        cores = os.cpu_count() or 1
+        threads = max(1, min(cores, B if kernel is not None else B // 32))
     threads = min(v.positive_int("threads", threads), B)
-    fn = _compiled(system, grid.dt, batched=True)
-    if threads == 1:
-        x, y = (np.asarray(a) for a in fn(xa, ua))
-    else:
-        from concurrent.futures import ThreadPoolExecutor
+    if kernel is not None:
+        size = -(-B // threads)
 
+        def chunk(i: int) -> tuple[np.ndarray, np.ndarray]:
+            sl = slice(i * size, (i + 1) * size)
+            return kernel.rollout(xa[sl], ua[sl], grid.dt)
+
+    else:
+        fn = _compiled(system, grid.dt, batched=True)
         size = -(-B // threads)  # equal chunks (one compilation); the last padded by repeats
         pad = size * threads - B
         xp = np.concatenate([xa, np.repeat(xa[-1:], pad, 0)]) if pad else xa
@@ -223,8 +259,14 @@ def simulate_batch(
             sl = slice(i * size, (i + 1) * size)
             return tuple(np.asarray(a) for a in fn(xp[sl], up[sl]))
 
+    if threads == 1:
+        x, y = chunk(0)
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        n_chunks = -(-B // size)
         with ThreadPoolExecutor(threads) as pool:
-            parts = list(pool.map(chunk, range(threads)))
+            parts = list(pool.map(chunk, range(n_chunks)))
         x = np.concatenate([p[0] for p in parts])[:B]
         y = np.concatenate([p[1] for p in parts])[:B]
     for b in range(B):
