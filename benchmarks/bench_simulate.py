@@ -1,11 +1,14 @@
 """Speed of one arm trial and of a whole learning run: philc against the usual alternatives.
 
 Prints one table; every row is the median of repeated runs (these machines are shared and
-noisy, so compare the ratios, not the absolute numbers). The rows "XLA option off" run in a
-fresh process with ``PHILC_XLA_FLAGS=0`` (XLA reads its flags once, at start-up), and the
-table says whether the small-while-loop option fired (its trials at least 1.5x faster) and
-how far the two trajectories differ. numba (``pip install 'philc[bench]'``) gives the
-compiled-code reference: the same RK4 of the same equations, in one loop.
+noisy, so compare the ratios, not the absolute numbers). philc's trials run as C generated
+from the model's jaxprs (the default when a C compiler is present) or as XLA's scan
+(``PHILC_C_KERNELS=0``); both are timed in this process, and again in fresh processes, where
+the XLA rows are run with and without XLA's small-while-loop option (``PHILC_XLA_FLAGS=0``;
+XLA reads its flags once, at start-up): the table says whether the option fired (its trials
+at least 1.5x faster) and how far the trajectories differ. numba (``pip install
+'philc[bench]'``) gives the compiled-code reference: the same RK4 of the same equations,
+written by hand, in one loop.
 
     .venv/bin/python benchmarks/bench_simulate.py [--repeats 15]
 """
@@ -24,6 +27,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import philc
+from philc import _ckernel
 from philc.simulation import _compiled
 
 
@@ -121,7 +125,9 @@ import sys, time, numpy as np, philc
 grid = philc.TimeGrid(4.0, 1e-3)
 u = np.stack([np.sin(grid.t), 0.5 * np.cos(2 * grid.t)], axis=1)
 system = philc.TwoLinkArm().closed_loop()
+t = time.perf_counter()
 x = philc.simulate(system, grid, u, np.zeros(4)).x
+first = time.perf_counter() - t
 times = []
 for _ in range(int(sys.argv[2])):
     t = time.perf_counter(); philc.simulate(system, grid, u, np.zeros(4)); times.append(time.perf_counter() - t)
@@ -131,15 +137,18 @@ philc.simulate_batch(system, grid, U, np.zeros(4))
 bt = []
 for _ in range(3):
     t = time.perf_counter(); philc.simulate_batch(system, grid, U, np.zeros(4)); bt.append(time.perf_counter() - t)
-print(float(np.median(times)), float(np.median(bt)) / 256)
+print(float(np.median(times)), float(np.median(bt)) / 256, first, philc.trial_backend(system))
 """
 
 
-def _trial_in_process(env_flag: str, repeats: int) -> tuple[float, float, np.ndarray]:
+def _trial_in_process(c_kernels: bool, xla_flag: str, repeats: int):  # noqa: ANN202
+    """(one trial, batch per trial, first call, backend, x) in a fresh process; the C rows
+    compile into an empty kernel directory, so their first call includes the compilation."""
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "x.npy")
         env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-        env["PHILC_XLA_FLAGS"] = env_flag
+        env["PHILC_XLA_FLAGS"] = xla_flag
+        env["PHILC_C_KERNELS"] = os.path.join(tmp, "c") if c_kernels else "0"
         out = subprocess.run(
             [sys.executable, "-c", _ONE_TRIAL, path, str(repeats)],
             capture_output=True,
@@ -147,8 +156,8 @@ def _trial_in_process(env_flag: str, repeats: int) -> tuple[float, float, np.nda
             check=True,
             env=env,
         )
-        single, per_trial = (float(v) for v in out.stdout.split()[-2:])
-        return single, per_trial, np.load(path)
+        single, per_trial, first, backend = out.stdout.splitlines()[-1].split(" ", 3)
+        return float(single), float(per_trial), float(first), backend, np.load(path)
 
 
 _FULL_RUN = (
@@ -174,14 +183,23 @@ def main() -> None:
     rows: list[tuple[str, float]] = []
     rows.append(
         (
-            "philc.simulate, one 4 s trial at 1 ms",
+            f"philc.simulate, one 4 s trial at 1 ms ({philc.trial_backend(system)})",
             _median_time(lambda: philc.simulate(system, grid, u, x0), args.repeats),
         )
     )
+    kernel = _ckernel.kernel_for(system)
+    if kernel is not None:
+        rows.append(
+            (
+                "  of which the C kernel",
+                _median_time(lambda: kernel.rollout(x0[None], u[None], grid.dt), args.repeats),
+            )
+        )
     raw = _compiled(system, grid.dt, batched=False)
+    raw(x0, u)
     rows.append(
         (
-            "  of which the compiled RK4 scan",
+            "philc's XLA scan (PHILC_C_KERNELS=0), this process",
             _median_time(lambda: jax.block_until_ready(raw(x0, u)), args.repeats),
         )
     )
@@ -216,8 +234,11 @@ def main() -> None:
         )
     fn = _numpy_arm(arm)
     rows.append(("plain numpy RK4 loop", _median_time(lambda: _numpy_rk4(fn, grid, u, x0), 3)))
-    on_s, on_batch, x_on = _trial_in_process("1", args.repeats)
-    off_s, off_batch, x_off = _trial_in_process("0", args.repeats)
+    fresh = {
+        "C (default)": _trial_in_process(True, "1", args.repeats),
+        "XLA, small-while-loop option on": _trial_in_process(False, "1", args.repeats),
+        "XLA, small-while-loop option off": _trial_in_process(False, "0", args.repeats),
+    }
     U = np.broadcast_to(u, (256, *u.shape)) * np.linspace(0.5, 1.5, 256)[:, None, None]
     philc.simulate_batch(system, grid, U, x0)
     batch = _median_time(
@@ -229,36 +250,49 @@ def main() -> None:
     )
     full_s, final_cost = (float(s) for s in out.stdout.split())
 
-    rows.append(("philc.simulate, fresh process, XLA option on (default)", on_s))
-    rows.append(("philc.simulate, fresh process, XLA option off", off_s))
+    for name, (single, *_rest) in fresh.items():
+        rows.append((f"philc.simulate, fresh process, {name}", single))
     base = rows[0][1]
     flags = os.environ.get("XLA_FLAGS", "")
     print(f"XLA_FLAGS in this process: {flags or '(unset)'}")
-    print(f"{'what':58s} {'median':>12s} {'vs philc':>9s}")
+    print(f"{'what':62s} {'median':>12s} {'vs philc':>9s}")
     for name, sec in rows:
-        print(f"{name:58s} {sec * 1e3:9.2f} ms {sec / base:8.2f}x")
-    fired = off_s / on_s >= 1.5
+        print(f"{name:62s} {sec * 1e3:9.3f} ms {sec / base:8.2f}x")
+    if numba_x is not None:
+        numba_s = next(sec for name, sec in rows if name.startswith("numba"))
+        print(
+            f"philc / numba, one trial: {base / numba_s:.2f}x "
+            f"({'not slower' if base <= numba_s else 'SLOWER'} than the compiled reference)"
+        )
+    x_c = fresh["C (default)"][4]
+    on, off = fresh["XLA, small-while-loop option on"], fresh["XLA, small-while-loop option off"]
+    fired = off[0] / on[0] >= 1.5
     print(
-        f"small-while-loop option fired: {'yes' if fired else 'NO'} (off / on = {off_s / on_s:.2f}x); "
-        f"trajectories differ by {np.max(np.abs(x_on - x_off)):.2e}"
+        f"small-while-loop option fired: {'yes' if fired else 'NO'} (off / on = "
+        f"{off[0] / on[0]:.2f}x); trajectories differ by {np.max(np.abs(on[4] - off[4])):.2e} "
+        f"(XLA on/off), {np.max(np.abs(x_c - on[4])):.2e} (C/XLA)"
     )
     print(
-        f"simulate_batch (256) per trial, fresh process: option on {on_batch * 1e3:.2f} ms, "
-        f"off {off_batch * 1e3:.2f} ms"
+        "simulate_batch (256) per trial, fresh process: "
+        + ", ".join(f"{name} {res[1] * 1e3:.3f} ms" for name, res in fresh.items())
+    )
+    print(
+        "first call in a fresh process: "
+        + ", ".join(f"{name} {res[2]:.2f} s" for name, res in fresh.items())
+        + " (C: translation and compilation into an empty kernel directory)"
     )
     if numba_x is not None:
         x_philc = philc.simulate(system, grid, u, x0).x
         print(f"numba vs philc trajectory: max difference {np.max(np.abs(numba_x - x_philc)):.2e}")
     print(
-        f"{'philc.simulate_batch, 256 trials (per trial)':58s} {batch * 1e3:9.1f} ms"
-        f" ({batch / 256 * 1e3:.2f} ms per trial, {batch / 256 / base:.2f}x)"
+        f"{'philc.simulate_batch, 256 trials on all cores':62s} {batch * 1e3:9.1f} ms"
+        f" ({batch / 256 * 1e3:.3f} ms per trial, {256 / batch:.0f} trials/s)"
     )
-    print(f"{'first call (trace + compile + run)':58s} {compile_s:9.2f} s")
+    print(f"{'first call in this process (kernel cached on disk)':62s} {compile_s:9.2f} s")
     print(
-        f"{'200-period tracking run, fresh process incl. import':58s} {full_s:9.2f} s"
+        f"{'200-period tracking run, fresh process incl. import':62s} {full_s:9.2f} s"
         f"  (final cost {final_cost:.3g})"
     )
-
 
 if __name__ == "__main__":
     main()

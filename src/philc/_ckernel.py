@@ -31,32 +31,45 @@ __all__ = ["ENV", "CKernel", "kernel_for", "status", "kernel_directory"]
 ENV = "PHILC_C_KERNELS"
 FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-math-errno")
 
-_LOOP = r"""
-#define NX {nx}
-#define NU {nu}
+_TRIALS = r"""
+static void philc_trials{w}(long long N, double h, const double *x0, const double *u, double *x) {{
+    /* {w} consecutive trials of the batch, stepped together through philc_f{fw} */
+    const double hh = 0.5 * h, h6 = h / 6.0;
+    double xk[{w} * NX], u0[{w} * NU], u1[{w} * NU], um[{w} * NU];
+    double xs[{w} * NX], k1[{w} * NX], k2[{w} * NX], k3[{w} * NX], k4[{w} * NX];
+    for (int l = 0; l < {w}; ++l)
+        for (int i = 0; i < NX; ++i) x[l * (N + 1) * NX + i] = xk[l * NX + i] = x0[l * NX + i];
+    for (long long k = 0; k < N; ++k) {{
+        for (int l = 0; l < {w}; ++l)
+            for (int i = 0; i < NU; ++i) {{
+                u0[l * NU + i] = u[(l * (N + 1) + k) * NU + i];
+                u1[l * NU + i] = u[(l * (N + 1) + k + 1) * NU + i];
+                um[l * NU + i] = 0.5 * (u0[l * NU + i] + u1[l * NU + i]);
+            }}
+        philc_f{fw}(xk, u0, k1);
+        for (int j = 0; j < {w} * NX; ++j) xs[j] = xk[j] + hh * k1[j];
+        philc_f{fw}(xs, um, k2);
+        for (int j = 0; j < {w} * NX; ++j) xs[j] = xk[j] + hh * k2[j];
+        philc_f{fw}(xs, um, k3);
+        for (int j = 0; j < {w} * NX; ++j) xs[j] = xk[j] + h * k3[j];
+        philc_f{fw}(xs, u1, k4);
+        for (int j = 0; j < {w} * NX; ++j)
+            xk[j] = xk[j] + h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
+        for (int l = 0; l < {w}; ++l)
+            for (int i = 0; i < NX; ++i) x[(l * (N + 1) + k + 1) * NX + i] = xk[l * NX + i];
+    }}
+}}
+"""
+
+_ROLLOUT = r"""
 void philc_rollout(long long B, long long N, double h, const double *x0, const double *u,
                    double *x, double *y) {{
-    const double hh = 0.5 * h, h6 = h / 6.0;
-    double um[NU], xs[NX], k1[NX], k2[NX], k3[NX], k4[NX];
-    for (long long b = 0; b < B; ++b) {{
-        const double *ub = u + b * (N + 1) * NU;
-        double *xb = x + b * (N + 1) * NX, *yb = y + b * (N + 1) * NU;
-        for (int i = 0; i < NX; ++i) xb[i] = x0[b * NX + i];
-        for (long long k = 0; k < N; ++k) {{
-            const double *xk = xb + k * NX, *u0 = ub + k * NU, *u1 = u0 + NU;
-            for (int i = 0; i < NU; ++i) um[i] = 0.5 * (u0[i] + u1[i]);
-            philc_f(xk, u0, k1);
-            for (int i = 0; i < NX; ++i) xs[i] = xk[i] + hh * k1[i];
-            philc_f(xs, um, k2);
-            for (int i = 0; i < NX; ++i) xs[i] = xk[i] + hh * k2[i];
-            philc_f(xs, um, k3);
-            for (int i = 0; i < NX; ++i) xs[i] = xk[i] + h * k3[i];
-            philc_f(xs, u1, k4);
-            for (int i = 0; i < NX; ++i)
-                xb[(k + 1) * NX + i] = xk[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }}
-        for (long long k = 0; k <= N; ++k) philc_g(xb + k * NX, ub + k * NU, yb + k * NU);
-    }}
+    long long b = 0;
+    for (; b + {w} <= B; b += {w})
+        philc_trials{w}(N, h, x0 + b * NX, u + b * (N + 1) * NU, x + b * (N + 1) * NX);
+    for (; b < B; ++b)
+        philc_trials1(N, h, x0 + b * NX, u + b * (N + 1) * NU, x + b * (N + 1) * NX);
+    for (b = 0; b < B * (N + 1); ++b) philc_g(x + b * NX, u + b * NU, y + b * NU);
 }}
 """
 
@@ -80,8 +93,21 @@ def _compiler() -> str | None:
     return shutil.which(cc) or shutil.which("gcc")
 
 
+def lanes_for(n_statements: int) -> int:
+    """Trials a batch steps together: more help a short vector field (whose single trial
+    waits on its chain of operations), none a long one (already enough independent work;
+    more lanes only spill registers). Thresholds from ``benchmarks/bench_batch.py``."""
+    return 4 if n_statements <= 600 else 2 if n_statements <= 1000 else 1
+
+
 def source(system) -> str:  # noqa: ANN001
-    """The C translation unit of ``system``'s trial (raises :class:`Unsupported`)."""
+    """The C translation unit of ``system``'s trial (raises :class:`Unsupported`).
+
+    One trial is the RK4 loop around ``philc_f`` (the vector field); a batch steps W trials
+    at a time through ``philc_fW``, the same statements written W times side by side, so
+    that the processor overlaps W independent chains of operations (a single trial is bound
+    by the latency of its chain); each trial's arithmetic is the same either way.
+    """
     import jax
     import jax.numpy as jnp
 
@@ -89,7 +115,19 @@ def source(system) -> str:  # noqa: ANN001
     u = jnp.zeros(system.n_inputs)
     f = translate("philc_f", jax.make_jaxpr(system.dynamics)(x, u), system.n_states)
     g = translate("philc_g", jax.make_jaxpr(system.output)(x, u), system.n_inputs)
-    return PRELUDE + f + g + _LOOP.format(nx=system.n_states, nu=system.n_inputs)
+    w = lanes_for(len(f.statements))
+    return "".join(
+        [
+            PRELUDE,
+            f"#define NX {system.n_states}\n#define NU {system.n_inputs}\n",
+            f.source(),
+            f.source(lanes=w) if w > 1 else "",
+            g.source(),
+            _TRIALS.format(w=1, fw=""),
+            _TRIALS.format(w=w, fw=w) if w > 1 else "",
+            _ROLLOUT.format(w=w),
+        ]
+    )
 
 
 def _build(text: str, cc: str, directory: Path) -> Path:

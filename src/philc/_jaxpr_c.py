@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Unsupported", "translate", "PRELUDE"]
+__all__ = ["Unsupported", "CFunction", "translate", "PRELUDE"]
 
 #: Helpers the generated functions call (NaN-propagating max/min, as XLA's).
 PRELUDE = """\
@@ -439,8 +440,49 @@ class _Translator:
         return out.reshape(shape)
 
 
-def translate(name: str, closed_jaxpr, n_out: int) -> str:  # noqa: ANN001
-    """C source of ``static void name(const double *a0, const double *a1, …, double *out)``.
+_TEMP = re.compile(r"\bt(\d+)\b")
+_ARG = re.compile(r"\ba(\d+)\[(\d+)\]")
+
+
+@dataclass(frozen=True)
+class CFunction:
+    """A translated function: its scalar statements and the expressions of its outputs."""
+
+    name: str
+    sizes: tuple[int, ...]  # of the arguments a0, a1, …
+    statements: tuple[str, ...]
+    outputs: tuple[str, ...]
+
+    def source(self, lanes: int = 1) -> str:
+        """``static void name(const double *a0, …, double *out)``; with ``lanes`` = W > 1,
+        ``nameW`` evaluates W independent points at once, every statement written W times
+        side by side (argument i and ``out`` hold the W points one after the other), which
+        gives the processor W independent chains of operations to overlap."""
+        params = ", ".join(f"const double *restrict a{i}" for i in range(len(self.sizes)))
+        lines = list(self.statements) + [f"out[{j}] = {e};" for j, e in enumerate(self.outputs)]
+        name = self.name
+        if lanes > 1:
+            name = f"{self.name}{lanes}"
+            n_out = len(self.outputs)
+            wide = []
+            for line in lines:
+                for lane in range(lanes):
+                    text = _TEMP.sub(lambda m, k=lane: f"t{m.group(1)}_{k}", line)
+                    text = _ARG.sub(
+                        lambda m, k=lane: f"a{m.group(1)}[{k * self.sizes[int(m.group(1))]}"
+                        f" + {m.group(2)}]",
+                        text,
+                    )
+                    if text.startswith("out["):
+                        text = f"out[{lane * n_out} + {text[4:]}"
+                    wide.append(text)
+            lines = wide
+        body = "\n    ".join(lines)
+        return f"static void {name}({params}, double *restrict out) {{\n    {body}\n}}\n"
+
+
+def translate(name: str, closed_jaxpr, n_out: int) -> CFunction:  # noqa: ANN001
+    """Translate a jaxpr of float64 arrays to a C function (:meth:`CFunction.source`).
 
     Parameters
     ----------
@@ -457,19 +499,18 @@ def translate(name: str, closed_jaxpr, n_out: int) -> str:  # noqa: ANN001
         For a primitive or dtype without a translation, or a model too large to compile.
     """
     jaxpr = closed_jaxpr.jaxpr
-    args, params = [], []
+    args, sizes = [], []
     for i, var in enumerate(jaxpr.invars):
         if _kind(var.aval.dtype) != "f":
             raise Unsupported("a non-float64 argument")
         shape = tuple(var.aval.shape)
-        flat = np.array([f"a{i}[{j}]" for j in range(int(np.prod(shape, dtype=int)))], object)
-        args.append(flat.reshape(shape))
-        params.append(f"const double *restrict a{i}")
+        sizes.append(int(np.prod(shape, dtype=int)))
+        args.append(np.array([f"a{i}[{j}]" for j in range(sizes[-1])], object).reshape(shape))
     writer = _Writer()
     outs = _Translator(writer).run(jaxpr, list(closed_jaxpr.consts), args)
-    flat_out = [e for o, var in zip(outs, jaxpr.outvars, strict=True) for e in o.flat
-                if _kind(var.aval.dtype) == "f"]  # fmt: skip
-    if len(flat_out) != n_out or any(_kind(v.aval.dtype) != "f" for v in jaxpr.outvars):
-        raise Unsupported(f"outputs of total size {len(flat_out)}, expected {n_out} float64")
-    body = "\n    ".join(writer.lines + [f"out[{j}] = {e};" for j, e in enumerate(flat_out)])
-    return f"static void {name}({', '.join(params)}, double *restrict out) {{\n    {body}\n}}\n"
+    if any(_kind(v.aval.dtype) != "f" for v in jaxpr.outvars):
+        raise Unsupported("a non-float64 output")
+    flat_out = tuple(e for o in outs for e in o.flat)
+    if len(flat_out) != n_out:
+        raise Unsupported(f"outputs of total size {len(flat_out)}, expected {n_out}")
+    return CFunction(name, tuple(sizes), tuple(writer.lines), flat_out)

@@ -195,9 +195,13 @@ class PlanarArm:
 
     # -- model ------------------------------------------------------------------------------
     def mass_matrix(self, q: jax.Array) -> jax.Array:
-        r""":math:`M(q) = S^\top (W \circ \cos(\varphi_a - \varphi_b) + \operatorname{diag} I) S`."""
+        r""":math:`M(q) = S^\top (W \circ \cos(\varphi_a - \varphi_b) + \operatorname{diag} I) S`,
+        with :math:`\cos(\varphi_a - \varphi_b) = \cos\varphi_a \cos\varphi_b + \sin\varphi_a
+        \sin\varphi_b` (n sines and cosines instead of n², in the trial and its derivatives)."""
         phi = jnp.cumsum(q)
-        A = self._W * jnp.cos(phi[:, None] - phi[None, :]) + jnp.diag(jnp.asarray(self.inertias))
+        c, s = jnp.cos(phi), jnp.sin(phi)
+        cos_diff = c[:, None] * c[None, :] + s[:, None] * s[None, :]
+        A = self._W * cos_diff + jnp.diag(jnp.asarray(self.inertias))
         # S^T A S with S lower-triangular ones: reverse cumulative sums over both axes
         B = jnp.flip(jnp.cumsum(jnp.flip(A, 0), 0), 0)
         return jnp.flip(jnp.cumsum(jnp.flip(B, 1), 1), 1)
