@@ -1,10 +1,11 @@
 """Batches of trials: trials per second against the batch size (the paper's arm) and against the
 number of joints (planar arms, n = 2..7), with ``simulate_batch`` on one thread and split over
-the cores, side by side in one run; philc's batched loop (the batch as the last axis) against
-``jax.vmap`` of one trial; and, for planar arms of 2, 3, 4 and 7 joints, philc's kinetic energy
-(the adjugate for n ≤ 2, a written-out Cholesky factorisation beyond) against a LAPACK solve (one
-trial, and the first call of a linearisation: its trace and compilation). Medians of
-``--repeats`` calls, compiled beforehand.
+the cores, in compiled C (philc's default) and in XLA (``PHILC_C_KERNELS=0``), side by side in
+one run; in XLA, philc's batched loop (the batch as the last axis) against ``jax.vmap`` of one
+trial; and, for planar arms of 2, 3, 4 and 7 joints, philc's kinetic energy (the adjugate for
+n ≤ 2, a written-out Cholesky factorisation beyond) against a LAPACK solve (one XLA trial, and
+the first call of a linearisation: its trace and compilation). Medians of ``--repeats`` calls,
+compiled beforehand.
 
     .venv/bin/python benchmarks/bench_batch.py [--repeats 5]
 """
@@ -12,6 +13,7 @@ trial, and the first call of a linearisation: its trace and compilation). Median
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import time
 
@@ -25,7 +27,26 @@ from philc.simulation import rollout, rollout_batch
 from philc.systems import planar_arm
 
 
-def _rate(system, grid, U, threads: int, repeats: int) -> float:  # noqa: ANN001
+@contextlib.contextmanager
+def _backend(name: str):  # noqa: ANN202
+    """Trials in compiled C ("C", the default) or in XLA ("XLA": PHILC_C_KERNELS=0)."""
+    before = os.environ.get("PHILC_C_KERNELS")
+    if name == "XLA":
+        os.environ["PHILC_C_KERNELS"] = "0"
+    try:
+        yield
+    finally:
+        os.environ.pop("PHILC_C_KERNELS", None)
+        if before is not None:
+            os.environ["PHILC_C_KERNELS"] = before
+
+
+def _rate(system, grid, U, threads: int, repeats: int, backend: str = "C") -> float:  # noqa: ANN001
+    with _backend(backend):
+        return _rate_now(system, grid, U, threads, repeats)
+
+
+def _rate_now(system, grid, U, threads: int, repeats: int) -> float:  # noqa: ANN001
     x0 = np.zeros(system.n_states)
     philc.simulate_batch(system, grid, U, x0, threads=threads)  # compile this chunk size
     times = []
@@ -49,7 +70,7 @@ def _closed_form_against_solve(grid: philc.TimeGrid, repeats: int) -> None:
 
     print(
         "planar arms, ½pᵀM⁻¹p as philc computes it (n ≤ 2 the adjugate, else its written-out "
-        "Cholesky) against jnp.linalg.solve:"
+        "Cholesky) against jnp.linalg.solve, trials in XLA:"
     )
     print(f"{'joints':>6s} {'trial':>18s} {'first VJP (compile)':>24s}")
     for n in (2, 3, 4, 7):
@@ -115,23 +136,46 @@ def main() -> None:
     cores = os.cpu_count() or 1
     grid = philc.TimeGrid(4.0, 1e-3)
     arm = philc.TwoLinkArm().closed_loop()
-    single = _rate(arm, grid, _inputs(grid, 2, 1), 1, args.repeats)
-    print(f"paper's arm, 4 s at 1 ms; {cores} cores; one trial alone: {single:7.0f} trials/s")
-    print(f"{'batch':>6s} {'1 thread':>12s} {f'{cores} threads':>12s}   per core vs one trial")
+    single = {b: _rate(arm, grid, _inputs(grid, 2, 1), 1, args.repeats, b) for b in ("C", "XLA")}
+    print(
+        f"paper's arm, 4 s at 1 ms; {cores} cores; one trial alone: C {single['C']:7.0f} "
+        f"trials/s, XLA {single['XLA']:7.0f} trials/s"
+    )
+    print(
+        f"{'batch':>6s} {'C 1 thread':>12s} {f'C {cores} threads':>12s} "
+        f"{f'XLA {cores} threads':>14s}   per core vs one trial (C, XLA)"
+    )
     for b in (1, 4, 16, 64, 256, 1024):
         U = _inputs(grid, 2, b)
         one = _rate(arm, grid, U, 1, args.repeats)
         split = _rate(arm, grid, U, min(cores, b), args.repeats)
-        print(f"{b:6d} {one:10.0f}/s {split:10.0f}/s   {split / cores / single:6.2f}x")
+        xla = _rate(arm, grid, U, min(cores, b), args.repeats, "XLA")
+        print(
+            f"{b:6d} {one:10.0f}/s {split:10.0f}/s {xla:12.0f}/s   "
+            f"{split / cores / single['C']:6.2f}x {xla / cores / single['XLA']:6.2f}x"
+        )
     _layout_against_vmap(arm, grid, args.repeats)
     print("planar n-link arms (g = 9.81, KP = 20, KD = 5), batch of 256 split over the cores:")
-    print(f"{'joints':>6s} {'one trial':>12s} {'batch 256':>12s}   per core vs one trial")
+    print(
+        f"{'joints':>6s} {'C one trial':>12s} {'C batch 256':>12s} {'XLA one':>10s} "
+        f"{'XLA batch':>10s}   per core vs one trial (C, XLA)   C / XLA (one, batch)"
+    )
     for n in range(2, 8):
         system = _planar(n)
-        one = _rate(system, grid, _inputs(grid, n, 1), 1, max(3, args.repeats // 2))
-        batch = _rate(system, grid, _inputs(grid, n, 256), cores, max(2, args.repeats // 3))
-        print(f"{n:6d} {one:10.1f}/s {batch:10.1f}/s   {batch / cores / one:6.2f}x")
-    _closed_form_against_solve(grid, max(3, args.repeats))
+        rates = {}
+        for b in ("C", "XLA"):
+            rates[b] = (
+                _rate(system, grid, _inputs(grid, n, 1), 1, max(3, args.repeats // 2), b),
+                _rate(system, grid, _inputs(grid, n, 256), cores, max(2, args.repeats // 3), b),
+            )
+        (c1, cb), (x1, xb) = rates["C"], rates["XLA"]
+        print(
+            f"{n:6d} {c1:10.1f}/s {cb:10.1f}/s {x1:8.1f}/s {xb:8.1f}/s   "
+            f"{cb / cores / c1:6.2f}x {xb / cores / x1:6.2f}x"
+            f"                  {c1 / x1:5.1f}x {cb / xb:5.1f}x"
+        )
+    with _backend("XLA"):
+        _closed_form_against_solve(grid, max(3, args.repeats))
 
 
 if __name__ == "__main__":

@@ -294,5 +294,6 @@ def main() -> None:
         f"  (final cost {final_cost:.3g})"
     )
 
+
 if __name__ == "__main__":
     main()

@@ -8,6 +8,7 @@ import pytest
 import philc
 
 _CACHE_ENV = "PHILC_COMPILATION_CACHE"
+_KERNEL_ENV = "PHILC_C_KERNELS"
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -17,13 +18,16 @@ def pytest_configure(config: pytest.Config) -> None:
     if _CACHE_ENV not in os.environ and not hasattr(config, "workerinput"):
         os.environ[_CACHE_ENV] = tempfile.mkdtemp(prefix="philc-test-jax-")
         config._philc_cache = os.environ[_CACHE_ENV]
+    if _KERNEL_ENV not in os.environ and not hasattr(config, "workerinput"):
+        os.environ[_KERNEL_ENV] = tempfile.mkdtemp(prefix="philc-test-c-")  # the same for C
+        config._philc_kernels = os.environ[_KERNEL_ENV]
     philc.enable_compilation_cache()
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:
-    made = getattr(config, "_philc_cache", None)
-    if made is not None:
-        shutil.rmtree(made, ignore_errors=True)
+    for made in (getattr(config, "_philc_cache", None), getattr(config, "_philc_kernels", None)):
+        if made is not None:
+            shutil.rmtree(made, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")

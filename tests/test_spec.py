@@ -18,7 +18,16 @@ SRC = ROOT / "src" / "philc"
 
 #: Layers from the bottom: a module may import its own layer and those below, never above.
 LAYERS = [
-    {"errors", "_validate", "_netcdf", "_jaxpr_c", "_ckernel", "signals", "__version__", "compile_cache"},
+    {
+        "errors",
+        "_validate",
+        "_netcdf",
+        "_jaxpr_c",
+        "_ckernel",
+        "signals",
+        "__version__",
+        "compile_cache",
+    },
     {"systems"},
     {"simulation", "linearize"},
     {"symmetry", "costs", "references", "reference_files"},

@@ -100,8 +100,9 @@ def lanes_for(n_statements: int) -> int:
     return 4 if n_statements <= 600 else 2 if n_statements <= 1000 else 1
 
 
-def source(system) -> str:  # noqa: ANN001
-    """The C translation unit of ``system``'s trial (raises :class:`Unsupported`).
+def source(system) -> tuple[str, int]:  # noqa: ANN001
+    """The C translation unit of ``system``'s trial and the trials its batches step together
+    (raises :class:`Unsupported`).
 
     One trial is the RK4 loop around ``philc_f`` (the vector field); a batch steps W trials
     at a time through ``philc_fW``, the same statements written W times side by side, so
@@ -116,7 +117,7 @@ def source(system) -> str:  # noqa: ANN001
     f = translate("philc_f", jax.make_jaxpr(system.dynamics)(x, u), system.n_states)
     g = translate("philc_g", jax.make_jaxpr(system.output)(x, u), system.n_inputs)
     w = lanes_for(len(f.statements))
-    return "".join(
+    text = "".join(
         [
             PRELUDE,
             f"#define NX {system.n_states}\n#define NU {system.n_inputs}\n",
@@ -128,6 +129,7 @@ def source(system) -> str:  # noqa: ANN001
             _ROLLOUT.format(w=w),
         ]
     )
+    return text, w
 
 
 def _build(text: str, cc: str, directory: Path) -> Path:
@@ -151,9 +153,10 @@ def _build(text: str, cc: str, directory: Path) -> Path:
 
 
 class CKernel:
-    """A loaded kernel: ``rollout(x0 (B, n), u (B, N + 1, m), dt) -> (x, y)``, GIL released."""
+    """A loaded kernel: ``rollout(x0 (B, n), u (B, N + 1, m), dt) -> (x, y)``, GIL released;
+    a batch steps ``lanes`` trials at a time."""
 
-    def __init__(self, path: Path, n_states: int, n_inputs: int) -> None:
+    def __init__(self, path: Path, n_states: int, n_inputs: int, lanes: int) -> None:
         with _lock:
             if path not in _loaded:
                 _loaded[path] = ctypes.CDLL(str(path))
@@ -163,7 +166,7 @@ class CKernel:
         self._fn.restype = None
         pointer = ctypes.POINTER(ctypes.c_double)
         self._fn.argtypes = [ctypes.c_longlong, ctypes.c_longlong, ctypes.c_double] + [pointer] * 4
-        self.n_states, self.n_inputs = n_states, n_inputs
+        self.n_states, self.n_inputs, self.lanes = n_states, n_inputs, lanes
 
     def rollout(self, x0: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         x0 = np.ascontiguousarray(x0, dtype=np.float64)
@@ -195,7 +198,7 @@ def _make(system, directory: Path) -> CKernel | str:  # noqa: ANN001
     if cc is None:
         return "no C compiler found ($CC, cc or gcc)"
     try:
-        text = source(system)
+        text, lanes = source(system)
     except Unsupported as why:
         return f"not translatable to C ({why})"
     try:
@@ -207,7 +210,7 @@ def _make(system, directory: Path) -> CKernel | str:  # noqa: ANN001
             stacklevel=3,
         )
         return f"compilation failed ({why})"
-    return CKernel(path, system.n_states, system.n_inputs)
+    return CKernel(path, system.n_states, system.n_inputs, lanes)
 
 
 def status(system) -> str:  # noqa: ANN001

@@ -303,7 +303,7 @@ class _Translator:
                 return [cases[0]]
             if in_kinds[0] == "b":
                 return [w.elementwise("{0} ? {2} : {1}", kind, [pred, *cases[:2]], shape)]
-            expr = "{%d}" % len(cases)
+            expr = f"{{{len(cases)}}}"
             for i in range(len(cases) - 2, -1, -1):
                 expr = f"({{0}} == {i} ? {{{i + 1}}} : {expr})"
             return [w.elementwise(expr, kind, [pred, *cases], shape)]
@@ -434,8 +434,12 @@ class _Translator:
         out = np.empty((nb, L.shape[1], R.shape[2]), dtype=object)
         for b, i, j in np.ndindex(*out.shape):
             terms = [self.w._arithmetic("mul", L[b, i, k], R[b, k, j]) for k in range(nk)]
-            out[b, i, j] = self.w.fold("add", kind, terms) if kind == "f" else self.w.let(
-                kind, " + ".join(f"{L[b, i, k]} * {R[b, k, j]}" for k in range(nk)) or "0"
+            out[b, i, j] = (
+                self.w.fold("add", kind, terms)
+                if kind == "f"
+                else self.w.let(
+                    kind, " + ".join(f"{L[b, i, k]} * {R[b, k, j]}" for k in range(nk)) or "0"
+                )
             )
         return out.reshape(shape)
 
@@ -469,8 +473,9 @@ class CFunction:
                 for lane in range(lanes):
                     text = _TEMP.sub(lambda m, k=lane: f"t{m.group(1)}_{k}", line)
                     text = _ARG.sub(
-                        lambda m, k=lane: f"a{m.group(1)}[{k * self.sizes[int(m.group(1))]}"
-                        f" + {m.group(2)}]",
+                        lambda m, k=lane: (
+                            f"a{m.group(1)}[{k * self.sizes[int(m.group(1))]} + {m.group(2)}]"
+                        ),
                         text,
                     )
                     if text.startswith("out["):

@@ -216,8 +216,8 @@ def simulate_batch(
     x0 : array_like, shape (n_states,) (shared) or (B, n_states)
     threads : int, optional
         The batch runs as this many equal chunks on as many threads (C and XLA both release
-        the GIL, so they use as many cores); default: the cores (in XLA at most one chunk per
-        32 trials; trials/s on 1 and 2 threads: ``benchmarks/bench_batch.py``). Each trial's
+        the GIL, so they use as many cores); default: the cores, at most one chunk per 32
+        trials (trials/s on 1 and 2 threads: ``benchmarks/bench_batch.py``). Each trial's
         numbers do not depend on the split (C: identical; XLA: to rounding, tested to 1e-13).
 
     Returns
@@ -238,11 +238,11 @@ def simulate_batch(
     if threads is None:
         import os
 
-        cores = os.cpu_count() or 1
-        threads = max(1, min(cores, B if kernel is not None else B // 32))
+        threads = max(1, min(os.cpu_count() or 1, B // 32))
     threads = min(v.positive_int("threads", threads), B)
     if kernel is not None:
         size = -(-B // threads)
+        size = -(-size // kernel.lanes) * kernel.lanes  # whole groups of trials stepped together
 
         def chunk(i: int) -> tuple[np.ndarray, np.ndarray]:
             sl = slice(i * size, (i + 1) * size)

@@ -1,0 +1,259 @@
+"""Trials as C generated from the model's jaxprs: equal to XLA's scan to rounding, every
+translated primitive against JAX, the fall-backs to XLA, and the on-disk kernel cache.
+
+Tolerances: C and XLA run the same operations in the same order without fused multiply-adds,
+so they differ only where their sines, cosines, … or the summation order inside a dot differ
+(an ulp or two); over 4000 RK4 steps of the models below that stays below 1e-14 (measured
+9e-15 at most), so 1e-12 leaves a factor 100 and still fails for any wrong operation.
+"""
+
+import ctypes
+import os
+import subprocess
+import sys
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import philc
+from philc import _ckernel
+from philc._jaxpr_c import PRELUDE, translate
+from philc.errors import PhilcWarning, SimulationError
+from philc.simulation import _compiled
+from philc.systems.planar_arm import PlanarArm
+
+pytestmark = pytest.mark.skipif(_ckernel._compiler() is None, reason="no C compiler")
+
+
+def _nonlinear_port() -> philc.PortHamiltonianSystem:
+    """A pendulum whose input enters H nonlinearly (y = -dH/du depends on the state)."""
+
+    def H(x, u):  # noqa: ANN001, ANN202
+        q, p = x[0], x[1]
+        return (
+            0.5 * p**2 / (1.0 + 0.1 * jnp.tanh(q) ** 2)
+            + 2.0 * (1 - jnp.cos(q))
+            - (q + 0.2 * jnp.sin(q)) * u[0]
+        )
+
+    return philc.PortHamiltonianSystem(
+        H, np.array([[0.0, 1.0], [-1.0, 0.0]]), np.diag([0.0, 0.3]), 2, 1, name="pendulum"
+    )
+
+
+def _systems() -> dict[str, philc.PortHamiltonianSystem]:
+    out = {"paper arm": philc.TwoLinkArm().closed_loop()}
+    for n in (1, 3, 5, 7):
+        arm = PlanarArm([0.5] * n, [1.0 + 0.1 * i for i in range(n)], [0.01] * n, gravity=9.81)
+        out[f"planar {n}"] = arm.closed_loop([30.0] * n, [5.0] * n, gravity_compensation=True)
+    out["chain"] = philc.mass_spring_damper_chain([1.0, 2.0, 0.5], [3.0, 1.0, 2.0], [0.1, 0.2, 0.3])
+    out["pendulum"] = _nonlinear_port()
+    return out
+
+
+SYSTEMS = _systems()
+
+
+@pytest.mark.parametrize("name", list(SYSTEMS))
+def test_c_trials_equal_the_xla_scan(name, rng) -> None:
+    system = SYSTEMS[name]
+    assert philc.trial_backend(system) == "C"
+    grid = philc.TimeGrid(4.0, 1e-3)
+    u = rng.normal(size=(grid.n_nodes, system.n_inputs))
+    x0 = 0.2 * rng.normal(size=system.n_states)
+    c = philc.simulate(system, grid, u, x0)
+    x, y = (np.asarray(a) for a in _compiled(system, grid.dt, batched=False)(x0, u))
+    assert np.max(np.abs(x)) > 0.05  # the trial moves
+    np.testing.assert_allclose(c.x, x, rtol=0, atol=1e-12 * max(1.0, np.max(np.abs(x))))
+    np.testing.assert_allclose(c.y, y, rtol=0, atol=1e-12 * max(1.0, np.max(np.abs(y))))
+
+
+@pytest.mark.parametrize("name", ["paper arm", "planar 3", "planar 7", "chain"])
+def test_batches_step_trials_together_without_changing_any(name, rng) -> None:
+    """Trials stepped side by side (4, 2 or 1 at a time) are bit-identical to single trials,
+    whatever the batch size and thread split."""
+    system = SYSTEMS[name]
+    grid = philc.TimeGrid(0.5, 1e-3)
+    U = rng.normal(size=(7, grid.n_nodes, system.n_inputs))
+    X0 = 0.2 * rng.normal(size=(7, system.n_states))
+    single = [philc.simulate(system, grid, U[b], X0[b]) for b in range(7)]
+    for threads in (1, 2, 3):
+        batch = philc.simulate_batch(system, grid, U, X0, threads=threads)
+        for b in range(7):
+            np.testing.assert_array_equal(batch.x[b], single[b].x)
+            np.testing.assert_array_equal(batch.y[b], single[b].y)
+
+
+@jax.custom_vjp
+def _custom_vjp(z):  # noqa: ANN001, ANN202
+    return jnp.sin(z) * z
+
+
+_custom_vjp.defvjp(lambda z: (_custom_vjp(z), z), lambda z, g: (g * jnp.cos(z),))
+
+
+def _many_ops(x, gather: bool = False):  # noqa: ANN001, ANN202
+    """Every primitive the translation covers, on 12 inputs (and a gather, which it does not)."""
+    a, b, M = x[:3], x[3:6], x[:9].reshape(3, 3)
+    t = [
+        jnp.sin(a), jnp.cos(b), jnp.tan(0.3 * a), jnp.exp(0.5 * a), jnp.log(1 + b**2),
+        jnp.log1p(a**2), jnp.expm1(b), jnp.sqrt(1 + a**2), jax.lax.rsqrt(2 + b**2),
+        jnp.tanh(a), jnp.arctan2(a, b), jnp.power(1 + a**2, 2.5), jnp.abs(b), jnp.sign(a),
+        jnp.maximum(a, b), jnp.minimum(a, b), jnp.where(a > b, a, -b), jnp.clip(a, -0.5, 0.5),
+        jnp.cumsum(a), jnp.cumprod(b), jnp.flip(a), a**-3, a**5, jnp.floor(3 * a),
+        jnp.ceil(3 * b), jnp.round(3 * a), jax.nn.sigmoid(a), jax.scipy.special.erf(b),
+        jnp.square(b), jnp.cbrt(a), jnp.arcsinh(a), jnp.arcsin(jnp.tanh(b)), jnp.cosh(a),
+        jnp.exp2(b), jnp.arccos(0.5 * jnp.tanh(a)), jnp.arctan(b), jnp.sinh(b),
+        jnp.arccosh(2 + a**2), jnp.arctanh(0.5 * jnp.tanh(b)), jax.lax.rem(3 * a, 0.7 + b**2),
+        (a > 0).astype(float) + jnp.logical_and(a > 0, b < 0) - jnp.logical_or(a < 0, b > 0),
+        jnp.isfinite(a / (b - b)).astype(float), jnp.arange(3.0) * a,
+        M @ a, M.T @ b, jnp.einsum("ij,jk->ik", M, M).sum(0), jnp.einsum("i,i->", a, b)[None],
+        jnp.einsum("bij,bj->bi", jnp.stack([M, M.T]), jnp.stack([a, b])).ravel(),
+        M.sum(1), M.prod(0), M.max(1), M.min(0), jnp.pad(a, (2, 1))[1:4], jnp.concatenate([a, b])[2:5],
+        jax.lax.dynamic_slice(x, (4,), (3,)), jax.lax.dynamic_update_slice(a, b[:2], (1,)),
+        jnp.linalg.norm(a)[None], (a * 0.0 + 1.0) * (b + 0.0) - 0.0, 0.0 - a / 1.0,
+        jax.lax.clamp(-0.5, a, 0.5), (a >= b) + (a <= 0.1) + (a == a) * 2.0 + (a != b) * 4.0,
+        jnp.logical_not(a > 0) + 2.0 * jnp.logical_xor(a > 0, b > 0),
+        jnp.all(M > -1, axis=0) + 2.0 * jnp.any(M > 0.5, axis=1), jax.lax.cummax(a),
+        jax.lax.cummin(b), jnp.split(x, [4])[1][:3], jnp.squeeze(M[:1], 0),
+        jax.scipy.special.erfc(a), jax.scipy.special.gammaln(1 + a**2), jnp.nextafter(a, b),
+        jax.nn.relu(a) + jnp.logaddexp(a, b), _custom_vjp(b), jax.checkpoint(jnp.sin)(b) ** 2,
+        jax.lax.stop_gradient(a) * b,
+    ]  # fmt: skip
+    if gather:
+        t.append(x[jnp.array([2, 0, 1])])
+    return jnp.concatenate([jnp.atleast_1d(v) for v in t])
+
+
+def _compiled_c(fn, n_in: int, tmp_path, lanes: int = 1):  # noqa: ANN001, ANN202
+    n_out = int(np.prod(jax.eval_shape(fn, jnp.zeros(n_in)).shape))
+    f = translate("f", jax.make_jaxpr(fn)(jnp.zeros(n_in)), n_out)
+    name = "f" if lanes == 1 else f"f{lanes}"
+    text = (
+        PRELUDE + f.source(lanes) + f"void call(const double *a, double *o) {{ {name}(a, o); }}\n"
+    )
+    lib = ctypes.CDLL(str(_ckernel._build(text, _ckernel._compiler(), tmp_path)))
+    ptr = ctypes.POINTER(ctypes.c_double)
+
+    def call(x: np.ndarray) -> np.ndarray:
+        x = np.ascontiguousarray(x, dtype=float)
+        out = np.empty(lanes * n_out)
+        lib.call(x.ctypes.data_as(ptr), out.ctypes.data_as(ptr))
+        return out
+
+    return call, n_out
+
+
+def test_every_translated_primitive_matches_jax(tmp_path, rng) -> None:
+    call, n_out = _compiled_c(_many_ops, 12, tmp_path)
+    f = jax.jit(_many_ops)
+    assert n_out > 150
+    for _ in range(20):  # (absolute 1e-14: XLA's lgamma near 1 differs from libm's by 1e-15)
+        x = rng.normal(size=12)
+        np.testing.assert_allclose(call(x), np.asarray(f(x)), rtol=1e-13, atol=1e-14)
+    with pytest.raises(philc._jaxpr_c.Unsupported, match="primitive 'gather'"):
+        _compiled_c(lambda x: _many_ops(x, gather=True), 12, tmp_path)
+
+
+def test_lanes_evaluate_independent_points_identically(tmp_path, rng) -> None:
+    single, _ = _compiled_c(_many_ops, 12, tmp_path)
+    wide, _ = _compiled_c(_many_ops, 12, tmp_path, lanes=3)
+    X = rng.normal(size=(3, 12))
+    np.testing.assert_array_equal(wide(X.ravel()), np.concatenate([single(x) for x in X]))
+
+
+def test_a_model_outside_the_translation_runs_in_xla(rng) -> None:
+    """A Hamiltonian written with jnp.linalg.solve (an LU factorisation, not translated)."""
+    M = np.array([[2.0, 0.3], [0.3, 1.0]])
+
+    def H(x, u):  # noqa: ANN001, ANN202
+        return (
+            0.5 * x[2:] @ jnp.linalg.solve(jnp.asarray(M) * (1 + 0.1 * jnp.cos(x[1])), x[2:])
+            - x[:2] @ u
+        )
+
+    J = np.block([[np.zeros((2, 2)), np.eye(2)], [-np.eye(2), np.zeros((2, 2))]])
+    system = philc.PortHamiltonianSystem(H, J, np.diag([0, 0, 0.5, 0.5]), 4, 2, name="lu")
+    backend = philc.trial_backend(system)
+    assert backend.startswith("XLA: not translatable to C (primitive 'lu'"), backend
+    grid = philc.TimeGrid(1.0, 1e-2)
+    u = rng.normal(size=(grid.n_nodes, 2))
+    x, _ = _compiled(system, grid.dt, batched=False)(np.zeros(4), u)
+    np.testing.assert_array_equal(philc.simulate(system, grid, u, np.zeros(4)).x, x)
+
+
+def test_switched_off_or_without_a_working_compiler_trials_run_in_xla(monkeypatch, tmp_path, rng):
+    grid = philc.TimeGrid(1.0, 1e-3)
+    u = rng.normal(size=(grid.n_nodes, 2))
+    c = philc.simulate(philc.TwoLinkArm().closed_loop(), grid, u, np.zeros(4))
+    monkeypatch.setenv("PHILC_C_KERNELS", "0")
+    system = philc.TwoLinkArm().closed_loop()
+    assert philc.trial_backend(system) == "XLA: PHILC_C_KERNELS=0"
+    xla = philc.simulate(system, grid, u, np.zeros(4))
+    np.testing.assert_allclose(xla.x, c.x, rtol=0, atol=1e-12)
+
+    monkeypatch.setenv("PHILC_C_KERNELS", str(tmp_path / "empty"))
+    monkeypatch.setenv("CC", "false")  # a "compiler" that always fails
+    system = philc.TwoLinkArm().closed_loop()
+    with pytest.warns(
+        PhilcWarning, match="compiling two-link arm .* in C failed, so it runs in XLA"
+    ):
+        backend = philc.trial_backend(system)
+    assert backend.startswith("XLA: compilation failed")
+    np.testing.assert_array_equal(philc.simulate(system, grid, u, np.zeros(4)).x, xla.x)
+
+    monkeypatch.setattr(_ckernel, "_compiler", lambda: None)
+    system = philc.TwoLinkArm().closed_loop()
+    assert philc.trial_backend(system) == "XLA: no C compiler found ($CC, cc or gcc)"
+
+
+def test_a_blow_up_is_reported_at_the_same_node_as_in_xla(monkeypatch) -> None:
+    system = philc.PortHamiltonianSystem(
+        lambda x, u: -0.25 * x[0] ** 4 + 0.5 * x[1] ** 2 - x[0] * u[0],
+        np.array([[0.0, 1.0], [-1.0, 0.0]]), np.zeros((2, 2)), 2, 1, name="blow-up",
+    )  # fmt: skip
+    g = philc.TimeGrid(4.0, 1e-3)
+    times = []
+    for setting in (os.environ["PHILC_C_KERNELS"], "0"):
+        monkeypatch.setenv("PHILC_C_KERNELS", setting)
+        with pytest.raises(SimulationError) as info:
+            philc.simulate(system, g, g.zeros(1), np.array([1.0, 0.0]))
+        times.append(info.value.time)
+    assert philc.trial_backend(system) == "XLA: PHILC_C_KERNELS=0"
+    assert times[0] == times[1] and 1.5 < times[0] < 2.0
+
+
+_SCRIPT = """
+import sys, numpy as np, philc
+grid = philc.TimeGrid(1.0, 1e-3)
+u = np.stack([np.sin(grid.t), np.cos(3 * grid.t)], -1)
+system = philc.TwoLinkArm().closed_loop()
+np.save(sys.argv[1], philc.simulate(system, grid, u, np.zeros(4)).x)
+print(philc.trial_backend(system))
+"""
+
+
+def test_a_second_process_loads_the_compiled_kernel(tmp_path) -> None:
+    env = dict(os.environ, PHILC_C_KERNELS=str(tmp_path / "kernels"))
+    runs = []
+    for name in ("a.npy", "b.npy"):
+        out = subprocess.run(
+            [sys.executable, "-c", _SCRIPT, str(tmp_path / name)],
+            env=env, capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.split()[-1] == "C"
+        files = sorted((tmp_path / "kernels").iterdir())
+        runs.append([(f.name, f.stat().st_mtime_ns) for f in files])
+    assert len(runs[0]) == 1 and runs[0][0][0].endswith(".so")
+    assert runs[1] == runs[0]  # not compiled again (nor any temporary left behind)
+    np.testing.assert_array_equal(np.load(tmp_path / "a.npy"), np.load(tmp_path / "b.npy"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert (
+            _ckernel.source(philc.TwoLinkArm().closed_loop())[0]
+            == _ckernel.source(philc.TwoLinkArm().closed_loop())[0]
+        )  # the hash is of a deterministic text
