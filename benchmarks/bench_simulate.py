@@ -259,10 +259,16 @@ def main() -> None:
     for name, sec in rows:
         print(f"{name:62s} {sec * 1e3:9.3f} ms {sec / base:8.2f}x")
     if numba_x is not None:
-        numba_s = next(sec for name, sec in rows if name.startswith("numba"))
+        ratios = []
+        for _ in range(9):  # interleaved rounds: the machine's speed drifts between rows
+            a = _median_time(lambda: philc.simulate(system, grid, u, x0), 5)
+            b = _median_time(lambda: nb(u, x0, grid.dt), 5)
+            ratios.append(a / b)
+        ratio = float(np.median(ratios))
         print(
-            f"philc / numba, one trial: {base / numba_s:.2f}x "
-            f"({'not slower' if base <= numba_s else 'SLOWER'} than the compiled reference)"
+            f"philc.simulate / numba, one trial, median of 9 interleaved rounds: {ratio:.2f}x "
+            f"(range {min(ratios):.2f}-{max(ratios):.2f}; "
+            f"{'not slower' if ratio <= 1 else 'SLOWER'} than the compiled reference)"
         )
     x_c = fresh["C (default)"][4]
     on, off = fresh["XLA, small-while-loop option on"], fresh["XLA, small-while-loop option off"]

@@ -32,7 +32,8 @@ ENV = "PHILC_C_KERNELS"
 FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-math-errno")
 
 _TRIALS = r"""
-static void philc_trials{w}(long long N, double h, const double *x0, const double *u, double *x) {{
+static void philc_trials{w}(long long N, double h, const double *x0, const double *u, double *x,
+                          double *y) {{
     /* {w} consecutive trials of the batch, stepped together through philc_f{fw} */
     const double hh = 0.5 * h, h6 = h / 6.0;
     double xk[{w} * NX], u0[{w} * NU], u1[{w} * NU], um[{w} * NU];
@@ -47,6 +48,8 @@ static void philc_trials{w}(long long N, double h, const double *x0, const doubl
                 um[l * NU + i] = 0.5 * (u0[l * NU + i] + u1[l * NU + i]);
             }}
         philc_f{fw}(xk, u0, k1);
+        for (int l = 0; l < {w}; ++l)  /* the output at node k: independent of the stages */
+            philc_g(xk + l * NX, u0 + l * NU, y + (l * (N + 1) + k) * NU);
         for (int j = 0; j < {w} * NX; ++j) xs[j] = xk[j] + hh * k1[j];
         philc_f{fw}(xs, um, k2);
         for (int j = 0; j < {w} * NX; ++j) xs[j] = xk[j] + hh * k2[j];
@@ -58,6 +61,8 @@ static void philc_trials{w}(long long N, double h, const double *x0, const doubl
         for (int l = 0; l < {w}; ++l)
             for (int i = 0; i < NX; ++i) x[(l * (N + 1) + k + 1) * NX + i] = xk[l * NX + i];
     }}
+    for (int l = 0; l < {w}; ++l)
+        philc_g(xk + l * NX, u + (l * (N + 1) + N) * NU, y + (l * (N + 1) + N) * NU);
 }}
 """
 
@@ -66,10 +71,11 @@ void philc_rollout(long long B, long long N, double h, const double *x0, const d
                    double *x, double *y) {{
     long long b = 0;
     for (; b + {w} <= B; b += {w})
-        philc_trials{w}(N, h, x0 + b * NX, u + b * (N + 1) * NU, x + b * (N + 1) * NX);
+        philc_trials{w}(N, h, x0 + b * NX, u + b * (N + 1) * NU, x + b * (N + 1) * NX,
+                        y + b * (N + 1) * NU);
     for (; b < B; ++b)
-        philc_trials1(N, h, x0 + b * NX, u + b * (N + 1) * NU, x + b * (N + 1) * NX);
-    for (b = 0; b < B * (N + 1); ++b) philc_g(x + b * NX, u + b * NU, y + b * NU);
+        philc_trials1(N, h, x0 + b * NX, u + b * (N + 1) * NU, x + b * (N + 1) * NX,
+                      y + b * (N + 1) * NU);
 }}
 """
 
