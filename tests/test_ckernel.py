@@ -257,3 +257,34 @@ def test_a_second_process_loads_the_compiled_kernel(tmp_path) -> None:
             _ckernel.source(philc.TwoLinkArm().closed_loop())[0]
             == _ckernel.source(philc.TwoLinkArm().closed_loop())[0]
         )  # the hash is of a deterministic text
+
+
+RUN = """
+name = "backend"
+[grid]
+dt = 0.01
+[cost.tracking]
+reference = "rest-to-rest"
+[law]
+kind = "variational-symmetry"
+gain = 120.0
+[scheduler]
+periods = 6
+"""
+
+
+def test_a_run_records_its_backend_and_resume_notes_a_change(tmp_path, monkeypatch) -> None:
+    from philc.experiments.runner import resume_run, run_spec
+    from philc.store import RunStore
+
+    config = tmp_path / "run.toml"
+    config.write_text(RUN)
+    whole = run_spec(config)
+    run_spec(config, tmp_path / "run", periods=3)
+    assert RunStore(tmp_path / "run").read_meta()["trials"] == "C"
+    monkeypatch.setenv("PHILC_C_KERNELS", "0")
+    resumed = resume_run(tmp_path / "run", periods=6)
+    assert any("computed as C, here as XLA: PHILC_C_KERNELS=0" in n for n in resumed.notes)
+    costs = [r.cost for r in resumed.records]
+    np.testing.assert_array_equal(costs[:3], [r.cost for r in whole.records[:3]])
+    np.testing.assert_allclose(costs, [r.cost for r in whole.records], rtol=1e-10)

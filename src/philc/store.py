@@ -386,8 +386,19 @@ class RunStore:
         self.release()
 
     # -- metadata -------------------------------------------------------------------------
-    def create(self, spec: Any, planned_periods: int, version: str, force: bool = False) -> None:
-        """Start a new run: write config.toml and run.json, with no trials yet."""
+    def create(
+        self,
+        spec: Any,
+        planned_periods: int,
+        version: str,
+        force: bool = False,
+        trials: str | None = None,
+    ) -> None:
+        """Start a new run: write config.toml and run.json, with no trials yet.
+
+        ``trials`` says how the trials are computed (``"C"``, ``"XLA: …"``, ``"black box"``);
+        resume compares it with its own.
+        """
         if self.path.exists() and not self.path.is_dir():
             raise InvalidArgumentError(
                 f"`{self.path}` is a file, not a directory; choose another --out"
@@ -412,6 +423,7 @@ class RunStore:
                 "created": datetime.now(UTC).isoformat(timespec="seconds"),
                 "channels": spec.channel_names,
                 "config": spec.to_dict(),
+                **({} if trials is None else {"trials": trials}),
             }
         )
         self.trials_dir.mkdir(exist_ok=True)  # after run.json: a directory with trials has one

@@ -197,7 +197,7 @@ def run_spec(
     store = RunStore(out)
     store.acquire()
     try:
-        store.create(spec, spec.periods, __version__, force=force)
+        store.create(spec, spec.periods, __version__, force=force, trials=setup.trials)
         return _execute(store, setup, history, None, spec.periods, progress, on_record)
     finally:
         store.release()
@@ -292,6 +292,12 @@ def resume_run(
         _check_unchanged(store, meta, spec)
         planned = int(meta["planned_periods"]) if periods is None else int(periods)
         setup = build(spec)
+        before, now = meta.get("trials"), setup.trials
+        if before is not None and before.split(":")[0] != now.split(":")[0]:
+            notes.append(
+                f"the run's trials were computed as {before}, here as {now}: the periods from "
+                f"here on agree with an uninterrupted run to rounding, not bit for bit"
+            )
         loaded = store.load_history(setup.run_grid, repair=True)
         notes.extend(loaded.notes)
         history = ResumeResult(

@@ -16,6 +16,7 @@ from ..plants.delay import DelayedPlant
 from ..plants.noise import NoisyPlant
 from ..schedulers.step import Repetitive, Reset
 from ..signals import TimeGrid
+from ..simulation import trial_backend
 from ..systems.porthamiltonian import PortHamiltonianSystem
 from ..tail import ObservationTail, extend
 from .kinds import COSTS, LAWS, PLANTS, LawContext, simulated_plant
@@ -144,6 +145,12 @@ class Setup:
         """The closed-loop model of a model-based law (``[law.model]``), else None."""
         table = self.spec.law.get("model")
         return None if table is None else self._system(table)
+
+    @property
+    def trials(self) -> str:
+        """How a simulated plant's trials are computed (:func:`philc.simulation.trial_backend`:
+        ``"C"`` or ``"XLA: <why>"``); ``"black box"`` for MuJoCo or a callback."""
+        return "black box" if self.system is None else trial_backend(self.system)
 
     @property
     def arm(self):  # noqa: ANN201 - the TwoLinkArm of a two-link-arm plant, else None
