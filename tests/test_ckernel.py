@@ -121,7 +121,7 @@ def _many_ops(x, gather: bool = False):  # noqa: ANN001, ANN202
         jax.lax.cummin(b), jnp.split(x, [4])[1][:3], jnp.squeeze(M[:1], 0),
         jax.scipy.special.erfc(a), jax.scipy.special.gammaln(1 + a**2), jnp.nextafter(a, b),
         jax.nn.relu(a) + jnp.logaddexp(a, b), _custom_vjp(b), jax.checkpoint(jnp.sin)(b) ** 2,
-        jax.lax.stop_gradient(a) * b,
+        jax.lax.stop_gradient(a) * b, jnp.array(a, copy=True) + jax.lax.optimization_barrier(b),
     ]  # fmt: skip
     if gather:
         t.append(x[jnp.array([2, 0, 1])])

@@ -350,8 +350,6 @@ class _Translator:
             return [ins[0].reshape(shape)]
         if name == "squeeze":
             return [np.squeeze(ins[0], axis=tuple(p["dimensions"]))]
-        if name == "expand_dims":
-            return [ins[0].reshape(shape)]
         if name == "transpose":
             return [ins[0].transpose(p["permutation"])]
         if name == "rev":
