@@ -247,7 +247,7 @@ def test_a_second_process_loads_the_compiled_kernel(tmp_path) -> None:
         assert out.returncode == 0, out.stderr
         assert out.stdout.split()[-1] == "C"
         files = sorted((tmp_path / "kernels").iterdir())
-        runs.append([(f.name, f.stat().st_mtime_ns) for f in files])
+        runs.append([(f.name, f.stat().st_ino) for f in files])  # a new build: a new inode
     assert len(runs[0]) == 1 and runs[0][0][0].endswith(".so")
     assert runs[1] == runs[0]  # not compiled again (nor any temporary left behind)
     np.testing.assert_array_equal(np.load(tmp_path / "a.npy"), np.load(tmp_path / "b.npy"))
@@ -288,3 +288,32 @@ def test_a_run_records_its_backend_and_resume_notes_a_change(tmp_path, monkeypat
     costs = [r.cost for r in resumed.records]
     np.testing.assert_array_equal(costs[:3], [r.cost for r in whole.records[:3]])
     np.testing.assert_allclose(costs, [r.cost for r in whole.records], rtol=1e-10)
+
+
+def test_an_unwritable_kernel_directory_still_gives_c_trials(monkeypatch, tmp_path) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")  # a directory cannot be made under a file (not even by root)
+    monkeypatch.setenv("PHILC_C_KERNELS", str(blocker / "c"))
+    _ckernel._scratch.cache_clear()
+    try:
+        with pytest.warns(PhilcWarning, match="cannot be written; kernels are compiled into"):
+            assert philc.trial_backend(_nonlinear_port()) == "C"
+    finally:
+        _ckernel._scratch.cache_clear()
+
+
+def test_the_kernel_directory_keeps_the_recently_used_within_its_cap(monkeypatch, tmp_path):
+    monkeypatch.setenv("PHILC_C_KERNELS", str(tmp_path))
+    chain = philc.mass_spring_damper_chain
+    first = _ckernel.kernel_for(chain([1.0], [1.0], [0.1]))
+    size = first.path.stat().st_size
+    monkeypatch.setattr(_ckernel, "MAX_BYTES", int(2.5 * size))
+    paths = [_ckernel.kernel_for(chain([1.0], [1.0], [d])).path for d in (0.2, 0.3)]
+    assert sorted(p.name for p in tmp_path.glob("*.so")) == sorted(p.name for p in paths)
+    assert not first.path.exists()  # the least recently used went
+    np.testing.assert_array_equal(  # and a model whose kernel went is compiled again
+        _ckernel.kernel_for(chain([1.0], [1.0], [0.1])).rollout(
+            np.ones((1, 2)), np.zeros((1, 11, 1)), 0.1
+        )[0],
+        first.rollout(np.ones((1, 2)), np.zeros((1, 11, 1)), 0.1)[0],
+    )

@@ -4,20 +4,25 @@ system's own JAX vector field and output map (:mod:`philc._jaxpr_c`).
 The source is compiled once per model with the system's C compiler (``$CC``, else ``cc``)
 as ``-O2 -ffp-contract=off`` (no fused multiply-adds or reassociation, so the arithmetic is
 the jaxpr's) and kept in ``$PHILC_C_KERNELS``, by default ``$XDG_CACHE_HOME/philc/c``
-(``~/.cache/philc/c``), under the hash of its text and the compiler's version.
+(``~/.cache/philc/c``), under the hash of its text and the compiler's version, capped at
+256 MiB (the least recently used kernels go first; deleting the directory is always safe; an
+unwritable one means a temporary directory per process, with a warning).
 ``PHILC_C_KERNELS=0`` turns the C path off (every trial then runs in XLA). A model this path
 cannot translate, or a machine without a compiler, also runs in XLA; :func:`status` says which.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import functools
 import hashlib
 import os
 import shutil
 import subprocess
 import tempfile
 import threading
+import time
 import warnings
 from pathlib import Path
 
@@ -30,6 +35,7 @@ __all__ = ["ENV", "CKernel", "kernel_for", "status", "kernel_directory"]
 
 ENV = "PHILC_C_KERNELS"
 FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-math-errno")
+MAX_BYTES = 256 << 20  # the kernel directory's cap; least recently used kernels go first
 
 _TRIALS = r"""
 static void philc_trials{w}(long long N, double h, const double *x0, const double *u, double *x,
@@ -138,14 +144,46 @@ def source(system) -> tuple[str, int]:  # noqa: ANN001
     return text, w
 
 
+@functools.cache
+def _version(cc: str) -> str:
+    return subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
+
+
+def _writable(directory: Path) -> Path:
+    """``directory`` when it can hold kernels, else a temporary one for this process."""
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        if os.access(directory, os.W_OK | os.X_OK):
+            return directory
+    except OSError:
+        pass
+    return _scratch()
+
+
+@functools.cache
+def _scratch() -> Path:
+    path = Path(tempfile.mkdtemp(prefix="philc-c-"))
+    warnings.warn(
+        f"philc: the C kernel directory cannot be written; kernels are compiled into {path} "
+        f"for this process only. Set {ENV} to a writable directory (or {ENV}=0 for XLA).",
+        PhilcWarning,
+        stacklevel=4,
+    )
+    return path
+
+
 def _build(text: str, cc: str, directory: Path) -> Path:
-    version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
-    digest = hashlib.sha256("\0".join([text, version, *FLAGS]).encode()).hexdigest()[:32]
+    digest = hashlib.sha256("\0".join([text, _version(cc), *FLAGS]).encode()).hexdigest()[:32]
     target = directory / f"{digest}.so"
     if target.exists():
+        with contextlib.suppress(OSError):
+            os.utime(target)  # recently used: kept by the size cap
         return target
-    directory.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=directory) as tmp:
+    place = _writable(directory)
+    target = place / f"{digest}.so"
+    if target.exists():
+        return target
+    with tempfile.TemporaryDirectory(dir=place) as tmp:
         src = Path(tmp) / "kernel.c"
         src.write_text(text)
         out = Path(tmp) / "kernel.so"
@@ -155,7 +193,32 @@ def _build(text: str, cc: str, directory: Path) -> Path:
         if done.returncode != 0:
             raise Unsupported(f"{cc} failed: {done.stderr.strip()[:2000]}")
         os.replace(out, target)  # atomic: concurrent builders of one model agree
+    _evict(place, keep=target)
     return target
+
+
+def _evict(directory: Path, keep: Path) -> None:
+    """Delete the least recently used kernels beyond :data:`MAX_BYTES` (and temporary
+    directories an interrupted compilation left more than an hour ago)."""
+    now = time.time()
+    kernels = []
+    for entry in directory.iterdir():
+        try:
+            info = entry.stat()
+        except OSError:
+            continue
+        if entry.suffix == ".so":
+            kernels.append((info.st_mtime, info.st_size, entry))
+        elif entry.is_dir() and entry.name.startswith("tmp") and now - info.st_mtime > 3600:
+            shutil.rmtree(entry, ignore_errors=True)
+    total = sum(size for _, size, _ in kernels)
+    for _, size, entry in sorted(kernels):
+        if total <= MAX_BYTES:
+            break
+        if entry != keep:
+            with contextlib.suppress(OSError):
+                entry.unlink()  # a process that loaded it keeps its mapping
+                total -= size
 
 
 class CKernel:
