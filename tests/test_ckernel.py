@@ -317,3 +317,17 @@ def test_the_kernel_directory_keeps_the_recently_used_within_its_cap(monkeypatch
         )[0],
         first.rollout(np.ones((1, 2)), np.zeros((1, 11, 1)), 0.1)[0],
     )
+
+
+def test_a_translator_failure_leaves_the_trial_to_xla(monkeypatch, rng) -> None:
+    def broken(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        raise KeyError("padding_config")
+
+    monkeypatch.setattr(_ckernel, "translate", broken)
+    system = _nonlinear_port()
+    with pytest.warns(PhilcWarning, match="raised KeyError.*runs in XLA"):
+        assert philc.trial_backend(system).startswith("XLA: translation failed (KeyError")
+    grid = philc.TimeGrid(1.0, 1e-2)
+    u = rng.normal(size=(grid.n_nodes, 1))
+    x, _ = _compiled(system, grid.dt, batched=False)(np.zeros(2), u)
+    np.testing.assert_array_equal(philc.simulate(system, grid, u, np.zeros(2)).x, x)

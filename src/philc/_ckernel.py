@@ -270,8 +270,16 @@ def _make(system, directory: Path) -> CKernel | str:  # noqa: ANN001
         text, lanes = source(system)
     except Unsupported as why:
         return f"not translatable to C ({why})"
+    except Exception as why:  # noqa: BLE001 - a translator bug must not stop a trial XLA can run
+        warnings.warn(
+            f"philc: translating {system.name}'s trial to C raised {type(why).__name__}: {why}; "
+            f"it runs in XLA (please report this with the model)",
+            PhilcWarning,
+            stacklevel=3,
+        )
+        return f"translation failed ({type(why).__name__}: {why})"
     try:
-        path = _build(text, cc, directory)
+        return CKernel(_build(text, cc, directory), system.n_states, system.n_inputs, lanes)
     except (Unsupported, OSError, subprocess.SubprocessError) as why:
         warnings.warn(
             f"philc: compiling {system.name}'s trial in C failed, so it runs in XLA: {why}",
@@ -279,7 +287,6 @@ def _make(system, directory: Path) -> CKernel | str:  # noqa: ANN001
             stacklevel=3,
         )
         return f"compilation failed ({why})"
-    return CKernel(path, system.n_states, system.n_inputs, lanes)
 
 
 def status(system) -> str:  # noqa: ANN001
