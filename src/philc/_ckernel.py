@@ -251,15 +251,20 @@ class CKernel:
 def kernel_for(system) -> CKernel | None:  # noqa: ANN001
     """The compiled kernel of ``system`` (built on first use, cached on the system), or None
     when the C path is off or unavailable for it (:func:`status` says why)."""
-    directory = kernel_directory()
-    if directory is None:
+    key = _key()
+    if key is None:
         return None
-    key = ("c-kernel", str(directory))
     cache = system._cache
     if key not in cache:
-        cache[key] = _make(system, directory)
+        cache[key] = _make(system, kernel_directory())
     kernel = cache[key]
     return kernel if isinstance(kernel, CKernel) else None
+
+
+def _key() -> tuple[str, str, str] | None:
+    """What the kernel directory is made of (read at every trial: no Path built)."""
+    given = os.environ.get(ENV, "")
+    return None if given == "0" else ("c-kernel", given, os.environ.get("XDG_CACHE_HOME", ""))
 
 
 def _make(system, directory: Path) -> CKernel | str:  # noqa: ANN001
@@ -293,7 +298,7 @@ def status(system) -> str:  # noqa: ANN001
     """``"C"`` when ``system``'s trials run as compiled C, else ``"XLA: <reason>"``."""
     if kernel_for(system) is not None:
         return "C"
-    directory = kernel_directory()
-    if directory is None:
+    key = _key()
+    if key is None:
         return f"XLA: {ENV}=0"
-    return f"XLA: {system._cache[('c-kernel', str(directory))]}"
+    return f"XLA: {system._cache[key]}"
