@@ -84,6 +84,9 @@ def test_run_writes_every_file_and_summary_matches_records(tmp_path):
         assert fin["u"].shape == (401, 2)
     report = (out / "report.md").read_text()
     assert "| 1 |" in report and "Δt(i)" in report and "rest-to-rest" in report
+    backend = json.loads((out / "run.json").read_text())["trials"]
+    assert backend in ("C", "XLA: no C compiler found ($CC, cc or gcc)")
+    assert f"trials computed as {backend}." in report
 
 
 def test_reproduce_all_in_parallel_equals_the_sequential_runs(tmp_path, capsys):

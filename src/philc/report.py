@@ -101,7 +101,8 @@ def write_report(run_dir: str | Path) -> Path:
         f"# philc run `{spec.name}`",
         "",
         f"philc {meta.get('philc_version')}, status **{meta.get('status')}**, "
-        f"{m['periods']} of {meta.get('planned_periods')} periods.",
+        f"{m['periods']} of {meta.get('planned_periods')} periods"
+        + (f"; trials computed as {meta['trials']}." if meta.get("trials") else "."),
         "",
         "## Parameters",
         "",
