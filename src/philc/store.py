@@ -3,7 +3,8 @@
 Layout of a run directory::
 
     config.toml        the resolved configuration (every default written out)
-    run.json           philc version, configuration fingerprint and copy, planned periods, status
+    run.json           philc version, configuration fingerprint and copy, planned periods, status,
+                       how the trials are computed ("C", "XLA: …", "black box")
     run.lock           held by the one process writing the run (pid, host, start time)
     trials/00001.nc    one netCDF file per finished period: signals, scalars, checksum, and the
                        digest of the law's state after it
