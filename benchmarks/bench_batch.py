@@ -1,10 +1,11 @@
 """Batches of trials: trials per second against the batch size (the paper's arm) and against the
 number of joints (planar arms, n = 2..7), with ``simulate_batch`` on one thread and split over
 the cores, in compiled C (philc's default) and in XLA (``PHILC_C_KERNELS=0``), side by side in
-one run; in XLA, philc's batched loop (the batch as the last axis) against ``jax.vmap`` of one
-trial; and, for planar arms of 2, 3, 4 and 7 joints, philc's kinetic energy (the adjugate for
-n ≤ 2, a written-out Cholesky factorisation beyond) against a LAPACK solve (one XLA trial, and
-the first call of a linearisation: its trace and compilation). Medians of ``--repeats`` calls,
+one run; in C, the number W of trials a batch steps together (1, 2, 4, 8); in XLA, philc's
+batched loop (the batch as the last axis) against ``jax.vmap`` of one trial; and, for planar
+arms of 2, 3, 4 and 7 joints, philc's kinetic energy (the adjugate for n ≤ 2, a written-out
+Cholesky factorisation beyond) against a LAPACK solve (one XLA trial, and the first call of a
+linearisation: its trace and compilation). Medians of ``--repeats`` calls,
 compiled beforehand.
 
     .venv/bin/python benchmarks/bench_batch.py [--repeats 5]
@@ -42,19 +43,47 @@ def _backend(name: str):  # noqa: ANN202
 
 
 def _rate(system, grid, U, threads: int, repeats: int, backend: str = "C") -> float:  # noqa: ANN001
-    with _backend(backend):
-        return _rate_now(system, grid, U, threads, repeats)
-
-
-def _rate_now(system, grid, U, threads: int, repeats: int) -> float:  # noqa: ANN001
     x0 = np.zeros(system.n_states)
-    philc.simulate_batch(system, grid, U, x0, threads=threads)  # compile this chunk size
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        philc.simulate_batch(system, grid, U, x0, threads=threads)
-        times.append(time.perf_counter() - t)
+    with _backend(backend):
+        philc.simulate_batch(system, grid, U, x0, threads=threads)  # compile this chunk size
+        times = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            philc.simulate_batch(system, grid, U, x0, threads=threads)
+            times.append(time.perf_counter() - t)
     return U.shape[0] / float(np.median(times))
+
+
+def _lanes(grid: philc.TimeGrid, repeats: int) -> None:
+    """Trials a C batch steps together (W): per-trial time of 64 trials on one thread, for the
+    thresholds of ``philc._ckernel.lanes_for``."""
+    from philc import _ckernel
+    from philc._jaxpr_c import translate
+
+    chosen = _ckernel.lanes_for
+    print("C batches, 64 trials on one thread, ms per trial with W trials stepped together:")
+    print(
+        f"{'model':>10s} {'statements':>11s} " + " ".join(f"{f'W={w}':>8s}" for w in (1, 2, 4, 8))
+    )
+    for name, make in (("arm", lambda: philc.TwoLinkArm().closed_loop()),
+                       *((f"planar {n}", lambda n=n: _planar(n)) for n in (3, 4, 5, 7))):  # fmt: skip
+        system = make()
+        zeros = (jnp.zeros(system.n_states), jnp.zeros(system.n_inputs))
+        f = translate("f", jax.make_jaxpr(system.dynamics)(*zeros), system.n_states)
+        U = _inputs(grid, system.n_inputs, 64)
+        row = []
+        for w in (1, 2, 4, 8):
+            _ckernel.lanes_for = lambda _n, w=w: w
+            try:
+                row.append(1e3 / _rate(make(), grid, U, 1, repeats))  # a fresh system: W is
+            finally:  # chosen when its kernel is built
+                _ckernel.lanes_for = chosen
+        mark = chosen(len(f.statements))
+        cells = " ".join(
+            f"{t:7.3f}{'*' if w == mark else ' '}" for w, t in zip((1, 2, 4, 8), row, strict=True)
+        )
+        print(f"{name:>10s} {len(f.statements):11d} {cells}")
+    print("  (* the W philc chooses)")
 
 
 def _planar(n: int):  # noqa: ANN202
@@ -174,6 +203,7 @@ def main() -> None:
             f"{cb / cores / c1:6.2f}x {xb / cores / x1:6.2f}x"
             f"                  {c1 / x1:5.1f}x {cb / xb:5.1f}x"
         )
+    _lanes(grid, max(3, args.repeats // 2))
     with _backend("XLA"):
         _closed_form_against_solve(grid, max(3, args.repeats))
 

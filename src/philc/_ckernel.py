@@ -2,8 +2,8 @@ r"""Compiled C trials: the RK4 loop of :mod:`philc.simulation` around C code gen
 system's own JAX vector field and output map (:mod:`philc._jaxpr_c`).
 
 The source is compiled once per model with the system's C compiler (``$CC``, else ``cc``)
-as ``-O2 -ffp-contract=off`` (no fused multiply-adds or reassociation, so the arithmetic is
-the jaxpr's) and kept in ``$PHILC_C_KERNELS``, by default ``$XDG_CACHE_HOME/philc/c``
+as ``-O2 -ffp-contract=off`` (no fused multiply-adds or reassociation: the arithmetic is that
+of the translation, in the jaxpr's order) and kept in ``$PHILC_C_KERNELS``, by default ``$XDG_CACHE_HOME/philc/c``
 (``~/.cache/philc/c``), under the hash of its text and the compiler's version, capped at
 256 MiB (the least recently used kernels go first; deleting the directory is always safe; an
 unwritable one means a temporary directory per process, with a warning).
@@ -108,7 +108,8 @@ def _compiler() -> str | None:
 def lanes_for(n_statements: int) -> int:
     """Trials a batch steps together: more help a short vector field (whose single trial
     waits on its chain of operations), none a long one (already enough independent work;
-    more lanes only spill registers). Thresholds from ``benchmarks/bench_batch.py``."""
+    more lanes only spill registers). Thresholds from the W scan of
+    ``benchmarks/bench_batch.py``."""
     return 4 if n_statements <= 600 else 2 if n_statements <= 1000 else 1
 
 
