@@ -30,7 +30,7 @@ LAYERS = [
     },
     {"systems"},
     {"simulation", "linearize"},
-    {"symmetry", "costs", "references", "reference_files"},
+    {"symmetry", "costs", "references", "reference_files", "noise_level"},
     {"plants", "tail"},
     {"laws"},
     {"schedulers", "plotting.figures", "plotting.animation"},  # results hand off to figures

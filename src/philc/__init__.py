@@ -99,7 +99,7 @@ _EXPORTS = {
     "enable_compilation_cache": "compile_cache",
 }
 
-__version__ = "0.2.0.dev0"
+__version__ = "0.3.0.dev0"
 
 _LAZY = (
     "spec",

@@ -264,7 +264,9 @@ def _dispatch(args: argparse.Namespace) -> int:
 
         spec = RunSpec.from_toml(args.config)
         out = args.out or Path("results") / spec.name
-        runner.run_spec(spec, out, periods=args.periods, force=args.force)
+        history = runner.run_spec(spec, out, periods=args.periods, force=args.force)
+        if history.stopped:
+            print(f"philc: {history.stopped}", file=sys.stderr)
         runner.finish(out, gifs=gifs, figures=figures)
         print(f"{out}/report.md")
     elif args.command == "compare":

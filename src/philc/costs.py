@@ -42,6 +42,7 @@ __all__ = [
     "CostValue",
     "Restricted",
     "TailCost",
+    "term_noise_moments",
 ]
 
 
@@ -74,6 +75,31 @@ def _match(name: str, ref: np.ndarray, y: np.ndarray) -> None:
         raise InvalidArgumentError(
             f"`{name}` has shape {ref.shape} but the output has shape {y.shape}"
         )
+
+
+def _local_moments(w: np.ndarray, c: object, var: np.ndarray) -> tuple[float, float]:
+    # 1/2 sum_k w_k c_k n_k^2 for n_k ~ N(0, var): mean 1/2 sum w c var, variance 1/2 sum (w c)^2 var^2
+    wc = np.broadcast_to(np.asarray(w, dtype=float) * c, np.shape(w))
+    var = np.asarray(var, dtype=float)
+    return 0.5 * float(np.sum(wc) * np.sum(var)), 0.5 * float(np.sum(wc**2) * np.sum(var**2))
+
+
+def term_noise_moments(term: object, grid: TimeGrid, var: object) -> tuple[float, float]:
+    r"""Mean and variance of :math:`\tfrac12\langle n, H n\rangle` for one term (H its
+    ``hess_y``), n white with per-channel variance ``var``: the term's own ``noise_moments``
+    where it has one, else a seeded Monte-Carlo of 64 draws."""
+    var = np.atleast_1d(np.asarray(var, dtype=float))
+    own = getattr(term, "noise_moments", None)
+    if own is not None:
+        return own(grid, var)
+    if not np.any(var > 0):
+        return 0.0, 0.0
+    rng = np.random.default_rng(0)
+    draws = []
+    for _ in range(64):
+        n = rng.standard_normal((grid.n_nodes, var.size)) * np.sqrt(var)
+        draws.append(0.5 * inner(grid, n, term.hess_y(n)))  # type: ignore[attr-defined]
+    return float(np.mean(draws)), float(np.var(draws, ddof=1))
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,6 +141,12 @@ class Tracking:
 
     def hess_u(self, v: np.ndarray) -> np.ndarray:
         return np.zeros_like(v)
+
+    def noise_moments(self, grid: TimeGrid, var: np.ndarray) -> tuple[float, float]:
+        r"""Mean and variance of :math:`\tfrac12 k\langle n, n\rangle` for white noise n of
+        per-channel variance ``var``: :math:`\tfrac12 k\sum_k w_k\sum_c\sigma_c^2` and
+        :math:`\tfrac12 k^2\sum_k w_k^2\sum_c\sigma_c^4`."""
+        return _local_moments(grid.weights, self.weight, var)
 
 
 @dataclass(frozen=True, eq=False)
@@ -184,6 +216,10 @@ class ViaPoints:
     def hess_u(self, v: np.ndarray) -> np.ndarray:
         return np.zeros_like(v)
 
+    def noise_moments(self, grid: TimeGrid, var: np.ndarray) -> tuple[float, float]:
+        r"""As :meth:`Tracking.noise_moments` with the weight :math:`k_d F(t)^2` at each node."""
+        return _local_moments(grid.weights, self.weight * self.window**2, var)
+
 
 @dataclass(frozen=True, eq=False)
 class TimeSymmetry:
@@ -211,6 +247,19 @@ class TimeSymmetry:
     def hess_u(self, v: np.ndarray) -> np.ndarray:
         return np.zeros_like(v)
 
+    def noise_moments(self, grid: TimeGrid, var: np.ndarray) -> tuple[float, float]:
+        r"""Mean and variance of :math:`\tfrac12 k_t\|n - \mathcal{R}n\|^2`.
+
+        With :math:`d_k = n_k - n_{N-k} \sim N(0, 2\sigma^2)` and :math:`d_{N-k} = -d_k`, the
+        sum is :math:`k_t\sum_{k<N/2} w_k d_k^2` (the middle node drops out): mean
+        :math:`2k_t\sum_{k<N/2} w_k\sum_c\sigma_c^2`, variance
+        :math:`8k_t^2\sum_{k<N/2} w_k^2\sum_c\sigma_c^4`.
+        """
+        w = grid.weights[: grid.n_nodes // 2]
+        var = np.asarray(var, dtype=float)
+        mean = 2.0 * self.weight * float(np.sum(w) * np.sum(var))
+        return mean, 8.0 * self.weight**2 * float(np.sum(w**2) * np.sum(var**2))
+
 
 @dataclass(frozen=True, eq=False)
 class InputEnergy:
@@ -236,6 +285,10 @@ class InputEnergy:
 
     def hess_u(self, v: np.ndarray) -> np.ndarray:
         return self.weight * v
+
+    def noise_moments(self, grid: TimeGrid, var: np.ndarray) -> tuple[float, float]:
+        """Zero: the cost sees the commanded input, which carries no measurement noise."""
+        return 0.0, 0.0
 
 
 @dataclass(frozen=True)
@@ -316,6 +369,35 @@ class Cost:
         r"""The (constant) second derivative in u applied to v."""
         return sum(t.hess_u(np.asarray(v, dtype=float)) for t in self.terms)  # type: ignore[return-value]
 
+    def noise_moments(self, grid: TimeGrid, std: object) -> tuple[float, float]:
+        r"""Mean and standard deviation of the part of the measured cost that noise adds.
+
+        For measured output :math:`y + n`, n white with per-channel standard deviation
+        :math:`\sigma_c`, every term is quadratic, so
+        :math:`\Gamma(u, y + n) = \Gamma(u, y) + \langle\Gamma_y, n\rangle + \tfrac12\langle n, H n\rangle`.
+        Returned: :math:`E\,\tfrac12\langle n, Hn\rangle` (the **noise floor**: what a perfect
+        input measures) and an upper bound of the standard deviation of
+        :math:`\tfrac12\langle n, Hn\rangle` (the terms' standard deviations added, since they
+        share n). Terms without ``noise_moments`` are estimated by a seeded Monte-Carlo of
+        64 draws of :math:`\tfrac12\langle n, Hn\rangle` through their ``hess_y``.
+
+        Parameters
+        ----------
+        grid : TimeGrid
+            The grid of the trials the cost scores.
+        std : float or array_like (m,)
+            :math:`\sigma`, one value or one per channel.
+        """
+        sd = np.atleast_1d(np.asarray(std, dtype=float))
+        var = sd**2
+        mean = 0.0
+        spread = 0.0
+        for t in self.terms:
+            mu, variance = term_noise_moments(t, grid, var)
+            mean += mu
+            spread += np.sqrt(max(variance, 0.0))
+        return float(mean), float(spread)
+
     @property
     def tracking_reference(self) -> np.ndarray | None:
         """The reference of the tracking term, if the cost has one."""
@@ -378,6 +460,10 @@ class Restricted:
         va = np.asarray(v, dtype=float)
         return self._extend_action(self.term.hess_u(self._cut(va)), va)
 
+    def noise_moments(self, grid: TimeGrid, var: np.ndarray) -> tuple[float, float]:
+        """The term's own moments on the period's grid."""
+        return term_noise_moments(self.term, self.grid, var)
+
 
 @dataclass(frozen=True, eq=False)
 class TailCost:
@@ -427,3 +513,7 @@ class TailCost:
 
     def hess_u(self, v: np.ndarray) -> np.ndarray:
         return np.zeros_like(np.asarray(v, dtype=float))
+
+    def noise_moments(self, grid: TimeGrid, var: np.ndarray) -> tuple[float, float]:
+        """As :meth:`Tracking.noise_moments` with the tail's trapezoid weights."""
+        return _local_moments(self._w(grid), self.weight, var)

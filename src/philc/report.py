@@ -88,6 +88,7 @@ def write_report(run_dir: str | Path) -> Path:
     spec = store.read_spec()
     setup = build(spec)
     hist = store.load_history(setup.run_grid).history
+    hist.cost = setup.run_cost
     meta = store.read_meta()
     path = store.path / "report.md"
     if not len(hist):
@@ -124,6 +125,9 @@ def write_report(run_dir: str | Path) -> Path:
         f"- Nominal cost monotonically non-increasing: **{'yes' if m['monotone'] else 'no'}**."
         + _rises(m),
         "",
+    ]
+    lines += _noise_lines(hist, meta)
+    lines += [
         "## Waiting time Δt(i)",
         "",
         f"- Δt at the start: {m['delta_t_first']:.3f} s (period 1), {m['delta_t_second']:.3f} s (period 2); "
@@ -161,6 +165,35 @@ def write_report(run_dir: str | Path) -> Path:
         lines.append(f"![{f.stem}](figures/{f.name})")
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _noise_lines(hist: History, meta: dict) -> list[str]:
+    """The measurement-noise section: σ, its source, the floor and where learning ended."""
+    est = hist.noise
+    lines = ["## Measurement noise", ""]
+    if est is None or not np.any(est.std > 0):
+        return lines + ["- No measurement noise was detected (or too few samples to tell).", ""]
+    sd = ", ".join(f"{s:.3g}" for s in est.std)
+    learned = hist.learned
+    lines.append(
+        f"- Estimated σ per channel: {sd} (from the {est.source}, {est.samples} pseudo-residuals "
+        f"per channel); cost floor (what a perfect input measures): **{est.floor:.4g}**."
+    )
+    if learned is not None:
+        lines.append(
+            f"- Learned input (last accepted, period {learned.index}): measured "
+            f"{learned.cost:.4g} = {learned.cost / est.floor:.3g} × the floor"
+            + (
+                ""
+                if learned.true_cost is None
+                else f"; without noise {learned.true_cost:.4g} = "
+                f"{learned.true_cost / est.floor:.3g} × the floor"
+            )
+            + "."
+        )
+    if meta.get("stopped"):
+        lines.append(f"- The run stopped early: {meta['stopped']}.")
+    return lines + [""]
 
 
 def is_paper_problem(spec: RunSpec) -> bool:

@@ -199,6 +199,8 @@ def _record_arrays(rec: TrialRecord) -> dict[str, np.ndarray]:
             out[name] = np.asarray(val, dtype=float)
     if rec.saturated is not None:
         out["saturated"] = np.asarray(rec.saturated, dtype=np.int32)
+    if rec.wait_ss is not None:
+        out["wait_ss"] = np.asarray(rec.wait_ss, dtype=float)
     return out
 
 
@@ -216,6 +218,8 @@ def _record_attrs(rec: TrialRecord) -> dict[str, Any]:
         "cost_parts": json.dumps(rec.parts),
         "info": json.dumps(rec.info, default=float),
         "law_state_digest": "" if rec.law_state is None else rec.law_state.digest(),
+        **({} if rec.true_cost is None else {"true_cost": float(rec.true_cost)}),
+        **({} if rec.wait_ss is None else {"wait_n": int(rec.wait_n)}),
     }
 
 
@@ -223,7 +227,12 @@ def _record_file(rec: TrialRecord, grid: TimeGrid) -> tuple[dict, dict]:
     arrays = _record_arrays(rec)
     attrs = _record_attrs(rec)
     attrs["checksum"] = hash_entries({**arrays, **attrs})
-    dims = {"u": ("time", "channel"), "y": ("time", "channel"), "saturated": ("channel",)}
+    dims = {
+        "u": ("time", "channel"),
+        "y": ("time", "channel"),
+        "saturated": ("channel",),
+        "wait_ss": ("channel",),
+    }
     data = {k: (dims.get(k, ("state",)), v) for k, v in arrays.items()}
     data["time"] = (("time",), grid.t)
     return data, attrs
@@ -254,6 +263,9 @@ def _file_record(ds: _File, path: Path) -> TrialRecord:
             iteration=int(a["iteration"]),
             updated=bool(int(a["updated"])),
             info=json.loads(a["info"]),
+            true_cost=float(a["true_cost"]) if "true_cost" in a else None,
+            wait_ss=arrays.get("wait_ss"),
+            wait_n=int(a.get("wait_n", 0)),
         )
     except (KeyError, ValueError, TypeError) as exc:
         if isinstance(exc, CorruptRunError):
@@ -617,10 +629,16 @@ class RunStore:
                     "reached": r.reached,
                     "saturated": None if r.saturated is None else int(np.sum(r.saturated)),
                     "parts": r.parts,
+                    "true_cost": r.true_cost,
                 }
                 for r in history.records
             ],
             "final_cost": history.final_cost if history.nominal else None,
+            "final_true_cost": (
+                history.learned.true_cost if history.learned is not None else None
+            ),
+            "noise": None if history.noise is None else history.noise.to_dict(),
+            "stopped": history.stopped,
             "monotone": history.monotone,
             "waits_not_reached": int(sum(not r.reached for r in history.records)),
             "parameters": spec.to_dict(),

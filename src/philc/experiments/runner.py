@@ -82,10 +82,15 @@ class _Progress:
         )
         self.unreached = 0
 
-    def update(self, rec: TrialRecord) -> None:
+    def update(self, rec: TrialRecord, history: History | None = None) -> None:
         wait = f"{rec.delta_t:.3f}s" + ("" if rec.reached else " (max_wait, ball not reached)")
         self.unreached += not rec.reached
         extra = {"unreached": self.unreached} if self.unreached else {}
+        est = None if history is None else history.noise
+        if est is not None and est.floor > 0:
+            learned = history.learned  # type: ignore[union-attr]
+            if learned is not None:
+                extra["floor"] = f"{est.floor:.2g} ({learned.cost / est.floor:.3g}×)"
         self.bar.set_postfix(cost=f"{rec.cost:.3g}", dt=wait, kind=rec.kind[0], **extra)
         self.bar.update(1)
 
@@ -129,7 +134,7 @@ def _execute(
             if time.monotonic() - last_summary[0] >= SUMMARY_INTERVAL:
                 store.write_summary(history, spec)
                 last_summary[0] = time.monotonic()
-        bar.update(rec)
+        bar.update(rec, history)
         if on_record is not None:
             on_record(rec)
 
@@ -148,6 +153,7 @@ def _execute(
                 stop_unreached=spec.scheduler.get("stop_unreached", 0),
                 rise_factor=spec.scheduler["rise_factor"],
                 rise_updates=spec.scheduler["rise_updates"],
+                stop_at_floor=spec.scheduler.get("stop_at_floor", 0.0),
             )
     except BaseException as exc:
         if store is not None:
@@ -165,7 +171,8 @@ def _execute(
     if store is not None:
         store.write_final_input(history.final_state.u, setup.run_grid)  # type: ignore[union-attr]
         store.write_summary(history, spec)
-        store.set_status("complete", completed_periods=len(history))
+        extra = {} if history.stopped is None else {"stopped": history.stopped}
+        store.set_status("complete", completed_periods=len(history), **extra)
     return history
 
 
@@ -191,7 +198,7 @@ def run_spec(
     setup = build(spec)
     setup.law()  # every check that needs no experiment runs before the first trial
     preflight(setup)
-    history = History(setup.run_grid, channels=tuple(spec.channel_names))
+    history = History(setup.run_grid, channels=tuple(spec.channel_names), cost=setup.run_cost)
     if out is None:
         return _execute(None, setup, history, None, spec.periods, progress, on_record)
     store = RunStore(out)
@@ -301,14 +308,19 @@ def resume_run(
         loaded = store.load_history(setup.run_grid, repair=True)
         notes.extend(loaded.notes)
         history = ResumeResult(
-            setup.run_grid, loaded.history.records, channels=tuple(spec.channel_names), notes=notes
+            setup.run_grid,
+            loaded.history.records,
+            channels=tuple(spec.channel_names),
+            cost=setup.run_cost,
+            notes=notes,
         )
         law = setup.law()
         done = len(history)
-        if done >= planned:
+        if done >= planned or (meta.get("stopped") and periods is None):
             history.final_state = store.read_state(done, loaded.digests[-1]) if done else None
             _rebuild_summary(store, history, spec, notes)
-            notes.append(f"the run is complete ({done} of {planned} periods); nothing to do")
+            why = f"; it stopped early: {meta['stopped']}" if meta.get("stopped") else ""
+            notes.append(f"the run is complete ({done} of {planned} periods){why}; nothing to do")
             return history
         state = None
         if done:

@@ -9,8 +9,7 @@ paper's law (a nominal trial, then a time-reversed probe). Instead of the fixed 
   the grid), initial scaling :math:`\gamma = \langle s, y\rangle / \langle y, y\rangle` (BB);
 * BB: :math:`d = -\gamma g` with the same :math:`\gamma`.
 
-The first step, and every step after ``max_rejections`` rejections in a row, is the plain
-:math:`d = -K_0 g`. Without a given gain, :math:`K_0` is measured at every probe: the probe
+The first step, and the first after a restart (below), is the plain :math:`d = -K_0 g`. Without a given gain, :math:`K_0` is measured at every probe: the probe
 applied :math:`p = R\,\Gamma_y` and the plant answered :math:`w = (y_{probe} - y)/\epsilon
 = d\Sigma\, p`, so the cost's (Gauss–Newton) curvature along p is
 
@@ -20,9 +19,46 @@ applied :math:`p = R\,\Gamma_y` and the plant answered :math:`w = (y_{probe} - y
 the exact minimising step for a static linear plant and a Rayleigh-quotient estimate otherwise
 (a step that is too long is rejected and halved). If the plant did not answer (κ ≤ 0), the
 Polyak step :math:`K_0 = \Gamma / \|g\|^2` is used. A candidate whose measured cost exceeds the last accepted cost is
-**rejected** (its trial is recorded with kind "rejected") and the step is halved. Accepted costs
-therefore never increase, and every trial, rejected ones included, counts as a period.
+**rejected** (its trial is recorded with kind "rejected") and the step is halved. Without noise
+accepted costs therefore never increase, and every trial, rejected ones included, counts as a
+period.
 No stability bound on :math:`K_0` is needed: too long a step is simply rejected and shortened.
+
+**Under measurement noise** (every real rig) three things change, each from the noise level
+:math:`\hat\sigma` the driver hands the law (:attr:`philc.Trial.noise_std`, estimated by
+:mod:`philc.noise_level` from the waits; the law falls back on the pseudo-residuals of the trial
+itself when it is given none):
+
+* *Acceptance relaxed by what noise explains* (as Shi, Xie, Byrd & Nocedal, SIAM J. Optim.
+  2022, relax Armijo by the noise level of f). A measured cost is
+  :math:`\Gamma + \langle\Gamma_y, n\rangle + \tfrac12\langle n, \Gamma_{yy}n\rangle`, so the
+  difference of two measured costs has variance
+  :math:`\sum_{j=1,2}\big(\sum_{k,c}\sigma_c^2 w_k^2\Gamma_{y,kc}^{(j)2} + s^2\big)` with s the
+  spread of the quadratic part (:meth:`philc.Cost.noise_moments`). A candidate is rejected
+  only when its cost exceeds the accepted one by more than ``noise_tolerance`` standard
+  deviations of that difference (2: an equally good candidate is rejected 2.3 % of the time).
+* *Probes large enough to be heard* (``probe = "snr"``, the default). The measured gradient
+  carries the white noise :math:`\mathcal{R}(n_{probe} - n)/\epsilon`; with the paper's fixed
+  :math:`\epsilon` the probe :math:`\epsilon\mathcal{R}\Gamma_y` shrinks with the error until
+  its answer drowns in that noise, and the noise, integrated by the steps, sets a floor far
+  above the sensor's. The law measures the plant's gain along each probe,
+  :math:`\gamma = \sqrt{\max(\|y_{probe} - y\|^2 - 2\sum_c\sigma_c^2 L, 0)}/\|\epsilon\Gamma_y\|`,
+  and takes :math:`\epsilon_k = \max(\epsilon, 3\sqrt{2\sum_c\sigma_c^2 L}/(\gamma\|\Gamma_y\|))`:
+  the probe's answer stays at least 3 × the noise of a difference of two trials. Without noise
+  this is the paper's fixed :math:`\epsilon`. It also divides the start-state mismatch of the
+  repetitive scheme (which enters divided by :math:`\epsilon`). ``probe = "fixed"`` holds every
+  probe at the first probe's size, :math:`\epsilon_k = \epsilon\|\Gamma_y^{(1)}\|/\|\Gamma_y^{(k)}\|`
+  (better on plain tracking, worse with the observation tail, where large probes are too
+  nonlinear); ``probe = "scaled"`` keeps :math:`\epsilon` (v0.2).
+* *Curvature pairs that noise would corrupt are skipped*: a pair (s, y) enters the memory only
+  when :math:`\|y\|^2` exceeds the expected squared norm of the difference of two gradient
+  noises, :math:`2\sum_c\sigma_c^2 L\,(\epsilon_k^{-2} + \epsilon_{k-1}^{-2})`.
+
+A run of candidates rejected ``max_rejections`` times in a row (the reference cost may be
+stale: in the repetitive scheme every trial starts from another point of the b-ball) restarts
+the iteration: the accepted input is measured again (a nominal trial), the memory is cleared
+and the plain step follows, shortened where the halving had left off (so repeated restarts
+cannot cycle through the same too-long steps).
 """
 
 from __future__ import annotations
@@ -34,10 +70,14 @@ import numpy as np
 from .. import _validate as v
 from ..costs import Cost
 from ..errors import InvalidArgumentError
+from ..noise_level import residual_stats
 from ..signals import TimeGrid, inner, reverse
 from .base import Law, LawState, Outcome, Request
 
 __all__ = ["LBFGSLaw"]
+
+#: Signal-to-noise ratio of the probe's answer that ``probe = "snr"`` keeps.
+SNR = 3.0
 
 
 class LBFGSLaw(Law):
@@ -51,12 +91,19 @@ class LBFGSLaw(Law):
         :math:`K_0 > 0`, the plain step used first and as the fall-back; None (the default)
         measures it from each probe (see the module docstring).
     eps : float
-        Probe scale, as in the paper's law.
+        Probe scale of the first probe, as in the paper's law (later ones: ``probe``).
     memory : int
         Number of (s, y) pairs kept (L-BFGS).
     method : {"lbfgs", "bb"}
     max_rejections : int
-        Rejections in a row after which the plain step is used.
+        Rejections in a row after which the iteration restarts (module docstring).
+    noise_tolerance : float
+        z >= 0: reject a candidate only when its cost rose by more than z standard deviations
+        of what the measurement noise explains; 0 rejects every rise (v0.2).
+    probe : {"snr", "fixed", "scaled"}
+        How :math:`\epsilon` follows the noise (module docstring): large enough for a
+        signal-to-noise ratio of 3 ("snr"), the first probe's size ("fixed"), or fixed
+        ("scaled", v0.2 and the paper).
     bounds : (lower, upper), optional
         Box limits; candidates are projected onto the box.
     support : int, optional
@@ -64,11 +111,14 @@ class LBFGSLaw(Law):
 
     Notes
     -----
-    Stages: "nominal" (the first trial of the accepted input), "probe", "candidate". State
-    entries: ``y`` and ``cost`` (output and measured cost at the accepted input), ``g`` (its
-    measured gradient), ``d`` and ``alpha`` (search direction and step), ``rejections`` (in a
-    row), ``rejected`` (in all), ``prev_u`` (the previous accepted input), ``S`` and ``Y``
-    (the L-BFGS pairs, shape (k, N + 1, m), oldest first).
+    Stages: "nominal" (the first trial of the accepted input, and after a restart), "probe",
+    "candidate". State entries: ``y`` and ``cost`` (output and measured cost at the accepted
+    input), ``g`` (its measured gradient), ``d`` and ``alpha`` (search direction and step),
+    ``rejections`` (in a row), ``rejected`` (in all), ``prev_u`` (the previous accepted input),
+    ``S`` and ``Y`` (the L-BFGS pairs, shape (k, N + 1, m), oldest first), ``probe_size``
+    (the first probe's size), ``probe_gain`` (:math:`\gamma`), ``eps`` (:math:`\epsilon` of the last probe), ``noise`` (the noise
+    level last used, per channel), ``skipped`` (pairs left out for noise), ``restarts``, ``alpha0`` (the next line search's
+    first step).
     """
 
     trials_per_update = 2
@@ -83,10 +133,18 @@ class LBFGSLaw(Law):
         memory: int = 10,
         method: Literal["lbfgs", "bb"] = "lbfgs",
         max_rejections: int = 3,
+        noise_tolerance: float = 2.0,
+        probe: Literal["snr", "fixed", "scaled"] = "snr",
         bounds: tuple | None = None,
         support: int | None = None,
     ) -> None:
         super().__init__(cost, grid, bounds=bounds, support=support)
+        self.noise_tolerance = v.nonnegative("noise_tolerance", noise_tolerance)
+        if probe not in ("snr", "fixed", "scaled"):
+            raise InvalidArgumentError(
+                f"`probe` must be 'snr', 'fixed' or 'scaled'; got {probe!r}"
+            )
+        self.probe = probe
         self.gain = None if gain is None else v.positive("gain", gain)
         self.eps = v.positive("eps", eps)
         self.memory = v.positive_int("memory", memory)
@@ -109,19 +167,32 @@ class LBFGSLaw(Law):
             "prev_u": None,
             "S": empty,
             "Y": empty,
+            "probe_size": None,
+            "eps": self.eps,
+            "noise": None,
+            "skipped": 0,
+            "restarts": 0,
+            "alpha0": 1.0,
+            "probe_gain": None,
         }
 
     def _ip(self, a: np.ndarray, b: np.ndarray) -> float:
         return inner(self.grid, a, b)
 
     def _first_step(
-        self, u: np.ndarray, y: np.ndarray, y_probe: np.ndarray, g: np.ndarray, value: float
+        self,
+        u: np.ndarray,
+        y: np.ndarray,
+        y_probe: np.ndarray,
+        g: np.ndarray,
+        value: float,
+        eps: float,
     ) -> float:
         """K0 = 1/κ from the probe's response (module docstring); the given gain if any."""
         if self.gain is not None:
             return self.gain
         p = reverse(self.cost.grad_y(self.grid, u, y))
-        w = (y_probe - y) / self.eps
+        w = (y_probe - y) / eps
         pp = self._ip(p, p)
         kappa = (
             (self._ip(p, self.cost.hess_u(p)) + self._ip(w, self.cost.hess_y(w))) / pp
@@ -158,57 +229,120 @@ class LBFGSLaw(Law):
     def _candidate(self, state: LawState) -> np.ndarray:
         return self.project(state.u + state["alpha"] * state["d"])
 
+    def _probe_eps(self, state: LawState, gy: np.ndarray) -> float:
+        """:math:`\epsilon_k`: fixed, or :math:`\delta/\|\Gamma_y\|` (module docstring)."""
+        norm = np.sqrt(self._ip(gy, gy))
+        if self.probe == "snr":
+            sigma, gain = state.get("noise"), state.get("probe_gain")
+            if sigma is None or gain is None or not gain > 0 or norm <= 0:
+                return self.eps
+            noise = np.sqrt(2.0 * np.sum(np.asarray(sigma) ** 2) * self.grid.L)
+            return float(max(self.eps, SNR * noise / (gain * norm)))
+        size = state.get("probe_size")
+        if self.probe == "scaled" or size is None:
+            return self.eps
+        return float(size / norm) if norm > 0 and size > 0 else self.eps
+
+    def _noise(self, state: LawState, trial: object, y: np.ndarray) -> np.ndarray:
+        """σ per channel: the driver's estimate, else the trial's own pseudo-residuals."""
+        given = getattr(trial, "noise_std", None)
+        if given is not None:
+            return np.broadcast_to(np.asarray(given, dtype=float), (y.shape[1],))
+        ss, n = residual_stats(y)
+        return np.sqrt(ss / n) if n else np.zeros(y.shape[1])
+
+    def _cost_sd(self, gy: np.ndarray, sigma: np.ndarray, spread: float) -> float:
+        """Standard deviation of a measured cost with gradient ``gy`` under noise ``sigma``."""
+        w2 = self.grid.weights[:, None] ** 2
+        return float(np.sqrt(np.sum(w2 * gy**2 * sigma**2) + spread**2))
+
     def request(self, state: LawState) -> Request:
         if state.stage == "nominal":
             return Request(state.u.copy(), "nominal")
         if state.stage == "probe":
             gy = self.cost.grad_y(self.grid, state.u, state["y"])
-            return Request(state.u + self.eps * reverse(gy), "probe")
+            return Request(state.u + self._probe_eps(state, gy) * reverse(gy), "probe")
         return Request(self._candidate(state), "candidate")
 
     def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
         y = self.measured(state, trial)
+        sigma = self._noise(state, trial, y)
         if state.stage == "nominal":
             value = self.cost.value(self.grid, state.u, y).total
-            return self.advance(
-                state, Outcome("nominal"), stage="probe", data={"y": y, "cost": value}
-            )
+            data: dict[str, Any] = {"y": y, "cost": value, "noise": sigma}
+            if state["probe_size"] is None:
+                gy = self.cost.grad_y(self.grid, state.u, y)
+                data["probe_size"] = self.eps * float(np.sqrt(self._ip(gy, gy)))
+            return self.advance(state, Outcome("nominal"), stage="probe", data=data)
         if state.stage == "probe":
-            g = (
-                self.cost.grad_u(self.grid, state.u, state["y"])
-                + reverse(y - state["y"]) / self.eps
-            )
+            eps = self._probe_eps(state, self.cost.grad_y(self.grid, state.u, state["y"]))
+            g = self.cost.grad_u(self.grid, state.u, state["y"]) + reverse(y - state["y"]) / eps
             S, Y = state["S"], state["Y"]
+            skipped = state["skipped"]
             if state["g"] is not None and state["prev_u"] is not None:
                 s, yy = state.u - state["prev_u"], g - state["g"]
-                if self._ip(s, yy) > 1e-300:
+                noise2 = 2.0 * float(np.sum(sigma**2)) * self.grid.L
+                noise2 *= 1.0 / eps**2 + 1.0 / state["eps"] ** 2
+                if self._ip(s, yy) > 1e-300 and self._ip(yy, yy) > noise2:
                     S = np.concatenate([S, s[None]])[-self.memory :]
                     Y = np.concatenate([Y, yy[None]])[-self.memory :]
-            k0 = self._first_step(state.u, state["y"], y, g, state["cost"])
+                elif self._ip(s, yy) > 1e-300:
+                    skipped += 1
+            k0 = self._first_step(state.u, state["y"], y, g, state["cost"], eps)
+            gy = self.cost.grad_y(self.grid, state.u, state["y"])
+            dy2 = self._ip(y - state["y"], y - state["y"]) - 2.0 * float(np.sum(sigma**2)) * self.grid.L
+            gain = float(np.sqrt(max(dy2, 0.0)) / (eps * np.sqrt(self._ip(gy, gy)) + 1e-300))
             d = self._direction(g, S, Y, state["rejections"], k0)
             return self.advance(
                 state,
-                Outcome("probe", info={"k0": k0}),
+                Outcome("probe", info={"k0": k0, "eps": eps}),
                 stage="candidate",
-                data={"g": g, "d": d, "alpha": 1.0, "S": S, "Y": Y, "k0": k0},
+                data={
+                    "g": g,
+                    "d": d,
+                    "alpha": state["alpha0"],
+                    "S": S,
+                    "Y": Y,
+                    "k0": k0,
+                    "eps": eps,
+                    "probe_gain": gain if gain > 0 else state["probe_gain"],
+                    "skipped": skipped,
+                    "noise": sigma,
+                },
             )
         candidate = self._candidate(state)
         value = self.cost.value(self.grid, candidate, y).total
-        if value > state["cost"]:  # rejected: shorten the step, fall back after repeated failures
+        tol = 0.0
+        if self.noise_tolerance > 0 and np.any(sigma > 0):
+            spread = self.cost.noise_moments(self.grid, sigma)[1]
+            sd_ref = self._cost_sd(self.cost.grad_y(self.grid, state.u, state["y"]), sigma, spread)
+            sd_new = self._cost_sd(self.cost.grad_y(self.grid, candidate, y), sigma, spread)
+            tol = self.noise_tolerance * float(np.hypot(sd_ref, sd_new))
+        if value > state["cost"] + tol:  # rejected: shorten the step, restart after repeated failures
             rejections = state["rejections"] + 1
-            if rejections == self.max_rejections:
-                d, alpha = -state["k0"] * state["g"], 1.0
-            else:
-                d, alpha = state["d"], state["alpha"] * 0.5
+            common = {"rejected": state["rejected"] + 1, "noise": sigma}
+            if rejections >= self.max_rejections:
+                empty = np.zeros((0, *state.u.shape))
+                return self.advance(
+                    state,
+                    Outcome("rejected", info={"restart": True}),
+                    stage="nominal",
+                    data={
+                        **common,
+                        "rejections": 0,
+                        "alpha": state["alpha"] * 0.5,  # the plain step after it goes on shorter
+                        "alpha0": state["alpha"] * 0.5,
+                        "S": empty,
+                        "Y": empty,
+                        "g": None,
+                        "prev_u": None,
+                        "restarts": state["restarts"] + 1,
+                    },
+                )
             return self.advance(
                 state,
                 Outcome("rejected"),
-                data={
-                    "rejections": rejections,
-                    "rejected": state["rejected"] + 1,
-                    "d": d,
-                    "alpha": alpha,
-                },
+                data={**common, "rejections": rejections, "alpha": state["alpha"] * 0.5},
             )
         return self.advance(
             state,
@@ -216,5 +350,12 @@ class LBFGSLaw(Law):
             u=candidate,
             iteration=state.iteration + 1,
             stage="probe",
-            data={"prev_u": state.u, "y": y, "cost": value, "rejections": 0},
+            data={
+                "prev_u": state.u,
+                "y": y,
+                "cost": value,
+                "rejections": 0,
+                "noise": sigma,
+                "alpha0": 1.0,
+            },
         )

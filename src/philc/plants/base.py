@@ -36,6 +36,12 @@ class Trial:
     saturated : ndarray (m,) of int or None
         Samples (physics steps) at which each input channel hit its actuator limit, where the
         plant has limits.
+    y_true : ndarray (N + 1, m) or None
+        The output without measurement noise, where the plant knows it (a simulated plant
+        with simulated noise); never shown to a law.
+    noise_std : ndarray (m,) or None
+        The measurement noise estimated so far (:mod:`philc.noise_level`), set by
+        :func:`philc.step` on the trial it hands to the law; None where nothing is known.
     """
 
     t0: float
@@ -44,6 +50,8 @@ class Trial:
     y: np.ndarray
     x: np.ndarray | None = None
     saturated: np.ndarray | None = None
+    y_true: np.ndarray | None = None
+    noise_std: np.ndarray | None = None
 
     @property
     def x_end(self) -> np.ndarray | None:
@@ -66,12 +74,16 @@ class RestResult:
         The state at :math:`\tau`, where observable.
     distance : float
         :math:`\|x(\tau) - x_*\|` at the end of the wait (nan where not observable).
+    y : ndarray (K, m) or None
+        The measured output at the K nodes of the wait, where the plant reports it (the
+        noise estimate of :mod:`philc.noise_level` prefers these samples).
     """
 
     delta_t: float
     reached: bool
     x: np.ndarray | None
     distance: float
+    y: np.ndarray | None = None
 
 
 @runtime_checkable

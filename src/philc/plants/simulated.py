@@ -121,14 +121,17 @@ class SimulatedPlant:
         max_steps = max(1, int(round(max_wait / dt)))
         d = self.distance(self._x, c)
         steps = 0
+        outputs = []
         while d > b and steps < max_steps:
             traj = simulate(self.system, self._rest_grid, self._rest_u, self._x)
             dist = self._distances(traj.x[1:], c)[: max_steps - steps]
             inside = np.flatnonzero(dist <= b)
             k = int(inside[0]) + 1 if inside.size else dist.size
             self._x = traj.x[k].copy()
+            outputs.append(traj.y[1 : k + 1])
             steps += k
             d = float(dist[k - 1])
         waited = steps * dt
         self._time += waited
-        return RestResult(waited, d <= b, self._x.copy(), d)
+        y = np.concatenate(outputs) if outputs else None
+        return RestResult(waited, d <= b, self._x.copy(), d, y)

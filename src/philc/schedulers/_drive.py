@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 
 import numpy as np
 
 from .. import _validate as v
 from ..costs import Cost
-from ..errors import DivergenceError, InvalidArgumentError, RestNotReachedError, SimulationError
+from ..errors import (
+    DivergenceError,
+    InvalidArgumentError,
+    PhilcWarning,
+    RestNotReachedError,
+    SimulationError,
+)
 from ..laws.base import Law
 from ..laws.state import LawState
 from ..plants.base import Plant
@@ -94,6 +101,33 @@ def _unreached_message(k: int, last: TrialRecord, schedule: Repetitive, center: 
     )
 
 
+def _at_floor(history: History, factor: float, last: int = 3) -> bool:
+    est = history.noise
+    costs = history.nominal_costs
+    return est is not None and costs.size >= last and bool(np.all(costs[-last:] <= factor * est.floor))
+
+
+def _warn_if_too_noisy(history: History, first: float) -> bool:
+    """Warn once the noise is known if its floor is above half the first cost; True once decided."""
+    est = history.noise
+    if est is None:
+        return len(history) > 4
+    if est.floor > 0.5 * first:
+        warnings.warn(
+            f"the measurement noise (σ = {_fmt_std(est.std)}, estimated from the {est.source}) "
+            f"puts the cost floor at {est.floor:.4g}, {est.floor / max(first, 1e-300):.2g} × the "
+            f"first cost {first:.4g}: a single trial can hardly tell a better input from the "
+            f"noise; reduce the noise (filter or average the sensor) or raise the reference",
+            PhilcWarning,
+            stacklevel=3,
+        )
+    return True
+
+
+def _fmt_std(std: np.ndarray) -> str:
+    return ", ".join(f"{s:.3g}" for s in np.asarray(std))
+
+
 def drive(
     plant: Plant,
     law: Law,
@@ -108,6 +142,7 @@ def drive(
     stop_unreached: int = 3,
     rise_factor: float = 0.0,
     rise_updates: int = 3,
+    stop_at_floor: float = 0.0,
 ) -> History:
     """Run ``periods`` periods of :func:`~philc.schedulers.step.step`.
 
@@ -116,7 +151,10 @@ def drive(
     ``rise_updates`` nominal costs all exceed ``rise_factor`` × the best so far
     (:class:`DivergenceError`; 0, the default here, never: a run from a configuration uses
     ``[scheduler] rise_factor = 10``); and when ``stop_unreached`` waits in a row end at
-    ``max_wait`` (:class:`RestNotReachedError`; 0 never).
+    ``max_wait`` (:class:`RestNotReachedError`; 0 never). With ``stop_at_floor`` = f ≥ 1 the
+    run ends normally (``history.stopped`` says why) once the last 3 nominal costs are all
+    within f × the estimated noise floor (:attr:`History.noise`): below that a single trial
+    cannot tell an update from the noise.
 
     Any exception (a failed simulation, divergence, Ctrl-C, an error in a user callback)
     leaves with the history of every completed period attached as ``exc.history``.
@@ -131,6 +169,8 @@ def drive(
         else v.positive("divergence_factor", divergence_factor)
     )
     history = History(plant.grid) if history is None else history
+    if history.cost is None:
+        history.cost = cost
     state = initial_state(plant, law, state, history)
     if not len(history):
         check_before_first_trial(plant, cost, state)
@@ -140,6 +180,7 @@ def drive(
     best = float(np.min(done)) if done.size else math.inf
     rising = 0
     unreached = 0
+    warned_floor = len(history) > 4
     for r in reversed(history.records):
         if r.reached:
             break
@@ -148,7 +189,9 @@ def drive(
         if not len(history):
             step_zero(plant, schedule)
         for _ in range(n):
-            state, record = step(plant, law, state, cost, schedule, index=len(history) + 1)
+            state, record = step(
+                plant, law, state, cost, schedule, index=len(history) + 1, noise=history.noise
+            )
             history.append(record)
             history.final_state = state
             if on_record is not None:
@@ -163,6 +206,16 @@ def drive(
                 continue
             if first_nominal is None:
                 first_nominal = record.cost
+            if not warned_floor:
+                warned_floor = _warn_if_too_noisy(history, first_nominal)
+            if stop_at_floor and _at_floor(history, stop_at_floor):
+                est = history.noise
+                history.stopped = (
+                    f"noise floor reached at period {record.index}: the last 3 accepted costs "
+                    f"(now {record.cost:.4g}) are within {stop_at_floor:g} × the floor "
+                    f"{est.floor:.4g} of σ = {_fmt_std(est.std)} (estimated from the {est.source})"
+                )
+                break
             if not math.isfinite(record.cost) or record.cost > factor * max(first_nominal, 1e-300):
                 raise DivergenceError(
                     f"learning diverged at period {record.index}: cost {record.cost:.6g} against "

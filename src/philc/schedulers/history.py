@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..laws.state import LawState
+from ..noise_level import NoiseAccumulator, NoiseEstimate
 from ..signals import TimeGrid
 
 __all__ = ["TrialRecord", "History"]
@@ -51,6 +52,12 @@ class TrialRecord:
         The law's state after this trial (what resume continues from).
     info : dict
         Diagnostics of the law's update (e.g. CG iterations).
+    true_cost : float or None
+        The cost of this trial's input without measurement noise (:attr:`Trial.y_true`),
+        where the plant knows it (simulated noise); None otherwise.
+    wait_ss, wait_n : ndarray (m,) or None, int
+        Pseudo-residual sums of the output measured during the wait
+        (:func:`philc.noise_level.residual_stats`), where the plant reports it.
     """
 
     index: int
@@ -71,6 +78,9 @@ class TrialRecord:
     updated: bool = False
     law_state: LawState | None = None
     info: dict = field(default_factory=dict)
+    true_cost: float | None = None
+    wait_ss: np.ndarray | None = None
+    wait_n: int = 0
 
 
 @dataclass
@@ -85,12 +95,27 @@ class History:
         The law's state after the last trial.
     channels : tuple of str, optional
         Names of the output channels (for plots and tables).
+    cost : Cost, optional
+        The cost the trials were scored with (set by the drivers; gives :attr:`noise` its floor).
+    stopped : str or None
+        Why the run ended before its planned periods without an error (``stop_at_floor``).
     """
 
     grid: TimeGrid
     records: list[TrialRecord] = field(default_factory=list)
     final_state: LawState | None = None
     channels: tuple[str, ...] | None = None
+    cost: object | None = None
+    stopped: str | None = None
+    _noise: NoiseAccumulator = field(default_factory=NoiseAccumulator, repr=False)
+
+    def __post_init__(self) -> None:
+        for r in self.records:
+            self._add_noise(r)
+
+    def _add_noise(self, record: TrialRecord) -> None:
+        self._noise.add_trial(record.y)
+        self._noise.add_wait(record.wait_ss, record.wait_n)
 
     @property
     def final_input(self) -> np.ndarray | None:
@@ -108,6 +133,27 @@ class History:
     def append(self, record: TrialRecord) -> None:
         """Add one period's record."""
         self.records.append(record)
+        self._add_noise(record)
+
+    @property
+    def noise(self) -> NoiseEstimate | None:
+        """The measurement noise estimated from every period so far (waits preferred, see
+        :mod:`philc.noise_level`), with the floor of :attr:`cost`; None before enough samples
+        or without a cost."""
+        if self.cost is None:
+            return None
+        return self._noise.estimate(self.cost, self.grid)
+
+    @property
+    def true_costs(self) -> np.ndarray:
+        """The noise-free cost of each trial (nan where the plant does not know it)."""
+        return np.array([np.nan if r.true_cost is None else r.true_cost for r in self.records])
+
+    @property
+    def learned(self) -> TrialRecord | None:
+        """The last nominal trial: the input the law has settled on, as measured."""
+        nominal = self.nominal
+        return nominal[-1] if nominal else None
 
     @property
     def costs(self) -> np.ndarray:

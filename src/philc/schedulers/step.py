@@ -12,7 +12,7 @@ cost, hands it to the law, and then either waits (the repetitive scheme, Step i(
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -21,6 +21,7 @@ from ..costs import Cost
 from ..errors import InvalidArgumentError, SimulationError
 from ..laws.base import Law
 from ..laws.state import LawState
+from ..noise_level import NoiseEstimate, residual_stats
 from ..plants.base import Plant, RestResult
 from .history import TrialRecord
 
@@ -105,6 +106,7 @@ def step(
     schedule: Repetitive | Reset,
     *,
     index: int | None = None,
+    noise: NoiseEstimate | None = None,
 ) -> tuple[LawState, TrialRecord]:
     """Run one period: request, trial, cost, update, then wait or reset.
 
@@ -121,6 +123,9 @@ def step(
         What happens after the trial.
     index : int, optional
         The period number to record (``state.trials + 1`` by default).
+    noise : NoiseEstimate, optional
+        The noise estimated so far (``history.noise``): handed to the law on the trial
+        (:attr:`Trial.noise_std`), so that noise-aware laws judge costs against it.
 
     Returns
     -------
@@ -147,7 +152,8 @@ def step(
     except SimulationError as exc:
         raise SimulationError(f"{where}: {exc}", time=exc.time, trial=index) from exc
     value = cost.value(plant.grid, trial.u, trial.y)
-    new_state, outcome = law.update(state, trial)
+    seen = trial if noise is None else replace(trial, noise_std=np.asarray(noise.std))
+    new_state, outcome = law.update(state, seen)
     try:
         wait = schedule.after_trial(plant)
     except SimulationError as exc:
@@ -155,6 +161,11 @@ def step(
             f"{where}, in the wait after it: {exc}", time=exc.time, trial=index
         ) from exc
     x_after = wait.x if wait is not None and wait.x is not None else plant.state
+    y_true = getattr(trial, "y_true", None)
+    true_cost = None if y_true is None else cost.value(plant.grid, trial.u, y_true).total
+    wait_ss, wait_n = (None, 0)
+    if wait is not None and getattr(wait, "y", None) is not None:
+        wait_ss, wait_n = residual_stats(wait.y)
     record = TrialRecord(
         index=index,
         kind=outcome.kind,
@@ -174,5 +185,8 @@ def step(
         updated=outcome.updated,
         law_state=new_state,
         info=dict(outcome.info),
+        true_cost=true_cost,
+        wait_ss=wait_ss,
+        wait_n=wait_n,
     )
     return new_state, record

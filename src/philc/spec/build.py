@@ -185,8 +185,16 @@ class Setup:
         if delay > 0:
             plant = DelayedPlant(plant, delay)
         n = self.spec.noise
-        if n is not None and n["std"] > 0:
-            plant = NoisyPlant(plant, n["std"], n["seed"])
+        if n is not None and any(
+            np.any(np.asarray(n.get(k, 0.0)) > 0) for k in ("std", "resolution", "input_std")
+        ):
+            plant = NoisyPlant(
+                plant,
+                n["std"],
+                n["seed"],
+                resolution=n.get("resolution", 0.0),
+                input_std=n.get("input_std", 0.0),
+            )
         return plant
 
     def law(self) -> Law:

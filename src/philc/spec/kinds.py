@@ -745,7 +745,26 @@ _LBFGS_PARAMS = {
     ),
     "eps": _EPS,
     "max_rejections": Param(
-        3, "rejections in a row before the plain step K0 g is used", integer(1), "int"
+        3,
+        "rejections in a row before the iteration restarts (the accepted input measured again, "
+        "the memory cleared, the plain step K0 g)",
+        integer(1),
+        "int",
+    ),
+    "noise_tolerance": Param(
+        2.0,
+        "reject a candidate only when its cost rose by more than this many standard deviations "
+        "of what the estimated measurement noise explains; 0 rejects every rise",
+        number(nonnegative=True),
+        "float",
+    ),
+    "probe": Param(
+        "snr",
+        '"snr": ε_k = max(ε, the ε that makes the probe\'s answer 3 × the noise of the '
+        'difference of two trials), against noise; "fixed": every probe as large as the first '
+        '(ε_k = ε‖Γ_y⁽¹⁾‖/‖Γ_y⁽ᵏ⁾‖); "scaled": ε fixed (the paper, v0.2)',
+        text(("snr", "fixed", "scaled")),
+        "str",
     ),
     "bounds": _BOUNDS,
 }
@@ -761,6 +780,8 @@ def _quasi_newton(method: str):  # noqa: ANN202 - the builder of the lbfgs and b
             memory=p.get("memory", 1),  # BB uses only the last pair
             method=method,
             max_rejections=p["max_rejections"],
+            noise_tolerance=p["noise_tolerance"],
+            probe=p["probe"],
             bounds=_bounds(p),
             support=c.support,
         )
@@ -942,6 +963,13 @@ def register_law(
 
 
 # -- schedulers ---------------------------------------------------------------------------
+def _floor_factor(x: Any, ctx: Any) -> float:
+    value = number(nonnegative=True)(x, ctx)
+    if 0 < value < 1:
+        raise ValueError(f"must be 0 (off) or at least 1 (a factor of the noise floor); got {x!r}")
+    return value
+
+
 _PERIODS = Param(200, "number of periods (trials) to run", integer(1), "int")
 _DIVERGE = Param(
     1e6,
@@ -958,6 +986,13 @@ _RISE = {
         "float",
     ),
     "rise_updates": Param(3, "consecutive rising updates that stop a run", integer(1), "int"),
+    "stop_at_floor": Param(
+        0.0,
+        "end the run once the last 3 accepted costs are all within this factor of the "
+        "estimated noise floor (≥ 1; 0: off)",
+        _floor_factor,
+        "float",
+    ),
 }
 SCHEDULERS.register(
     "repetitive",

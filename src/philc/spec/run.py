@@ -72,12 +72,34 @@ TAIL_PARAMS: dict[str, Param] = {
         None, "the output at rest; zeros when left out", optional(vector(per_channel=True)), "list"
     ),
 }
+def _per_channel_nonnegative(x: Any, ctx: Context) -> float | list[float]:
+    """A non-negative finite number, or a list of them with one per channel."""
+    if isinstance(x, (list, tuple)):
+        return vector(per_channel=True, nonnegative=True)(x, ctx)
+    return number(nonnegative=True)(x, ctx)
+
+
 NOISE_PARAMS: dict[str, Param] = {
     "std": Param(
         0.0,
-        "standard deviation of Gaussian noise added to every measured output",
-        number(nonnegative=True),
-        "float",
+        "standard deviation σ of Gaussian sensor noise on every measured output (one number, "
+        "or one per channel, in the output's units)",
+        _per_channel_nonnegative,
+        "float or list",
+    ),
+    "resolution": Param(
+        0.0,
+        "encoder resolution q (output units per count, one number or one per channel): the "
+        "measured output is rounded to whole counts after the noise; 0: none",
+        _per_channel_nonnegative,
+        "float or list",
+    ),
+    "input_std": Param(
+        0.0,
+        "standard deviation of Gaussian actuator noise added to the applied input (one number "
+        "or one per channel); the trial records the commanded input",
+        _per_channel_nonnegative,
+        "float or list",
     ),
     "seed": Param(
         0, "seed of the noise (trial k draws from default_rng([seed, k]))", integer(0), "int"
@@ -100,7 +122,13 @@ TOP_KEYS = (
 NOT_FINGERPRINTED = ("name", "scheduler.periods")
 #: Keys added after run directories already existed, with the value that reproduces the older
 #: behaviour: left out of the fingerprint at that value, so that older runs still resume.
-LATER_KEYS = {"plant.input_delay": 0.0, "plant.integrator": "model"}
+LATER_KEYS = {
+    "plant.input_delay": 0.0,
+    "plant.integrator": "model",
+    "noise.resolution": 0.0,
+    "noise.input_std": 0.0,
+    "scheduler.stop_at_floor": 0.0,
+}
 
 
 def _freeze(value: Any) -> Any:

@@ -1,0 +1,122 @@
+r"""The measurement noise of a run, estimated from data the run already has, and its cost floor.
+
+No extra experiment is needed. For a smooth signal s sampled on the grid and white noise n of
+standard deviation :math:`\sigma`, the pseudo-residuals (Gasser, Sroka & Jennen-Steinmetz 1986)
+
+.. math:: r_k = \frac{y_{k-1} - 2y_k + y_{k+1}}{\sqrt 6}, \qquad
+          E\,r_k^2 = \sigma^2 + \frac{(\Delta t^2\,\ddot s_k)^2}{6} + O(\Delta t^6)
+
+give :math:`\hat\sigma^2 = \frac{1}{K}\sum_k r_k^2`, with a bias of order :math:`\Delta t^4` that
+is negligible for a mechanical output sampled at the control rate. The samples come from the
+waits of the repetitive scheme (u = 0: the output is smoothest there) when a plant reports its
+output during the wait, and from the trials' own outputs otherwise (``source`` says which).
+Encoder quantisation q shows up as :math:`\sigma^2 = q^2/12` once the output moves across counts.
+
+The **noise floor** is what a perfect input measures: :math:`E\,\Gamma(u, y + n) - \Gamma(u, y)
+= E\,\tfrac12\langle n, \Gamma_{yy} n\rangle` (:meth:`philc.Cost.noise_moments`), e.g.
+:math:`\tfrac12\sum_c\sigma_c^2 L` for the tracking cost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["NoiseEstimate", "NoiseAccumulator", "residual_stats", "MIN_SAMPLES"]
+
+#: Pseudo-residuals per channel needed before an estimate is given (relative error ≈ 1/√(K/2)).
+MIN_SAMPLES = 200
+
+
+def residual_stats(y: np.ndarray) -> tuple[np.ndarray, int]:
+    """Sum of squared pseudo-residuals per channel of ``y`` (K, m), and their number K − 2."""
+    y = np.asarray(y, dtype=float)
+    if y.ndim != 2 or y.shape[0] < 3:
+        return np.zeros(y.shape[-1] if y.ndim == 2 else 0), 0
+    d = y[:-2] - 2.0 * y[1:-1] + y[2:]
+    return np.einsum("kc,kc->c", d, d) / 6.0, int(d.shape[0])
+
+
+@dataclass(frozen=True)
+class NoiseEstimate:
+    """The estimated noise and the cost floor it implies.
+
+    Attributes
+    ----------
+    std : ndarray (m,)
+        Per-channel standard deviation :math:`\\hat\\sigma_c`, in the output's units.
+    floor : float
+        The cost floor :math:`E\\,\\tfrac12\\langle n, \\Gamma_{yy} n\\rangle` of the run's cost.
+    spread : float
+        Standard deviation (an upper bound) of the noise's quadratic part of a measured cost.
+    source : str
+        "waits" or "trials" (the pseudo-residuals of the trial outputs).
+    samples : int
+        Pseudo-residuals per channel behind the estimate.
+    """
+
+    std: np.ndarray
+    floor: float
+    spread: float
+    source: str
+    samples: int
+
+    def to_dict(self) -> dict:
+        """JSON-ready: ``{"std": [...], "floor": ..., "spread": ..., "source": ..., "samples": ...}``."""
+        return {
+            "std": [float(s) for s in self.std],
+            "floor": float(self.floor),
+            "spread": float(self.spread),
+            "source": self.source,
+            "samples": int(self.samples),
+        }
+
+
+@dataclass
+class NoiseAccumulator:
+    """Running sums of pseudo-residuals from waits and from trials (fed by the drivers)."""
+
+    wait_ss: np.ndarray | None = None
+    wait_n: int = 0
+    trial_ss: np.ndarray | None = None
+    trial_n: int = 0
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    def add_trial(self, y: np.ndarray) -> None:
+        """Add a trial's measured output (N + 1, m)."""
+        ss, n = residual_stats(y)
+        self.trial_ss = ss if self.trial_ss is None else self.trial_ss + ss
+        self.trial_n += n
+        self._cache.clear()
+
+    def add_wait(self, ss: np.ndarray | None, n: int) -> None:
+        """Add a wait's pseudo-residual sums (from :func:`residual_stats` of its output)."""
+        if ss is None or n <= 0:
+            return
+        ss = np.asarray(ss, dtype=float)
+        self.wait_ss = ss if self.wait_ss is None else self.wait_ss + ss
+        self.wait_n += int(n)
+        self._cache.clear()
+
+    def std(self) -> tuple[np.ndarray, str, int] | None:
+        """(σ per channel, source, samples), or None before MIN_SAMPLES pseudo-residuals."""
+        if self.wait_ss is not None and self.wait_n >= MIN_SAMPLES:
+            return np.sqrt(self.wait_ss / self.wait_n), "waits", self.wait_n
+        if self.trial_ss is not None and self.trial_n >= MIN_SAMPLES:
+            return np.sqrt(self.trial_ss / self.trial_n), "trials", self.trial_n
+        return None
+
+    def estimate(self, cost: object, grid: object) -> NoiseEstimate | None:
+        """The estimate with the floor of ``cost`` on ``grid`` (None before enough samples)."""
+        key = (id(cost), id(grid))
+        if key in self._cache:
+            return self._cache[key]
+        got = self.std()
+        est = None
+        if got is not None:
+            std, source, n = got
+            floor, spread = cost.noise_moments(grid, std)  # type: ignore[attr-defined]
+            est = NoiseEstimate(std, floor, spread, source, n)
+        self._cache[key] = est
+        return est
