@@ -97,8 +97,17 @@ def test_lbfgs_with_tail_on_optimal_control():
     h = philc.run_repetitive(plant, law, cost, 100, 0.02)
     ratio = {r.index: (r.cost - r.parts["tail"]) / optimum for r in h.nominal}
     assert min(v for k, v in ratio.items() if k <= 30) <= 1.01  # measured 1.0029 by period 30
-    assert ratio[max(ratio)] <= 1.002  # measured 1.00087 at period 100
-    assert h.monotone
+    assert ratio[max(ratio)] <= 1.002  # measured 1.0011 at period 100 (v0.2: 1.00087)
+    assert _rises_only_at_remeasures(h)
+    assert h.kinds.count("rejected") <= 21  # measured 21 (v0.2: 28, stuck on a stale reference)
+
+
+def _rises_only_at_remeasures(h):
+    """Accepted costs fall, except at a restart's new measurement of the same input from another
+    start state of the b-ball (the repetitive scheme's own variation)."""
+    nominal = h.nominal
+    rises = [b for a, b in zip(nominal, nominal[1:], strict=False) if b.cost > a.cost]
+    return all(r.requested == "nominal" and not r.updated for r in rises)
 
 
 @pytest.mark.parametrize("K0", [12.0, 1200.0])
@@ -112,5 +121,4 @@ def test_lbfgs_with_tail_needs_no_stability_bound(r2r, K0):
     assert h.final_cost <= 1e-6
     assert (_first_settled(h) or 999) <= 40
     assert np.mean([k == "rejected" for k in h.kinds]) <= 0.10
-    restarts = h.final_state["restarts"]
-    assert h.monotone == (restarts == 0) or h.monotone
+    assert _rises_only_at_remeasures(h)

@@ -6,8 +6,11 @@ standard deviation :math:`\sigma`, the pseudo-residuals (Gasser, Sroka & Jennen-
 .. math:: r_k = \frac{y_{k-1} - 2y_k + y_{k+1}}{\sqrt 6}, \qquad
           E\,r_k^2 = \sigma^2 + \frac{(\Delta t^2\,\ddot s_k)^2}{6} + O(\Delta t^6)
 
-give :math:`\hat\sigma^2 = \frac{1}{K}\sum_k r_k^2`, with a bias of order :math:`\Delta t^4` that
-is negligible for a mechanical output sampled at the control rate. The samples come from the
+give :math:`\hat\sigma^2 = \frac{1}{K}\sum_k r_k^2`, with a bias of order :math:`\Delta t^4`. The
+same holds for differences of order 3 and 4 (normalised by 20 and 70), whose signal bias is of
+order :math:`\Delta t^6` and :math:`\Delta t^8`; since the signal only adds to each, the
+estimate is the smallest of the three, per channel (for pure white noise the three agree to
+about 1 %). The samples come from the
 waits of the repetitive scheme (u = 0: the output is smoothest there) when a plant reports its
 output during the wait, and from the trials' own outputs otherwise (``source`` says which).
 Encoder quantisation q shows up as :math:`\sigma^2 = q^2/12` once the output moves across counts.
@@ -23,19 +26,36 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["NoiseEstimate", "NoiseAccumulator", "residual_stats", "MIN_SAMPLES"]
+__all__ = ["NoiseEstimate", "NoiseAccumulator", "residual_stats", "noise_std", "MIN_SAMPLES"]
 
 #: Pseudo-residuals per channel needed before an estimate is given (relative error ≈ 1/√(K/2)).
 MIN_SAMPLES = 200
 
 
+#: Orders k of the differences and their normalisers C(2k, k) = E(Δᵏn)²/σ² for white n.
+ORDERS = (2, 3, 4)
+_NORM = {2: 6.0, 3: 20.0, 4: 70.0}
+
+
 def residual_stats(y: np.ndarray) -> tuple[np.ndarray, int]:
-    """Sum of squared pseudo-residuals per channel of ``y`` (K, m), and their number K − 2."""
+    """Sums of squared normalised differences of orders 2, 3, 4 per channel of ``y`` (K, m):
+    shape (3, m), over the K − 4 nodes that all three orders share, and that count."""
     y = np.asarray(y, dtype=float)
-    if y.ndim != 2 or y.shape[0] < 3:
-        return np.zeros(y.shape[-1] if y.ndim == 2 else 0), 0
-    d = y[:-2] - 2.0 * y[1:-1] + y[2:]
-    return np.einsum("kc,kc->c", d, d) / 6.0, int(d.shape[0])
+    m = y.shape[-1] if y.ndim == 2 else 0
+    if y.ndim != 2 or y.shape[0] < 5:
+        return np.zeros((len(ORDERS), m)), 0
+    n = y.shape[0] - 4
+    out = np.empty((len(ORDERS), m))
+    for i, k in enumerate(ORDERS):
+        d = np.diff(y, k, axis=0)[:n]
+        out[i] = np.einsum("kc,kc->c", d, d) / _NORM[k]
+    return out, n
+
+
+def noise_std(y: np.ndarray) -> np.ndarray:
+    """σ per channel estimated from one signal ``y`` (K, m) alone (zeros if K < 5)."""
+    ss, n = residual_stats(y)
+    return np.sqrt(np.min(ss, axis=0) / n) if n else np.zeros(np.shape(y)[-1])
 
 
 @dataclass(frozen=True)
@@ -102,9 +122,9 @@ class NoiseAccumulator:
     def std(self) -> tuple[np.ndarray, str, int] | None:
         """(σ per channel, source, samples), or None before MIN_SAMPLES pseudo-residuals."""
         if self.wait_ss is not None and self.wait_n >= MIN_SAMPLES:
-            return np.sqrt(self.wait_ss / self.wait_n), "waits", self.wait_n
+            return np.sqrt(np.min(self.wait_ss, axis=0) / self.wait_n), "waits", self.wait_n
         if self.trial_ss is not None and self.trial_n >= MIN_SAMPLES:
-            return np.sqrt(self.trial_ss / self.trial_n), "trials", self.trial_n
+            return np.sqrt(np.min(self.trial_ss, axis=0) / self.trial_n), "trials", self.trial_n
         return None
 
     def estimate(self, cost: object, grid: object) -> NoiseEstimate | None:

@@ -231,7 +231,7 @@ def _record_file(rec: TrialRecord, grid: TimeGrid) -> tuple[dict, dict]:
         "u": ("time", "channel"),
         "y": ("time", "channel"),
         "saturated": ("channel",),
-        "wait_ss": ("channel",),
+        "wait_ss": ("order", "channel"),
     }
     data = {k: (dims.get(k, ("state",)), v) for k, v in arrays.items()}
     data["time"] = (("time",), grid.t)

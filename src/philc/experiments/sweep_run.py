@@ -41,6 +41,10 @@ _METRICS = (
     "saturated",
     "monotone",
     "periods",
+    "rejected_fraction",
+    "noise_floor",
+    "true_cost",
+    "true_over_floor",
 )
 
 
@@ -64,6 +68,16 @@ def point_metrics(history: Any) -> dict[str, float]:
         for label, factor in (("periods_to_1e-2", 1e-2), ("periods_to_1e-3", 1e-3)):
             hit = [r.index for r, v in zip(nominal, c, strict=True) if v <= factor * c[0]]
             out[label] = float(hit[0]) if hit else float("nan")
+    if len(history):
+        out["rejected_fraction"] = float(np.mean([k == "rejected" for k in history.kinds]))
+    learned = history.learned
+    if learned is not None and learned.true_cost is not None:
+        out["true_cost"] = learned.true_cost  # the run's cost (with the tail term, as the floor)
+    est = history.noise
+    if est is not None and est.floor > 0:
+        out["noise_floor"] = est.floor
+        if learned is not None and learned.true_cost is not None:
+            out["true_over_floor"] = learned.true_cost / est.floor
     if dt.size:
         out["delta_t_final"] = float(np.median(dt[-10:]))
         out["reached_fraction"] = float(np.mean([r.reached for r in history.records]))

@@ -19,7 +19,9 @@ applied :math:`p = R\,\Gamma_y` and the plant answered :math:`w = (y_{probe} - y
 the exact minimising step for a static linear plant and a Rayleigh-quotient estimate otherwise
 (a step that is too long is rejected and halved). If the plant did not answer (κ ≤ 0), the
 Polyak step :math:`K_0 = \Gamma / \|g\|^2` is used. A candidate whose measured cost exceeds the last accepted cost is
-**rejected** (its trial is recorded with kind "rejected") and the step is halved. Without noise
+**rejected** (its trial is recorded with kind "rejected") and the step shortened to the
+minimiser of the quadratic through the accepted cost, the slope :math:`\langle g, d\rangle`
+and the rejected cost, safeguarded to [0.1, 0.5] × the step (Nocedal & Wright, §3.5). Without noise
 accepted costs therefore never increase, and every trial, rejected ones included, counts as a
 period.
 No stability bound on :math:`K_0` is needed: too long a step is simply rejected and shortened.
@@ -50,9 +52,10 @@ itself when it is given none):
   probe at the first probe's size, :math:`\epsilon_k = \epsilon\|\Gamma_y^{(1)}\|/\|\Gamma_y^{(k)}\|`
   (better on plain tracking, worse with the observation tail, where large probes are too
   nonlinear); ``probe = "scaled"`` keeps :math:`\epsilon` (v0.2).
-* *Curvature pairs that noise would corrupt are skipped*: a pair (s, y) enters the memory only
-  when :math:`\|y\|^2` exceeds the expected squared norm of the difference of two gradient
-  noises, :math:`2\sum_c\sigma_c^2 L\,(\epsilon_k^{-2} + \epsilon_{k-1}^{-2})`.
+Curvature pairs are kept as they come (only :math:`\langle s, y\rangle > 0` is required):
+with probes sized for the noise the gradient's noise is small against the pairs' differences,
+and a rule that skipped pairs whose difference is below a few times the expected noise only
+removed useful pairs in the measured cases.
 
 A run of candidates rejected ``max_rejections`` times in a row (the reference cost may be
 stale: in the repetitive scheme every trial starts from another point of the b-ball) restarts
@@ -70,7 +73,7 @@ import numpy as np
 from .. import _validate as v
 from ..costs import Cost
 from ..errors import InvalidArgumentError
-from ..noise_level import residual_stats
+from ..noise_level import noise_std
 from ..signals import TimeGrid, inner, reverse
 from .base import Law, LawState, Outcome, Request
 
@@ -81,7 +84,7 @@ SNR = 3.0
 
 
 class LBFGSLaw(Law):
-    """L-BFGS (or BB) steps on experiment gradients, with rejection of cost increases.
+    r"""L-BFGS (or BB) steps on experiment gradients, with rejection of cost increases.
 
     Parameters
     ----------
@@ -117,7 +120,7 @@ class LBFGSLaw(Law):
     ``rejections`` (in a row), ``rejected`` (in all), ``prev_u`` (the previous accepted input),
     ``S`` and ``Y`` (the L-BFGS pairs, shape (k, N + 1, m), oldest first), ``probe_size``
     (the first probe's size), ``probe_gain`` (:math:`\gamma`), ``eps`` (:math:`\epsilon` of the last probe), ``noise`` (the noise
-    level last used, per channel), ``skipped`` (pairs left out for noise), ``restarts``, ``alpha0`` (the next line search's
+    level last used, per channel), ``restarts``, ``alpha0`` (the next line search's
     first step).
     """
 
@@ -141,9 +144,7 @@ class LBFGSLaw(Law):
         super().__init__(cost, grid, bounds=bounds, support=support)
         self.noise_tolerance = v.nonnegative("noise_tolerance", noise_tolerance)
         if probe not in ("snr", "fixed", "scaled"):
-            raise InvalidArgumentError(
-                f"`probe` must be 'snr', 'fixed' or 'scaled'; got {probe!r}"
-            )
+            raise InvalidArgumentError(f"`probe` must be 'snr', 'fixed' or 'scaled'; got {probe!r}")
         self.probe = probe
         self.gain = None if gain is None else v.positive("gain", gain)
         self.eps = v.positive("eps", eps)
@@ -170,7 +171,6 @@ class LBFGSLaw(Law):
             "probe_size": None,
             "eps": self.eps,
             "noise": None,
-            "skipped": 0,
             "restarts": 0,
             "alpha0": 1.0,
             "probe_gain": None,
@@ -226,11 +226,21 @@ class LBFGSLaw(Law):
             r = r + (a - b) * s
         return -r
 
+    def _backtrack(self, state: LawState, value: float) -> float:
+        """The next step after a rejection: the minimiser of the quadratic through the accepted
+        cost, the slope ⟨g, d⟩ and the rejected cost, kept within [0.1, 0.5] × the step."""
+        a, f0 = state["alpha"], state["cost"]
+        slope = self._ip(state["g"], state["d"])
+        curv = value - f0 - slope * a
+        if not (slope < 0 and curv > 0):
+            return 0.5 * a
+        return float(np.clip(-slope * a * a / (2.0 * curv), 0.1 * a, 0.5 * a))
+
     def _candidate(self, state: LawState) -> np.ndarray:
         return self.project(state.u + state["alpha"] * state["d"])
 
     def _probe_eps(self, state: LawState, gy: np.ndarray) -> float:
-        """:math:`\epsilon_k`: fixed, or :math:`\delta/\|\Gamma_y\|` (module docstring)."""
+        r""":math:`\epsilon_k` by the ``probe`` rule (module docstring)."""
         norm = np.sqrt(self._ip(gy, gy))
         if self.probe == "snr":
             sigma, gain = state.get("noise"), state.get("probe_gain")
@@ -248,8 +258,7 @@ class LBFGSLaw(Law):
         given = getattr(trial, "noise_std", None)
         if given is not None:
             return np.broadcast_to(np.asarray(given, dtype=float), (y.shape[1],))
-        ss, n = residual_stats(y)
-        return np.sqrt(ss / n) if n else np.zeros(y.shape[1])
+        return noise_std(y)
 
     def _cost_sd(self, gy: np.ndarray, sigma: np.ndarray, spread: float) -> float:
         """Standard deviation of a measured cost with gradient ``gy`` under noise ``sigma``."""
@@ -278,19 +287,17 @@ class LBFGSLaw(Law):
             eps = self._probe_eps(state, self.cost.grad_y(self.grid, state.u, state["y"]))
             g = self.cost.grad_u(self.grid, state.u, state["y"]) + reverse(y - state["y"]) / eps
             S, Y = state["S"], state["Y"]
-            skipped = state["skipped"]
             if state["g"] is not None and state["prev_u"] is not None:
                 s, yy = state.u - state["prev_u"], g - state["g"]
-                noise2 = 2.0 * float(np.sum(sigma**2)) * self.grid.L
-                noise2 *= 1.0 / eps**2 + 1.0 / state["eps"] ** 2
-                if self._ip(s, yy) > 1e-300 and self._ip(yy, yy) > noise2:
+                if self._ip(s, yy) > 1e-300:
                     S = np.concatenate([S, s[None]])[-self.memory :]
                     Y = np.concatenate([Y, yy[None]])[-self.memory :]
-                elif self._ip(s, yy) > 1e-300:
-                    skipped += 1
             k0 = self._first_step(state.u, state["y"], y, g, state["cost"], eps)
             gy = self.cost.grad_y(self.grid, state.u, state["y"])
-            dy2 = self._ip(y - state["y"], y - state["y"]) - 2.0 * float(np.sum(sigma**2)) * self.grid.L
+            dy2 = (
+                self._ip(y - state["y"], y - state["y"])
+                - 2.0 * float(np.sum(sigma**2)) * self.grid.L
+            )
             gain = float(np.sqrt(max(dy2, 0.0)) / (eps * np.sqrt(self._ip(gy, gy)) + 1e-300))
             d = self._direction(g, S, Y, state["rejections"], k0)
             return self.advance(
@@ -306,7 +313,6 @@ class LBFGSLaw(Law):
                     "k0": k0,
                     "eps": eps,
                     "probe_gain": gain if gain > 0 else state["probe_gain"],
-                    "skipped": skipped,
                     "noise": sigma,
                 },
             )
@@ -318,7 +324,9 @@ class LBFGSLaw(Law):
             sd_ref = self._cost_sd(self.cost.grad_y(self.grid, state.u, state["y"]), sigma, spread)
             sd_new = self._cost_sd(self.cost.grad_y(self.grid, candidate, y), sigma, spread)
             tol = self.noise_tolerance * float(np.hypot(sd_ref, sd_new))
-        if value > state["cost"] + tol:  # rejected: shorten the step, restart after repeated failures
+        if (
+            value > state["cost"] + tol
+        ):  # rejected: shorten the step, restart after repeated failures
             rejections = state["rejections"] + 1
             common = {"rejected": state["rejected"] + 1, "noise": sigma}
             if rejections >= self.max_rejections:
@@ -339,10 +347,11 @@ class LBFGSLaw(Law):
                         "restarts": state["restarts"] + 1,
                     },
                 )
+            alpha = self._backtrack(state, value)
             return self.advance(
                 state,
                 Outcome("rejected"),
-                data={**common, "rejections": rejections, "alpha": state["alpha"] * 0.5},
+                data={**common, "rejections": rejections, "alpha": alpha},
             )
         return self.advance(
             state,

@@ -20,9 +20,7 @@ def _per_channel(name: str, value: object, m: int) -> np.ndarray:
             f"`{name}` must be a number or one value per channel ({m}); got {np.asarray(value).tolist()}"
         )
     if not np.all(np.isfinite(arr)) or np.any(arr < 0):
-        raise InvalidArgumentError(
-            f"`{name}` must be finite and non-negative; got {arr.tolist()}"
-        )
+        raise InvalidArgumentError(f"`{name}` must be finite and non-negative; got {arr.tolist()}")
     return np.broadcast_to(arr, (m,)).copy()
 
 

@@ -104,7 +104,9 @@ def _unreached_message(k: int, last: TrialRecord, schedule: Repetitive, center: 
 def _at_floor(history: History, factor: float, last: int = 3) -> bool:
     est = history.noise
     costs = history.nominal_costs
-    return est is not None and costs.size >= last and bool(np.all(costs[-last:] <= factor * est.floor))
+    return (
+        est is not None and costs.size >= last and bool(np.all(costs[-last:] <= factor * est.floor))
+    )
 
 
 def _warn_if_too_noisy(history: History, first: float) -> bool:

@@ -55,7 +55,7 @@ class TrialRecord:
     true_cost : float or None
         The cost of this trial's input without measurement noise (:attr:`Trial.y_true`),
         where the plant knows it (simulated noise); None otherwise.
-    wait_ss, wait_n : ndarray (m,) or None, int
+    wait_ss, wait_n : ndarray (3, m) or None, int
         Pseudo-residual sums of the output measured during the wait
         (:func:`philc.noise_level.residual_stats`), where the plant reports it.
     """

@@ -1,0 +1,235 @@
+"""Measurement noise: the estimate, the cost floor, rig realism, acceptance under noise, stopping."""
+
+import numpy as np
+import pytest
+
+import philc
+from philc.costs import Cost, InputEnergy, TimeSymmetry, Tracking, ViaPoints
+from philc.laws import LBFGSLaw
+from philc.noise_level import NoiseAccumulator, residual_stats
+from philc.plants import NoisyPlant
+from philc.signals import TimeGrid, window
+from philc.spec import ConfigError, RunSpec
+from philc.systems import mass_spring_damper_chain
+
+GRID = TimeGrid(2.0, 2e-3)
+
+
+def _chain_plant(grid=GRID):
+    system = mass_spring_damper_chain([1.0, 0.5], [4.0, 2.0], [0.8, 0.6])
+    return philc.SimulatedPlant(system, grid)
+
+
+def _smooth_input(grid, m=2):
+    t = grid.t[:, None]
+    return 0.5 * np.sin(2 * np.pi * t / grid.L * np.arange(1, m + 1))
+
+
+def _mc(cost, grid, std, y, draws, seed=1):
+    """Monte-Carlo of Γ(u, y + n) − Γ(u, y) for a perfect input (y its exact output)."""
+    rng = np.random.default_rng(seed)
+    u = grid.zeros(y.shape[1])
+    base = cost.value(grid, u, y).total
+    vals = [
+        cost.value(grid, u, y + std * rng.standard_normal(y.shape)).total - base
+        for _ in range(draws)
+    ]
+    return np.mean(vals), np.std(vals, ddof=1)
+
+
+def _costs(grid, m):
+    yd = 0.3 * np.cos(2 * np.pi * grid.t / grid.L)[:, None] * np.ones(m)  # time-symmetric
+    F = window(grid, [0.0, grid.L / 2, grid.L], 0.1)
+    return {
+        "tracking": Cost(Tracking(yd, 2.0)),
+        "optimal (10)": Cost(ViaPoints(yd, F, 100.0), TimeSymmetry(10.0), InputEnergy(1e-3)),
+    }
+
+
+@pytest.mark.parametrize("name", ["tracking", "optimal (10)"])
+def test_floor_equals_a_monte_carlo_of_a_perfect_input(name):
+    """The analytic floor E ½⟨n, Γ_yy n⟩ against 4000 draws of the measured cost of an input
+    whose output is exactly the reference (bound: 4 standard errors of the Monte-Carlo mean)."""
+    std = np.array([1e-3, 2e-3])
+    cost = _costs(GRID, 2)[name]
+    y = np.asarray(cost.terms[0].reference)
+    floor, spread = cost.noise_moments(GRID, std)
+    mean, sd = _mc(cost, GRID, std, y, 4000)
+    assert abs(mean - floor) <= 4 * sd / np.sqrt(4000)
+    if name == "tracking":  # ½σ²L per channel, weight 2
+        assert floor == pytest.approx(2.0 * 0.5 * np.sum(std**2) * GRID.L, rel=1e-12)
+        assert spread == pytest.approx(sd, rel=0.1)  # one term: exact sd, MC within 10 %
+    else:  # three terms: the spread is an upper bound (standard deviations added)
+        assert spread >= 0.95 * sd
+
+
+def test_floor_of_the_observation_tail():
+    """Restricted terms and the tail's own term on the extended window, against Monte-Carlo."""
+    std = np.array([1.5e-3, 1e-3])
+    yd = 0.2 * np.sin(GRID.t)[:, None] * np.ones(2)
+    ext, cost, _ = philc.tail.extend(Cost(Tracking(yd)), GRID, philc.tail.ObservationTail(1.0, 3.0))
+    y = np.zeros((ext.n_nodes, 2))
+    y[: GRID.n_nodes] = yd
+    floor, _ = cost.noise_moments(ext, std)
+    mean, sd = _mc(cost, ext, std, y, 3000)
+    assert abs(mean - floor) <= 4 * sd / np.sqrt(3000)
+    assert floor == pytest.approx(0.5 * np.sum(std**2) * (GRID.L + 3.0 * 1.0), rel=1e-12)
+
+
+def test_a_term_without_noise_moments_is_estimated_by_monte_carlo():
+    class Plain:  # a user's term: only the protocol
+        name = "plain"
+
+        def __init__(self, inner):
+            self.inner = inner
+
+        def __getattr__(self, a):
+            if a == "noise_moments":
+                raise AttributeError(a)
+            return getattr(self.inner, a)
+
+    yd = np.zeros((GRID.n_nodes, 2))
+    exact = Cost(Tracking(yd)).noise_moments(GRID, 1e-3)[0]
+    approx = Cost(Plain(Tracking(yd))).noise_moments(GRID, 1e-3)[0]
+    assert approx == pytest.approx(exact, rel=0.01)  # 64 draws of 2002 nodes: ~0.4 % error
+
+
+def test_sigma_estimated_from_the_waits_and_from_the_trials():
+    """σ within 5 % per channel after 3 periods (the issue asks 20 %), waits preferred."""
+    std = np.array([1e-3, 3e-4])
+    plant = NoisyPlant(_chain_plant(), std, seed=4)
+    acc = NoiseAccumulator()
+    for _ in range(3):
+        trial = plant.run(_smooth_input(GRID))
+        acc.add_trial(trial.y)
+        wait = plant.rest(1e-3, 10.0)
+        assert wait.y is not None and wait.y.shape[1] == 2
+        acc.add_wait(*residual_stats(wait.y))
+    sigma, source, _ = acc.std()
+    assert source == "waits"
+    assert np.all(np.abs(sigma / std - 1) < 0.05)
+    trials_only = NoiseAccumulator(trial_ss=acc.trial_ss, trial_n=acc.trial_n).std()
+    assert trials_only[1] == "trials" and np.all(np.abs(trials_only[0] / std - 1) < 0.05)
+
+
+def test_quantisation_seeded_and_resumable():
+    q = 1e-3
+    a = NoisyPlant(_chain_plant(), 2e-4, seed=7, resolution=q)
+    b = NoisyPlant(_chain_plant(), 2e-4, seed=7, resolution=q)
+    u = _smooth_input(GRID)
+    ta, tb = a.run(u), b.run(u)
+    assert np.array_equal(ta.y, tb.y)
+    assert np.allclose(ta.y / q, np.round(ta.y / q), atol=1e-9)  # on the count grid
+    assert np.abs(ta.y - ta.y_true).max() <= q / 2 + 6 * 2e-4
+    # a second trial after restoring the state at trial 1 sees the same noise as an uninterrupted one
+    a.rest(1e-3, 5.0)
+    x, t = a.state, a.time
+    t2 = a.run(u)
+    c = NoisyPlant(_chain_plant(), 2e-4, seed=7, resolution=q)
+    c.restore(x, t, 1)
+    assert np.array_equal(c.run(u).y, t2.y)
+
+
+def test_true_output_equals_a_noise_free_replay_also_with_actuator_noise():
+    clean = _chain_plant()
+    noisy = NoisyPlant(_chain_plant(), 1e-3, seed=2, input_std=0.05)
+    u = _smooth_input(GRID)
+    trial = noisy.run(u)
+    assert np.array_equal(trial.u, u)  # the commanded input is recorded
+    assert np.array_equal(trial.y_true, clean.run(u).y)
+    # the actuator noise moved the physics: the state differs from the clean plant's
+    assert not np.allclose(noisy.state, clean.state)
+
+
+def _arm_spec(**noise):
+    d = RunSpec.from_toml(philc.experiments.runner.paper_config_path("tracking")).to_dict()
+    d["law"] = {"kind": "lbfgs"}
+    d["grid"]["dt"] = 2e-3
+    d["scheduler"]["periods"] = 200
+    d["noise"] = {"seed": 0, **noise}
+    return RunSpec.from_dict(d)
+
+
+@pytest.fixture(scope="module")
+def noisy_run():
+    """The paper's arm at σ = 1 mrad, lbfgs with no gain, stopped at 2.5 × the floor."""
+    spec = _arm_spec(std=1e-3).with_({"scheduler.stop_at_floor": 2.5})
+    return philc.experiments.runner.run_spec(spec, progress=False)
+
+
+def test_learning_to_the_floor_stops_there_and_says_so(noisy_run):
+    h = noisy_run
+    est = h.noise
+    assert est.source == "waits" and np.all(np.abs(est.std / 1e-3 - 1) < 0.05)
+    assert h.stopped and "noise floor reached" in h.stopped
+    assert len(h) < 200
+    last3 = h.nominal_costs[-3:]
+    assert np.all(last3 <= 2.5 * est.floor)
+    # a measured cost is the true cost plus about the floor: the learned input is near it
+    assert h.learned.true_cost <= 1.5 * est.floor
+    # the true cost is that of a noise-free replay of the trial from its own start state
+    setup = philc.spec.build(_arm_spec(std=1e-3))
+    for r in (h.nominal[0], h.learned):
+        replay = philc.simulate(setup.system, setup.run_grid, r.u, r.x_start)
+        assert r.true_cost == setup.run_cost.value(setup.run_grid, r.u, replay.y).total
+    rejected = np.mean([k == "rejected" for k in h.kinds])
+    assert rejected <= 0.10
+
+
+def test_acceptance_rate_of_an_equally_good_candidate():
+    """Two measurements of the same true cost: rejected at the stated 2.3 % (z = 2; bound 5 %
+    over 400 draws), and about half the time without the tolerance (v0.2)."""
+    grid = TimeGrid(1.0, 1e-3)
+    yd = np.zeros((grid.n_nodes, 1))
+    y_true = 0.01 * np.sin(2 * np.pi * grid.t)[:, None]
+    cost = Cost(Tracking(yd))
+    rng = np.random.default_rng(3)
+    rates = {}
+    for z in (2.0, 0.0):
+        law = LBFGSLaw(cost, grid, 1.0, noise_tolerance=z)
+        state = law.init(grid.zeros(1))
+        rejected = 0
+        for _ in range(400):
+            y1 = y_true + 1e-3 * rng.standard_normal(y_true.shape)
+            s = state.evolve(
+                stage="candidate",
+                data={
+                    "y": y1,
+                    "cost": cost.value(grid, state.u, y1).total,
+                    "d": grid.zeros(1),
+                    "g": grid.zeros(1),
+                    "alpha": 1.0,
+                    "k0": 1.0,
+                },
+            )
+            y2 = y_true + 1e-3 * rng.standard_normal(y_true.shape)
+            trial = philc.Trial(0.0, grid.t, state.u, y2, noise_std=np.array([1e-3]))
+            rejected += law.update(s, trial)[1].kind == "rejected"
+        rates[z] = rejected / 400
+    assert rates[2.0] <= 0.05
+    assert 0.4 <= rates[0.0] <= 0.6
+
+
+@pytest.mark.parametrize(
+    "key, value, words",
+    [
+        ("noise.std", -1e-3, "non-negative"),
+        ("noise.std", float("nan"), "finite"),
+        ("noise.std", [1e-3], "one per channel"),
+        ("noise.resolution", -1.0, "non-negative"),
+        ("noise.input_std", [0.1, -0.1], "non-negative"),
+        ("scheduler.stop_at_floor", 0.5, "at least 1"),
+        ("law.probe", "big", "one of"),
+    ],
+)
+def test_bad_noise_keys_are_refused_by_name(key, value, words):
+    with pytest.raises(ConfigError) as err:
+        _arm_spec(std=1e-3).with_({key: value})
+    table, name = key.split(".")
+    assert f"[{table}] {name}" in str(err.value) and words in str(err.value)
+
+
+def test_a_plant_too_noisy_to_learn_is_warned_about():
+    spec = _arm_spec(std=0.8).with_({"scheduler.periods": 3})  # floor 2.6, first cost 1.35 + 2.6
+    with pytest.warns(philc.errors.PhilcWarning, match="floor"):
+        philc.experiments.runner.run_spec(spec, progress=False)
