@@ -72,7 +72,7 @@ def test_paper_law_with_tail_is_monotone_and_dt_goes_to_zero(r2r):
 def test_lbfgs_with_tail_meets_the_targets(lbfgs_r2r):
     law, h = lbfgs_r2r
     assert h.monotone  # accepted costs never increase
-    assert h.final_cost <= 1e-6  # measured 7.8e-8
+    assert h.final_cost <= 1e-6  # measured 1.4e-7 (v0.2: 7.8e-8)
     settled = _first_settled(h)
     assert settled is not None and settled <= 40, settled  # measured 17
     assert "rejected" in h.kinds and len(h) == 200
@@ -97,9 +97,9 @@ def test_lbfgs_with_tail_on_optimal_control():
     h = philc.run_repetitive(plant, law, cost, 100, 0.02)
     ratio = {r.index: (r.cost - r.parts["tail"]) / optimum for r in h.nominal}
     assert min(v for k, v in ratio.items() if k <= 30) <= 1.01  # measured 1.0029 by period 30
-    assert ratio[max(ratio)] <= 1.002  # measured 1.0011 at period 100 (v0.2: 1.00087)
+    assert ratio[max(ratio)] <= 1.002  # measured 1.00092 at period 100 (v0.2: 1.00087)
     assert _rises_only_at_remeasures(h)
-    assert h.kinds.count("rejected") <= 21  # measured 21 (v0.2: 28, stuck on a stale reference)
+    assert h.kinds.count("rejected") <= 20  # measured 20 (v0.2: 28, halving on a stale reference)
 
 
 def _rises_only_at_remeasures(h):
@@ -112,9 +112,9 @@ def _rises_only_at_remeasures(h):
 
 @pytest.mark.parametrize("K0", [12.0, 1200.0])
 def test_lbfgs_with_tail_needs_no_stability_bound(r2r, K0):
-    """K0 a tenth and ten times the paper's K = 120 (measured 1.9e-7 and 1.8e-7; settled by 17, 20;
-    9.0 % and 9.5 % of the trials rejected). Accepted costs only fall, except where a restart
-    measured the accepted input again from another start state (K0 = 12 restarts)."""
+    """K0 a tenth and ten times the paper's K = 120 (measured 1.5e-7 and 1.4e-7; settled by 17, 16;
+    5 % and 8.5 % of the trials rejected). Accepted costs only fall, except where a restart
+    measures the accepted input again from another start state."""
     ext, cost, support, plant = _tailed(r2r)
     law = LBFGSLaw(cost, ext, K0, eps=1.0, support=support)
     h = philc.run_repetitive(plant, law, cost, 200, 0.05)
