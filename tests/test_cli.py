@@ -237,3 +237,35 @@ def test_help_on_every_command():
     ):
         res = _cli(*cmd, "--help")
         assert res.returncode == 0 and "usage: philc" in res.stdout
+
+
+def test_sigterm_stops_a_run_like_ctrl_c(tmp_path):
+    """What systemd, Docker, Kubernetes and SLURM send: one line, status 'interrupted', exit 130."""
+    cfg = _config(tmp_path, "term", periods=300)
+    out = tmp_path / "term"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "philc.cli", "run", str(cfg), "--out", str(out), "--no-figures"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / "trials").glob("*.nc"))) < 5:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1].startswith("philc: interrupted by SIGTERM;")
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "interrupted" and meta["completed_periods"] < 300
+
+
+def test_a_byte_order_mark_is_accepted_and_warnings_are_one_line(tmp_path):
+    cfg = tmp_path / "bom.toml"
+    text = COARSE.format(name="bom", periods=3) + "[noise]\nstd = 0.8\n"
+    cfg.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    res = _cli("run", str(cfg), "--out", str(tmp_path / "bom"), "--no-figures")
+    assert res.returncode == 0, res.stderr
+    lines = [ln for ln in res.stderr.splitlines() if "warning" in ln.lower()]
+    assert lines and all(ln.startswith("philc: warning: ") for ln in lines), res.stderr
+    assert "PhilcWarning" not in res.stderr and "floor" in res.stderr

@@ -233,3 +233,25 @@ def test_a_plant_too_noisy_to_learn_is_warned_about():
     spec = _arm_spec(std=0.8).with_({"scheduler.periods": 3})  # floor 2.6, first cost 1.35 + 2.6
     with pytest.warns(philc.errors.PhilcWarning, match="floor"):
         philc.experiments.runner.run_spec(spec, progress=False)
+
+
+def test_sigma_of_a_mujoco_plant_from_its_trials():
+    """A black box that reports no output during its waits: σ from the trials' own outputs,
+    within 5 % per channel after two periods, and the noise-free cost of every trial."""
+    pytest.importorskip("mujoco")
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "examples" / "robots" / "reacher.toml"
+    d = RunSpec.from_toml(path).to_dict()
+    d["scheduler"]["periods"] = 2
+    d["noise"] = {"std": [1e-3, 2e-3], "seed": 5}
+    h = philc.experiments.runner.run_spec(RunSpec.from_dict(d), progress=False)
+    est = h.noise
+    assert est.source == "trials"
+    assert np.all(np.abs(est.std / np.array([1e-3, 2e-3]) - 1) < 0.05)
+    # the first trial (u = 0 from rest) without noise is the noise-free run's first trial
+    d.pop("noise")
+    d["scheduler"]["periods"] = 1
+    clean = philc.experiments.runner.run_spec(RunSpec.from_dict(d), progress=False)
+    assert h.records[0].true_cost == pytest.approx(clean.records[0].cost, rel=1e-12)
+    assert all(r.true_cost is not None for r in h.records)

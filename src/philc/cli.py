@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import warnings
 from pathlib import Path
 
 from . import __version__
@@ -183,14 +185,31 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _stop_signal(signum: int, frame: object) -> None:
+    """SIGTERM and SIGHUP (systemd, Docker, Kubernetes, SLURM, a closed terminal) stop a run as
+    Ctrl-C does: the period in progress is dropped, every completed one stays on disk."""
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+    """Warnings as one ``philc: warning: ...`` line (Python users keep the usual format)."""
+    print(f"philc: warning: {message}", file=sys.stderr if file is None else file)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     args = _parser().parse_args(argv)
+    if not getattr(args, "debug", False):
+        warnings.showwarning = _one_line_warning
+    for name in ("SIGTERM", "SIGHUP"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), _stop_signal)
     try:
         return _dispatch(args)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        by = f" by {exc.args[0]}" if exc.args else ""
         print(
-            "philc: interrupted; every completed period is on disk (`philc resume` continues).",
+            f"philc: interrupted{by}; every completed period is on disk (`philc resume` continues).",
             file=sys.stderr,
         )
         return 130

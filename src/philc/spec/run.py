@@ -72,6 +72,8 @@ TAIL_PARAMS: dict[str, Param] = {
         None, "the output at rest; zeros when left out", optional(vector(per_channel=True)), "list"
     ),
 }
+
+
 def _per_channel_nonnegative(x: Any, ctx: Context) -> float | list[float]:
     """A non-negative finite number, or a list of them with one per channel."""
     if isinstance(x, (list, tuple)):
@@ -353,6 +355,8 @@ def read_toml(path: str | Path, what: str = "configuration") -> tuple[dict, str]
         raise ConfigError(f"{p}: not a text file (a TOML {what} is UTF-8 text)") from None
     except OSError as exc:
         raise ConfigError(f"{p}: cannot be read: {exc.strerror}") from None
+    if text.startswith("\ufeff"):  # a byte-order mark, as some Windows editors write: not TOML
+        text = text[1:]
     try:
         return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as exc:
