@@ -255,3 +255,17 @@ def test_sigma_of_a_mujoco_plant_from_its_trials():
     clean = philc.experiments.runner.run_spec(RunSpec.from_dict(d), progress=False)
     assert h.records[0].true_cost == pytest.approx(clean.records[0].cost, rel=1e-12)
     assert all(r.true_cost is not None for r in h.records)
+
+
+def test_sigma_from_repeated_trials_in_reset_ilc():
+    """The paper's law with repeats = 2 in reset-based ILC: pairs of trials of one input from
+    one state, whose difference is pure noise (no wait, so no wait samples)."""
+    std = np.array([2e-3, 5e-4])
+    plant = NoisyPlant(_chain_plant(), std, seed=9)
+    y_d = 0.1 * np.sin(np.pi * GRID.t)[:, None] * np.ones(2)
+    cost = Cost(Tracking(y_d))
+    law = philc.VariationalSymmetryLaw(cost, GRID, 1.0, repeats=2)
+    h = philc.run_ilc(plant, law, cost, 4)
+    est = h.noise
+    assert est.source == "repeats"
+    assert np.all(np.abs(est.std / std - 1) < 0.05)

@@ -71,7 +71,7 @@ class NoiseEstimate:
     spread : float
         Standard deviation (an upper bound) of the noise's quadratic part of a measured cost.
     source : str
-        "waits" or "trials" (the pseudo-residuals of the trial outputs).
+        "waits", "repeats" or "trials" (the pseudo-residuals of the trial outputs).
     samples : int
         Pseudo-residuals per channel behind the estimate.
     """
@@ -95,10 +95,13 @@ class NoiseEstimate:
 
 @dataclass
 class NoiseAccumulator:
-    """Running sums of pseudo-residuals from waits and from trials (fed by the drivers)."""
+    """Running sums of pseudo-residuals from waits and trials, and of repeated trials' differences
+    (fed by :class:`philc.History`)."""
 
     wait_ss: np.ndarray | None = None
     wait_n: int = 0
+    repeat_ss: np.ndarray | None = None
+    repeat_n: int = 0
     trial_ss: np.ndarray | None = None
     trial_n: int = 0
     _cache: dict = field(default_factory=dict, repr=False)
@@ -108,6 +111,14 @@ class NoiseAccumulator:
         ss, n = residual_stats(y)
         self.trial_ss = ss if self.trial_ss is None else self.trial_ss + ss
         self.trial_n += n
+        self._cache.clear()
+
+    def add_repeat(self, y1: np.ndarray, y2: np.ndarray) -> None:
+        """Add two outputs of the same input from the same state: (y1 − y2)/√2 is pure noise."""
+        d = np.asarray(y1, dtype=float) - np.asarray(y2, dtype=float)
+        ss = np.einsum("kc,kc->c", d, d) / 2.0
+        self.repeat_ss = ss if self.repeat_ss is None else self.repeat_ss + ss
+        self.repeat_n += int(d.shape[0])
         self._cache.clear()
 
     def add_wait(self, ss: np.ndarray | None, n: int) -> None:
@@ -123,6 +134,8 @@ class NoiseAccumulator:
         """(σ per channel, source, samples), or None before MIN_SAMPLES pseudo-residuals."""
         if self.wait_ss is not None and self.wait_n >= MIN_SAMPLES:
             return np.sqrt(np.min(self.wait_ss, axis=0) / self.wait_n), "waits", self.wait_n
+        if self.repeat_ss is not None and self.repeat_n >= MIN_SAMPLES:
+            return np.sqrt(self.repeat_ss / self.repeat_n), "repeats", self.repeat_n
         if self.trial_ss is not None and self.trial_n >= MIN_SAMPLES:
             return np.sqrt(np.min(self.trial_ss, axis=0) / self.trial_n), "trials", self.trial_n
         return None

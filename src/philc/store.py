@@ -634,9 +634,7 @@ class RunStore:
                 for r in history.records
             ],
             "final_cost": history.final_cost if history.nominal else None,
-            "final_true_cost": (
-                history.learned.true_cost if history.learned is not None else None
-            ),
+            "final_true_cost": (history.learned.true_cost if history.learned is not None else None),
             "noise": None if history.noise is None else history.noise.to_dict(),
             "stopped": history.stopped,
             "monotone": history.monotone,

@@ -110,12 +110,20 @@ class History:
     _noise: NoiseAccumulator = field(default_factory=NoiseAccumulator, repr=False)
 
     def __post_init__(self) -> None:
-        for r in self.records:
-            self._add_noise(r)
+        for k, r in enumerate(self.records):
+            self._add_noise(r, self.records[k - 1] if k else None)
 
-    def _add_noise(self, record: TrialRecord) -> None:
+    def _add_noise(self, record: TrialRecord, prev: TrialRecord | None) -> None:
         self._noise.add_trial(record.y)
         self._noise.add_wait(record.wait_ss, record.wait_n)
+        if (
+            prev is not None
+            and prev.x_start is not None
+            and record.x_start is not None
+            and np.array_equal(prev.u, record.u)
+            and np.array_equal(prev.x_start, record.x_start)
+        ):
+            self._noise.add_repeat(prev.y, record.y)
 
     @property
     def final_input(self) -> np.ndarray | None:
@@ -132,8 +140,9 @@ class History:
 
     def append(self, record: TrialRecord) -> None:
         """Add one period's record."""
+        prev = self.records[-1] if self.records else None
         self.records.append(record)
-        self._add_noise(record)
+        self._add_noise(record, prev)
 
     @property
     def noise(self) -> NoiseEstimate | None:
