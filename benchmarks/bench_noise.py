@@ -87,7 +87,7 @@ def _unseen_arms(tmp: Path) -> list[tuple[str, dict]]:
         inertias = [round(m * ln**2 / 12, 5) for m, ln in zip(masses, lengths, strict=True)]
         friction = rng.uniform(0.05, 0.3, n).round(3).tolist()
         kp = [round(80.0 * 0.7**i, 2) for i in range(n)]
-        kd = [round(10.0 * 0.7**i, 2) for i in range(n)]
+        kd = [round(20.0 * 0.7**i, 2) for i in range(n)]
         setpoint = rng.uniform(-0.5, 0.5, n).round(2).tolist()
         setpoint[0] = -1.2
         mid = rng.uniform(-0.4, 0.4, n).round(2).tolist()
@@ -102,7 +102,7 @@ def _unseen_arms(tmp: Path) -> list[tuple[str, dict]]:
                     }
                 }
             },
-            "grid": {"L": 3.0, "dt": 2e-3},
+            "grid": {"L": 3.0, "dt": 1e-3},
             "tail": {"T": 2.0, "w": 1.0},
             "law": {"kind": "lbfgs"},
             "scheduler": {"kind": "repetitive", "b": 0.002, "periods": 100},

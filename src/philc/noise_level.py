@@ -82,6 +82,11 @@ class NoiseEstimate:
     source: str
     samples: int
 
+    def negligible(self, cost: float) -> bool:
+        """Whether the floor is below 1e-6 × ``cost`` (a noise-free simulation's σ̂ is the
+        signal's own Δt-residue, ~1e-11 rad at 1 ms: nothing to report)."""
+        return not self.floor >= 1e-6 * cost
+
     def to_dict(self) -> dict:
         """JSON-ready: ``{"std": [...], "floor": ..., "spread": ..., "source": ..., "samples": ...}``."""
         return {
@@ -126,6 +131,8 @@ class NoiseAccumulator:
         if ss is None or n <= 0:
             return
         ss = np.asarray(ss, dtype=float)
+        if ss.ndim == 1:  # one order only (sums of second differences)
+            ss = np.broadcast_to(ss, (len(ORDERS), ss.size))
         self.wait_ss = ss if self.wait_ss is None else self.wait_ss + ss
         self.wait_n += int(n)
         self._cache.clear()

@@ -171,10 +171,11 @@ def _noise_lines(hist: History, meta: dict) -> list[str]:
     """The measurement-noise section: σ, its source, the floor and where learning ended."""
     est = hist.noise
     lines = ["## Measurement noise", ""]
-    if est is None or not np.any(est.std > 0):
-        return lines + ["- No measurement noise was detected (or too few samples to tell).", ""]
-    sd = ", ".join(f"{s:.3g}" for s in est.std)
     learned = hist.learned
+    if est is None or (learned is not None and est.negligible(learned.cost)):
+        seen = "" if est is None else f" (σ̂ ≤ {np.max(est.std):.2g}, floor {est.floor:.2g})"
+        return lines + [f"- No measurement noise above the signal's own residue{seen}.", ""]
+    sd = ", ".join(f"{s:.3g}" for s in est.std)
     lines.append(
         f"- Estimated σ per channel: {sd} (from the {est.source}, {est.samples} pseudo-residuals "
         f"per channel); cost floor (what a perfect input measures): **{est.floor:.4g}**."

@@ -87,10 +87,9 @@ class _Progress:
         self.unreached += not rec.reached
         extra = {"unreached": self.unreached} if self.unreached else {}
         est = None if history is None else history.noise
-        if est is not None and est.floor > 0:
-            learned = history.learned  # type: ignore[union-attr]
-            if learned is not None:
-                extra["floor"] = f"{est.floor:.2g} ({learned.cost / est.floor:.3g}×)"
+        learned = None if history is None else history.learned
+        if est is not None and learned is not None and not est.negligible(learned.cost):
+            extra["floor"] = f"{est.floor:.2g} ({learned.cost / est.floor:.3g}×)"
         self.bar.set_postfix(cost=f"{rec.cost:.3g}", dt=wait, kind=rec.kind[0], **extra)
         self.bar.update(1)
 
