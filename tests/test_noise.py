@@ -269,3 +269,26 @@ def test_sigma_from_repeated_trials_in_reset_ilc():
     est = h.noise
     assert est.source == "repeats"
     assert np.all(np.abs(est.std / std - 1) < 0.05)
+
+
+def test_status_shows_the_learned_cost_beside_the_last_trial(tmp_path):
+    """`philc status` reads the learned (last accepted nominal) input's cost, not whatever trial
+    came last (a probe or a rejected candidate measures something else)."""
+    from philc.experiments.status import status, status_text
+
+    out = tmp_path / "run"
+    h = philc.experiments.runner.run_spec(
+        _arm_spec(std=1e-3).with_({"scheduler.periods": 6}), out, progress=False
+    )
+    s = status(out)
+    assert s["learned_cost"] == h.learned.cost and s["learned_period"] == h.learned.index
+    assert s["last_kind"] == h.records[-1].kind and h.records[-1].kind != "nominal"
+    assert f"learned input: cost {h.learned.cost:.6g}" in status_text(out)
+
+
+@pytest.mark.parametrize(
+    "key, value", [("scheduler.max_wait", 1e308), ("scheduler.periods", 10**13)]
+)
+def test_a_time_scale_that_would_overflow_is_refused_by_name(key, value):
+    with pytest.raises(ConfigError, match=rf"\[scheduler\] {key.split('.')[1]}.*grid steps"):
+        _arm_spec().with_({key: value})

@@ -11,7 +11,8 @@ __all__ = ["status", "status_text"]
 
 
 def status(run_dir: str | Path) -> dict:
-    """Periods done and planned, status, last cost, lock holder and integrity of a run."""
+    """Periods done and planned, status, the learned (last accepted nominal) input's cost and the
+    last trial's kind and cost, lock holder and integrity of a run."""
     store = RunStore(run_dir)
     meta = store.read_meta()
     spec = store.read_spec()
@@ -29,6 +30,10 @@ def status(run_dir: str | Path) -> dict:
         loaded = store.load_history(build(spec).run_grid)
         h = loaded.history
         out.update(done=len(h), integrity="ok", last_cost=h.records[-1].cost if len(h) else None)
+        out["last_kind"] = h.records[-1].kind if len(h) else None
+        learned = h.learned
+        out["learned_cost"] = None if learned is None else learned.cost
+        out["learned_period"] = None if learned is None else learned.index
         out["final_cost"] = h.final_cost if h.nominal else None
     except PhilcError as exc:
         out.update(done=len(store.trial_files()), integrity=f"damaged: {exc}", last_cost=None)
@@ -42,7 +47,12 @@ def status_text(run_dir: str | Path) -> str:
     s = status(run_dir)
     lines = [
         f"run `{s['name']}` in {run_dir}: {s['status']}, {s['done']} of {s['planned']} periods",
-        f"last cost: {s['last_cost']:.6g}" if s["last_cost"] is not None else "last cost: -",
+        (
+            f"learned input: cost {s['learned_cost']:.6g} (measured in period "
+            f"{s['learned_period']}); last trial: {s['last_kind']}, cost {s['last_cost']:.6g}"
+            if s.get("learned_cost") is not None
+            else "learned input: -"
+        ),
         f"integrity: {s['integrity']}; configuration "
         + (
             "unchanged"

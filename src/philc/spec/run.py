@@ -344,6 +344,32 @@ def _feedback_params(defaults: dict | None) -> dict[str, Param]:
     }
 
 
+#: The longest run philc accepts, in grid steps (about 32 years at 1 ms): past it the step
+#: counts of a wait or of the clock overflow downstream.
+MAX_STEPS = 1e12
+
+
+def _check_time_scale(w: _Where, grid: dict, sched: dict) -> None:
+    """max_wait and the whole run, counted in grid steps, must stay below MAX_STEPS."""
+    dt = grid["dt"]
+    wait = sched.get("max_wait")
+    if wait is not None and wait / dt > MAX_STEPS:
+        raise w.error(
+            "scheduler",
+            "max_wait",
+            f"is {wait / dt:.3g} grid steps of dt = {dt:g} s; at most {MAX_STEPS:.0e} "
+            f"(a wait of {MAX_STEPS * dt:.3g} s); got {wait!r}",
+        )
+    total = sched.get("periods", 1) * (grid["L"] + (wait or 0.0))
+    if total / dt > MAX_STEPS:
+        raise w.error(
+            "scheduler",
+            "periods",
+            f"× (L + max_wait) is {total:.3g} s = {total / dt:.3g} grid steps; at most "
+            f"{MAX_STEPS:.0e}; got {sched.get('periods')!r}",
+        )
+
+
 def read_toml(path: str | Path, what: str = "configuration") -> tuple[dict, str]:
     """The table and the text of a TOML file; :class:`ConfigError` naming the file otherwise."""
     p = Path(path)
@@ -513,6 +539,7 @@ class RunSpec:
                 "rest_point",
                 f"must have {2 * m} entries (the state); got {len(sp['rest_point'])}",
             )
+        _check_time_scale(w, g, sp)
         scheduler = Section(sk.name, {"kind": sk.name, **sp})
         return cls(
             name,
