@@ -292,3 +292,18 @@ def test_status_shows_the_learned_cost_beside_the_last_trial(tmp_path):
 def test_a_time_scale_that_would_overflow_is_refused_by_name(key, value):
     with pytest.raises(ConfigError, match=rf"\[scheduler\] {key.split('.')[1]}.*grid steps"):
         _arm_spec().with_({key: value})
+
+
+def test_report_cost_table_shows_the_learned_cost_beside_each_sampled_trial(tmp_path):
+    from philc.report import write_report
+
+    out = tmp_path / "run"
+    h = philc.experiments.runner.run_spec(
+        _arm_spec(std=1e-3).with_({"scheduler.periods": 10}), out, progress=False
+    )
+    text = write_report(out).read_text()
+    last_nominal = [r for r in h.records if r.kind == "nominal"][-1]
+    row = next(ln for ln in text.splitlines() if ln.startswith("| 10 |"))
+    assert f"{last_nominal.cost:.4g} (period {last_nominal.index})" in row
+    assert f"{h.records[9].cost:.4g} ({h.records[9].kind})" in row
+    assert "## Measurement noise" in text and "floor" in text

@@ -77,9 +77,11 @@ def run_metrics(history: History, spec: RunSpec, setup=None) -> dict:  # noqa: A
 
 def _cost_at(history: History, p: int) -> str:
     if p > len(history):
-        return "–"
+        return "– | –"
     r = history.records[p - 1]
-    return f"{r.cost:.4g} ({r.kind})"
+    nominal = [q for q in history.records[:p] if q.kind == "nominal"]
+    learned = f"{nominal[-1].cost:.4g} (period {nominal[-1].index})" if nominal else "–"
+    return f"{learned} | {r.cost:.4g} ({r.kind})"
 
 
 def write_report(run_dir: str | Path) -> Path:
@@ -115,7 +117,13 @@ def write_report(run_dir: str | Path) -> Path:
             lines.append(f"- **{table}**: {items}")
     for term, vals in cfg["cost"].items():
         lines.append(f"- **cost.{term}**: " + ", ".join(f"{k} = {v}" for k, v in vals.items()))
-    lines += ["", "## Cost", "", "| period | cost (trial kind) |", "| --- | --- |"]
+    lines += [
+        "",
+        "## Cost",
+        "",
+        "| period | learned input's cost (measured in) | this trial's cost (kind) |",
+        "| --- | --- | --- |",
+    ]
     for p in sorted({1, 10, 50, 100, len(hist)}):
         if p <= len(hist):
             lines.append(f"| {p} | {_cost_at(hist, p)} |")
