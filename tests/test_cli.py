@@ -149,18 +149,25 @@ def test_existing_run_is_not_overwritten_without_force(tmp_path, capsys):
     assert len(json.loads((out / "summary.json").read_text())["periods"]) == 2
 
 
+def _start_run(cfg: Path, out: Path, until_trials: int, stderr: int) -> subprocess.Popen:
+    """A real `philc run` in the background, returned once ``until_trials`` trials are on disk."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "philc.cli", "run", str(cfg), "--out", str(out), "--no-figures"],
+        stdout=subprocess.DEVNULL,
+        stderr=stderr,
+        text=True,
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / "trials").glob("*.nc"))) < until_trials:
+        time.sleep(0.05)
+    return proc
+
+
 def test_kill_and_resume_is_bit_identical(tmp_path):
     """SIGKILL a real `philc run` mid-way; `philc resume` ends with the uninterrupted history."""
     cfg = _config(tmp_path, "long", periods=300)
     out = tmp_path / "killed"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "philc.cli", "run", str(cfg), "--out", str(out), "--no-figures"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list((out / "trials").glob("*.nc"))) < 20:
-        time.sleep(0.05)
+    proc = _start_run(cfg, out, until_trials=20, stderr=subprocess.DEVNULL)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     kept = RunStore(out).trial_files()
@@ -243,15 +250,7 @@ def test_sigterm_stops_a_run_like_ctrl_c(tmp_path):
     """What systemd, Docker, Kubernetes and SLURM send: one line, status 'interrupted', exit 130."""
     cfg = _config(tmp_path, "term", periods=300)
     out = tmp_path / "term"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "philc.cli", "run", str(cfg), "--out", str(out), "--no-figures"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list((out / "trials").glob("*.nc"))) < 5:
-        time.sleep(0.05)
+    proc = _start_run(cfg, out, until_trials=5, stderr=subprocess.PIPE)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err

@@ -10,9 +10,11 @@ give :math:`\hat\sigma^2 = \frac{1}{K}\sum_k r_k^2`, with a bias of order :math:
 same holds for differences of order 3 and 4 (normalised by 20 and 70), whose signal bias is of
 order :math:`\Delta t^6` and :math:`\Delta t^8`; since the signal only adds to each, the
 estimate is the smallest of the three, per channel (for pure white noise the three agree to
-about 1 %). The samples come from the
-waits of the repetitive scheme (u = 0: the output is smoothest there) when a plant reports its
-output during the wait, and from the trials' own outputs otherwise (``source`` says which).
+about 1 %). The samples come from the waits of the repetitive scheme (u = 0: the output is
+smoothest there) when a plant reports its output during the wait; else from **repeats**, two
+trials of the same input from the same state (a law's ``repeats`` in reset-based ILC), where
+:math:`(y_1 - y_2)/\sqrt2` is pure noise; else from the trials' own outputs (``source`` says
+which).
 Encoder quantisation q shows up as :math:`\sigma^2 = q^2/12` once the output moves across counts.
 
 The **noise floor** is what a perfect input measures: :math:`E\,\Gamma(u, y + n) - \Gamma(u, y)
@@ -52,10 +54,15 @@ def residual_stats(y: np.ndarray) -> tuple[np.ndarray, int]:
     return out, n
 
 
+def _sigma(ss: np.ndarray, n: int) -> np.ndarray:
+    # the smallest order's estimate per channel (the signal only adds)
+    return np.sqrt(np.min(ss, axis=0) / n)
+
+
 def noise_std(y: np.ndarray) -> np.ndarray:
     """σ per channel estimated from one signal ``y`` (K, m) alone (zeros if K < 5)."""
     ss, n = residual_stats(y)
-    return np.sqrt(np.min(ss, axis=0) / n) if n else np.zeros(np.shape(y)[-1])
+    return _sigma(ss, n) if n else np.zeros(np.shape(y)[-1])
 
 
 @dataclass(frozen=True)
@@ -109,14 +116,14 @@ class NoiseAccumulator:
     repeat_n: int = 0
     trial_ss: np.ndarray | None = None
     trial_n: int = 0
-    _cache: dict = field(default_factory=dict, repr=False)
+    _last: tuple | None = field(default=None, repr=False)  # (cost, grid, estimate)
 
     def add_trial(self, y: np.ndarray) -> None:
         """Add a trial's measured output (N + 1, m)."""
         ss, n = residual_stats(y)
         self.trial_ss = ss if self.trial_ss is None else self.trial_ss + ss
         self.trial_n += n
-        self._cache.clear()
+        self._last = None
 
     def add_repeat(self, y1: np.ndarray, y2: np.ndarray) -> None:
         """Add two outputs of the same input from the same state: (y1 − y2)/√2 is pure noise."""
@@ -124,7 +131,7 @@ class NoiseAccumulator:
         ss = np.einsum("kc,kc->c", d, d) / 2.0
         self.repeat_ss = ss if self.repeat_ss is None else self.repeat_ss + ss
         self.repeat_n += int(d.shape[0])
-        self._cache.clear()
+        self._last = None
 
     def add_wait(self, ss: np.ndarray | None, n: int) -> None:
         """Add a wait's pseudo-residual sums (from :func:`residual_stats` of its output)."""
@@ -135,28 +142,27 @@ class NoiseAccumulator:
             ss = np.broadcast_to(ss, (len(ORDERS), ss.size))
         self.wait_ss = ss if self.wait_ss is None else self.wait_ss + ss
         self.wait_n += int(n)
-        self._cache.clear()
+        self._last = None
 
     def std(self) -> tuple[np.ndarray, str, int] | None:
         """(σ per channel, source, samples), or None before MIN_SAMPLES pseudo-residuals."""
         if self.wait_ss is not None and self.wait_n >= MIN_SAMPLES:
-            return np.sqrt(np.min(self.wait_ss, axis=0) / self.wait_n), "waits", self.wait_n
+            return _sigma(self.wait_ss, self.wait_n), "waits", self.wait_n
         if self.repeat_ss is not None and self.repeat_n >= MIN_SAMPLES:
             return np.sqrt(self.repeat_ss / self.repeat_n), "repeats", self.repeat_n
         if self.trial_ss is not None and self.trial_n >= MIN_SAMPLES:
-            return np.sqrt(np.min(self.trial_ss, axis=0) / self.trial_n), "trials", self.trial_n
+            return _sigma(self.trial_ss, self.trial_n), "trials", self.trial_n
         return None
 
     def estimate(self, cost: object, grid: object) -> NoiseEstimate | None:
         """The estimate with the floor of ``cost`` on ``grid`` (None before enough samples)."""
-        key = (id(cost), id(grid))
-        if key in self._cache:
-            return self._cache[key]
+        if self._last is not None and self._last[0] is cost and self._last[1] is grid:
+            return self._last[2]
         got = self.std()
         est = None
         if got is not None:
             std, source, n = got
             floor, spread = cost.noise_moments(grid, std)  # type: ignore[attr-defined]
             est = NoiseEstimate(std, floor, spread, source, n)
-        self._cache[key] = est
+        self._last = (cost, grid, est)
         return est

@@ -9,7 +9,8 @@ paper's law (a nominal trial, then a time-reversed probe). Instead of the fixed 
   the grid), initial scaling :math:`\gamma = \langle s, y\rangle / \langle y, y\rangle` (BB);
 * BB: :math:`d = -\gamma g` with the same :math:`\gamma`.
 
-The first step, and the first after a restart (below), is the plain :math:`d = -K_0 g`. Without a given gain, :math:`K_0` is measured at every probe: the probe
+The first step, and the first after a restart (below), is the plain :math:`d = -K_0 g`.
+Without a given gain, :math:`K_0` is measured at every probe: the probe
 applied :math:`p = R\,\Gamma_y` and the plant answered :math:`w = (y_{probe} - y)/\epsilon
 = d\Sigma\, p`, so the cost's (Gauss–Newton) curvature along p is
 
@@ -17,7 +18,7 @@ applied :math:`p = R\,\Gamma_y` and the plant answered :math:`w = (y_{probe} - y
                        {\langle p, p\rangle}, \qquad K_0 = 1/\kappa,
 
 the exact minimising step for a static linear plant and a Rayleigh-quotient estimate otherwise
-(a step that is too long is rejected and halved). If the plant did not answer (κ ≤ 0), the
+(a step that is too long is rejected and shortened). If the plant did not answer (κ ≤ 0), the
 Polyak step :math:`K_0 = \Gamma / \|g\|^2` is used. A candidate whose measured cost exceeds the last accepted cost is
 **rejected** (its trial is recorded with kind "rejected") and the step shortened to the
 minimiser of the quadratic through the accepted cost, the slope :math:`\langle g, d\rangle`
@@ -49,13 +50,10 @@ itself when it is given none):
   the probe's answer stays at least 3 × the noise of a difference of two trials. Without noise
   this is the paper's fixed :math:`\epsilon`. It also divides the start-state mismatch of the
   repetitive scheme (which enters divided by :math:`\epsilon`). ``probe = "fixed"`` holds every
-  probe at the first probe's size, :math:`\epsilon_k = \epsilon\|\Gamma_y^{(1)}\|/\|\Gamma_y^{(k)}\|`
-  (better on plain tracking, worse with the observation tail, where large probes are too
-  nonlinear); ``probe = "scaled"`` keeps :math:`\epsilon` (v0.2).
-Curvature pairs are kept as they come (only :math:`\langle s, y\rangle > 0` is required):
-with probes sized for the noise the gradient's noise is small against the pairs' differences,
-and a rule that skipped pairs whose difference is below a few times the expected noise only
-removed useful pairs in the measured cases.
+  probe at the first probe's size, :math:`\epsilon_k = \epsilon\|\Gamma_y^{(1)}\|/\|\Gamma_y^{(k)}\|`;
+  ``probe = "scaled"`` keeps :math:`\epsilon` (v0.2).
+
+Curvature pairs are kept as they come (only :math:`\langle s, y\rangle > 0` is required).
 
 A run of candidates rejected ``max_rejections`` times in a row (the reference cost may be
 stale: in the repetitive scheme every trial starts from another point of the b-ball) restarts
@@ -91,7 +89,7 @@ class LBFGSLaw(Law):
     cost, grid
         As for every law.
     gain : float, optional
-        :math:`K_0 > 0`, the plain step used first and as the fall-back; None (the default)
+        :math:`K_0 > 0`, the plain step used first and after a restart; None (the default)
         measures it from each probe (see the module docstring).
     eps : float
         Probe scale of the first probe, as in the paper's law (later ones: ``probe``).
@@ -180,19 +178,14 @@ class LBFGSLaw(Law):
         return inner(self.grid, a, b)
 
     def _first_step(
-        self,
-        u: np.ndarray,
-        y: np.ndarray,
-        y_probe: np.ndarray,
-        g: np.ndarray,
-        value: float,
-        eps: float,
+        self, gy: np.ndarray, dy: np.ndarray, g: np.ndarray, value: float, eps: float
     ) -> float:
-        """K0 = 1/κ from the probe's response (module docstring); the given gain if any."""
+        """K0 = 1/κ from the probe's response ``dy`` = y_probe − y to ``eps`` R ``gy`` (module
+        docstring); the given gain if any."""
         if self.gain is not None:
             return self.gain
-        p = reverse(self.cost.grad_y(self.grid, u, y))
-        w = (y_probe - y) / eps
+        p = reverse(gy)
+        w = dy / eps
         pp = self._ip(p, p)
         kappa = (
             (self._ip(p, self.cost.hess_u(p)) + self._ip(w, self.cost.hess_y(w))) / pp
@@ -204,10 +197,8 @@ class LBFGSLaw(Law):
         gg = self._ip(g, g)
         return value / gg if gg > 0 else 1.0
 
-    def _direction(
-        self, g: np.ndarray, S: np.ndarray, Y: np.ndarray, rejections: int, k0: float
-    ) -> np.ndarray:
-        if S.shape[0] == 0 or rejections >= self.max_rejections:
+    def _direction(self, g: np.ndarray, S: np.ndarray, Y: np.ndarray, k0: float) -> np.ndarray:
+        if S.shape[0] == 0:
             return -k0 * g
         s_last, y_last = S[-1], Y[-1]
         gamma = self._ip(s_last, y_last) / self._ip(y_last, y_last)
@@ -253,7 +244,7 @@ class LBFGSLaw(Law):
             return self.eps
         return float(size / norm) if norm > 0 and size > 0 else self.eps
 
-    def _noise(self, state: LawState, trial: object, y: np.ndarray) -> np.ndarray:
+    def _noise(self, trial: object, y: np.ndarray) -> np.ndarray:
         """σ per channel: the driver's estimate, else the trial's own pseudo-residuals."""
         given = getattr(trial, "noise_std", None)
         if given is not None:
@@ -275,7 +266,7 @@ class LBFGSLaw(Law):
 
     def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
         y = self.measured(state, trial)
-        sigma = self._noise(state, trial, y)
+        sigma = self._noise(trial, y)
         if state.stage == "nominal":
             value = self.cost.value(self.grid, state.u, y).total
             data: dict[str, Any] = {"y": y, "cost": value, "noise": sigma}
@@ -284,22 +275,21 @@ class LBFGSLaw(Law):
                 data["probe_size"] = self.eps * float(np.sqrt(self._ip(gy, gy)))
             return self.advance(state, Outcome("nominal"), stage="probe", data=data)
         if state.stage == "probe":
-            eps = self._probe_eps(state, self.cost.grad_y(self.grid, state.u, state["y"]))
-            g = self.cost.grad_u(self.grid, state.u, state["y"]) + reverse(y - state["y"]) / eps
+            gy = self.cost.grad_y(self.grid, state.u, state["y"])
+            eps = self._probe_eps(state, gy)
+            dy = y - state["y"]
+            g = self.cost.grad_u(self.grid, state.u, state["y"]) + reverse(dy) / eps
             S, Y = state["S"], state["Y"]
             if state["g"] is not None and state["prev_u"] is not None:
                 s, yy = state.u - state["prev_u"], g - state["g"]
                 if self._ip(s, yy) > 1e-300:
                     S = np.concatenate([S, s[None]])[-self.memory :]
                     Y = np.concatenate([Y, yy[None]])[-self.memory :]
-            k0 = self._first_step(state.u, state["y"], y, g, state["cost"], eps)
-            gy = self.cost.grad_y(self.grid, state.u, state["y"])
-            dy2 = (
-                self._ip(y - state["y"], y - state["y"])
-                - 2.0 * float(np.sum(sigma**2)) * self.grid.L
-            )
+            k0 = self._first_step(gy, dy, g, state["cost"], eps)
+            # the plant's gain along the probe, its noise removed (for probe = "snr")
+            dy2 = self._ip(dy, dy) - 2.0 * float(np.sum(sigma**2)) * self.grid.L
             gain = float(np.sqrt(max(dy2, 0.0)) / (eps * np.sqrt(self._ip(gy, gy)) + 1e-300))
-            d = self._direction(g, S, Y, state["rejections"], k0)
+            d = self._direction(g, S, Y, k0)
             return self.advance(
                 state,
                 Outcome("probe", info={"k0": k0, "eps": eps}),
@@ -324,9 +314,7 @@ class LBFGSLaw(Law):
             sd_ref = self._cost_sd(self.cost.grad_y(self.grid, state.u, state["y"]), sigma, spread)
             sd_new = self._cost_sd(self.cost.grad_y(self.grid, candidate, y), sigma, spread)
             tol = self.noise_tolerance * float(np.hypot(sd_ref, sd_new))
-        if (
-            value > state["cost"] + tol
-        ):  # rejected: shorten the step, restart after repeated failures
+        if value > state["cost"] + tol:  # rejected: shorten the step, restart after a run of them
             rejections = state["rejections"] + 1
             common = {"rejected": state["rejected"] + 1, "noise": sigma}
             if rejections >= self.max_rejections:
@@ -338,8 +326,7 @@ class LBFGSLaw(Law):
                     data={
                         **common,
                         "rejections": 0,
-                        "alpha": state["alpha"] * 0.5,  # the plain step after it goes on shorter
-                        "alpha0": state["alpha"] * 0.5,
+                        "alpha0": state["alpha"] * 0.5,  # the plain step after it goes on shorter
                         "S": empty,
                         "Y": empty,
                         "g": None,

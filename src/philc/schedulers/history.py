@@ -161,8 +161,7 @@ class History:
     @property
     def learned(self) -> TrialRecord | None:
         """The last nominal trial: the input the law has settled on, as measured."""
-        nominal = self.nominal
-        return nominal[-1] if nominal else None
+        return next((r for r in reversed(self.records) if r.kind == "nominal"), None)
 
     @property
     def costs(self) -> np.ndarray:
