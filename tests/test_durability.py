@@ -264,3 +264,64 @@ def test_random_kills_lose_nothing(tmp_path):
     _same(out, ref)
     assert kills == 20 and committed < 60, (kills, committed)
     assert {p for p, _ in phases} == {"start", "trial"}
+
+
+@pytest.mark.parametrize("stage", ["before final_input", "before summary", "before status"])
+def test_a_kill_during_finalization_is_finished_by_resume(tmp_path, reference, stage):
+    """Each write of the finalization is atomic, so a kill between the last trial and the end
+    leaves one of three states; resume finishes each (final_input.nc, status complete)."""
+    out = _done_run(tmp_path)
+    store = RunStore(out)
+    final = np.asarray(read_final(out))
+    meta = store.read_meta()
+    meta["status"] = "running"
+    if stage == "before final_input":
+        (out / "final_input.nc").unlink()
+        (out / "summary.json").unlink()
+    elif stage == "before summary":
+        (out / "summary.json").unlink()
+    store.write_meta(meta)
+    got = resume_run(out, progress=False)
+    assert any("not finalized" in n for n in got.notes), got.notes
+    meta = RunStore(out).read_meta()
+    assert meta["status"] == "complete" and meta["completed_periods"] == 6
+    np.testing.assert_array_equal(read_final(out), final)
+    assert len(json.loads((out / "summary.json").read_text())["periods"]) == 6
+    _same(out, reference)
+    again = resume_run(out, progress=False)
+    assert any("nothing to do" in n for n in again.notes), again.notes
+
+
+def read_final(out: Path) -> np.ndarray:
+    import xarray as xr
+
+    with xr.open_dataset(out / "final_input.nc", engine="scipy") as ds:
+        return ds["u"].values.copy()
+
+
+def test_a_failed_write_of_period_k_leaves_the_store_consistent(tmp_path, reference, monkeypatch):
+    """The trial file of period 3 cannot be written (disk full): summary.json lists periods 1-2
+    only, states/ holds nothing for period 3, and resume gives the uninterrupted run."""
+    import philc.store as store_mod
+    from philc.store import StoreWriteError
+
+    real = store_mod._atomic_write_file
+
+    def failing(path, *args):
+        if path.parent.name == "trials" and path.name == "00003.nc":
+            raise StoreWriteError(f"cannot write `{path}`: No space left on device")
+        return real(path, *args)
+
+    monkeypatch.setattr(store_mod, "_atomic_write_file", failing)
+    out = tmp_path / "run"
+    with pytest.raises(StoreWriteError) as info:
+        run_spec(_toml(tmp_path), out, progress=False)
+    assert len(info.value.history) == 2
+    summary = json.loads((out / "summary.json").read_text())
+    assert [p["index"] for p in summary["periods"]] == [1, 2]
+    assert [p.name for p in RunStore(out).trial_files()] == ["00001.nc", "00002.nc"]
+    assert "00003.nc" not in [p.name for p in RunStore(out).state_files()]
+    assert RunStore(out).read_meta()["status"] == "failed"
+    monkeypatch.setattr(store_mod, "_atomic_write_file", real)
+    resume_run(out, progress=False)
+    _same(out, reference)

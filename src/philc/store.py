@@ -530,12 +530,17 @@ class RunStore:
     # -- trials ---------------------------------------------------------------------------
     def append(self, record: TrialRecord, grid: TimeGrid) -> None:
         """Commit one finished period: its law state first, then its trial file."""
+        state = self.states_dir / f"{record.index:05d}.nc"
         if record.law_state is not None:
             self.states_dir.mkdir(exist_ok=True)
+            _atomic_write_file(state, *_state_file(record.law_state))
+        try:
             _atomic_write_file(
-                self.states_dir / f"{record.index:05d}.nc", *_state_file(record.law_state)
+                self.trials_dir / f"{record.index:05d}.nc", *_record_file(record, grid)
             )
-        _atomic_write_file(self.trials_dir / f"{record.index:05d}.nc", *_record_file(record, grid))
+        except BaseException:  # the period is not committed: no state without its trial
+            state.unlink(missing_ok=True)
+            raise
         for old in self.state_files()[:-_KEEP_STATES]:
             old.unlink(missing_ok=True)
 

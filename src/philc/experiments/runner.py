@@ -127,7 +127,11 @@ def _execute(
 
     def record(rec: TrialRecord) -> None:
         if store is not None:
-            store.append(rec, setup.run_grid)
+            try:
+                store.append(rec, setup.run_grid)
+            except BaseException:  # not committed: summary.json must not list it either
+                history.discard_last()
+                raise
             # summary.json is derived from the trial files and rewritten whole: at most once a
             # second while running (every period made a 200-period run's writes O(n^2): 2.3 s)
             if time.monotonic() - last_summary[0] >= SUMMARY_INTERVAL:
@@ -168,11 +172,17 @@ def _execute(
     finally:
         bar.close()
     if store is not None:
-        store.write_final_input(history.final_state.u, setup.run_grid)  # type: ignore[union-attr]
-        store.write_summary(history, spec)
-        extra = {} if history.stopped is None else {"stopped": history.stopped}
-        store.set_status("complete", completed_periods=len(history), **extra)
+        _finalize(store, history, setup)
     return history
+
+
+def _finalize(store: RunStore, history: History, setup: Setup) -> None:
+    """The end of a run: the learned input, summary.json, status complete (each idempotent, so
+    a run killed anywhere in here is finished by resume)."""
+    store.write_final_input(history.final_state.u, setup.run_grid)  # type: ignore[union-attr]
+    store.write_summary(history, setup.spec)
+    extra = {} if history.stopped is None else {"stopped": history.stopped}
+    store.set_status("complete", completed_periods=len(history), **extra)
 
 
 def run_spec(
@@ -317,8 +327,21 @@ def resume_run(
         done = len(history)
         if done >= planned or (meta.get("stopped") and periods is None):
             history.final_state = store.read_state(done, loaded.digests[-1]) if done else None
-            _rebuild_summary(store, history, spec, notes)
+            if done and history.final_state is None:
+                history.final_state = _replay(law, setup, history, loaded.digests)
+            history.stopped = meta.get("stopped")
             why = f"; it stopped early: {meta['stopped']}" if meta.get("stopped") else ""
+            finalized = (
+                meta.get("status") == "complete" and (store.path / "final_input.nc").exists()
+            )
+            if done and not finalized:  # killed after its last period, before the end
+                _finalize(store, history, setup)
+                notes.append(
+                    f"all {done} periods were stored but the run was not finalized (stopped "
+                    f"after its last trial); wrote final_input.nc, summary.json and the status"
+                )
+                return history
+            _rebuild_summary(store, history, spec, notes)
             notes.append(f"the run is complete ({done} of {planned} periods){why}; nothing to do")
             return history
         state = None

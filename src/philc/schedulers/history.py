@@ -144,6 +144,16 @@ class History:
         self.records.append(record)
         self._add_noise(record, prev)
 
+    def discard_last(self) -> TrialRecord:
+        """Remove the last record (a period that could not be committed) and return it; the
+        final state goes back to the one stored with the record before it."""
+        record = self.records.pop()
+        self._noise = NoiseAccumulator()
+        for k, r in enumerate(self.records):
+            self._add_noise(r, self.records[k - 1] if k else None)
+        self.final_state = self.records[-1].law_state if self.records else None
+        return record
+
     @property
     def noise(self) -> NoiseEstimate | None:
         """The measurement noise estimated from every period so far (waits preferred, see
