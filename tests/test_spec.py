@@ -31,7 +31,7 @@ LAYERS = [
     {"systems"},
     {"simulation", "linearize"},
     {"symmetry", "costs", "references", "reference_files", "noise_level"},
-    {"plants", "tail"},
+    {"plants", "tail", "safety"},
     {"laws"},
     {"schedulers", "plotting.figures", "plotting.animation"},  # results hand off to figures
     {"spec"},

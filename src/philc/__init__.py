@@ -96,6 +96,9 @@ _EXPORTS = {
     "pd_feedback": "systems",
     "RunSpec": "spec",
     "register_law": "spec",
+    "Safety": "safety",
+    "SafePlant": "safety",
+    "UnsafeTrialError": "safety",
     "enable_compilation_cache": "compile_cache",
 }
 
@@ -113,6 +116,7 @@ _LAZY = (
     "experiments",
     "references",
     "compile_cache",
+    "safety",
 )
 _LAZY += (
     "errors",
@@ -169,6 +173,9 @@ __all__ = [
     "CallbackPlant",
     "NoisyPlant",
     "DelayedPlant",
+    "Safety",
+    "SafePlant",
+    "UnsafeTrialError",
     "History",
     "TrialRecord",
     "run_repetitive",

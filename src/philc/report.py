@@ -18,6 +18,31 @@ _PAPER_CLAIMS = {
 }
 
 
+def _safety_lines(history: History, spec: RunSpec) -> list[str]:
+    """The envelope's and the device's part of the report (nothing without either)."""
+    recs = history.records
+    timed = [r.timing for r in recs if r.timing]
+    if spec.safety is None and not timed and not any(r.kind == "unsafe" for r in recs):
+        return []
+    out = ["", "## Safety and timing", ""]
+    unsafe = [r for r in recs if r.kind == "unsafe"]
+    clipped = sum(int(np.sum(r.clipped)) for r in recs if r.clipped is not None)
+    out.append(
+        f"- Unsafe trials (output left the envelope): {len(unsafe)}"
+        + (f", first in period {unsafe[0].index}: {unsafe[0].unsafe}." if unsafe else ".")
+    )
+    out.append(f"- Input samples clipped by the envelope before sending: {clipped}.")
+    if timed:
+        late = sum(int(t.get("late", 0)) for t in timed)
+        jitter = max(float(t.get("max_jitter", 0.0)) for t in timed)
+        missed = sum(int(t.get("missed", 0)) for t in timed)
+        out.append(
+            f"- Device timing over {len(timed)} trials: {late} late ticks, {missed} missed "
+            f"samples, largest jitter {jitter * 1e3:.3g} ms."
+        )
+    return out
+
+
 def run_metrics(history: History, spec: RunSpec, setup=None) -> dict:  # noqa: ANN001
     """The numbers the report states, as a dict (also for tests and notes)."""
     setup = setup or build(spec)
@@ -153,6 +178,7 @@ def write_report(run_dir: str | Path) -> Path:
             f"- State at the end of the last nominal trial: ‖x‖ = {m['end_state_norm']:.4g} "
             f"(b = {b}); q = {np.round(m['end_q'], 4).tolist()}, p = {np.round(m['end_p'], 4).tolist()}."
         )
+    lines += _safety_lines(hist, spec)
     if "via_point_errors" in m:
         lines += [
             "",

@@ -201,6 +201,8 @@ def _record_arrays(rec: TrialRecord) -> dict[str, np.ndarray]:
         out["saturated"] = np.asarray(rec.saturated, dtype=np.int32)
     if rec.wait_ss is not None:
         out["wait_ss"] = np.asarray(rec.wait_ss, dtype=float)
+    if rec.clipped is not None:
+        out["clipped"] = np.asarray(rec.clipped, dtype=np.int32)
     return out
 
 
@@ -220,6 +222,8 @@ def _record_attrs(rec: TrialRecord) -> dict[str, Any]:
         "law_state_digest": "" if rec.law_state is None else rec.law_state.digest(),
         **({} if rec.true_cost is None else {"true_cost": float(rec.true_cost)}),
         **({} if rec.wait_ss is None else {"wait_n": int(rec.wait_n)}),
+        **({} if rec.unsafe is None else {"unsafe": rec.unsafe}),
+        **({} if rec.timing is None else {"timing": json.dumps(rec.timing, default=float)}),
     }
 
 
@@ -231,6 +235,7 @@ def _record_file(rec: TrialRecord, grid: TimeGrid) -> tuple[dict, dict]:
         "u": ("time", "channel"),
         "y": ("time", "channel"),
         "saturated": ("channel",),
+        "clipped": ("channel",),
         "wait_ss": ("order", "channel"),
     }
     data = {k: (dims.get(k, ("state",)), v) for k, v in arrays.items()}
@@ -266,6 +271,9 @@ def _file_record(ds: _File, path: Path) -> TrialRecord:
             true_cost=float(a["true_cost"]) if "true_cost" in a else None,
             wait_ss=arrays.get("wait_ss"),
             wait_n=int(a.get("wait_n", 0)),
+            clipped=arrays.get("clipped"),
+            unsafe=str(a["unsafe"]) if "unsafe" in a else None,
+            timing=json.loads(a["timing"]) if "timing" in a else None,
         )
     except (KeyError, ValueError, TypeError) as exc:
         if isinstance(exc, CorruptRunError):
@@ -635,6 +643,9 @@ class RunStore:
                     "saturated": None if r.saturated is None else int(np.sum(r.saturated)),
                     "parts": r.parts,
                     "true_cost": r.true_cost,
+                    **({} if r.clipped is None else {"clipped": int(np.sum(r.clipped))}),
+                    **({} if r.unsafe is None else {"unsafe": r.unsafe}),
+                    **({} if r.timing is None else {"timing": r.timing}),
                 }
                 for r in history.records
             ],
@@ -644,6 +655,10 @@ class RunStore:
             "stopped": history.stopped,
             "monotone": history.monotone,
             "waits_not_reached": int(sum(not r.reached for r in history.records)),
+            "unsafe_trials": int(sum(r.kind == "unsafe" for r in history.records)),
+            "clipped_samples": int(
+                sum(int(np.sum(r.clipped)) for r in history.records if r.clipped is not None)
+            ),
             "parameters": spec.to_dict(),
         }
         atomic_write_bytes(self.path / "summary.json", json.dumps(summary, indent=1).encode())

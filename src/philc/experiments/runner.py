@@ -260,9 +260,11 @@ def _check_unchanged(store: RunStore, meta: dict, spec: RunSpec) -> None:
     )
 
 
-def _verify_request(law: Law, state: LawState, rec: TrialRecord) -> None:
+def _verify_request(law: Law, state: LawState, rec: TrialRecord, setup: Setup) -> None:
     req = law.request(state)
-    if req.kind != rec.requested or not np.array_equal(req.u, rec.u):
+    safety = setup.safety()
+    sent = req.u if safety is None else safety.limit_input(setup.run_grid, req.u)[0]
+    if req.kind != rec.requested or not np.array_equal(sent, rec.u):
         raise CorruptRunError(
             f"period {rec.index}: the stored law state does not reproduce the stored input "
             f"(asked for a {req.kind} trial, the run applied a {rec.requested} trial"
@@ -275,9 +277,10 @@ def _replay(law: Law, setup: Setup, history: History, digests: list[str]) -> Law
     """Recompute the law's state from the stored trials (when a stored state is missing)."""
     state = setup.initial_state(law)
     for rec, digest in zip(history.records, digests, strict=True):
-        _verify_request(law, state, rec)
+        _verify_request(law, state, rec, setup)
         x = None if rec.x_start is None else np.asarray(rec.x_start)[None]
-        state, _ = law.update(state, Trial(rec.t0, history.grid.t, rec.u, rec.y, x))
+        trial = Trial(rec.t0, history.grid.t, rec.u, rec.y, x, unsafe=rec.unsafe)
+        state, _ = (law.unsafe if rec.unsafe else law.update)(state, trial)
         if digest and state.digest() != digest:
             raise CorruptRunError(
                 f"period {rec.index}: replaying the stored trials gives another law state than "
@@ -358,7 +361,7 @@ def resume_run(
                 )
                 state = _replay(law, setup, history, loaded.digests)
             elif previous is not None:
-                _verify_request(law, previous, history.records[-1])
+                _verify_request(law, previous, history.records[-1], setup)
         if planned != int(meta["planned_periods"]):
             store.set_status("running", planned_periods=planned)
         else:

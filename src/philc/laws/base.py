@@ -53,7 +53,8 @@ class Outcome:
     Attributes
     ----------
     kind : str
-        "nominal", "probe" or "rejected" (a candidate whose cost rose).
+        "nominal", "probe", "rejected" (a candidate whose cost rose) or "unsafe" (a trial
+        that left the output envelope, :meth:`Law.unsafe`).
     updated : bool
         Whether the law's nominal input changed with this trial.
     info : mapping
@@ -166,6 +167,10 @@ class Law(metaclass=_Immutable):
 
     #: Trials one update takes (for tables and progress; a law with rejections may take more).
     trials_per_update: int = 1
+    #: Trust region of the updates, ‖Δū‖∞ ≤ max_step (None: none; :meth:`with_step_limit`).
+    max_step: float | None = None
+    #: Whether the law's probe trials scale by :meth:`probe_scale` (an unsafe probe is halved).
+    scales_probe: bool = False
 
     def __init__(
         self,
@@ -272,5 +277,84 @@ class Law(metaclass=_Immutable):
     def advance(
         self, state: LawState, outcome: Outcome, **changes: Any
     ) -> tuple[LawState, Outcome]:
-        """The new state (``trials`` + 1, plus ``changes``) and the outcome, for :meth:`update`."""
+        r"""The new state (``trials`` + 1, plus ``changes``) and the outcome, for :meth:`update`.
+
+        A new nominal input ``u`` is held to the trust region (:meth:`step_limit`): the change
+        :math:`\Delta = u - \bar u` is scaled, direction kept, to
+        :math:`\|\Delta\|_\infty \le` the limit (the box and the support are convex and hold
+        :math:`\bar u`, so the scaled input stays in both); the input it replaces is kept as
+        ``u_before``, where :meth:`unsafe` goes back to.
+        """
+        if "u" in changes and not np.array_equal(changes["u"], state.u):
+            u = np.asarray(changes["u"], dtype=float)
+            du = u - state.u
+            size, limit = float(np.max(np.abs(du))), self.step_limit(state)
+            if size > limit * (1.0 + 1e-12):
+                u = state.u + du * (limit / size)
+            changes["u"] = u
+            changes["data"] = {**changes.get("data", {}), "u_before": state.u}
         return state.evolve(trials=state.trials + 1, **changes), outcome
+
+    # -- safety ---------------------------------------------------------------------------
+    def with_step_limit(self, step: float | None) -> Law:
+        r"""This law with a trust region: every update changes the nominal input by at most
+        :math:`\|\Delta\bar u\|_\infty \le` ``step`` (None: no limit)."""
+        import copy
+
+        law = copy.copy(self)
+        object.__setattr__(law, "max_step", None if step is None else v.positive("step", step))
+        return law
+
+    def probe_scale(self, state: LawState) -> float:
+        """The factor on the law's probe, halved by each unsafe probe (1 before any)."""
+        return float(state.get("probe_scale", 1.0))
+
+    def probe_restart_data(self, state: LawState) -> dict[str, Any]:
+        """State entries to reset when a probe is run again at a smaller scale (none)."""
+        return {}
+
+    def step_limit(self, state: LawState) -> float:
+        """The trust region now: ``max_step``, tightened by every unsafe trial (inf: none)."""
+        limit = np.inf if self.max_step is None else self.max_step
+        cap = state.get("step_cap")
+        return float(limit if cap is None else min(limit, cap))
+
+    def unsafe(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
+        r"""Take a trial that left the output envelope (:mod:`philc.safety`): a failed step.
+
+        An unsafe probe of a law that measures gradients by probes (``scales_probe``) halves
+        the probe (``probe_scale``, kept for the rest of the run) and runs it again: the
+        nominal trial before it was safe and stays measured. Otherwise the law goes back to
+        the input before its last update (``u_before``; its trials were
+        safe), forgets what it had measured since, and halves the trust region to
+        :math:`\tfrac12\|\bar u - u_{before}\|_\infty`, so the next step is at most half the
+        one that led here. Laws may refine this (L-BFGS shortens a candidate's step instead).
+
+        Raises
+        ------
+        UnsafeTrialError
+            When there is no earlier input (the initial input, or its probe, left the envelope).
+        """
+        from ..safety import UnsafeTrialError
+
+        if state.stage == "probe" and self.scales_probe:
+            scale = 0.5 * self.probe_scale(state)
+            data = {**self.probe_restart_data(state), "probe_scale": scale}
+            return state.evolve(trials=state.trials + 1, data=data), Outcome(
+                "unsafe", info={"probe_scale": scale}
+            )
+        back = state.get("u_before")
+        why = getattr(trial, "unsafe", None) or "the output left the envelope"
+        if back is None:
+            raise UnsafeTrialError(
+                f"{why}, in a trial of the initial input (its {state.stage} trial): there is no "
+                f"earlier safe input to go back to; start from a smaller input, use a smaller "
+                f"probe (eps) or widen the envelope ([safety] y_lower/y_upper)"
+            )
+        back = np.asarray(back)
+        cap = 0.5 * float(np.max(np.abs(state.u - back)))
+        cap = min(cap, self.step_limit(state))
+        data = {**self.initial_data(back), "u_before": None, "step_cap": cap}
+        return state.evolve(trials=state.trials + 1, u=back, stage="nominal", data=data), Outcome(
+            "unsafe", info={"step_cap": cap}
+        )

@@ -73,15 +73,20 @@ class VariationalSymmetryLaw(Law):
         self.gain = as_gain(gain)
         self.eps = v.positive("eps", eps)
 
+    scales_probe = True
+
     def initial_data(self, u0: np.ndarray) -> dict[str, Any]:
         return {"y_nominal": None, "pending": None, "gradient": None}
+
+    def probe_restart_data(self, state: LawState) -> dict[str, Any]:
+        return {"pending": None}  # the repeats of the larger probe are not averaged in
 
     def request(self, state: LawState) -> Request:
         """The nominal input, or, after the nominal trial(s), the probe input."""
         if state.stage == "nominal":
             return Request(state.u.copy(), "nominal")
         gy = self.cost.grad_y(self.grid, state.u, state["y_nominal"])
-        return Request(state.u + self.eps * reverse(gy), "probe")
+        return Request(state.u + self.eps * self.probe_scale(state) * reverse(gy), "probe")
 
     def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
         """Take the measured trial; update the input after the probe(s)."""
@@ -97,7 +102,8 @@ class VariationalSymmetryLaw(Law):
                 state, Outcome(kind), stage="probe", data={"y_nominal": y, "pending": None}
             )
         y_nom = state["y_nominal"]
-        grad = self.cost.grad_u(self.grid, state.u, y_nom) + reverse(y - y_nom) / self.eps
+        eps = self.eps * self.probe_scale(state)
+        grad = self.cost.grad_u(self.grid, state.u, y_nom) + reverse(y - y_nom) / eps
         u = self.project(state.u - self.gain(state.iteration, state.u.shape[1]) * grad)
         return self.advance(
             state,

@@ -230,8 +230,14 @@ class LBFGSLaw(Law):
     def _candidate(self, state: LawState) -> np.ndarray:
         return self.project(state.u + state["alpha"] * state["d"])
 
+    scales_probe = True
+
     def _probe_eps(self, state: LawState, gy: np.ndarray) -> float:
-        r""":math:`\epsilon_k` by the ``probe`` rule (module docstring)."""
+        r""":math:`\epsilon_k` by the ``probe`` rule (module docstring), times the
+        :meth:`~philc.laws.Law.probe_scale` of unsafe probes."""
+        return self._probe_rule(state, gy) * self.probe_scale(state)
+
+    def _probe_rule(self, state: LawState, gy: np.ndarray) -> float:
         norm = np.sqrt(self._ip(gy, gy))
         if self.probe == "snr":
             sigma, gain = state.get("noise"), state.get("probe_gain")
@@ -264,6 +270,50 @@ class LBFGSLaw(Law):
             return Request(state.u + self._probe_eps(state, gy) * reverse(gy), "probe")
         return Request(self._candidate(state), "candidate")
 
+    def unsafe(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
+        """An unsafe candidate is a failed step: rejected, the step halved, the trust region
+        halved to half the candidate's change (a restart after ``max_rejections`` in a row);
+        an unsafe nominal or probe trial goes back as every law does (:meth:`Law.unsafe`)."""
+        if state.stage != "candidate":
+            return super().unsafe(state, trial)
+        change = float(np.max(np.abs(self._candidate(state) - state.u)))
+        cap = min(0.5 * change, self.step_limit(state))
+        new, outcome = self._reject(state, None, np.asarray(state["noise"]), cap)
+        return new, Outcome("unsafe", info={**outcome.info, "step_cap": cap})
+
+    def _reject(
+        self, state: LawState, value: float | None, sigma: np.ndarray, cap: float | None = None
+    ) -> tuple[LawState, Outcome]:
+        """A failed candidate (its cost rose by ``value``, or None: it was unsafe): shorten the
+        step, or restart after a run of ``max_rejections``."""
+        rejections = state["rejections"] + 1
+        common: dict[str, Any] = {"rejected": state["rejected"] + 1, "noise": sigma}
+        if cap is not None:
+            common["step_cap"] = cap
+        if rejections >= self.max_rejections:
+            empty = np.zeros((0, *state.u.shape))
+            return self.advance(
+                state,
+                Outcome("rejected", info={"restart": True}),
+                stage="nominal",
+                data={
+                    **common,
+                    "rejections": 0,
+                    "alpha0": state["alpha"] * 0.5,  # the plain step after it goes on shorter
+                    "S": empty,
+                    "Y": empty,
+                    "g": None,
+                    "prev_u": None,
+                    "restarts": state["restarts"] + 1,
+                },
+            )
+        alpha = 0.5 * state["alpha"] if value is None else self._backtrack(state, value)
+        return self.advance(
+            state,
+            Outcome("rejected"),
+            data={**common, "rejections": rejections, "alpha": alpha},
+        )
+
     def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
         y = self.measured(state, trial)
         sigma = self._noise(trial, y)
@@ -290,6 +340,10 @@ class LBFGSLaw(Law):
             dy2 = self._ip(dy, dy) - 2.0 * float(np.sum(sigma**2)) * self.grid.L
             gain = float(np.sqrt(max(dy2, 0.0)) / (eps * np.sqrt(self._ip(gy, gy)) + 1e-300))
             d = self._direction(g, S, Y, k0)
+            alpha = state["alpha0"]
+            size = float(np.max(np.abs(d))) * alpha
+            if size > self.step_limit(state):  # the trust region scales the step, not clips it
+                alpha *= self.step_limit(state) / size
             return self.advance(
                 state,
                 Outcome("probe", info={"k0": k0, "eps": eps}),
@@ -297,7 +351,7 @@ class LBFGSLaw(Law):
                 data={
                     "g": g,
                     "d": d,
-                    "alpha": state["alpha0"],
+                    "alpha": alpha,
                     "S": S,
                     "Y": Y,
                     "k0": k0,
@@ -315,31 +369,7 @@ class LBFGSLaw(Law):
             sd_new = self._cost_sd(self.cost.grad_y(self.grid, candidate, y), sigma, spread)
             tol = self.noise_tolerance * float(np.hypot(sd_ref, sd_new))
         if value > state["cost"] + tol:  # rejected: shorten the step, restart after a run of them
-            rejections = state["rejections"] + 1
-            common = {"rejected": state["rejected"] + 1, "noise": sigma}
-            if rejections >= self.max_rejections:
-                empty = np.zeros((0, *state.u.shape))
-                return self.advance(
-                    state,
-                    Outcome("rejected", info={"restart": True}),
-                    stage="nominal",
-                    data={
-                        **common,
-                        "rejections": 0,
-                        "alpha0": state["alpha"] * 0.5,  # the plain step after it goes on shorter
-                        "S": empty,
-                        "Y": empty,
-                        "g": None,
-                        "prev_u": None,
-                        "restarts": state["restarts"] + 1,
-                    },
-                )
-            alpha = self._backtrack(state, value)
-            return self.advance(
-                state,
-                Outcome("rejected"),
-                data={**common, "rejections": rejections, "alpha": alpha},
-            )
+            return self._reject(state, value, sigma)
         return self.advance(
             state,
             Outcome("nominal", updated=True),

@@ -42,6 +42,14 @@ class Trial:
     noise_std : ndarray (m,) or None
         The measurement noise estimated so far (:mod:`philc.noise_level`), set by
         :func:`philc.step` on the trial it hands to the law; None where nothing is known.
+    clipped : ndarray (m,) of int or None
+        Samples of each channel that the safety envelope changed before sending
+        (:class:`philc.SafePlant`); None without input guards.
+    unsafe : str or None
+        Why the trial left the output envelope (aborted there on a device), or None.
+    timing : dict or None
+        A real-time device's timing of the trial (late ticks, largest jitter, missed samples,
+        :class:`philc.RealtimeDevice`).
     """
 
     t0: float
@@ -52,6 +60,9 @@ class Trial:
     saturated: np.ndarray | None = None
     y_true: np.ndarray | None = None
     noise_std: np.ndarray | None = None
+    clipped: np.ndarray | None = None
+    unsafe: str | None = None
+    timing: dict | None = None
 
     @property
     def x_end(self) -> np.ndarray | None:

@@ -22,8 +22,8 @@ class TrialRecord:
     index : int
         Period number i, from 1 (as in the paper's figures).
     kind : str
-        What the trial turned out to be (:class:`~philc.laws.Outcome`): "nominal", "probe"
-        or "rejected".
+        What the trial turned out to be (:class:`~philc.laws.Outcome`): "nominal", "probe",
+        "rejected" or "unsafe".
     t0 : float
         Absolute start time :math:`t_0(i)`.
     cost : float
@@ -58,6 +58,12 @@ class TrialRecord:
     wait_ss, wait_n : ndarray (3, m) or None, int
         Pseudo-residual sums of the output measured during the wait
         (:func:`philc.noise_level.residual_stats`), where the plant reports it.
+    clipped : ndarray (m,) of int or None
+        Samples of each channel the safety envelope changed before sending (:mod:`philc.safety`).
+    unsafe : str or None
+        Why the trial left the output envelope (kind "unsafe"), or None.
+    timing : dict or None
+        A real-time device's timing of the trial and its wait (:class:`philc.RealtimeDevice`).
     """
 
     index: int
@@ -81,6 +87,9 @@ class TrialRecord:
     true_cost: float | None = None
     wait_ss: np.ndarray | None = None
     wait_n: int = 0
+    clipped: np.ndarray | None = None
+    unsafe: str | None = None
+    timing: dict | None = None
 
 
 @dataclass
@@ -114,10 +123,13 @@ class History:
             self._add_noise(r, self.records[k - 1] if k else None)
 
     def _add_noise(self, record: TrialRecord, prev: TrialRecord | None) -> None:
-        self._noise.add_trial(record.y)
         self._noise.add_wait(record.wait_ss, record.wait_n)
+        if record.kind == "unsafe":  # aborted: its output is held after the abort, not measured
+            return
+        self._noise.add_trial(record.y)
         if (
             prev is not None
+            and prev.kind != "unsafe"
             and prev.x_start is not None
             and record.x_start is not None
             and np.array_equal(prev.u, record.u)

@@ -98,6 +98,17 @@ def _check(plant: object, law: object, cost: object, schedule: object) -> None:
         )
 
 
+def _timing(trial: object, wait: object) -> dict | None:
+    """The device's timing of the trial and of its wait, merged (None off a device)."""
+    a, b = getattr(trial, "timing", None), getattr(wait, "timing", None)
+    if a is None and b is None:
+        return None
+    out = dict(a or {})
+    for key, value in (b or {}).items():
+        out[f"wait_{key}"] = value
+    return out
+
+
 def step(
     plant: Plant,
     law: Law,
@@ -153,7 +164,8 @@ def step(
         raise SimulationError(f"{where}: {exc}", time=exc.time, trial=index) from exc
     value = cost.value(plant.grid, trial.u, trial.y)
     seen = trial if noise is None else replace(trial, noise_std=np.asarray(noise.std))
-    new_state, outcome = law.update(state, seen)
+    unsafe = getattr(trial, "unsafe", None)
+    new_state, outcome = law.unsafe(state, seen) if unsafe else law.update(state, seen)
     try:
         wait = schedule.after_trial(plant)
     except SimulationError as exc:
@@ -188,5 +200,8 @@ def step(
         true_cost=true_cost,
         wait_ss=wait_ss,
         wait_n=wait_n,
+        clipped=getattr(trial, "clipped", None),
+        unsafe=unsafe,
+        timing=_timing(trial, wait),
     )
     return new_state, record

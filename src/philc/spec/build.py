@@ -14,6 +14,7 @@ from ..laws.base import Law
 from ..laws.state import LawState
 from ..plants.delay import DelayedPlant
 from ..plants.noise import NoisyPlant
+from ..safety import SafePlant, Safety
 from ..schedulers.step import Repetitive, Reset
 from ..signals import TimeGrid
 from ..simulation import trial_backend
@@ -195,7 +196,30 @@ class Setup:
                 resolution=n.get("resolution", 0.0),
                 input_std=n.get("input_std", 0.0),
             )
+        safety = self.safety(plant)
+        if safety is not None:
+            plant = SafePlant(plant, safety)
         return plant
+
+    def safety(self, plant: object | None = None) -> Safety | None:
+        """The ``[safety]`` envelope (None without the table); the output envelope defaults to
+        the plant's joint ranges shrunk by ``y_margin`` of their width at both ends."""
+        s = self.spec.safety
+        if s is None:
+            return None
+        lo, hi = s.get("y_lower"), s.get("y_upper")
+        ranges = getattr(plant, "joint_limits", None) if plant is not None else None
+        if ranges is not None and (lo is None or hi is None):
+            ranges = np.asarray(ranges, dtype=float)
+            width = ranges[:, 1] - ranges[:, 0]
+            margin = np.where(np.isfinite(width), s["y_margin"] * width, 0.0)
+            if lo is None and np.any(np.isfinite(ranges[:, 0])):
+                lo = np.where(np.isfinite(ranges[:, 0]), ranges[:, 0] + margin, -np.inf)
+            if hi is None and np.any(np.isfinite(ranges[:, 1])):
+                hi = np.where(np.isfinite(ranges[:, 1]), ranges[:, 1] - margin, np.inf)
+        return Safety(
+            u_max=s.get("u_max"), u_rate=s.get("u_rate"), step=s.get("step"), y_lower=lo, y_upper=hi
+        )
 
     def law(self) -> Law:
         """The law the spec describes (immutable; start it with :meth:`initial_state`)."""
@@ -208,7 +232,8 @@ class Setup:
             raise InvalidArgumentError(
                 f"the builder of law {spec.kind!r} returned {type(law).__name__}, not a philc Law"
             )
-        return law
+        step = None if self.spec.safety is None else self.spec.safety.get("step")
+        return law if step is None else law.with_step_limit(step)
 
     def initial_state(self, law: Law | None = None) -> LawState:
         """The law's state before the first trial (zero input)."""

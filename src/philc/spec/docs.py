@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from .kinds import COSTS, LAWS, PLANTS, REFERENCES, SCHEDULERS
-from .run import GRID_PARAMS, NOISE_PARAMS, TAIL_PARAMS, _feedback_params
+from .run import GRID_PARAMS, NOISE_PARAMS, SAFETY_PARAMS, TAIL_PARAMS, _feedback_params
 from .schema import REQUIRED, Param, Registry
 
 __all__ = ["config_reference"]
@@ -29,7 +29,8 @@ def _table(params: Mapping[str, Param], first: tuple[str, str] | None = None) ->
     if first is not None:
         rows.append(f"| `{first[0]}` | str | | {first[1]} |")
     for key, p in params.items():
-        rows.append(f"| `{key}` | {p.type} | {_default(p)} | {p.doc} |")
+        doc = p.doc.replace("|", "\\|")
+        rows.append(f"| `{key}` | {p.type} | {_default(p)} | {doc} |")
     return rows
 
 
@@ -124,6 +125,19 @@ def config_reference() -> str:
         "",
     ]
     lines += _table(NOISE_PARAMS)
+    lines += [
+        "",
+        "## `[safety]`: the envelope of a rig (optional)",
+        "",
+        "Inputs are limited before they are sent (clipped, the samples counted), the learning",
+        "updates are held to a trust region, and a trial whose output leaves the envelope is",
+        "recorded as kind `unsafe` (aborted at that sample on a device) and treated by the law as",
+        "a failed step: back to the last safe input, the trust region halved (an unsafe probe:",
+        "the probe halved). With the table present and `y_lower`/`y_upper` left out, a model with",
+        "joint ranges gives the envelope.",
+        "",
+    ]
+    lines += _table(SAFETY_PARAMS)
     return "\n".join(lines) + "\n"
 
 

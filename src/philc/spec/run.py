@@ -30,6 +30,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+import numpy as np
+
 from .kinds import COSTS, LAWS, PLANTS, SCHEDULERS
 from .schema import (
     REQUIRED,
@@ -107,6 +109,52 @@ NOISE_PARAMS: dict[str, Param] = {
         0, "seed of the noise (trial k draws from default_rng([seed, k]))", integer(0), "int"
     ),
 }
+
+
+def _per_channel_number(positive: bool = False):  # noqa: ANN202 - a Check
+    def check(x: Any, ctx: Context) -> float | list[float]:
+        if isinstance(x, (list, tuple)):
+            return vector(per_channel=True, positive=positive)(x, ctx)
+        return number(positive=positive)(x, ctx)
+
+    return check
+
+
+def _optional_per_channel(doc: str, positive: bool = False) -> Param:
+    return Param(None, doc, optional(_per_channel_number(positive)), "float or list")
+
+
+SAFETY_PARAMS: dict[str, Param] = {
+    "u_max": _optional_per_channel(
+        "|u| ≤ u_max on every sample sent (one number or one per channel); a request beyond it "
+        "is clipped before it is sent and the clipped samples counted",
+        positive=True,
+    ),
+    "u_rate": _optional_per_channel(
+        "|du/dt| ≤ u_rate [input units/s] between grid nodes (a slew-rate limiter run forward "
+        "through the period, before sending)",
+        positive=True,
+    ),
+    "step": Param(
+        None,
+        "trust region of the learning updates: ‖Δū‖∞ ≤ step per update (the law scales its "
+        "step); halved after every unsafe trial",
+        optional(number(positive=True)),
+        "float",
+    ),
+    "y_lower": _optional_per_channel(
+        "lower side of the output envelope (one number or one per channel); a trial whose "
+        "output goes below it is aborted (a device) or flagged (a simulation) as unsafe"
+    ),
+    "y_upper": _optional_per_channel("upper side of the output envelope"),
+    "y_margin": Param(
+        0.05,
+        "where y_lower/y_upper are left out and the model has joint ranges: the envelope is "
+        "each range shrunk by this fraction of its width at both ends (0 ≤ margin < 0.5)",
+        number(nonnegative=True, below=0.5),
+        "float",
+    ),
+}
 FEEDBACK_KEYS = ("KP", "KD", "setpoint", "gravity_compensation")
 TOP_KEYS = (
     "name",
@@ -119,6 +167,7 @@ TOP_KEYS = (
     "law",
     "scheduler",
     "noise",
+    "safety",
 )
 #: Keys that may change between a run and its resume (they do not change any computed number).
 NOT_FINGERPRINTED = ("name", "scheduler.periods")
@@ -406,6 +455,7 @@ class RunSpec:
     scheduler: Section
     tail: Section | None = None
     noise: Section | None = None
+    safety: Section | None = None
     plugins: tuple[str, ...] = ()
     base_dir: str | None = field(default=None, compare=False)
 
@@ -502,6 +552,15 @@ class RunSpec:
             if raw.get("noise") is None
             else Section(None, _params(w, "noise", raw["noise"], NOISE_PARAMS, ctx))
         )
+        safety = (
+            None
+            if raw.get("safety") is None
+            else Section(None, _params(w, "safety", raw["safety"], SAFETY_PARAMS, ctx))
+        )
+        if safety is not None:
+            lo, hi = safety.get("y_lower"), safety.get("y_upper")
+            if lo is not None and hi is not None and np.any(np.asarray(lo) >= np.asarray(hi)):
+                raise w.error("safety", "y_upper", f"must be above y_lower {lo}; got {hi}")
         # law
         lgiven = raw.get("law", {})
         if not isinstance(lgiven, dict):
@@ -551,6 +610,7 @@ class RunSpec:
             scheduler,
             tail,
             noise,
+            safety,
             tuple(plugins),
             None if bdir is None else str(bdir),
         )
@@ -599,6 +659,8 @@ class RunSpec:
         out["scheduler"] = self.scheduler.to_dict()
         if self.noise is not None:
             out["noise"] = self.noise.to_dict()
+        if self.safety is not None:
+            out["safety"] = self.safety.to_dict()
         return out
 
     def to_toml(self) -> str:
