@@ -55,6 +55,13 @@ def positive_int(name: str, value: object) -> int:
     return int(value)
 
 
+def nonnegative_int(name: str, value: object) -> int:
+    """A whole number >= 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+        raise InvalidArgumentError(f"`{name}` must be a whole number >= 0; got {_describe(value)}")
+    return int(value)
+
+
 def finite_array(name: str, value: object, shape: Sequence[int | None] | None = None) -> np.ndarray:
     """Return ``value`` as a finite float64 array of the given shape (None = any size).
 

@@ -149,14 +149,18 @@ class Safety:
         k = int(rows[0])
         return k, int(np.flatnonzero(bad[k])[0])
 
-    def describe(self, y: np.ndarray, at: tuple[int, int], grid: TimeGrid) -> str:
-        """A message for the violation ``at`` = (sample, channel) of ``y``."""
-        k, c = at
+    def describe(
+        self, y: np.ndarray, at: tuple[int, int], grid: TimeGrid, sample: int | None = None
+    ) -> str:
+        """A message for the violation ``at`` = (row, channel) of ``y`` (the row is the
+        period's sample unless ``sample`` says otherwise)."""
+        row, c = at
+        k = row if sample is None else sample
         lo = -np.inf if self.y_lower is None else np.broadcast_to(self.y_lower, (y.shape[1],))[c]
         hi = np.inf if self.y_upper is None else np.broadcast_to(self.y_upper, (y.shape[1],))[c]
         return (
             f"output channel {c} left the envelope [{lo:.6g}, {hi:.6g}] at sample {k} "
-            f"(t = {k * grid.dt:.6g} s): y = {y[k, c]:.6g}"
+            f"(t = {k * grid.dt:.6g} s): y = {y[row, c]:.6g}"
         )
 
 
@@ -179,9 +183,9 @@ class SafePlant(PlantWrapper):
 
     def run(self, u: np.ndarray) -> Trial:
         sent, changed = self.safety.limit_input(self.grid, u)
-        guarded = getattr(self.plant, "run_guarded", None)
-        if guarded is not None and self.safety.guards_output:
-            trial = guarded(sent, self.safety)
+        # only a plant that aborts itself (a device), not a wrapper that forwards attributes
+        if hasattr(type(self.plant), "run_guarded") and self.safety.guards_output:
+            trial = self.plant.run_guarded(sent, self.safety)
         else:
             trial = self.plant.run(sent)
         unsafe = trial.unsafe

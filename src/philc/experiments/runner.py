@@ -171,6 +171,7 @@ def _execute(
         raise
     finally:
         bar.close()
+        setup.close()  # a device's connection (a simulated plant has none)
     if store is not None:
         _finalize(store, history, setup)
     return history

@@ -98,6 +98,13 @@ def _check(plant: object, law: object, cost: object, schedule: object) -> None:
         )
 
 
+def _same_kind(exc: SimulationError, message: str, index: int) -> SimulationError:
+    try:
+        return type(exc)(message, time=exc.time, trial=index)
+    except TypeError:  # a subclass with another signature
+        return SimulationError(message, time=exc.time, trial=index)
+
+
 def _timing(trial: object, wait: object) -> dict | None:
     """The device's timing of the trial and of its wait, merged (None off a device)."""
     a, b = getattr(trial, "timing", None), getattr(wait, "timing", None)
@@ -160,8 +167,8 @@ def step(
     where = f"period {index} ({request.kind} trial, starting at t0 = {t0:.6g} s)"
     try:
         trial = plant.run(request.u)
-    except SimulationError as exc:
-        raise SimulationError(f"{where}: {exc}", time=exc.time, trial=index) from exc
+    except SimulationError as exc:  # the same kind (a DeviceError stays one), with the period
+        raise _same_kind(exc, f"{where}: {exc}", index) from exc
     value = cost.value(plant.grid, trial.u, trial.y)
     seen = trial if noise is None else replace(trial, noise_std=np.asarray(noise.std))
     unsafe = getattr(trial, "unsafe", None)
@@ -169,9 +176,7 @@ def step(
     try:
         wait = schedule.after_trial(plant)
     except SimulationError as exc:
-        raise SimulationError(
-            f"{where}, in the wait after it: {exc}", time=exc.time, trial=index
-        ) from exc
+        raise _same_kind(exc, f"{where}, in the wait after it: {exc}", index) from exc
     x_after = wait.x if wait is not None and wait.x is not None else plant.state
     y_true = getattr(trial, "y_true", None)
     true_cost = None if y_true is None else cost.value(plant.grid, trial.u, y_true).total

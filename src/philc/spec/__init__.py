@@ -5,6 +5,7 @@
 :data:`PLANTS`, :data:`LAWS` (:func:`register_law`), :data:`COSTS`, :data:`REFERENCES`.
 """
 
+from . import device_kind  # noqa: F401 - registers [plant] model = "device"
 from .build import Setup, build
 from .kinds import COSTS, LAWS, PLANTS, REFERENCES, SCHEDULERS, LawContext, register_law
 from .run import RunSpec, Section, load_spec

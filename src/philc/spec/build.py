@@ -174,9 +174,29 @@ class Setup:
         p = self.spec.plant.values()
         make = PLANTS[p["model"]].extra.get("plant")
         grid = grid or self.run_grid
+        if PLANTS[p["model"]].extra.get("device"):
+            from ..plants.realtime import RealtimeDevice
+
+            d = self.spec.device.values()  # type: ignore[union-attr]
+            return RealtimeDevice(self.device, grid, self.n_channels, rest_point=rest, **d)
         if make is None:
             return simulated_plant(self.system, grid, x0, rest)
         return make(p, self.spec.feedback.values(), grid, x0, rest)
+
+    @cached_property
+    def device(self):  # noqa: ANN201 - the user's device object
+        """The device of ``[plant] model = "device"``, made once by its factory."""
+        from .device_kind import load_factory
+
+        p = self.spec.plant.values()
+        return load_factory(p["factory"])(**(p.get("args") or {}))
+
+    def close(self) -> None:
+        """Close the device, if one was made (a simulated plant needs nothing)."""
+        device = self.__dict__.get("device")
+        close = getattr(device, "close", None)
+        if callable(close):
+            close()
 
     def plant(self):  # noqa: ANN201 - a Plant
         """A fresh plant at x0 on the run grid (with an input delay if ``[plant] input_delay``,

@@ -168,6 +168,7 @@ TOP_KEYS = (
     "scheduler",
     "noise",
     "safety",
+    "device",
 )
 #: Keys that may change between a run and its resume (they do not change any computed number).
 NOT_FINGERPRINTED = ("name", "scheduler.periods")
@@ -456,6 +457,7 @@ class RunSpec:
     tail: Section | None = None
     noise: Section | None = None
     safety: Section | None = None
+    device: Section | None = None
     plugins: tuple[str, ...] = ()
     base_dir: str | None = field(default=None, compare=False)
 
@@ -561,6 +563,20 @@ class RunSpec:
             lo, hi = safety.get("y_lower"), safety.get("y_upper")
             if lo is not None and hi is not None and np.any(np.asarray(lo) >= np.asarray(hi)):
                 raise w.error("safety", "y_upper", f"must be above y_lower {lo}; got {hi}")
+        from .device_kind import DEVICE_PARAMS
+
+        is_device = PLANTS[plant.kind].extra.get("device", False)
+        if raw.get("device") is not None and not is_device:
+            raise w.error("device", None, 'is for [plant] model = "device" only')
+        device = (
+            Section(None, _params(w, "device", raw.get("device") or {}, DEVICE_PARAMS, ctx))
+            if is_device
+            else None
+        )
+        if is_device and (noise is not None or plant.get("input_delay")):
+            raise w.error(
+                "noise", None, "a device measures its own noise: [noise] is for simulated plants"
+            )
         # law
         lgiven = raw.get("law", {})
         if not isinstance(lgiven, dict):
@@ -611,6 +627,7 @@ class RunSpec:
             tail,
             noise,
             safety,
+            device,
             tuple(plugins),
             None if bdir is None else str(bdir),
         )
@@ -661,6 +678,8 @@ class RunSpec:
             out["noise"] = self.noise.to_dict()
         if self.safety is not None:
             out["safety"] = self.safety.to_dict()
+        if self.device is not None:
+            out["device"] = self.device.to_dict()
         return out
 
     def to_toml(self) -> str:

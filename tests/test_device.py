@@ -1,0 +1,225 @@
+"""The real-time device loop, the stand-in device, and what a device fault does."""
+
+import json
+import re
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import philc
+from philc.plants.realtime import DeviceError, RealtimeDevice
+
+pytest.importorskip("mujoco")
+
+sys.path.insert(0, str(Path(__file__).resolve().parent / "plugins"))
+from faulty_device import FaultyDevice, paper_standin  # noqa: E402
+
+GRID = philc.TimeGrid(L=0.4, dt=2e-3)
+PLUGIN = Path(__file__).resolve().parent / "plugins" / "faulty_device.py"
+
+
+@pytest.fixture(scope="module")
+def standin():
+    with paper_standin() as dev:
+        yield dev
+
+
+def _u(grid=GRID):
+    t = grid.t
+    return np.column_stack([3 * np.sin(2 * np.pi * t / grid.L), 2 * np.sin(4 * np.pi * t / grid.L)])
+
+
+def _settle(rt):
+    rt.rest(1e-3, 10.0)
+
+
+def test_resampled_output_equals_the_simulated_trial(standin):
+    """The stand-in runs the paper's arm against the wall clock (0.5 ms physics, input held
+    over each physics step as the device receives it); philc's 500 Hz loop resampled onto the
+    grid agrees with MujocoPlant's offline trial (input interpolated between nodes) to the
+    output's largest motion in 1.5 grid steps + 1 ms (measured: 2e-4 rad of 0.05, idle)."""
+    from philc.plants.mujoco_plant import MujocoPlant, paper_arm_mjcf
+
+    rt = RealtimeDevice(standin, GRID, 2)
+    _settle(rt)
+    trial = rt.run(_u())
+    arm = philc.TwoLinkArm()
+    sim = MujocoPlant(
+        paper_arm_mjcf(),
+        GRID,
+        ["tau1", "tau2"],
+        ["theta1", "theta2"],
+        arm.KP,
+        arm.KD,
+        engine="python",
+    )
+    ref = sim.run(_u())
+    # the device holds each command over its tick where the simulation interpolates: half a
+    # step of delay, plus the jitter; allowed: the output's largest motion in 1.5 steps + 1 ms
+    speed = np.max(np.abs(np.gradient(ref.y, GRID.dt, axis=0)), axis=0)
+    err = np.max(np.abs(trial.y - ref.y), axis=0)
+    assert np.all(err <= speed * (1.5 * GRID.dt + 1e-3)), (err, speed)
+    assert np.all(err < 0.1 * np.ptp(ref.y, axis=0))  # and a tenth of the range: it means it
+    timing = trial.timing
+    assert timing["ticks"] + timing["missed"] == GRID.n_nodes
+    assert {"late", "max_jitter", "median_jitter", "repeated", "faults"} <= set(timing)
+    assert trial.x is not None and trial.x.shape == (GRID.n_nodes, 4)
+
+
+def test_the_wait_runs_on_the_clock_until_the_ball(standin):
+    rt = RealtimeDevice(standin, GRID, 2)
+    _settle(rt)
+    rt.run(_u())
+    t = time.monotonic()
+    rest = rt.rest(0.01, 10.0)
+    wall = time.monotonic() - t
+    assert rest.reached and rest.distance <= 0.01
+    assert rest.delta_t == pytest.approx(rest.timing["ticks"] * GRID.dt)
+    assert wall == pytest.approx(rest.delta_t, abs=0.1)  # it waited in real time
+    assert rest.y.shape == (rest.timing["ticks"], 2)
+
+
+@pytest.mark.parametrize(
+    ("mode", "want"),
+    [
+        ("raise", "RuntimeError: bus error (injected)"),
+        ("nan", "channel 1 read nan"),
+        ("short", "has 1 values, expected 2"),
+    ],
+)
+def test_a_fault_is_retried_once_then_stops_naming_trial_and_sample(standin, mode, want):
+    """A device that keeps failing: stop() at the fault, a wait (which fails as well, the
+    fault persisting), and the run stops with both named."""
+    dev = FaultyDevice(standin, mode, at=50)
+    rt = RealtimeDevice(dev, GRID, 2, retries=1)
+    stops = standin.stops
+    with pytest.warns(philc.errors.PhilcWarning, match="retrying after a wait"):
+        with pytest.raises(DeviceError, match=re.escape(want)) as info:
+            rt.run(_u())
+    msg = str(info.value)
+    # sample 49 is the 50th call: later only if ticks were missed before it (a loaded machine)
+    assert int(re.search(r"trial 1 at sample (\d+)", msg).group(1)) >= 49, msg
+    assert "the run stops" in msg, msg
+    assert standin.stops >= stops + 2  # stop() at each fault
+
+
+def test_retries_spent_stop_the_run(standin):
+    """Faults in every attempt's trial (not in the waits): after retries + 1 attempts."""
+    dev = FaultyDevice(standin, "raise", at=50, times=2, in_waits=False)
+    rt = RealtimeDevice(dev, GRID, 2, retries=1)
+    rt._ball = (0.05, 10.0, None)
+    with pytest.warns(philc.errors.PhilcWarning, match="retrying"):
+        with pytest.raises(DeviceError, match=r"the run stops after 2 attempts"):
+            rt.run(_u())
+
+
+def test_a_single_fault_is_retried_and_the_trial_completes(standin):
+    dev = FaultyDevice(standin, "raise", at=30, times=1)
+    rt = RealtimeDevice(dev, GRID, 2, retries=1)
+    with pytest.warns(philc.errors.PhilcWarning, match="device fault in trial 1 at sample"):
+        trial = rt.run(_u())
+    assert trial.timing["faults"] == 1 and np.all(np.isfinite(trial.y))
+
+
+def test_a_hang_stops_the_device_within_the_timeout(standin):
+    dev = FaultyDevice(standin, "hang", at=20)
+    rt = RealtimeDevice(dev, GRID, 2, timeout=0.3)
+    stops = standin.stops
+    t = time.monotonic()
+    with pytest.raises(DeviceError, match=r"did not answer for 0.3 s \(sample \d+\)"):
+        rt.run(_u())
+    assert time.monotonic() - t < 0.3 + 0.4 + 0.3  # the trial's own time, the timeout, polling
+    assert standin.stops == stops + 1
+
+
+def test_a_trial_with_too_many_late_ticks_is_run_again(standin):
+    """Ten exchanges of 10 ms (five ticks each) make the first attempt late; it is discarded,
+    the arm waits, and the repeat (on time) is the period's trial."""
+    dev = FaultyDevice(standin, "slow", at=20, times=10)
+    rt = RealtimeDevice(dev, GRID, 2, max_late=2)
+    rt._ball = (0.01, 10.0, None)  # the scheduler's ball, as after a first wait
+    trial = rt.run(_u())
+    assert trial.timing["repeated"] == 1 and trial.timing["discarded_late"][0] > 2
+    assert trial.timing["late"] <= 2
+
+
+def test_the_envelope_aborts_a_device_trial_at_the_sample(standin):
+    rt = philc.SafePlant(RealtimeDevice(standin, GRID, 2), philc.Safety(y_upper=[0.003, 1.0]))
+    _settle(rt.plant)
+    stops = standin.stops
+    trial = rt.run(_u())
+    assert trial.unsafe is not None and "stop() was called" in trial.unsafe
+    k = int(trial.unsafe.split("at sample ")[1].split(" ")[0])
+    assert 0 < k < GRID.n_nodes - 1 and trial.timing["ticks"] == k + 1
+    assert standin.stops == stops + 1
+    np.testing.assert_array_equal(
+        trial.y[k + 1 :], np.broadcast_to(trial.y[k], trial.y[k + 1 :].shape)
+    )
+
+
+def _toml(tmp_path, periods=6):
+    text = f"""
+name = "rig"
+[plant]
+model = "device"
+factory = "{PLUGIN}:from_env"
+channels = ["theta1", "theta2"]
+[grid]
+L = 0.3
+dt = 2e-3
+[cost.tracking.waypoints]
+times = [0.0, 0.15, 0.3]
+values = [[0.0, 0.0], [0.1, -0.1], [0.0, 0.0]]
+[law]
+kind = "lbfgs"
+[scheduler]
+kind = "repetitive"
+b = 0.02
+max_wait = 5.0
+periods = {periods}
+[device]
+retries = 0
+max_late = 1000   # the suite shares 2 cores: no repeats for late ticks here
+"""
+    path = tmp_path / "rig.toml"
+    path.write_text(text)
+    return path
+
+
+def test_a_device_run_from_toml_stops_on_a_fault_and_resumes(tmp_path, monkeypatch):
+    from philc.experiments.runner import resume_run, run_spec
+    from philc.store import RunStore
+
+    monkeypatch.setenv("PHILC_TEST_FAULT", "raise:400")
+    out = tmp_path / "run"
+    with pytest.raises(DeviceError, match=r"period (\d+) .*device fault in trial \1 at") as info:
+        run_spec(_toml(tmp_path), out, progress=False)
+    store = RunStore(out)
+    assert len(store.trial_files()) == info.value.trial - 1
+    assert store.read_meta()["status"] == "failed"
+    monkeypatch.delenv("PHILC_TEST_FAULT")
+    done = resume_run(out, progress=False)
+    assert len(done) == 6 and RunStore(out).read_meta()["status"] == "complete"
+    summary = json.loads((out / "summary.json").read_text())
+    assert all("timing" in p and p["timing"]["ticks"] > 0 for p in summary["periods"])
+    assert done.nominal_costs[-1] < done.nominal_costs[0]
+
+
+def test_device_keys_are_checked():
+    from philc.spec import ConfigError, RunSpec
+
+    base = {
+        "plant": {"model": "device", "factory": f"{PLUGIN}:from_env", "channels": ["a", "b"]},
+        "cost": {"tracking": {"reference": "rest-to-rest"}},
+    }
+    with pytest.raises(ConfigError, match=r"\[plant\] factory.*no callable 'nope'"):
+        RunSpec.from_dict({**base, "plant": {**base["plant"], "factory": f"{PLUGIN}:nope"}})
+    with pytest.raises(ConfigError, match=r"\[device\] retries"):
+        RunSpec.from_dict({**base, "device": {"retries": -1}})
+    with pytest.raises(ConfigError, match=r"\[device\].*model = \"device\" only"):
+        RunSpec.from_dict({"cost": base["cost"], "device": {"retries": 1}})
+    with pytest.raises(ConfigError, match=r"\[noise\].*simulated plants"):
+        RunSpec.from_dict({**base, "noise": {"std": 0.001}})
