@@ -69,11 +69,25 @@ def _parser() -> argparse.ArgumentParser:
         "--periods", type=_periods, help="number of periods (default: the configuration's)"
     )
 
-    for p in (rp, run):
+    ini = sub.add_parser(
+        "init",
+        help="write a first run configuration for a robot from its MJCF",
+        description="Read an MJCF (a path, 'package:<pkg>/<path>' or 'paper-arm') and write a "
+        "TOML that `philc run` learns with as it is: the actuated joints, KP/KD from the "
+        "model's servos (else a stated rule), a setpoint inside every range, a waypoint "
+        "reference, a grid the model is stable on, L-BFGS and a safety envelope; every number "
+        "is commented with where it came from.",
+    )
+    ini.add_argument("model", help="the MJCF: a path, package:<pkg>/<path>, or paper-arm")
+    ini.add_argument("-o", "--output", type=Path, help="the TOML to write (default: <model>.toml)")
+    ini.add_argument("--joints", help="comma-separated joint names (default: every actuated one)")
+    ini.add_argument("--name", help="the run's name (default: the model file's stem)")
+
+    for p in (rp, run, ini):
         p.add_argument(
             "--force",
             action="store_true",
-            help="overwrite a run directory that already holds a run",
+            help="overwrite a run directory that already holds a run (init: the TOML file)",
         )
 
     res = sub.add_parser(
@@ -89,6 +103,14 @@ def _parser() -> argparse.ArgumentParser:
         type=_periods,
         help="run to this many periods in all (default: the planned number)",
     )
+
+    for p in (run, res):
+        p.add_argument(
+            "--confirm",
+            action="store_true",
+            help="before every trial show what will be sent and wait for y / a / n / q "
+            "(needs a terminal)",
+        )
 
     st = sub.add_parser(
         "status",
@@ -257,6 +279,17 @@ def _timings(done: list) -> str:
     return "\n".join(lines)
 
 
+def _check_confirm(args: argparse.Namespace) -> None:
+    """--confirm without a terminal: refused before anything is built or written."""
+    if getattr(args, "confirm", False) and not sys.stdin.isatty():
+        from .errors import InvalidArgumentError
+
+        raise InvalidArgumentError(
+            "--confirm needs a terminal to answer on, and stdin is not one; run it from a "
+            "terminal, or leave --confirm out"
+        )
+
+
 def _dispatch(args: argparse.Namespace) -> int:
     from .compile_cache import enable_compilation_cache
     from .experiments import runner  # imported here so that --help stays fast
@@ -281,9 +314,12 @@ def _dispatch(args: argparse.Namespace) -> int:
     elif args.command == "run":
         from .spec import RunSpec
 
+        _check_confirm(args)
         spec = RunSpec.from_toml(args.config)
         out = args.out or Path("results") / spec.name
-        history = runner.run_spec(spec, out, periods=args.periods, force=args.force)
+        history = runner.run_spec(
+            spec, out, periods=args.periods, force=args.force, confirm=args.confirm
+        )
         if history.stopped:
             print(f"philc: {history.stopped}", file=sys.stderr)
         runner.finish(out, gifs=gifs, figures=figures)
@@ -320,7 +356,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         print(result.table())
         print(f"\n{args.out}/theorem3.json")
     elif args.command == "resume":
-        hist = runner.resume_run(args.run_dir, periods=args.periods)
+        _check_confirm(args)
+        hist = runner.resume_run(args.run_dir, periods=args.periods, confirm=args.confirm)
         for note in hist.notes:
             print(f"philc: {note}", file=sys.stderr)
         if not any("nothing to do" in n for n in hist.notes):
@@ -339,6 +376,18 @@ def _dispatch(args: argparse.Namespace) -> int:
             sweep_figures(result.dataset, out / "figures")
         failed = int((result.dataset["error"] != "").sum())
         print(f"{len(sweep.points)} points, {failed} with errors: {result.path}")
+    elif args.command == "init":
+        from .experiments.init_robot import write_init
+
+        path, summary = write_init(
+            args.model,
+            args.output,
+            joints=None if args.joints is None else [j.strip() for j in args.joints.split(",")],
+            name=args.name,
+            force=args.force,
+        )
+        print(f"philc: {summary}", file=sys.stderr)
+        print(path)
     elif args.command == "status":
         from .experiments.status import status_text
 

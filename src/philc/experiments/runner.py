@@ -105,9 +105,12 @@ def _execute(
     planned: int,
     progress: bool | None,
     on_record: Callable[[TrialRecord], None] | None = None,
+    confirm: bool = False,
 ) -> History:
     spec = setup.spec
     plant, law = setup.plant(), setup.law()
+    if confirm:
+        plant = _with_confirmation(plant, spec.channel_names)
     schedule = setup.schedule()
     done = len(history)
     if done:
@@ -177,6 +180,18 @@ def _execute(
     return history
 
 
+def _with_confirmation(plant, channels: list[str]):  # noqa: ANN001, ANN202 - Plants
+    """``--confirm``: the question before each trial, inside the safety envelope (it shows
+    what the envelope lets through)."""
+    from ..plants.confirm import ConfirmPlant
+    from ..safety import SafePlant
+
+    if isinstance(plant, SafePlant):
+        plant.plant = ConfirmPlant(plant.plant, channels)
+        return plant
+    return ConfirmPlant(plant, channels)
+
+
 def _finalize(store: RunStore, history: History, setup: Setup) -> None:
     """The end of a run: the learned input, summary.json, status complete (each idempotent, so
     a run killed anywhere in here is finished by resume)."""
@@ -194,11 +209,13 @@ def run_spec(
     force: bool = False,
     progress: bool | None = None,
     on_record: Callable[[TrialRecord], None] | None = None,
+    confirm: bool = False,
 ) -> History:
     """Run a spec (or a configuration dict or TOML path), into the run directory ``out`` if given.
 
     Without ``out`` the run stays in memory (studies use this). ``on_record`` is called with
-    each period's record once it is complete (and stored).
+    each period's record once it is complete (and stored). ``confirm`` asks on the terminal
+    before every trial (:class:`philc.plants.confirm.ConfirmPlant`).
     """
     spec = load_spec(spec)
     if periods is not None:
@@ -210,12 +227,12 @@ def run_spec(
     preflight(setup)
     history = History(setup.run_grid, channels=tuple(spec.channel_names), cost=setup.run_cost)
     if out is None:
-        return _execute(None, setup, history, None, spec.periods, progress, on_record)
+        return _execute(None, setup, history, None, spec.periods, progress, on_record, confirm)
     store = RunStore(out)
     store.acquire()
     try:
         store.create(spec, spec.periods, __version__, force=force, trials=setup.trials)
-        return _execute(store, setup, history, None, spec.periods, progress, on_record)
+        return _execute(store, setup, history, None, spec.periods, progress, on_record, confirm)
     finally:
         store.release()
 
@@ -291,7 +308,11 @@ def _replay(law: Law, setup: Setup, history: History, digests: list[str]) -> Law
 
 
 def resume_run(
-    out: str | Path, *, periods: int | None = None, progress: bool | None = None
+    out: str | Path,
+    *,
+    periods: int | None = None,
+    progress: bool | None = None,
+    confirm: bool = False,
 ) -> ResumeResult:
     """Continue an interrupted run to its planned number of periods (or to ``periods``).
 
@@ -367,7 +388,7 @@ def resume_run(
             store.set_status("running", planned_periods=planned)
         else:
             store.set_status("running")
-        return _execute(store, setup, history, state, planned, progress)
+        return _execute(store, setup, history, state, planned, progress, confirm=confirm)
     finally:
         store.release()
 

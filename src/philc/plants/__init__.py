@@ -4,6 +4,7 @@ from .base import Plant, RestResult, Trial
 from .callback import CallbackPlant
 from .delay import DelayedPlant
 from .noise import NoisyPlant
+from .realtime import DeviceError, RealtimeDevice
 from .simulated import SimulatedPlant
 
 
@@ -12,6 +13,10 @@ def __getattr__(name: str):  # noqa: ANN202 - MuJoCo is optional: import it on f
         from . import mujoco_plant
 
         return getattr(mujoco_plant, name)
+    if name == "MujocoStandIn":
+        from .standin import MujocoStandIn
+
+        return MujocoStandIn
     raise AttributeError(f"module 'philc.plants' has no attribute {name!r}")
 
 
@@ -23,6 +28,9 @@ __all__ = [
     "CallbackPlant",
     "NoisyPlant",
     "DelayedPlant",
+    "RealtimeDevice",
+    "DeviceError",
+    "MujocoStandIn",
     "MujocoPlant",
     "paper_arm_mjcf",
     "planar_arm_mjcf",

@@ -101,6 +101,35 @@ def _ids(mujoco, m, kind, names: Sequence[str | int], what: str) -> list[int]:  
     return out
 
 
+def force_limits(mujoco, m, a: int) -> tuple[float, float]:  # noqa: ANN001
+    """The actuator force range of actuator ``a`` (±inf where unlimited): its ``forcerange``,
+    and for a motor (no bias) its ``ctrlrange`` times its gain. A servo's ``ctrlrange`` is a
+    range of targets, not of forces, so it limits nothing here."""
+    lo, hi = -np.inf, np.inf
+    if m.actuator_ctrllimited[a] and int(m.actuator_biastype[a]) == int(mujoco.mjtBias.mjBIAS_NONE):
+        fixed = int(m.actuator_gaintype[a]) == int(mujoco.mjtGain.mjGAIN_FIXED)
+        gain0 = float(m.actuator_gainprm[a, 0]) if fixed else 1.0
+        lo, hi = sorted(gain0 * m.actuator_ctrlrange[a])
+    if m.actuator_forcelimited[a]:
+        lo = max(lo, float(m.actuator_forcerange[a, 0]))
+        hi = min(hi, float(m.actuator_forcerange[a, 1]))
+    return float(lo), float(hi)
+
+
+def _as_motors(mujoco, m, acts: list[int]) -> None:  # noqa: ANN001
+    """The selected actuators become plain motors in memory (force = ctrl; the plant clips ctrl
+    to :func:`force_limits` itself), so a position servo's own PD is replaced by philc's."""
+    for a in acts:
+        m.actuator_dyntype[a] = mujoco.mjtDyn.mjDYN_NONE
+        m.actuator_gaintype[a] = mujoco.mjtGain.mjGAIN_FIXED
+        m.actuator_biastype[a] = mujoco.mjtBias.mjBIAS_NONE
+        m.actuator_gainprm[a, :] = 0.0
+        m.actuator_gainprm[a, 0] = 1.0
+        m.actuator_biasprm[a, :] = 0.0
+        m.actuator_ctrllimited[a] = 0
+        m.actuator_forcelimited[a] = 0
+
+
 def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
     """A slice for contiguous increasing indices (a view, no copy), else the index array."""
     idx = np.asarray(idx, dtype=int)
@@ -212,11 +241,9 @@ class MujocoPlant:
         self._qsel = _as_slice(self._qadr)
         self._dsel = _as_slice(self._dadr)
         self._asel = _as_slice(np.array(self._act))
-        limited = np.array([bool(m.actuator_ctrllimited[a]) for a in self._act])
-        rng = np.array([m.actuator_ctrlrange[a] for a in self._act])
-        self._lo = np.where(limited, rng[:, 0], -np.inf)
-        self._hi = np.where(limited, rng[:, 1], np.inf)
-        self._limited = bool(limited.any())
+        limits = np.array([force_limits(mujoco, m, a) for a in self._act])
+        self._lo, self._hi = limits[:, 0], limits[:, 1]
+        self._limited = bool(np.isfinite(limits).any())
         self.KP = gain_matrix("KP", KP, n)
         self.KD = gain_matrix("KD", KD, n)
         if substeps is None:
@@ -273,6 +300,8 @@ class MujocoPlant:
             # fifth of an RK4 step of the paper's arm, benchmarks/bench_mujoco.py)
             bits = mujoco.mjtDisableBit
             m.opt.disableflags |= int(bits.mjDSBL_CONTACT | bits.mjDSBL_CONSTRAINT)
+        if self.engine == "python":
+            _as_motors(mujoco, m, self._act)
         self.data = mujoco.MjData(m)
         self._M = np.zeros((m.nv, m.nv))
         self._rollout = None
@@ -438,6 +467,15 @@ class MujocoPlant:
             saturated += clipped != ctrl
         d.ctrl[self._asel] = clipped
         self._mj.mj_step(self.model, d)
+
+    def physics_step(self, ubar: np.ndarray) -> None:
+        """One physics step with the input ``ubar`` (m,) held over it (a real-time stand-in
+        drives the model with this; trials use :meth:`run`)."""
+        if self._rollout is not None:  # the PD is the model's own actuators: ctrl is ū / gear
+            self.data.ctrl[self._asel] = ubar * self._inv_gear
+            self._mj.mj_step(self.model, self.data)
+        else:
+            self._physics_step(ubar, np.zeros(self.n_inputs, dtype=int))
 
     def run(self, u: object) -> Trial:
         """One period under ``u`` (N + 1, m) from the current state."""

@@ -35,13 +35,10 @@ class RolloutEngine:
         kp, kd = np.diag(plant.KP), np.diag(plant.KD)
         lo = np.full(len(act), -np.inf)
         hi = np.full(len(act), np.inf)
+        from .mujoco_plant import force_limits
+
         for i, a in enumerate(act):
-            gain0 = float(m.actuator_gainprm[a, 0]) if int(m.actuator_gaintype[a]) == 0 else 1.0
-            if m.actuator_ctrllimited[a]:
-                lo[i], hi[i] = sorted(gain0 * m.actuator_ctrlrange[a])
-            if m.actuator_forcelimited[a]:
-                lo[i] = max(lo[i], m.actuator_forcerange[a, 0])
-                hi[i] = min(hi[i], m.actuator_forcerange[a, 1])
+            lo[i], hi[i] = force_limits(mj, m, a)
             g = float(gear[i])
             m.actuator_dyntype[a] = mj.mjtDyn.mjDYN_NONE
             m.actuator_gaintype[a] = mj.mjtGain.mjGAIN_FIXED

@@ -66,7 +66,6 @@ def _serve(params: dict) -> None:
             substeps=1,
             setpoint=params["setpoint"],
             gravity_compensation=params["gravity_compensation"],
-            engine="python",
             x0=params["x0"],
         )
         shm = shared_memory.SharedMemory(name=params["shm"])
@@ -80,7 +79,6 @@ def _serve(params: dict) -> None:
     cmd_buf, out_buf = _views(shm.buf, n)
     rng = np.random.default_rng(params["seed"])
     delay, noise = float(params["delay"]), float(params["noise"])
-    sat = np.zeros(n, dtype=int)
     pending: list[tuple[float, np.ndarray]] = []
     applied = np.zeros(n)
     parent = params["parent"]
@@ -103,7 +101,7 @@ def _serve(params: dict) -> None:
             pending.append((due, c[1:]))
             while pending and pending[0][0] <= due - delay:
                 applied = pending.pop(0)[1]
-            plant._physics_step(applied, sat)  # noqa: SLF001
+            plant.physics_step(applied)
             step += 1
             if step % 1000 == 0 and os.getppid() != parent:  # the parent died: stop with it
                 return

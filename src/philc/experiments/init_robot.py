@@ -1,0 +1,419 @@
+r"""``philc init MODEL``: a first run configuration for a robot from its MJCF, every number explained.
+
+What is read from the model, and the rules for what is not there:
+
+* **Channels**: every hinge or slide joint driven by a joint actuator (one actuator per joint,
+  the first if several); tendon, site and other actuators, and free or ball joints, are
+  skipped and listed. ``joints`` picks a subset by name.
+* **Setpoint** q_r: the keyframe ``home`` when the model has one, else 0 where 0 lies inside
+  the joint's range with 10 % of its width to spare, else the middle of the range.
+* **KP, KD**: from the model's own position servo on the joint (MuJoCo's ``position``
+  actuator: force = kp·ctrl − kp·l − kv·l̇ on the actuator length l = gear·q, so
+  KP = kp·gear², KD = kv·gear²), else by the rule :math:`K_P = M_{ii}\,\omega^2`,
+  :math:`K_D = 2\zeta\omega M_{ii} - d_i` (≥ 0) with the joint's diagonal inertia
+  :math:`M_{ii}` (armature included) at the setpoint and its damping :math:`d_i`:
+  ω = :data:`BANDWIDTH` (1 Hz), ζ = :data:`DAMPING_RATIO` (0.7); a KP below 1/:data:`SPREAD`
+  (1/10) of the largest is raised to it, with :math:`K_D = 2\zeta\sqrt{K_P M_{ii}} - d_i`: a
+  light wrist would otherwise answer an input a thousand times more than the shoulder, and the
+  measured gradient would be that badly scaled.
+* **Gravity**: ``gravity_compensation = true`` when the model has gravity.
+* **Grid**: L = 3 s, dt = 2 ms (or the model's timestep, if longer), with physics substeps
+  so that the closed loop (PD, no input) released from 5 % of each range decays without
+  blowing up in the model's own integrator (the substeps are doubled until it does, at most
+  16; :func:`stable_substeps`).
+* **Reference**: waypoints relative to the rest point, 0 → a → 0 at t = 0, L/2, L, with
+  ``a`` :data:`REACH` (10 %) of each joint's range (0.3 rad or m where unlimited, at most 0.5),
+  alternating in sign from joint to joint where the range leaves 10 % of its width clear
+  beyond the waypoint (the envelope's 5 % and the preflight's 5 %), else towards the other
+  side, else shortened to fit.
+* **Law** ``lbfgs`` (no gain to tune), the observation tail (T = 2 s), ``b = 0.002``,
+  150 periods, and ``[safety]`` with the envelope of the joint ranges less 5 %.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InvalidArgumentError, MissingDependencyError
+
+__all__ = [
+    "RobotInit",
+    "inspect_model",
+    "init_config",
+    "write_init",
+    "BANDWIDTH",
+    "DAMPING_RATIO",
+    "REACH",
+]
+
+#: Closed-loop natural frequency of the rule for KP/KD [rad/s] (1 Hz).
+BANDWIDTH = 2.0 * np.pi
+#: Damping ratio of the rule for KD.
+DAMPING_RATIO = 0.7
+#: The rule's KP stay within this factor of the largest (KD follows for the damping ratio).
+SPREAD = 10.0
+#: Waypoint amplitude as a fraction of each joint's range.
+REACH = 0.10
+L_DEFAULT, DT_DEFAULT = 3.0, 2e-3
+
+
+@dataclass
+class RobotInit:
+    """What ``philc init`` found in a model and the numbers it chose, each with its origin."""
+
+    source: str
+    file: str
+    joints: list[str]
+    actuators: list[str]
+    ranges: np.ndarray
+    force_limits: np.ndarray
+    setpoint: np.ndarray
+    setpoint_from: str
+    KP: np.ndarray
+    KD: np.ndarray
+    gains_from: list[str]
+    gravity: bool
+    dt: float
+    substeps: int
+    amplitude: np.ndarray
+    skipped: list[str] = field(default_factory=list)
+
+
+def _mujoco():  # noqa: ANN202
+    try:
+        import mujoco
+    except ImportError as exc:  # pragma: no cover
+        raise MissingDependencyError(
+            "philc init needs MuJoCo: pip install 'philc[mujoco]'"
+        ) from exc
+    return mujoco
+
+
+def _resolve(model: str) -> tuple[str, Path]:
+    if model == "paper-arm":
+        from ..plants.mujoco_plant import paper_arm_mjcf
+
+        return model, paper_arm_mjcf()
+    if model.startswith("package:"):
+        from ..spec.kinds import package_file
+
+        try:
+            return model, package_file(model)
+        except ValueError as exc:
+            raise InvalidArgumentError(f"`MODEL`: {exc}") from None
+    path = Path(model)
+    if not path.is_file():
+        raise InvalidArgumentError(f"`MODEL`: no such MJCF file: {path}")
+    return str(path.resolve()), path
+
+
+def _servo(mj, m, a: int) -> tuple[float, float] | None:  # noqa: ANN001
+    """(kp, kv) of a position servo (fixed gain kp, affine bias [0, −kp, −kv]), else None."""
+    fixed, affine = int(mj.mjtGain.mjGAIN_FIXED), int(mj.mjtBias.mjBIAS_AFFINE)
+    if int(m.actuator_gaintype[a]) != fixed or int(m.actuator_biastype[a]) != affine:
+        return None
+    kp, b0, b1, b2 = m.actuator_gainprm[a, 0], *m.actuator_biasprm[a, :3]
+    if kp <= 0 or abs(b0) > 1e-12 or abs(b1 + kp) > 1e-9 * kp:
+        return None
+    return float(kp), float(-b2)
+
+
+def inspect_model(model: str, joints: list[str] | None = None) -> RobotInit:
+    """Read a model and choose every number of its first run (module docstring)."""
+    mj = _mujoco()
+    source, path = _resolve(model)
+    try:
+        m = mj.MjModel.from_xml_path(str(path))
+    except ValueError as exc:
+        raise InvalidArgumentError(f"`MODEL` does not compile as MJCF: {exc}") from None
+    name = lambda kind, i: mj.mj_id2name(m, kind, i) or i  # noqa: E731 - a name, else the index
+    J, A = mj.mjtObj.mjOBJ_JOINT, mj.mjtObj.mjOBJ_ACTUATOR
+    hinge_slide = (int(mj.mjtJoint.mjJNT_HINGE), int(mj.mjtJoint.mjJNT_SLIDE))
+    found: dict[int, int] = {}
+    skipped = []
+    for a in range(m.nu):
+        trn, target = int(m.actuator_trntype[a]), int(m.actuator_trnid[a, 0])
+        if trn != int(mj.mjtTrn.mjTRN_JOINT):
+            kind = {int(mj.mjtTrn.mjTRN_TENDON): "tendon", int(mj.mjtTrn.mjTRN_SITE): "site"}
+            skipped.append(f"actuator {name(A, a)!r} ({kind.get(trn, 'non-joint')} transmission)")
+        elif int(m.jnt_type[target]) not in hinge_slide:
+            skipped.append(
+                f"actuator {name(A, a)!r} (drives joint {name(J, target)!r}, not a hinge or slide)"
+            )
+        elif target in found:
+            skipped.append(f"actuator {name(A, a)!r} (joint {name(J, target)!r} already driven)")
+        else:
+            found[target] = a
+    if not found:
+        raise InvalidArgumentError(
+            f"`MODEL` {source}: no hinge or slide joint is driven by a joint actuator"
+            + (f" (skipped: {'; '.join(skipped)})" if skipped else "")
+        )
+    order = sorted(found)
+    if joints:
+        known = {name(J, j): j for j in order}
+        missing = [j for j in joints if j not in known]
+        if missing:
+            raise InvalidArgumentError(
+                f"`--joints`: {missing} are not actuated joints of the model; it has {list(known)}"
+            )
+        order = [known[j] for j in joints]
+    acts = [found[j] for j in order]
+    n = len(order)
+    ranges = np.array([m.jnt_range[j] if m.jnt_limited[j] else [-np.inf, np.inf] for j in order])
+    gear = np.array([m.actuator_gear[a, 0] for a in acts])
+    force = np.full((n, 2), [-np.inf, np.inf])
+    for i, a in enumerate(acts):
+        if m.actuator_forcelimited[a]:
+            force[i] = m.actuator_forcerange[a]
+        elif m.actuator_ctrllimited[a] and _servo(mj, m, a) is None:
+            force[i] = gear[i] * m.actuator_ctrlrange[a]
+    # setpoint
+    home = next((k for k in range(m.nkey) if m.key(k).name == "home"), None)
+    with np.errstate(invalid="ignore"):
+        width = ranges[:, 1] - ranges[:, 0]
+    finite = np.isfinite(width)
+    lo_f, hi_f = np.where(finite, ranges[:, 0], -1.0), np.where(finite, ranges[:, 1], 1.0)
+    if home is not None:
+        setpoint = np.array([m.key_qpos[home, m.jnt_qposadr[j]] for j in order])
+        setpoint_from = "keyframe 'home'"
+    else:
+        w = hi_f - lo_f
+        inside = (lo_f + 0.1 * w < 0) & (0 < hi_f - 0.1 * w)
+        setpoint = np.where(~finite | inside, 0.0, 0.5 * (lo_f + hi_f))
+        setpoint_from = "0 inside each range, else its middle (no keyframe 'home')"
+    # gains
+    d = mj.MjData(m)
+    d.qpos[:] = m.qpos0
+    for i, j in enumerate(order):
+        d.qpos[m.jnt_qposadr[j]] = setpoint[i]
+    mj.mj_forward(m, d)
+    M = np.zeros((m.nv, m.nv))
+    if hasattr(d, "qM"):  # MuJoCo < 4: mj_fullM(m, dst, qM)
+        mj.mj_fullM(m, M, d.qM)
+    else:
+        mj.mj_fullM(m, d, M)
+    KP, KD, gains_from = np.zeros(n), np.zeros(n), []
+    for i, (j, a) in enumerate(zip(order, acts, strict=True)):
+        servo = _servo(mj, m, a)
+        dof = m.jnt_dofadr[j]
+        mii = float(M[dof, dof])
+        if servo is not None:
+            KP[i], KD[i] = servo[0] * gear[i] ** 2, servo[1] * gear[i] ** 2
+            gains_from.append(f"position servo kp = {servo[0]:g}, kv = {servo[1]:g}")
+            if KD[i] <= 0:
+                KD[i] = max(2 * DAMPING_RATIO * np.sqrt(KP[i] * mii) - m.dof_damping[dof], 0.0)
+                gains_from[-1] += f"; KD = 2ζ√(KP·M_ii) − d (the servo has no kv), M_ii = {mii:.4g}"
+        else:
+            KP[i] = mii * BANDWIDTH**2
+            KD[i] = max(2 * DAMPING_RATIO * BANDWIDTH * mii - m.dof_damping[dof], 0.0)
+            gains_from.append(
+                f"rule ω = 2π·1 Hz, ζ = 0.7: M_ii = {mii:.4g} at the setpoint, damping "
+                f"{m.dof_damping[dof]:g}"
+            )
+    rule = np.array([g.startswith("rule") for g in gains_from])
+    if rule.any():  # keep the rule's gains within SPREAD of each other (module docstring)
+        floor = KP[rule].max() / SPREAD
+        for i in np.flatnonzero(rule & (KP < floor)):
+            dof = m.jnt_dofadr[order[i]]
+            mii = float(M[dof, dof])
+            KP[i] = floor
+            KD[i] = max(2 * DAMPING_RATIO * np.sqrt(KP[i] * mii) - m.dof_damping[dof], 0.0)
+            gains_from[i] += f"; KP raised to 1/{SPREAD:g} of the largest, KD = 2ζ√(KP·M_ii) − d"
+    gravity = bool(np.linalg.norm(m.opt.gravity) > 0)
+    # reference amplitude: 10 % of the range towards the roomier side
+    room_up = ranges[:, 1] - setpoint
+    room_down = setpoint - ranges[:, 0]
+    size = np.where(finite, REACH * (hi_f - lo_f), 0.3)
+    size = np.minimum(size, 0.5)
+    # clear of the envelope (5 %) and of the preflight's warning band (5 %): 10 % of the width
+    clear = np.where(finite, 0.1 * (hi_f - lo_f), 0.0)
+    up_ok, down_ok = room_up >= size + clear, room_down >= size + clear
+    prefer_up = np.arange(n) % 2 == 0
+    sign = np.where(
+        prefer_up, np.where(up_ok | ~down_ok, 1.0, -1.0), np.where(down_ok | ~up_ok, -1.0, 1.0)
+    )
+    room = np.where(sign > 0, room_up, room_down) - clear
+    size = np.where(up_ok | down_ok, size, np.maximum(np.minimum(size, room), 0.0))
+    amplitude = sign * size
+    dt = max(DT_DEFAULT, float(m.opt.timestep))
+    dt = float(m.opt.timestep) * max(1, round(dt / m.opt.timestep))
+    base = max(1, round(dt / m.opt.timestep))
+    init = RobotInit(
+        source,
+        str(path),
+        [name(J, j) for j in order],
+        [name(A, a) for a in acts],
+        ranges,
+        force,
+        setpoint,
+        setpoint_from,
+        KP,
+        KD,
+        gains_from,
+        gravity,
+        dt,
+        base,
+        amplitude,
+        skipped,
+    )
+    init.substeps = stable_substeps(init)
+    return init
+
+
+def stable_substeps(init: RobotInit, most: int = 16) -> int:
+    """The fewest physics substeps per grid step (from the model's own) at which the closed
+    loop, released from 5 % of each range off the setpoint with no input, stays finite and
+    ends 2 s later closer to rest than it started."""
+    from ..plants.mujoco_plant import MujocoPlant
+    from ..signals import TimeGrid
+
+    s = init.substeps
+    while True:
+        plant = MujocoPlant(
+            init.file,
+            TimeGrid(L=2.0, dt=init.dt),
+            init.actuators,
+            init.joints,
+            np.diag(init.KP),
+            np.diag(init.KD),
+            substeps=s,
+            setpoint=init.setpoint,
+            gravity_compensation=init.gravity,
+            state="qv",
+        )
+        with np.errstate(invalid="ignore"):
+            width = init.ranges[:, 1] - init.ranges[:, 0]
+        width = np.where(np.isfinite(width), width, 1.0)
+        x0 = plant.rest_point.copy()
+        n = len(init.joints)
+        x0[:n] += 0.05 * width * np.where(init.amplitude >= 0, 1.0, -1.0)
+        plant.reset(x0)
+        try:
+            trial = plant.run(np.zeros((plant.grid.n_nodes, n)))
+            start = np.linalg.norm(x0 - plant.rest_point)
+            end = np.linalg.norm(trial.x[-1] - plant.rest_point)
+            ok = bool(np.all(np.isfinite(trial.x)) and end < start)
+        except Exception:  # noqa: BLE001 - a blown-up simulation is the answer "no"
+            ok = False
+        if ok or s >= most * init.substeps:
+            return s
+        s *= 2
+
+
+def _fmt(values: np.ndarray, digits: int = 6) -> str:
+    return "[" + ", ".join(f"{float(v):.{digits}g}" for v in values) + "]"
+
+
+def init_config(init: RobotInit, name: str | None = None) -> str:
+    """The TOML text of the first run, every number commented with where it came from."""
+    n = len(init.joints)
+    name = name or Path(init.file).stem
+    lim = [
+        f"{j}: [{lo:.4g}, {hi:.4g}]" if np.isfinite(lo) else f"{j}: unlimited"
+        for j, (lo, hi) in zip(init.joints, init.ranges, strict=True)
+    ]
+    forces = [
+        f"{j}: ±{max(abs(lo), abs(hi)):.4g}" if np.isfinite(lo) else f"{j}: none"
+        for j, (lo, hi) in zip(init.joints, init.force_limits, strict=True)
+    ]
+    zeros = "[" + ", ".join(["0.0"] * n) + "]"
+    out = [
+        f"# Written by `philc init {init.source}`: a first run for this robot. Every number says",
+        "# where it came from; edit freely (docs/config.md has every key).",
+        f"# Joint ranges: {'; '.join(lim)}",
+        f"# Force limits: {'; '.join(forces)}",
+    ]
+    if init.skipped:
+        out.append(f"# Skipped: {'; '.join(init.skipped)}")
+    out += [
+        f'name = "{name}"',
+        "",
+        "[plant]",
+        'model = "mujoco"',
+        f'file = "{init.source}"',
+        f"actuators = {_quoted(init.actuators)}   # the model's joint actuators, one per joint",
+        f"joints = {_quoted(init.joints)}   # the hinge/slide joints they drive",
+        f"substeps = {init.substeps}              # physics steps per grid step: the fewest at "
+        "which the PD loop released from 5 % of each range decays in the model's integrator",
+        "",
+        "[feedback]",
+    ]
+    servo = sum(g.startswith("position servo") for g in init.gains_from)
+    origin = f"{servo} from the model's servos, {n - servo} by the rule; per joint above"
+    for j, g in zip(init.joints, init.gains_from, strict=True):
+        out.append(f"#   {j}: {g}")
+    out += [
+        f"KP = {_fmt(init.KP)}   # {origin}",
+        f"KD = {_fmt(init.KD)}   # {origin}",
+    ]
+    out += [
+        f"setpoint = {_fmt(init.setpoint)}   # {init.setpoint_from}",
+        f"gravity_compensation = {'true' if init.gravity else 'false'}"
+        + ("   # the model has gravity" if init.gravity else "   # the model has no gravity"),
+        "",
+        "[cost.tracking.waypoints]",
+        f"times = [0.0, {L_DEFAULT / 2:g}, {L_DEFAULT:g}]   # rest, the waypoint at L/2, rest",
+        f"values = [{zeros}, {_fmt(init.amplitude, 4)}, {zeros}]   # offsets from the rest "
+        f"point: {REACH:.0%} of each range (0.3 where unlimited, at most 0.5), 10 % of the range "
+        "kept clear beyond",
+        "relative = true",
+        "",
+        "[grid]",
+        f"L = {L_DEFAULT:g}                     # one learning trial [s] (the reference's span)",
+        f"dt = {init.dt:g}                  # 2 ms, or the model's timestep if longer",
+        "",
+        "[tail]                      # observe 2 s past each period, pull the state back to rest",
+        "T = 2.0                     # [s]",
+        "w = 1.0                     # the tail term's weight, as the tracking term's",
+        "",
+        "[law]                       # the recommended law for a new robot: no gain to tune",
+        'kind = "lbfgs"',
+        "",
+        "[scheduler]",
+        'kind = "repetitive"',
+        "b = 0.002                   # the ball of the wait: every trial starts within it",
+        "periods = 150               # ≥ 1000× lower cost on every robot measured (docs/robots.md)",
+        "",
+        "[safety]                    # the envelope: joint ranges less 5 % of their width",
+        "y_margin = 0.05             # a trial leaving it is unsafe: the law steps back",
+    ]
+    return "\n".join(out) + "\n"
+
+
+def _quoted(names: list) -> str:
+    return "[" + ", ".join(f'"{n}"' if isinstance(n, str) else str(n) for n in names) + "]"
+
+
+def write_init(
+    model: str,
+    output: str | Path | None = None,
+    *,
+    joints: list[str] | None = None,
+    name: str | None = None,
+    force: bool = False,
+) -> tuple[Path, str]:
+    """Inspect ``model``, write its first run to ``output`` (``<model>.toml`` here by
+    default; an existing file only with ``force``); return the path and a one-line summary."""
+    init = inspect_model(model, joints)
+    stem = Path(init.file).stem
+    path = Path(output) if output is not None else Path(f"{stem}.toml")
+    if path.exists() and not force:
+        raise InvalidArgumentError(f"`{path}` exists; pass --force to overwrite it, or -o another")
+    text = init_config(init, name)
+    from ..spec import RunSpec
+
+    RunSpec.from_dict(__import__("tomllib").loads(text), str(path), text, path.parent.resolve())
+    path.write_text(text)
+    servo = sum(g.startswith("position servo") for g in init.gains_from)
+    parts = [
+        f"wrote {path}: {len(init.joints)} joints ({', '.join(map(str, init.joints))})",
+        f"KP/KD from {servo} servos and {len(init.joints) - servo} by the rule",
+        f"setpoint from {init.setpoint_from.split(' (')[0]}",
+    ]
+    if init.skipped:
+        parts.append(f"skipped {len(init.skipped)}: {'; '.join(init.skipped)}")
+    return path, "; ".join(parts) + f". Run it: philc run {path}"
