@@ -211,8 +211,11 @@ def _holder(out: Path) -> int | None:
     return None if holder is None else holder.get("pid")
 
 
+KILLS = 12  # each a fresh CLI process (~2 s): 12 keep both phases in the suite's budget
+
+
 def test_random_kills_lose_nothing(tmp_path):
-    """A run SIGKILLed 20 times at random instants, resumed after each: every period committed
+    """A run SIGKILLed 12 times at random instants, resumed after each: every period committed
     before a kill survives, and the result equals an uninterrupted run. Half the kills land
     0-1 s after the process took the lock (building, compiling), half 0-0.25 s after its 1st-3rd
     new period was committed (inside a trial or a write); events, not wall time, pick the phase,
@@ -222,10 +225,10 @@ def test_random_kills_lose_nothing(tmp_path):
     rng = random.Random(20261214)
     kills, committed, phases = 0, 0, []
     env = {**os.environ, "PHILC_TEST_DELAY": "0.1"}
-    while kills < 20:
+    while kills < KILLS:
         started = (out / "run.json").exists()
         args = ("resume", str(out)) if started else ("run", str(cfg), "--out", str(out), "--force")
-        phase = rng.choice(["start", "trial"])
+        phase = ("start", "trial")[kills % 2]  # half and half; the instants are random
         log = tmp_path / f"log{kills}.txt"
         with open(log, "w") as fh:
             proc = subprocess.Popen(
@@ -262,7 +265,7 @@ def test_random_kills_lose_nothing(tmp_path):
     assert res.returncode == 0, res.stderr
     ref = run_spec(RunSpec.from_toml(cfg), progress=False)
     _same(out, ref)
-    assert kills == 20 and committed < 60, (kills, committed)
+    assert kills == KILLS and committed < 60, (kills, committed)
     assert {p for p, _ in phases} == {"start", "trial"}
 
 

@@ -71,9 +71,9 @@ def test_every_law_resumes_after_sigkill_bit_for_bit(tmp_path, kind):
     assert json.loads((out / "run.json").read_text())["status"] == "running"
     assert RunStore(out).lock_holder() is not None  # the dead writer's lock is left behind
 
-    res = _cli("resume", str(out), "--no-figures")
-    assert res.returncode == 0, res.stderr
-    assert "stale lock" in res.stderr  # ... and taken over, saying so
+    # resumed in this process (the CLI's resume after SIGKILL: test_durability, test_cli)
+    resumed = resume_run(out, progress=False)
+    assert any("stale lock" in n for n in resumed.notes)  # ... and taken over, saying so
     ref = run_spec(RunSpec.from_toml(cfg), progress=False)
     got = open_run(out)
     assert got.sizes["trial"] == len(ref) == PERIODS

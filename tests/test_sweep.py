@@ -95,6 +95,8 @@ def test_a_2x2_sweep_on_a_local_cluster_equals_the_runs_one_by_one(tmp_path):
 
 
 def test_a_sweep_whose_client_is_killed_finishes_on_rerun_without_redoing_points(tmp_path):
+    """Killed mid-sweep: a second sweep into the directory meanwhile is refused (the sweep's
+    lock), and the rerun after the kill takes the dead client's lock over and finishes."""
     path = _files(tmp_path)
     out = tmp_path / "out"
     proc = _slow_sweep(path, out)
@@ -109,6 +111,9 @@ def test_a_sweep_whose_client_is_killed_finishes_on_rerun_without_redoing_points
         if done:
             break
         time.sleep(0.05)
+    # one writer per sweep directory: a second sweep into it is refused, naming the first
+    second = _cli("sweep", str(path), "--out", str(out), "--workers", "1", "--no-figures")
+    assert second.returncode == 2 and f"being written by process {proc.pid}" in second.stderr
     os.killpg(proc.pid, signal.SIGKILL)  # the client and its local cluster
     proc.wait()
     assert done and len(done) < 4, "the kill must land between the first and the last point"
@@ -267,7 +272,17 @@ def test_random_plants_are_common_across_the_other_axes(tmp_path):
     assert np.all(np.abs(b1[:, 1] / 2.292 - 1) <= 0.2) and len(set(b1[0, 1])) == 3
 
 
-def test_identical_points_run_once_and_link_to_their_twin(tmp_path):
+@pytest.fixture(scope="module")
+def shared_cluster():
+    """One LocalCluster for the tests that only need somewhere to run (each cluster costs
+    seconds of start-up: spawned workers importing JAX); its scheduler's address."""
+    from philc.experiments.sweep_run import dask_client
+
+    with dask_client(None, 2) as client:
+        yield client.scheduler.address
+
+
+def test_identical_points_run_once_and_link_to_their_twin(tmp_path, shared_cluster):
     sweep_text = (
         SWEEP.split("[sweep.axes]")[0].replace('"scheduler.periods" = 6', '"scheduler.periods" = 3')
         + "[sweep.axes]\nmismatch = [0.0, 0.3]\n"
@@ -278,7 +293,7 @@ def test_identical_points_run_once_and_link_to_their_twin(tmp_path):
     ran: list[str] = []
     out = tmp_path / "out"
     result = run_sweep(
-        sweep, out, workers=2, progress=False, on_point=lambda k, m, e: ran.append(k)
+        sweep, out, address=shared_cluster, progress=False, on_point=lambda k, m, e: ran.append(k)
     )
     # mismatch 0: both samples are the nominal plant, run once; mismatch 0.3: two plants
     assert sorted(ran) == sorted([keys[0], keys[2], keys[3]])
@@ -289,12 +304,14 @@ def test_identical_points_run_once_and_link_to_their_twin(tmp_path):
     assert np.isfinite(final).all()
     # a rerun reads the three runs and keeps the link
     ran.clear()
-    again = run_sweep(sweep, out, workers=1, progress=False, on_point=lambda k, m, e: ran.append(k))
+    again = run_sweep(
+        sweep, out, address=shared_cluster, progress=False, on_point=lambda k, m, e: ran.append(k)
+    )
     assert len(ran) == 3 and link.is_symlink()
     np.testing.assert_array_equal(again.dataset["final_cost"].values, final)
 
 
-def test_compare_and_theorem3_in_parallel_give_the_sequential_results(tmp_path):
+def test_compare_and_theorem3_in_parallel_give_the_sequential_results(tmp_path, shared_cluster):
     from philc.experiments.compare import LawEntry, compare
     from philc.experiments.theorem3 import theorem3_study
     from philc.spec import RunSpec
@@ -306,10 +323,10 @@ def test_compare_and_theorem3_in_parallel_give_the_sequential_results(tmp_path):
         LawEntry("P-type", {"kind": "ptype", "gain": 1.0}),
     ]
     seq = compare(base, periods=4, laws=laws)
-    par = compare(base, periods=4, laws=laws, workers=2)
+    par = compare(base, periods=4, laws=laws, address=shared_cluster)
     for a, b in zip(seq.data["laws"], par.data["laws"], strict=True):
         assert a["name"] == b["name"] and a["costs"] == b["costs"] and a["delta_t"] == b["delta_t"]
     assert seq.data["optimum"] == par.data["optimum"]
     t_seq = theorem3_study((0.1, 0.05), periods=4, config=base)
-    t_par = theorem3_study((0.1, 0.05), periods=4, config=base, workers=2)
+    t_par = theorem3_study((0.1, 0.05), periods=4, config=base, address=shared_cluster)
     assert t_seq.data == t_par.data

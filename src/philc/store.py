@@ -45,6 +45,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "RunStore",
+    "DirectoryLock",
     "RunExistsError",
     "RunLockedError",
     "CorruptRunError",
@@ -298,6 +299,95 @@ class StoredRun(NamedTuple):
     notes: list[str]
 
 
+class DirectoryLock:
+    """One writer per directory: ``<path>/<name>`` created exclusively, holding {pid, host,
+    since}. A live holder is refused by name; a dead one's lock (same host, no such process)
+    is taken over. Used for run directories (``run.lock``) and sweeps (``sweep.lock``)."""
+
+    def __init__(self, path: Path, name: str) -> None:
+        self.path = Path(path)
+        self.file = self.path / name
+        self._fd: int | None = None
+
+    def holder(self) -> dict | None:
+        """The recorded holder ({pid, host, since}), or None."""
+        try:
+            return json.loads(self.file.read_text())
+        except (OSError, ValueError):
+            return None
+
+    @staticmethod
+    def _alive(holder: dict) -> bool:
+        if holder.get("host") != socket.gethostname():
+            return True  # cannot tell for another host: assume it is alive
+        try:
+            os.kill(int(holder["pid"]), 0)
+        except ProcessLookupError:
+            return False
+        except (PermissionError, KeyError, ValueError, TypeError):
+            return True
+        return True
+
+    def acquire(self) -> str | None:
+        """Take the lock; return a note when a stale one was taken over.
+
+        Raises
+        ------
+        RunLockedError
+            If a live process holds it.
+        """
+        self.path.mkdir(parents=True, exist_ok=True)
+        note = None
+        for _ in range(3):
+            try:
+                fd = os.open(self.file, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                holder = self.holder()
+                if holder is not None and self._alive(holder):
+                    raise RunLockedError(
+                        f"`{self.path}` is being written by process {holder.get('pid')} on "
+                        f"{holder.get('host')} (since {holder.get('since')}); wait for it to end "
+                        f"or stop it. If that process is gone, delete {self.file}."
+                    ) from None
+                note = (
+                    f"took over the stale lock of process {holder.get('pid')} on "
+                    f"{holder.get('host')}, which is no longer running"
+                    if holder
+                    else "took over an unreadable lock file"
+                )
+                self.file.unlink(missing_ok=True)
+                continue
+            info = {
+                "pid": os.getpid(),
+                "host": socket.gethostname(),
+                "since": datetime.now(UTC).isoformat(timespec="seconds"),
+            }
+            os.write(fd, json.dumps(info).encode())
+            os.fsync(fd)
+            self._fd = fd
+            return note
+        raise RunLockedError(
+            f"`{self.path}`: could not take the lock {self.file}"
+        )  # pragma: no cover
+
+    def release(self) -> None:
+        """Give the lock back (only if this process holds it)."""
+        if self._fd is None:
+            return
+        os.close(self._fd)
+        self._fd = None
+        holder = self.holder()
+        if holder is not None and holder.get("pid") == os.getpid():
+            self.file.unlink(missing_ok=True)
+
+    def __enter__(self) -> DirectoryLock:
+        self.acquire()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
 class RunStore:
     """A run directory (see the module docstring).
 
@@ -308,7 +398,7 @@ class RunStore:
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
-        self._lock_fd: int | None = None
+        self._lock = DirectoryLock(self.path, "run.lock")
         #: What this store repaired (restored files, stale locks taken over), for the user.
         self.notes: list[str] = []
 
@@ -327,22 +417,7 @@ class RunStore:
     # -- the lock -------------------------------------------------------------------------
     def lock_holder(self) -> dict | None:
         """The recorded holder of ``run.lock`` ({pid, host, since}), or None."""
-        try:
-            return json.loads((self.path / "run.lock").read_text())
-        except (OSError, ValueError):
-            return None
-
-    @staticmethod
-    def _alive(holder: dict) -> bool:
-        if holder.get("host") != socket.gethostname():
-            return True  # cannot tell for another host: assume it is alive
-        try:
-            os.kill(int(holder["pid"]), 0)
-        except ProcessLookupError:
-            return False
-        except (PermissionError, KeyError, ValueError, TypeError):
-            return True
-        return True
+        return self._lock.holder()
 
     def acquire(self) -> str | None:
         """Take the writer's lock; return a note when a stale lock was taken over.
@@ -356,48 +431,11 @@ class RunStore:
             raise InvalidArgumentError(
                 f"`{self.path}` is a file, not a directory; choose another --out"
             )
-        self.path.mkdir(parents=True, exist_ok=True)
-        lock = self.path / "run.lock"
-        note = None
-        for _ in range(3):
-            try:
-                fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                holder = self.lock_holder()
-                if holder is not None and self._alive(holder):
-                    raise RunLockedError(
-                        f"`{self.path}` is being written by process {holder.get('pid')} on "
-                        f"{holder.get('host')} (since {holder.get('since')}); wait for it to end "
-                        f"or stop it. If that process is gone, delete {lock}."
-                    ) from None
-                note = (
-                    f"took over the stale lock of process {holder.get('pid')} on "
-                    f"{holder.get('host')}, which is no longer running"
-                    if holder
-                    else "took over an unreadable lock file"
-                )
-                lock.unlink(missing_ok=True)
-                continue
-            info = {
-                "pid": os.getpid(),
-                "host": socket.gethostname(),
-                "since": datetime.now(UTC).isoformat(timespec="seconds"),
-            }
-            os.write(fd, json.dumps(info).encode())
-            os.fsync(fd)
-            self._lock_fd = fd
-            return note
-        raise RunLockedError(f"`{self.path}`: could not take the lock {lock}")  # pragma: no cover
+        return self._lock.acquire()
 
     def release(self) -> None:
         """Give the lock back (only if this store holds it)."""
-        if self._lock_fd is None:
-            return
-        os.close(self._lock_fd)
-        self._lock_fd = None
-        holder = self.lock_holder()
-        if holder is not None and holder.get("pid") == os.getpid():
-            (self.path / "run.lock").unlink(missing_ok=True)
+        self._lock.release()
 
     def __enter__(self) -> RunStore:
         self.acquire()

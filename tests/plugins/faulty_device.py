@@ -8,14 +8,13 @@ import numpy as np
 
 from philc.plants.mujoco_plant import paper_arm_mjcf
 from philc.plants.standin import MujocoStandIn
-from philc.systems import TwoLinkArm
+
+#: Stiffer than the paper's PD, so that the stand-in settles in a fraction of a second (tests).
+KP, KD = [120.0, 60.0], [40.0, 12.0]
 
 
-def paper_standin(**kw) -> MujocoStandIn:
-    arm = TwoLinkArm()
-    return MujocoStandIn(
-        paper_arm_mjcf(), ["tau1", "tau2"], ["theta1", "theta2"], arm.KP, arm.KD, **kw
-    )
+def paper_standin(KP=KP, KD=KD, **kw) -> MujocoStandIn:  # noqa: N803 - the gains' names
+    return MujocoStandIn(paper_arm_mjcf(), ["tau1", "tau2"], ["theta1", "theta2"], KP, KD, **kw)
 
 
 class FaultyDevice:
@@ -27,6 +26,7 @@ class FaultyDevice:
         self.times = times  # how many faulty calls (None: all from `at` on)
         self.calls = 0
         self.faults = 0
+        self.delay = 0.01  # of a "slow" call [s]
         self.rest_point = inner.rest_point
 
     def exchange(self, u):
@@ -51,7 +51,7 @@ class FaultyDevice:
         if self.mode == "short":
             return t, y[:1], x
         if self.mode == "slow":
-            time.sleep(0.01)
+            time.sleep(self.delay)
             return out
         raise AssertionError(self.mode)
 

@@ -25,6 +25,7 @@ import numpy as np
 from ..compile_cache import worker_cache, worker_environment
 from ..errors import InvalidArgumentError, PhilcError
 from ..spec import ConfigError
+from ..store import DirectoryLock, atomic_write_bytes
 from .sweep import SweepSpec
 
 __all__ = ["run_sweep", "SweepResult", "point_metrics", "dask_client"]
@@ -235,18 +236,31 @@ def run_sweep(
         A running Dask scheduler (``tcp://host:8786``); a ``LocalCluster`` when None.
     workers : int, optional
         Worker processes of the local cluster (the number of cores by default).
+
+    Raises
+    ------
+    RunLockedError
+        If another live process is running a sweep into ``out`` (``sweep.lock``).
     """
     import xarray as xr
-    from distributed import as_completed
-    from tqdm import tqdm
 
     sweep = sweep if isinstance(sweep, SweepSpec) else SweepSpec.from_toml(sweep)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise InvalidArgumentError(f"`{out}` is a file, not a directory; choose another --out")
+    with DirectoryLock(out, "sweep.lock"):  # one writer per sweep directory
+        return _run_sweep(sweep, out, address, workers, progress, on_point, xr)
+
+
+def _run_sweep(sweep, out, address, workers, progress, on_point, xr):  # noqa: ANN001, ANN202
+    from distributed import as_completed
+    from tqdm import tqdm
+
     _check_previous(out, sweep)
     points_dir = out / "points"
     points_dir.mkdir(exist_ok=True)
-    (out / "sweep.json").write_text(
+    atomic_write_bytes(
+        out / "sweep.json",
         json.dumps(
             {
                 "source": sweep.source,
@@ -262,7 +276,7 @@ def run_sweep(
                 ],
             },
             indent=1,
-        )
+        ).encode(),
     )
     runs, same_as = _distinct(sweep, points_dir)
     jobs = [(p.key, p.spec.to_dict(), p.spec.base_dir, str(points_dir / p.key)) for p in runs]

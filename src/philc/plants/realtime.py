@@ -12,14 +12,14 @@ The device contract (any object; :class:`~philc.plants.standin.MujocoStandIn` is
 * optional: ``rest_point`` (the state x* of the ball), ``close()``.
 
 **Timing.** Tick k of a period is due at :math:`t_0 + k\,\Delta t` on the monotonic clock; the
-loop sleeps to ~0.6 ms before it and spins the rest, sends u(t_k) and stores the reading with
+loop sleeps to 0.3 ms before it and spins the rest, sends u(t_k) and stores the reading with
 its time stamp. A tick sent more than ``late_after`` after its due time is *late*; a tick whose
 due time passed by a whole step before it could be sent is *missed* (its command is never
 sent: the loop catches up rather than bursting). The readings are resampled onto the grid by
 linear interpolation in their time stamps. The wait (u = 0) runs on the same clock, the next
 period starts at the tick after it. Every trial's ``timing`` (late, missed, largest and median
-jitter) is stored with it; a trial with more than ``max_late`` late ticks is run again after a
-wait (at most :data:`LATE_REPEATS` times; its discarded attempts are counted).
+jitter) is stored with it; a trial with more than ``max_late`` late or missed ticks is run
+again after a wait (at most :data:`LATE_REPEATS` times; its discarded attempts are counted).
 
 **Faults.** An exception from the device, or a reading that is not finite or has the wrong
 shape, stops the device (``stop()``), waits, and runs the trial again, at most ``retries``
@@ -47,7 +47,7 @@ __all__ = ["RealtimeDevice", "DeviceError", "LATE_REPEATS"]
 
 #: How often a trial with too many late ticks is run again before the run stops.
 LATE_REPEATS = 3
-_SPIN = 6e-4  # sleep until this long before a tick, then spin
+_SPIN = 3e-4  # sleep until this long before a tick, then spin
 
 
 class DeviceError(SimulationError):
@@ -107,7 +107,8 @@ class RealtimeDevice:
         The state x* (or, for a device that reports no state, the output y*) the waiting
         step's ball is centred on; ``device.rest_point``, else zeros.
     max_late : int, optional
-        Late ticks a trial may have before it is run again (1 % of the ticks by default).
+        Late or missed ticks a trial may have before it is run again (1 % of the ticks by
+        default).
     late_after : float, optional
         How far past its due time a tick counts as late [s] (half a step by default).
     retries : int
@@ -199,12 +200,13 @@ class RealtimeDevice:
             except _Fault as exc:
                 faults = self._recover(exc, faults, "trial")
                 continue
-            if loop.late > self.max_late and loop.unsafe is None:
+            if loop.late + loop.missed > self.max_late and loop.unsafe is None:
                 discarded.append(loop.timing())
                 if len(discarded) > LATE_REPEATS:
                     raise DeviceError(
                         f"trial {self._trials}: {loop.late} of {loop.ticks} ticks were late "
-                        f"(> {self.late_after * 1e3:.3g} ms) in {len(discarded)} attempts in a "
+                        f"(> {self.late_after * 1e3:.3g} ms) and {loop.missed} missed, in "
+                        f"{len(discarded)} attempts in a "
                         f"row (max_late = {self.max_late}); this machine cannot keep "
                         f"{1 / self.grid.dt:g} Hz: free a core, or raise dt",
                         trial=self._trials,
@@ -215,7 +217,7 @@ class RealtimeDevice:
         y, x = self._resample(loop, self.grid.n_nodes)
         timing = {**loop.timing(), "repeated": len(discarded), "faults": faults}
         if discarded:
-            timing["discarded_late"] = [d["late"] for d in discarded]
+            timing["discarded_late"] = [d["late"] + d["missed"] for d in discarded]
         self._time = t0 + self.grid.L
         return Trial(t0, self.grid.t, ua, y, x, unsafe=loop.unsafe, timing=timing)
 

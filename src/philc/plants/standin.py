@@ -88,10 +88,8 @@ def _serve(params: dict) -> None:
         while True:
             due = t0 + step * h
             now = time.monotonic()
-            if due > now + 2e-4:
-                time.sleep(due - now - 2e-4)
-            while time.monotonic() < due:
-                pass
+            if due > now:  # no spinning: the physics may start a few tens of µs late
+                time.sleep(due - now)
             x = plant.state
             y = x[:n] + (rng.normal(0.0, noise, n) if noise > 0 else 0.0)
             _write(out_buf, np.concatenate([[due], y, x]))
@@ -122,7 +120,7 @@ class MujocoStandIn:
     Parameters
     ----------
     model : str or Path
-        The MJCF file.
+        The MJCF file ("paper-arm": the shipped arm).
     actuators, joints, KP, KD, setpoint, gravity_compensation, x0
         As for :class:`~philc.MujocoPlant` (the PD runs inside the stand-in, as it would in a
         drive's firmware).
@@ -160,6 +158,10 @@ class MujocoStandIn:
     ) -> None:
         from pathlib import Path
 
+        if str(model) == "paper-arm":
+            from .mujoco_plant import paper_arm_mjcf
+
+            model = paper_arm_mjcf()
         path = Path(str(model))
         if not path.is_file():
             raise InvalidArgumentError(f"`model`: no such MJCF file: {path}")

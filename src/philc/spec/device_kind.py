@@ -23,7 +23,7 @@ __all__ = ["DEVICE_PARAMS", "load_factory"]
 DEVICE_PARAMS: dict[str, Param] = {
     "max_late": Param(
         None,
-        "late ticks a trial may have before it is run again (after a wait); 1 % of the "
+        "late or missed ticks a trial may have before it is run again (after a wait); 1 % of the "
         "period's ticks when left out",
         optional(integer(0)),
         "int",
