@@ -154,6 +154,26 @@ def test_safety_from_toml_is_stored_and_resumes_bit_for_bit(tmp_path, free_run):
     assert summary["unsafe_trials"] == whole.kinds.count("unsafe")
     flagged = [p for p in summary["periods"] if p["kind"] == "unsafe"]
     assert flagged and all("left the envelope" in p["unsafe"] for p in flagged)
+    from philc.experiments.status import status_text
+
+    assert f"unsafe trials (left the envelope): {len(flagged)}" in status_text(out)
+
+
+def test_a_safe_plant_holds_a_python_law_to_its_step():
+    """From Python: Safety(step=) on a SafePlant holds a law built without a trust region."""
+    from philc.spec import build
+
+    setup = build(_spec(6))
+    plant = philc.SafePlant(setup.plant(), philc.Safety(step=0.25))
+    law = setup.law()
+    assert law.max_step is None
+    state = setup.initial_state(law)
+    us = []
+    for _ in range(6):
+        state, rec = philc.step(plant, law, state, setup.run_cost, setup.schedule())
+        us.append(state.u)
+    steps = [np.max(np.abs(b - a)) for a, b in zip(us, us[1:], strict=False)]
+    assert max(steps) > 0.2 and max(steps) <= 0.25 * (1 + 1e-12), steps
 
 
 def test_default_envelope_is_the_joint_ranges_less_a_margin():

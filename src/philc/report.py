@@ -136,7 +136,19 @@ def write_report(run_dir: str | Path) -> Path:
         "",
     ]
     cfg = spec.to_dict()
-    for table in ("plant", "feedback", "grid", "tail", "law", "scheduler", "noise"):
+    if spec.device is not None:  # the device's PD is its own: [feedback] is not used
+        cfg.pop("feedback", None)
+    for table in (
+        "plant",
+        "feedback",
+        "grid",
+        "tail",
+        "law",
+        "scheduler",
+        "noise",
+        "safety",
+        "device",
+    ):
         if table in cfg:
             items = ", ".join(f"{k} = {v}" for k, v in cfg[table].items())
             lines.append(f"- **{table}**: {items}")

@@ -35,6 +35,7 @@ def status(run_dir: str | Path) -> dict:
         out["learned_cost"] = None if learned is None else learned.cost
         out["learned_period"] = None if learned is None else learned.index
         out["final_cost"] = h.final_cost if h.nominal else None
+        out["unsafe"] = [r.index for r in h.records if r.kind == "unsafe"]
     except PhilcError as exc:
         out.update(done=len(store.trial_files()), integrity=f"damaged: {exc}", last_cost=None)
     if out["lock"] is not None:
@@ -60,6 +61,12 @@ def status_text(run_dir: str | Path) -> str:
             else "CHANGED since the run started (resume will refuse)"
         ),
     ]
+    if s.get("unsafe"):
+        first = s["unsafe"][:5]
+        lines.append(
+            f"unsafe trials (left the envelope): {len(s['unsafe'])}, in periods "
+            f"{', '.join(map(str, first))}{' ...' if len(s['unsafe']) > 5 else ''}"
+        )
     lock = s["lock"]
     if lock is None:
         lines.append("lock: free")

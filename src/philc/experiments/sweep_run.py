@@ -145,6 +145,20 @@ class SweepResult:
         return plot_sweep(self.dataset, var, ax=ax)
 
 
+def _probe(address: str) -> None:
+    """Raise ConnectionRefusedError at once if nothing listens at a ``tcp://host:port``."""
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    if parts.scheme not in ("tcp", "") or parts.hostname is None or parts.port is None:
+        return  # another transport (tls, ucx, inproc): Dask's own connect decides
+    try:
+        socket.create_connection((parts.hostname, parts.port), timeout=5).close()
+    except TimeoutError:
+        return  # slow to answer is not refused: let Dask try
+
+
 @contextmanager
 def dask_client(address: str | None, workers: int, cache: Path | None = None) -> Iterator[Any]:
     """A Dask client on the scheduler at ``address``, or on a new ``LocalCluster`` of
@@ -164,6 +178,7 @@ def dask_client(address: str | None, workers: int, cache: Path | None = None) ->
         ) from exc
     if address is not None:
         try:
+            _probe(address)  # a refused connection fails now, not after Dask's 10 s of retries
             client = Client(address, timeout="10s")
         except (OSError, TimeoutError) as exc:
             raise InvalidArgumentError(

@@ -145,6 +145,13 @@ def step(
         The noise estimated so far (``history.noise``): handed to the law on the trial
         (:attr:`Trial.noise_std`), so that noise-aware laws judge costs against it.
 
+    Notes
+    -----
+    Behind a :class:`philc.SafePlant` whose :class:`philc.Safety` has a ``step``, a law
+    without a trust region of its own is held to it (:meth:`philc.laws.Law.with_step_limit`);
+    a trial that left the output envelope goes to :meth:`philc.laws.Law.unsafe` instead of
+    :meth:`~philc.laws.Law.update`.
+
     Returns
     -------
     state : LawState
@@ -160,6 +167,9 @@ def step(
     _check(plant, law, cost, schedule)
     if not isinstance(state, LawState):
         raise InvalidArgumentError(f"`state` must be a LawState (law.init(u0)); got {state!r}")
+    limit = getattr(getattr(plant, "safety", None), "step", None)
+    if limit is not None and law.max_step is None:  # a SafePlant's trust region holds the law
+        law = law.with_step_limit(limit)
     index = state.trials + 1 if index is None else v.positive_int("index", index)
     request = law.request(state)
     t0 = plant.time
