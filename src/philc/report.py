@@ -8,6 +8,7 @@ import numpy as np
 
 from .schedulers.history import History
 from .spec import RunSpec, build
+from .spec.run import TOP_KEYS
 from .store import RunStore
 
 __all__ = ["write_report", "run_metrics", "is_paper_problem"]
@@ -138,17 +139,7 @@ def write_report(run_dir: str | Path) -> Path:
     cfg = spec.to_dict()
     if spec.device is not None:  # the device's PD is its own: [feedback] is not used
         cfg.pop("feedback", None)
-    for table in (
-        "plant",
-        "feedback",
-        "grid",
-        "tail",
-        "law",
-        "scheduler",
-        "noise",
-        "safety",
-        "device",
-    ):
+    for table in (t for t in TOP_KEYS if t not in ("name", "plugins", "cost")):
         if table in cfg:
             items = ", ".join(f"{k} = {v}" for k, v in cfg[table].items())
             lines.append(f"- **{table}**: {items}")

@@ -35,21 +35,16 @@ class RolloutEngine:
         kp, kd = np.diag(plant.KP), np.diag(plant.KD)
         lo = np.full(len(act), -np.inf)
         hi = np.full(len(act), np.inf)
-        from .mujoco_plant import force_limits
+        from .mujoco_plant import _as_motors, force_limits
 
         for i, a in enumerate(act):
             lo[i], hi[i] = force_limits(mj, m, a)
             g = float(gear[i])
-            m.actuator_dyntype[a] = mj.mjtDyn.mjDYN_NONE
-            m.actuator_gaintype[a] = mj.mjtGain.mjGAIN_FIXED
+            _as_motors(mj, m, [a])  # then the PD as the motor's affine bias
             m.actuator_biastype[a] = mj.mjtBias.mjBIAS_AFFINE
-            m.actuator_gainprm[a, :] = 0.0
-            m.actuator_gainprm[a, 0] = 1.0
-            m.actuator_biasprm[a, :] = 0.0
             m.actuator_biasprm[a, 0] = kp[i] * plant.setpoint[i] / g
             m.actuator_biasprm[a, 1] = -kp[i] / g**2
             m.actuator_biasprm[a, 2] = -kd[i] / g**2
-            m.actuator_ctrllimited[a] = 0
             limited = bool(np.isfinite(lo[i]) or np.isfinite(hi[i]))
             m.actuator_forcelimited[a] = int(limited)
             if limited:
