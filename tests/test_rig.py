@@ -229,3 +229,10 @@ def test_confirm_shows_each_trial_and_stops_on_no(tmp_path):
         os.close(master)
     store = RunStore(out)
     assert len(store.trial_files()) == 1 and store.read_meta()["status"] == "interrupted"
+
+
+def test_python_dash_m_philc_is_the_cli():
+    res = subprocess.run(
+        [sys.executable, "-m", "philc", "--version"], capture_output=True, text=True, timeout=120
+    )
+    assert res.returncode == 0 and res.stdout.startswith("philc ")

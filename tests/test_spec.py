@@ -38,7 +38,7 @@ LAYERS = [
     {"store", "optimum", "optimum_casadi"},
     {"report", "plotting"},
     {"experiments"},
-    {"cli"},
+    {"cli", "__main__"},
 ]
 
 

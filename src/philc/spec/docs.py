@@ -138,6 +138,18 @@ def config_reference() -> str:
         "",
     ]
     lines += _table(SAFETY_PARAMS)
+    from .device_kind import DEVICE_PARAMS
+
+    lines += [
+        "",
+        '## `[device]`: timing and faults of a real-time device (with `[plant] model = "device"`)',
+        "",
+        "philc drives the device at the grid rate on the monotonic clock (philc.RealtimeDevice);",
+        "`[feedback]` is not used (the PD is the device's) and `[noise]` is refused (a device",
+        "measures its own). The contract and what happens on each fault: docs/hardware.md.",
+        "",
+    ]
+    lines += _table(DEVICE_PARAMS)
     return "\n".join(lines) + "\n"
 
 
