@@ -133,6 +133,22 @@ def test_a_hang_stops_the_device_within_the_timeout(standin):
     assert standin.stops == stops + 1
 
 
+def test_ctrl_c_during_a_trial_stops_the_device_and_sends_nothing_more(standin):
+    import _thread
+    import threading
+
+    dev = FaultyDevice(standin)  # no fault: counts the calls
+    rt = RealtimeDevice(dev, GRID, 2, max_late=LOOSE)
+    stops = standin.stops
+    threading.Timer(0.15, _thread.interrupt_main).start()
+    with pytest.raises(KeyboardInterrupt):
+        rt.run(_u())
+    calls = dev.calls
+    assert 0 < calls < GRID.n_nodes and standin.stops >= stops + 1
+    time.sleep(0.2)
+    assert dev.calls == calls  # the tick thread sent nothing after the interrupt
+
+
 def test_a_trial_with_too_many_late_ticks_is_run_again(standin):
     """Ten exchanges of 30 ms (three ticks each, at 100 Hz) make the first attempt late; it is
     discarded, the arm waits, and the repeat (on time) is the period's trial."""

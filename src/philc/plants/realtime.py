@@ -26,7 +26,8 @@ shape, stops the device (``stop()``), waits, and runs the trial again, at most `
 times; then :class:`DeviceError` names the trial, the sample and the channel (the run stops
 with every completed period on disk and resumes). A call that has not returned after
 ``timeout`` s is a hang: ``stop()`` is called from the watching thread and the run stops at
-once (no retry: the driver may be wedged).
+once (no retry: the driver may be wedged). Any interruption of the caller (Ctrl-C, SIGTERM)
+while ticks run stops the device the same way: nothing more is sent, ``stop()`` is called.
 """
 
 from __future__ import annotations
@@ -302,23 +303,33 @@ class RealtimeDevice:
 
         worker = threading.Thread(target=work, name="philc-device", daemon=True)
         worker.start()
-        while worker.is_alive():
-            worker.join(0.05)
-            if worker.is_alive() and self._clock() - progress[0] > self.timeout:
-                cancel.set()  # should the call ever return, the loop sends nothing more
+        try:
+            self._watch(worker, loop, progress, cancel)
+        except BaseException as exc:  # Ctrl-C, SIGTERM, a hang: nothing more is sent, stop()
+            cancel.set()
+            self._safe_stop()
+            worker.join(0.0 if isinstance(exc, DeviceError) else self.timeout)
+            if not worker.is_alive():  # a command in flight at the stop may have landed after it
                 self._safe_stop()
-                raise DeviceError(
-                    f"trial {self._trials}: the device did not answer for {self.timeout:g} s "
-                    f"(sample {loop.k}); stop() was called and the run stops here "
-                    f"([device] timeout)",
-                    trial=self._trials,
-                )
+            raise
         if "error" in box:
             err = box["error"]
             if isinstance(err, _Fault):
                 raise err
             raise _Fault(f"{type(err).__name__}: {err}", loop.k) from err
         return loop
+
+    def _watch(self, worker: threading.Thread, loop: _Loop, progress: list, cancel) -> None:  # noqa: ANN001
+        """Wait for the tick thread; a device call pending for ``timeout`` s is a hang."""
+        while worker.is_alive():
+            worker.join(0.05)
+            if worker.is_alive() and self._clock() - progress[0] > self.timeout:
+                raise DeviceError(
+                    f"trial {self._trials}: the device did not answer for {self.timeout:g} s "
+                    f"(sample {loop.k}); stop() was called and the run stops here "
+                    f"([device] timeout)",
+                    trial=self._trials,
+                )
 
     def _tick_loop(self, loop, command, n, done, safety, limit, progress, cancel) -> None:  # noqa: ANN001
         clock, dt = self._clock, self.grid.dt
@@ -335,6 +346,8 @@ class RealtimeDevice:
                 _time.sleep(due - now - _SPIN)
             while clock() < due:
                 pass
+            if cancel.is_set():
+                return
             sent = clock()
             loop.k = k
             out = self._send(np.array(command(k), dtype=float))
