@@ -1,5 +1,6 @@
 """The real-time device loop, the stand-in device, and what a device fault does."""
 
+import asyncio
 import json
 import re
 import sys
@@ -147,6 +148,32 @@ def test_ctrl_c_during_a_trial_stops_the_device_and_sends_nothing_more(standin):
     assert 0 < calls < GRID.n_nodes and standin.stops >= stops + 1
     time.sleep(0.2)
     assert dev.calls == calls  # the tick thread sent nothing after the interrupt
+
+
+class _AsyncDevice:
+    """The stand-in behind an asyncio driver's interface (async exchange and stop)."""
+
+    def __init__(self, inner):
+        self.inner, self.rest_point, self.stops = inner, inner.rest_point, 0
+
+    async def exchange(self, u):
+        await asyncio.sleep(0)
+        return self.inner.exchange(u)
+
+    async def stop(self):
+        self.stops += 1
+        self.inner.stop()
+
+
+def test_an_asyncio_device_is_driven_as_a_blocking_one(standin):
+    dev = _AsyncDevice(standin)
+    rt = philc.SafePlant(
+        RealtimeDevice(dev, GRID, 2, max_late=LOOSE), philc.Safety(y_upper=[0.01, 1.0])
+    )
+    _settle(rt.plant)  # an async wait as well
+    trial = rt.run(_u())
+    assert trial.timing["ticks"] + trial.timing["missed"] > 10 and np.all(np.isfinite(trial.y))
+    assert trial.unsafe is not None and dev.stops == 1  # the async stop() ran
 
 
 def test_a_trial_with_too_many_late_ticks_is_run_again(standin):

@@ -11,6 +11,9 @@ The device contract (any object; :class:`~philc.plants.standin.MujocoStandIn` is
   another thread while ``exchange`` hangs;
 * optional: ``rest_point`` (the state x* of the ball), ``close()``.
 
+Any of these may be ``async def`` (an asyncio driver): the tick thread then runs them on an
+event loop of its own, one ``run_until_complete`` per tick, and ``stop()`` on a fresh loop.
+
 **Timing.** Tick k of a period is due at :math:`t_0 + k\,\Delta t` on the monotonic clock; the
 loop sleeps to 0.3 ms before it and spins the rest, sends u(t_k) and stores the reading with
 its time stamp. A tick sent more than ``late_after`` after its due time is *late*; a tick whose
@@ -32,6 +35,8 @@ while ticks run stops the device the same way: nothing more is sent, ``stop()`` 
 
 from __future__ import annotations
 
+import asyncio
+import inspect
 import threading
 import time as _time
 from collections.abc import Callable
@@ -173,6 +178,8 @@ class RealtimeDevice:
         self._state: np.ndarray | None = None
         self._y: np.ndarray | None = None
         self._send = device.exchange if has["exchange"] else self._command_read
+        names = ("exchange", "command", "read", "stop")
+        self._async = any(inspect.iscoroutinefunction(getattr(device, a, None)) for a in names)
         self._ball: tuple | None = None
 
     # -- the Plant protocol ---------------------------------------------------------------
@@ -256,6 +263,18 @@ class RealtimeDevice:
         self.device.command(u)
         return self.device.read()
 
+    async def _async_send(self, u: np.ndarray) -> object:
+        """One exchange with an asyncio device (any of its methods may be coroutines)."""
+
+        async def call(fn, *args):  # noqa: ANN001, ANN202
+            out = fn(*args)
+            return await out if inspect.isawaitable(out) else out
+
+        if callable(getattr(self.device, "exchange", None)):
+            return await call(self.device.exchange, u)
+        await call(self.device.command, u)
+        return await call(self.device.read)
+
     def _reading(self, out: object, k: int, stamp: float) -> tuple[float, np.ndarray, object]:
         t, y, x = stamp, out, None
         if isinstance(out, tuple):
@@ -296,10 +315,19 @@ class RealtimeDevice:
         cancel = threading.Event()
 
         def work() -> None:
+            aloop = asyncio.new_event_loop() if self._async else None  # this thread's own
+            send = (
+                self._send
+                if aloop is None
+                else (lambda u: aloop.run_until_complete(self._async_send(u)))
+            )
             try:
-                self._tick_loop(loop, command, n, done, safety, limit, progress, cancel)
+                self._tick_loop(loop, command, n, done, safety, limit, progress, cancel, send)
             except BaseException as exc:  # noqa: BLE001 - handed to the watching thread
                 box["error"] = exc
+            finally:
+                if aloop is not None:
+                    aloop.close()
 
         worker = threading.Thread(target=work, name="philc-device", daemon=True)
         worker.start()
@@ -331,7 +359,7 @@ class RealtimeDevice:
                     trial=self._trials,
                 )
 
-    def _tick_loop(self, loop, command, n, done, safety, limit, progress, cancel) -> None:  # noqa: ANN001
+    def _tick_loop(self, loop, command, n, done, safety, limit, progress, cancel, send) -> None:  # noqa: ANN001
         clock, dt = self._clock, self.grid.dt
         start = self._next if self._next is not None and self._next >= clock() - dt else clock()
         k = 0
@@ -350,7 +378,7 @@ class RealtimeDevice:
                 return
             sent = clock()
             loop.k = k
-            out = self._send(np.array(command(k), dtype=float))
+            out = send(np.array(command(k), dtype=float))
             stamp = clock()
             if cancel.is_set():
                 return
@@ -428,7 +456,9 @@ class RealtimeDevice:
     # -- faults ---------------------------------------------------------------------------
     def _safe_stop(self) -> None:
         try:
-            self.device.stop()
+            out = self.device.stop()
+            if inspect.isawaitable(out):  # an asyncio device: run it here, on a loop of its own
+                asyncio.run(out)
         except Exception:  # noqa: BLE001 - the stop is best effort; the fault is reported
             pass
 
