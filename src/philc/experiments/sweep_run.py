@@ -43,6 +43,7 @@ _METRICS = (
     "monotone",
     "periods",
     "rejected_fraction",
+    "unsafe_fraction",
     "noise_floor",
     "true_cost",
     "true_over_floor",
@@ -71,6 +72,7 @@ def point_metrics(history: Any) -> dict[str, float]:
             out[label] = float(hit[0]) if hit else float("nan")
     if len(history):
         out["rejected_fraction"] = float(np.mean([k == "rejected" for k in history.kinds]))
+        out["unsafe_fraction"] = float(np.mean([k == "unsafe" for k in history.kinds]))
     learned = history.learned
     if learned is not None and learned.true_cost is not None:
         out["true_cost"] = learned.true_cost  # the run's cost (with the tail term, as the floor)
