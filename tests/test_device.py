@@ -256,6 +256,15 @@ def test_a_device_run_from_toml_stops_on_a_fault_and_resumes(tmp_path, monkeypat
     summary = json.loads((out / "summary.json").read_text())
     assert all("timing" in p and p["timing"]["ticks"] > 0 for p in summary["periods"])
     assert done.nominal_costs[-1] < done.nominal_costs[0]
+    # reading the run back (status, report) does not connect to the device: its rest point
+    # was stored at the start
+    from philc.experiments.runner import finish
+    from philc.experiments.status import status_text
+
+    monkeypatch.setenv("PHILC_TEST_FAULT", "no-connection")
+    assert "4 of 4 periods" in status_text(out)
+    finish(out, figures=False)
+    assert "Device timing over 4 trials" in (out / "report.md").read_text()
 
 
 def test_device_keys_are_checked():

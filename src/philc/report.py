@@ -114,7 +114,7 @@ def write_report(run_dir: str | Path) -> Path:
     """Write ``report.md`` into the run directory from its stored trials; return its path."""
     store = RunStore(run_dir)
     spec = store.read_spec()
-    setup = build(spec)
+    setup = store.setup()
     hist = store.load_history(setup.run_grid).history
     hist.cost = setup.run_cost
     meta = store.read_meta()

@@ -452,11 +452,13 @@ class RunStore:
         version: str,
         force: bool = False,
         trials: str | None = None,
+        rest_point: list[float] | None = None,
     ) -> None:
         """Start a new run: write config.toml and run.json, with no trials yet.
 
         ``trials`` says how the trials are computed (``"C"``, ``"XLA: …"``, ``"black box"``);
-        resume compares it with its own.
+        resume compares it with its own. ``rest_point``: a black box's rest point, kept so
+        that the run can be read back (status, report, resume) without the plant.
         """
         if self.path.exists() and not self.path.is_dir():
             raise InvalidArgumentError(
@@ -483,6 +485,7 @@ class RunStore:
                 "channels": spec.channel_names,
                 "config": spec.to_dict(),
                 **({} if trials is None else {"trials": trials}),
+                **({} if rest_point is None else {"rest_point": list(rest_point)}),
             }
         )
         self.trials_dir.mkdir(exist_ok=True)  # after run.json: a directory with trials has one
@@ -572,6 +575,12 @@ class RunStore:
             )
             self.notes.append("config.toml was missing; restored it from run.json")
         return RunSpec.from_toml(cfg)
+
+    def setup(self):  # noqa: ANN201 - a philc.spec.Setup
+        """The run's :class:`~philc.spec.Setup`, with the rest point stored at its start."""
+        from .spec import build
+
+        return build(self.read_spec(), rest_point=self.read_meta().get("rest_point"))
 
     # -- trials ---------------------------------------------------------------------------
     def append(self, record: TrialRecord, grid: TimeGrid) -> None:

@@ -65,5 +65,7 @@ class FaultyDevice:
 def from_env(**kw):
     """A factory for TOML runs: the fault from PHILC_TEST_FAULT ("mode:at"), none if unset."""
     spec = os.environ.get("PHILC_TEST_FAULT", "")
+    if spec == "no-connection":
+        raise RuntimeError("the device was connected to (reading a run back must not)")
     mode, _, at = spec.partition(":")
     return FaultyDevice(paper_standin(**kw), mode or None, int(at or 10))

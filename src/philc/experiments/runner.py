@@ -231,7 +231,12 @@ def run_spec(
     store = RunStore(out)
     store.acquire()
     try:
-        store.create(spec, spec.periods, __version__, force=force, trials=setup.trials)
+        rest = None
+        if setup.system is None:  # a black box: keep its rest point for reading the run back
+            rest = setup.rest_point.tolist()
+        store.create(
+            spec, spec.periods, __version__, force=force, trials=setup.trials, rest_point=rest
+        )
         return _execute(store, setup, history, None, spec.periods, progress, on_record, confirm)
     finally:
         store.release()
@@ -332,7 +337,7 @@ def resume_run(
         meta = store.read_meta(repair=True)
         _check_unchanged(store, meta, spec)
         planned = int(meta["planned_periods"]) if periods is None else int(periods)
-        setup = build(spec)
+        setup = build(spec, rest_point=meta.get("rest_point"))
         before, now = meta.get("trials"), setup.trials
         if before is not None and before.split(":")[0] != now.split(":")[0]:
             notes.append(

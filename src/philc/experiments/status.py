@@ -16,7 +16,6 @@ def status(run_dir: str | Path) -> dict:
     store = RunStore(run_dir)
     meta = store.read_meta()
     spec = store.read_spec()
-    from ..spec import build
 
     out: dict = {
         "name": spec.name,
@@ -27,7 +26,7 @@ def status(run_dir: str | Path) -> dict:
         "lock": store.lock_holder(),
     }
     try:
-        loaded = store.load_history(build(spec).run_grid)
+        loaded = store.load_history(store.setup().run_grid)
         h = loaded.history
         out.update(done=len(h), integrity="ok", last_cost=h.records[-1].cost if len(h) else None)
         out["last_kind"] = h.records[-1].kind if len(h) else None

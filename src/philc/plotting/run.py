@@ -9,7 +9,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..report import is_paper_problem
-from ..spec import RunSpec, build
+from ..spec import RunSpec
 from ..store import RunStore
 from .animation import animate_arm, plot_arm_snapshots
 from .figures import (
@@ -61,7 +61,7 @@ def draw_run(
     start = time.perf_counter()
     store = RunStore(run_dir)
     spec = store.read_spec()
-    setup = build(spec)
+    setup = store.setup()
     hist = store.load_history(setup.run_grid).history
     if not len(hist):
         return []

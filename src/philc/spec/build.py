@@ -35,6 +35,9 @@ class Setup:
     """
 
     spec: RunSpec
+    #: The rest point of a black-box plant, when known (stored in run.json at a run's start):
+    #: reading a run back then needs no plant — no connection to a device to print a status.
+    known_rest: tuple[float, ...] | None = None
 
     # -- the problem ----------------------------------------------------------------------
     @cached_property
@@ -69,6 +72,8 @@ class Setup:
         (:func:`~philc.systems.equilibrium`, Newton from the setpoint), else the plant's own
         (MuJoCo solves it from its forces)."""
         if self.system is None:
+            if self.known_rest is not None:
+                return np.asarray(self.known_rest, dtype=float)
             return np.asarray(self._probe.rest_point, dtype=float)
         from ..systems.equilibrium import equilibrium
 
@@ -268,8 +273,10 @@ class Setup:
         return Reset(None)
 
 
-def build(spec: RunSpec) -> Setup:
-    """The :class:`Setup` of a spec (objects are built on first use)."""
+def build(spec: RunSpec, rest_point: object | None = None) -> Setup:
+    """The :class:`Setup` of a spec (objects are built on first use); ``rest_point``: a
+    black-box plant's rest point when already known (:attr:`Setup.known_rest`)."""
     if not isinstance(spec, RunSpec):
         raise InvalidArgumentError(f"`spec` must be a RunSpec; got {type(spec).__name__}")
-    return Setup(spec)
+    known = None if rest_point is None else tuple(float(x) for x in np.ravel(rest_point))
+    return Setup(spec, known)
