@@ -268,3 +268,13 @@ def test_a_byte_order_mark_is_accepted_and_warnings_are_one_line(tmp_path):
     lines = [ln for ln in res.stderr.splitlines() if "warning" in ln.lower()]
     assert lines and all(ln.startswith("philc: warning: ") for ln in lines), res.stderr
     assert "PhilcWarning" not in res.stderr and "floor" in res.stderr
+
+
+def test_the_cli_reference_is_current():
+    from philc.cli import cli_reference
+
+    shipped = (Path(__file__).parents[1] / "docs" / "cli.md").read_text()
+    assert shipped == cli_reference() + "\n", (
+        'regenerate: python -c "from philc.cli import cli_reference; print(cli_reference())" '
+        "> docs/cli.md"
+    )

@@ -207,6 +207,35 @@ def _parser() -> argparse.ArgumentParser:
     return ap
 
 
+def cli_reference() -> str:
+    """The command-line reference (docs/cli.md), generated from the parser: every command with
+    its description and its options."""
+    ap = _parser()
+    out = [
+        "# Command-line reference",
+        "",
+        "Generated from `philc`'s argument parser (a test checks it is current; regenerate with",
+        '`python -c "from philc.cli import cli_reference; print(cli_reference())" > docs/cli.md`).',
+        "Every command also takes `--debug` (the Python traceback of an error) and `--help`.",
+        "",
+    ]
+    sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))  # noqa: SLF001
+    helps = {a.dest: a.help for a in sub._choices_actions}  # noqa: SLF001
+    for name, p in sub.choices.items():
+        p.formatter_class = lambda prog: argparse.HelpFormatter(prog, width=100)
+        out += [
+            f"## `philc {name}`",
+            "",
+            helps.get(name) or "",
+            "",
+            "```",
+            p.format_help().rstrip(),
+            "```",
+            "",
+        ]
+    return "\n".join(out)
+
+
 def _stop_signal(signum: int, frame: object) -> None:
     """SIGTERM and SIGHUP (systemd, Docker, Kubernetes, SLURM, a closed terminal) stop a run as
     Ctrl-C does: the period in progress is dropped, every completed one stays on disk."""
