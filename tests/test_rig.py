@@ -236,3 +236,21 @@ def test_python_dash_m_philc_is_the_cli():
         [sys.executable, "-m", "philc", "--version"], capture_output=True, text=True, timeout=120
     )
     assert res.returncode == 0 and res.stdout.startswith("philc ")
+
+
+def test_init_stand_in_writes_the_same_robot_as_a_real_time_device(tmp_path, servo_arm):
+    """`philc init --stand-in`: the same gains, setpoint and physics step behind the device
+    loop; the stand-in's rest point is the simulated plant's."""
+    from philc.spec import RunSpec, build
+
+    sim, _ = write_init(str(servo_arm), tmp_path / "sim.toml")
+    rig, _ = write_init(str(servo_arm), tmp_path / "rig.toml", standin=True)
+    s_sim, s_rig = RunSpec.from_toml(sim), RunSpec.from_toml(rig)
+    assert s_rig.plant.kind == "device" and s_rig.device is not None
+    args = s_rig.plant["args"]
+    assert args["KP"] == s_sim.feedback["KP"] and args["setpoint"] == s_sim.feedback["setpoint"]
+    setup = build(s_rig)
+    try:
+        np.testing.assert_allclose(setup.rest_point, build(s_sim).rest_point, rtol=0, atol=1e-12)
+    finally:
+        setup.close()

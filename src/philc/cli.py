@@ -82,6 +82,12 @@ def _parser() -> argparse.ArgumentParser:
     ini.add_argument("-o", "--output", type=Path, help="the TOML to write (default: <model>.toml)")
     ini.add_argument("--joints", help="comma-separated joint names (default: every actuated one)")
     ini.add_argument("--name", help="the run's name (default: the model file's stem)")
+    ini.add_argument(
+        "--stand-in",
+        action="store_true",
+        help="write the robot as a real-time device: the model run against the wall clock by "
+        "philc.MujocoStandIn (a rehearsal of the rig before the hardware)",
+    )
 
     for p in (rp, run, ini):
         p.add_argument(
@@ -414,6 +420,7 @@ def _dispatch(args: argparse.Namespace) -> int:
             joints=None if args.joints is None else [j.strip() for j in args.joints.split(",")],
             name=args.name,
             force=args.force,
+            standin=args.stand_in,
         )
         print(f"philc: {summary}", file=sys.stderr)
         print(path)

@@ -308,8 +308,9 @@ def _fmt(values: np.ndarray, digits: int = 6) -> str:
     return "[" + ", ".join(f"{float(v):.{digits}g}" for v in values) + "]"
 
 
-def init_config(init: RobotInit, name: str | None = None) -> str:
-    """The TOML text of the first run, every number commented with where it came from."""
+def init_config(init: RobotInit, name: str | None = None, standin: bool = False) -> str:
+    """The TOML text of the first run, every number commented with where it came from; with
+    ``standin``, the same robot as a real-time device (:class:`philc.MujocoStandIn`)."""
     n = len(init.joints)
     name = name or Path(init.file).stem
     lim = [
@@ -329,31 +330,49 @@ def init_config(init: RobotInit, name: str | None = None) -> str:
     ]
     if init.skipped:
         out.append(f"# Skipped: {'; '.join(init.skipped)}")
-    out += [
-        f'name = "{name}"',
-        "",
-        "[plant]",
-        'model = "mujoco"',
-        f'file = "{init.source}"',
-        f"actuators = {_quoted(init.actuators)}   # the model's joint actuators, one per joint",
-        f"joints = {_quoted(init.joints)}   # the hinge/slide joints they drive",
-        f"substeps = {init.substeps}              # physics steps per grid step: the fewest at "
-        "which the PD loop released from 5 % of each range decays in the model's integrator",
-        "",
-        "[feedback]",
-    ]
     servo = sum(g.startswith("position servo") for g in init.gains_from)
     origin = f"{servo} from the model's servos, {n - servo} by the rule; per joint above"
-    for j, g in zip(init.joints, init.gains_from, strict=True):
-        out.append(f"#   {j}: {g}")
-    out += [
+    gains = [f"#   {j}: {g}" for j, g in zip(init.joints, init.gains_from, strict=True)]
+    gains += [
         f"KP = {_fmt(init.KP)}   # {origin}",
         f"KD = {_fmt(init.KD)}   # {origin}",
-    ]
-    out += [
         f"setpoint = {_fmt(init.setpoint)}   # {init.setpoint_from}",
         f"gravity_compensation = {'true' if init.gravity else 'false'}"
         + ("   # the model has gravity" if init.gravity else "   # the model has no gravity"),
+    ]
+    out += [f'name = "{name}"', "", "[plant]"]
+    if standin:
+        out += [
+            'model = "device"',
+            'factory = "philc.plants.standin:MujocoStandIn"   # the model run against the wall '
+            "clock in another process: a rehearsal of the rig (docs/hardware.md)",
+            f"channels = {_quoted([str(j) for j in init.joints])}",
+            "",
+            "[plant.args]                # the stand-in's arguments; its PD runs inside it, as "
+            "in a drive's firmware",
+            f'model = "{init.source}"',
+            f"actuators = {_quoted(init.actuators)}   # the model's joint actuators, one per joint",
+            f"joints = {_quoted(init.joints)}   # the hinge/slide joints they drive",
+            f"physics_dt = {init.dt / init.substeps:g}   # dt / substeps: the step the PD loop "
+            "is stable on",
+            *gains,
+            "",
+            "[device]",
+            "retries = 1                 # a device fault: stop(), wait, the trial once more",
+        ]
+    else:
+        out += [
+            'model = "mujoco"',
+            f'file = "{init.source}"',
+            f"actuators = {_quoted(init.actuators)}   # the model's joint actuators, one per joint",
+            f"joints = {_quoted(init.joints)}   # the hinge/slide joints they drive",
+            f"substeps = {init.substeps}              # physics steps per grid step: the fewest "
+            "at which the PD loop released from 5 % of each range decays in the model's integrator",
+            "",
+            "[feedback]",
+            *gains,
+        ]
+    out += [
         "",
         "[cost.tracking.waypoints]",
         f"times = [0.0, {L_DEFAULT / 2:g}, {L_DEFAULT:g}]   # rest, the waypoint at L/2, rest",
@@ -376,7 +395,7 @@ def init_config(init: RobotInit, name: str | None = None) -> str:
         "[scheduler]",
         'kind = "repetitive"',
         "b = 0.002                   # the ball of the wait: every trial starts within it",
-        "periods = 150               # ≥ 1000× lower cost on every robot measured (docs/robots.md)",
+        "periods = 150               # ≥ 1000× lower cost on every robot measured (docs/hardware.md)",
         "",
         "[safety]                    # the envelope: joint ranges less 5 % of their width",
         "y_margin = 0.05             # a trial leaving it is unsafe: the law steps back",
@@ -395,15 +414,17 @@ def write_init(
     joints: list[str] | None = None,
     name: str | None = None,
     force: bool = False,
+    standin: bool = False,
 ) -> tuple[Path, str]:
     """Inspect ``model``, write its first run to ``output`` (``<model>.toml`` here by
-    default; an existing file only with ``force``); return the path and a one-line summary."""
+    default; an existing file only with ``force``; ``standin``: as a real-time device run by
+    :class:`philc.MujocoStandIn`); return the path and a one-line summary."""
     init = inspect_model(model, joints)
     stem = Path(init.file).stem
     path = Path(output) if output is not None else Path(f"{stem}.toml")
     if path.exists() and not force:
         raise InvalidArgumentError(f"`{path}` exists; pass --force to overwrite it, or -o another")
-    text = init_config(init, name)
+    text = init_config(init, name, standin)
     from ..spec import RunSpec
 
     RunSpec.from_dict(__import__("tomllib").loads(text), str(path), text, path.parent.resolve())
