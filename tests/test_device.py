@@ -285,3 +285,24 @@ def test_device_keys_are_checked():
         RunSpec.from_dict({"cost": base["cost"], "device": {"retries": 1}})
     with pytest.raises(ConfigError, match=r"\[noise\].*simulated plants"):
         RunSpec.from_dict({**base, "noise": {"std": 0.001}})
+
+
+def test_the_stand_in_exits_with_its_parent(tmp_path):
+    """A killed parent leaves no physics process behind (the stand-in checks every 0.5 s)."""
+    import signal
+    import subprocess
+
+    psutil = pytest.importorskip("psutil")
+    script = (
+        f"import sys, time; sys.path.insert(0, {str(PLUGIN.parent)!r})\n"
+        "from faulty_device import paper_standin\n"
+        "dev = paper_standin(); print(dev._proc.pid, flush=True); time.sleep(600)\n"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    try:
+        child = psutil.Process(int(parent.stdout.readline()))
+        assert child.is_running()
+    finally:
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+    child.wait(timeout=10)  # raises psutil.TimeoutExpired if it outlives its parent

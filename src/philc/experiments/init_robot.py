@@ -17,7 +17,7 @@ What is read from the model, and the rules for what is not there:
   light wrist would otherwise answer an input a thousand times more than the shoulder, and the
   measured gradient would be that badly scaled.
 * **Gravity**: ``gravity_compensation = true`` when the model has gravity.
-* **Grid**: L = 3 s, dt = 2 ms (or the model's timestep, if longer), with physics substeps
+* **Grid**: L = 3 s, dt = the multiple of the model's timestep nearest 2 ms, with substeps
   so that the closed loop (PD, no input) released from 5 % of each range decays without
   blowing up in the model's own integrator (the substeps are doubled until it does, at most
   16; :func:`stable_substeps`).
@@ -93,21 +93,16 @@ def _mujoco():  # noqa: ANN202
 
 
 def _resolve(model: str) -> tuple[str, Path]:
-    if model == "paper-arm":
-        from ..plants.mujoco_plant import paper_arm_mjcf
+    """(what the TOML names, the file): a path is made absolute; 'paper-arm' and
+    'package:...' stay as written."""
+    from ..spec.kinds import mjcf_path
 
-        return model, paper_arm_mjcf()
-    if model.startswith("package:"):
-        from ..spec.kinds import package_file
-
-        try:
-            return model, package_file(model)
-        except ValueError as exc:
-            raise InvalidArgumentError(f"`MODEL`: {exc}") from None
-    path = Path(model)
-    if not path.is_file():
-        raise InvalidArgumentError(f"`MODEL`: no such MJCF file: {path}")
-    return str(path.resolve()), path
+    try:
+        path = mjcf_path(model)
+    except ValueError as exc:
+        raise InvalidArgumentError(f"`MODEL`: {exc}") from None
+    named = model == "paper-arm" or model.startswith("package:")
+    return (model if named else str(path.resolve())), path
 
 
 def _servo(mj, m, a: int) -> tuple[float, float] | None:  # noqa: ANN001
@@ -239,9 +234,9 @@ def inspect_model(model: str, joints: list[str] | None = None) -> RobotInit:
     room = np.where(sign > 0, room_up, room_down) - clear
     size = np.where(up_ok | down_ok, size, np.maximum(np.minimum(size, room), 0.0))
     amplitude = sign * size
-    dt = max(DT_DEFAULT, float(m.opt.timestep))
-    dt = float(m.opt.timestep) * max(1, round(dt / m.opt.timestep))
-    base = max(1, round(dt / m.opt.timestep))
+    h = float(m.opt.timestep)
+    base = max(1, round(DT_DEFAULT / h))  # the model's steps per grid step
+    dt = h * base
     init = RobotInit(
         source,
         str(path),
@@ -383,7 +378,7 @@ def init_config(init: RobotInit, name: str | None = None, standin: bool = False)
         "",
         "[grid]",
         f"L = {L_DEFAULT:g}                     # one learning trial [s] (the reference's span)",
-        f"dt = {init.dt:g}                  # 2 ms, or the model's timestep if longer",
+        f"dt = {init.dt:g}                  # the multiple of the model's timestep nearest 2 ms",
         "",
         "[tail]                      # observe 2 s past each period, pull the state back to rest",
         "T = 2.0                     # [s]",

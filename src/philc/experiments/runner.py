@@ -231,9 +231,8 @@ def run_spec(
     store = RunStore(out)
     store.acquire()
     try:
-        rest = None
-        if setup.system is None:  # a black box: keep its rest point for reading the run back
-            rest = setup.rest_point.tolist()
+        # a black box: keep its rest point, so that the run is read back without the plant
+        rest = setup.rest_point.tolist() if setup.system is None else None
         store.create(
             spec, spec.periods, __version__, force=force, trials=setup.trials, rest_point=rest
         )

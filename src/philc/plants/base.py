@@ -88,6 +88,8 @@ class RestResult:
     y : ndarray (K, m) or None
         The measured output at the K nodes of the wait, where the plant reports it (the
         noise estimate of :mod:`philc.noise_level` prefers these samples).
+    timing : dict or None
+        A real-time device's timing of the wait (as :attr:`Trial.timing`).
     """
 
     delta_t: float
@@ -95,6 +97,7 @@ class RestResult:
     x: np.ndarray | None
     distance: float
     y: np.ndarray | None = None
+    timing: dict | None = None
 
 
 @runtime_checkable

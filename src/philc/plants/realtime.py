@@ -412,13 +412,12 @@ class RealtimeDevice:
         order = np.argsort(t, kind="stable")
         t = t[order]
         grid_t = np.arange(nodes) * self.grid.dt
-        ys = np.asarray(loop.y)[order]
-        y = np.column_stack([np.interp(grid_t, t, ys[:, c]) for c in range(ys.shape[1])])
-        if any(x is None for x in loop.x):
-            return y, None
-        xs = np.asarray(loop.x)[order]
-        x = np.column_stack([np.interp(grid_t, t, xs[:, c]) for c in range(xs.shape[1])])
-        return y, x
+
+        def on_grid(rows: list) -> np.ndarray:
+            a = np.asarray(rows)[order]
+            return np.column_stack([np.interp(grid_t, t, a[:, c]) for c in range(a.shape[1])])
+
+        return on_grid(loop.y), None if any(x is None for x in loop.x) else on_grid(loop.x)
 
     def _rest(self, b: float, max_wait: float, c: np.ndarray | None) -> RestResult:
         dt = self.grid.dt
@@ -440,7 +439,7 @@ class RealtimeDevice:
         waited = loop.ticks * dt
         self._time += waited
         ys = np.asarray(loop.y) if loop.y else None
-        return _Rest(waited, last[0] <= b, self.state, last[0], ys, loop.timing())
+        return RestResult(waited, last[0] <= b, self.state, last[0], ys, loop.timing())
 
     def _distance(self, x: object, y: object, c: np.ndarray | None) -> float:
         if x is not None:
@@ -504,8 +503,3 @@ class RealtimeDevice:
             self._time += loop.ticks * self.grid.dt
         else:
             self._rest(b, max_wait, c)
-
-
-@dataclass(frozen=True)
-class _Rest(RestResult):
-    timing: dict | None = None

@@ -205,15 +205,10 @@ PLANTS.register(
 
 
 def _mujoco_plant(params: dict, fb: dict, grid: TimeGrid, x0: Any, rest: Any):  # noqa: ANN202
-    from ..plants.mujoco_plant import MujocoPlant, paper_arm_mjcf
+    from ..plants.mujoco_plant import MujocoPlant
 
-    path = params["file"]
-    if path == "paper-arm":
-        path = paper_arm_mjcf()
-    elif path.startswith("package:"):
-        path = package_file(path)
     return MujocoPlant(
-        path,
+        mjcf_path(params["file"]),
         grid,
         params["actuators"],
         params["joints"],
@@ -254,6 +249,21 @@ def package_file(x: str) -> Path:
     path = Path(next(iter(found.submodule_search_locations))) / rest
     if not path.is_file():
         raise ValueError(f"{x!r}: no file {rest!r} in package {name!r} ({path})")
+    return path
+
+
+def mjcf_path(source: str) -> Path:
+    """The file an MJCF source names: 'paper-arm' (the shipped arm), 'package:<pkg>/<path>'
+    (:func:`package_file`) or a path (ValueError when there is no such file)."""
+    if source == "paper-arm":
+        from ..plants.mujoco_plant import paper_arm_mjcf
+
+        return paper_arm_mjcf()
+    if source.startswith("package:"):
+        return package_file(source)
+    path = Path(source)
+    if not path.is_file():
+        raise ValueError(f"no such MJCF file: {path}")
     return path
 
 
