@@ -5,15 +5,18 @@ For the paper's tracking problem (200 periods) and every ``examples/robots`` con
 
 * ``lbfgs``: the recommended law with its defaults (noise-aware acceptance, probes sized for
   a signal-to-noise ratio of 3);
-X
-  acceptance and probe; its restart after repeated rejections is this version's);
-* ``paper K=120`` and ``paper K/(1+i)^0.5``: law (9) with the paper's gain, fixed and decreasing
-  (the paper's tracking problem only: the robots have no known gain).
+* ``lbfgs, no noise handling``: the same law with ``noise_tolerance = 0, probe = "scaled"``
+  (v0.2's acceptance and probe; its restart after repeated rejections is this version's);
+* ``paper K=120``, ``paper K/(1+i)^0.5`` and ``paper K=120, anneal``: law (9) with the paper's
+  gain, fixed, decreasing from the start, and annealed once the cost stalls near the noise
+  floor (the paper's tracking problem only: the robots have no known gain).
 
 Columns: the noise-free cost of the learned input (the last accepted one, replayed without
 noise from its own start state: ``true_cost``) over the estimated floor; the share of trials
 that were rejected candidates; the first period whose nominal input's noise-free cost is 1000×
-below the first. Run: ``python benchmarks/bench_noise.py`` (about 3 minutes on 2 cores);
+below the first. The paper's law, fixed and annealed, also runs at σ = 10 mrad, where its
+fixed gain is noise-limited (at 1 mrad it is still converging after 200 periods and the gain
+never anneals). Run: ``python benchmarks/bench_noise.py`` (about 3 minutes on 2 cores);
 ``--b-scan`` prints the same for ``paper_arm.toml`` at b = 0.05, 0.01, 0.005, 0.002;
 ``--unseen`` for planar 4-6-link arms under gravity drawn from a seed (JAX, and MuJoCo with dry
 friction) at σ = 1 and 1.5 mrad.
@@ -41,6 +44,7 @@ LAWS = {
         "eps": 1.0,
         "gain_decay": 0.5,
     },
+    "paper K=120, anneal": {"kind": "variational-symmetry", "gain": 120.0, "anneal": True},
 }
 
 
@@ -192,7 +196,10 @@ def main() -> int:
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for name, path, periods, laws in cases:
         for law in laws:
-            for std in (1e-3, 0.0):
+            stds = (1e-3, 0.0)
+            if law.startswith("paper K=120"):  # where the noise, not convergence, is the limit
+                stds = (1e-2, 1e-3, 0.0)
+            for std in stds:
                 r = _one(path, LAWS[law], std, periods)
                 ratio = "-" if std == 0 else f"{r['ratio']:.3g}"
                 cost = f"{r['true']:.3g}" if std == 0 else ratio

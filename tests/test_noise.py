@@ -307,3 +307,56 @@ def test_report_cost_table_shows_the_learned_cost_beside_each_sampled_trial(tmp_
     assert f"{last_nominal.cost:.4g} (period {last_nominal.index})" in row
     assert f"{h.records[9].cost:.4g} ({h.records[9].kind})" in row
     assert "## Measurement noise" in text and "floor" in text
+
+
+def test_noise_free_lbfgs_rejects_few_candidates_and_still_learns_fast():
+    """Paper tracking without noise (b = 0.05, the paper's ball), 200 periods: the restarts'
+    repeated measurements give the start-state spread r², so a candidate no worse than the
+    accepted input by more than that spread is kept. Measured 7.5 % rejected (13 % without it,
+    ``noise_tolerance = 0``); bound 10 % (the issue's target); 1000× by period 11 as before."""
+    d = RunSpec.from_toml(philc.experiments.runner.paper_config_path("tracking")).to_dict()
+    d["law"] = {"kind": "lbfgs"}
+    d["scheduler"]["periods"] = 200
+    h = philc.experiments.runner.run_spec(RunSpec.from_dict(d), progress=False)
+    assert np.mean([k == "rejected" for k in h.kinds]) <= 0.10
+    costs = h.nominal_costs
+    first = next(r.index for r in h.nominal if r.cost <= costs[0] / 1000)
+    assert first <= 11
+    assert h.learned.cost <= 5.0e-6  # measured 4.65e-6; 5.55e-6 without the spread
+    assert h.final_state["repeat_spread"].size >= 1
+
+
+def _paper_law_spec(std, anneal):
+    d = RunSpec.from_toml(philc.experiments.runner.paper_config_path("tracking")).to_dict()
+    d["law"] = {"kind": "variational-symmetry", "gain": 120.0, "anneal": anneal}
+    d["scheduler"]["periods"] = 200
+    if std:
+        d["noise"] = {"std": std, "seed": 0}
+    return RunSpec.from_dict(d)
+
+
+def test_annealed_paper_law_learns_below_its_fixed_gain_floor():
+    """σ = 10 mrad: the fixed gain K = 120 stalls at 0.8–0.9 × the floor (0.92 at period 200);
+    annealed (K/(1 + (i − i0)/5) from the stall) it keeps improving: measured 0.52 ×. Bound:
+    annealed ≤ 0.7 × the fixed gain's noise-free cost, well outside their seed-to-seed spread."""
+    run = philc.experiments.runner.run_spec
+    fixed = run(_paper_law_spec(1e-2, False), progress=False)
+    annealed = run(_paper_law_spec(1e-2, True), progress=False)
+    assert annealed.final_state["anneal_from"] is not None
+    assert fixed.final_state["anneal_from"] is None
+    assert annealed.learned.true_cost <= 0.7 * fixed.learned.true_cost
+    assert annealed.learned.true_cost <= 0.6 * annealed.noise.floor
+
+
+def test_anneal_without_noise_is_the_papers_law():
+    """No noise, no floor: the gain never anneals and the run is the paper's, bit for bit."""
+    run = philc.experiments.runner.run_spec
+    a = run(_paper_law_spec(0, True).with_({"scheduler.periods": 40}), progress=False)
+    b = run(_paper_law_spec(0, False).with_({"scheduler.periods": 40}), progress=False)
+    assert a.final_state["anneal_from"] is None
+    assert np.array_equal(a.nominal_costs, b.nominal_costs)
+
+
+def test_anneal_must_be_a_bool():
+    with pytest.raises(ConfigError, match=r"\[law\] anneal: must be true or false; got 1"):
+        _paper_law_spec(0, 1)

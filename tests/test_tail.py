@@ -104,10 +104,17 @@ def test_lbfgs_with_tail_on_optimal_control():
 
 def _rises_only_at_remeasures(h):
     """Accepted costs fall, except at a restart's new measurement of the same input from another
-    start state of the b-ball (the repetitive scheme's own variation)."""
+    start state of the b-ball (the repetitive scheme's own variation), and, after one, by less
+    than the tolerance that the spread of such repeated measurements gives (no noise here)."""
     nominal = h.nominal
-    rises = [b for a, b in zip(nominal, nominal[1:], strict=False) if b.cost > a.cost]
-    return all(r.requested == "nominal" and not r.updated for r in rises)
+    restarted = False
+    for a, b in zip(nominal, nominal[1:], strict=False):
+        remeasure = b.requested == "nominal" and not b.updated
+        restarted |= remeasure
+        if b.cost > a.cost and not remeasure:
+            if not (restarted and b.cost - a.cost <= b.info.get("tolerance", 0.0)):
+                return False
+    return True
 
 
 @pytest.mark.parametrize("K0", [12.0, 1200.0])

@@ -55,6 +55,13 @@ def positive_int(name: str, value: object) -> int:
     return int(value)
 
 
+def boolean(name: str, value: object) -> bool:
+    """Return ``value`` if it is a bool (True or False) or raise."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise InvalidArgumentError(f"`{name}` must be true or false; got {_describe(value)}")
+    return bool(value)
+
+
 def nonnegative_int(name: str, value: object) -> int:
     """A whole number >= 0."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:

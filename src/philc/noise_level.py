@@ -28,7 +28,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["NoiseEstimate", "NoiseAccumulator", "residual_stats", "noise_std", "MIN_SAMPLES"]
+__all__ = [
+    "NoiseEstimate",
+    "NoiseAccumulator",
+    "residual_stats",
+    "noise_std",
+    "cost_sd",
+    "MIN_SAMPLES",
+]
 
 #: Pseudo-residuals per channel needed before an estimate is given (relative error ≈ 1/√(K/2)).
 MIN_SAMPLES = 200
@@ -63,6 +70,23 @@ def noise_std(y: np.ndarray) -> np.ndarray:
     """σ per channel estimated from one signal ``y`` (K, m) alone (zeros if K < 5)."""
     ss, n = residual_stats(y)
     return _sigma(ss, n) if n else np.zeros(np.shape(y)[-1])
+
+
+def cost_sd(cost, grid, u: np.ndarray, y: np.ndarray, sigma: np.ndarray) -> float:
+    r"""Standard deviation of a measured cost :math:`\Gamma(u, y + n)` under white noise.
+
+    .. math:: \operatorname{sd}^2 = \sum_{k,c} w_k^2\sigma_c^2\,\Gamma_{y,kc}^2 + s^2,
+
+    the linear term :math:`\langle\Gamma_y, n\rangle` (w the grid's weights) and the spread s
+    of the quadratic part (:meth:`philc.Cost.noise_moments`); 0 without noise.
+    """
+    sigma = np.asarray(sigma, dtype=float)
+    if not np.any(sigma > 0):
+        return 0.0
+    spread = cost.noise_moments(grid, sigma)[1]
+    gy = cost.grad_y(grid, u, y)
+    w2 = grid.weights[:, None] ** 2
+    return float(np.sqrt(np.sum(w2 * gy**2 * sigma**2) + spread**2))
 
 
 @dataclass(frozen=True)

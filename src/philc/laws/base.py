@@ -29,6 +29,7 @@ import numpy as np
 
 from .. import _validate as v
 from ..errors import InvalidArgumentError
+from ..noise_level import noise_std
 from .state import LawState
 
 __all__ = ["Request", "Outcome", "Law", "GainSchedule", "as_gain", "LawState"]
@@ -273,6 +274,14 @@ class Law(metaclass=_Immutable):
                 f"`trial` must have a `.y` output signal; got {type(trial).__name__}"
             )
         return v.finite_array("trial.y", y, state.u.shape)
+
+    def noise_of(self, trial: object, y: np.ndarray) -> np.ndarray:
+        """σ per channel: the driver's estimate (``trial.noise_std``), else the trial's own
+        pseudo-residuals (:func:`philc.noise_level.noise_std`)."""
+        given = getattr(trial, "noise_std", None)
+        if given is not None:
+            return np.broadcast_to(np.asarray(given, dtype=float), (y.shape[1],))
+        return noise_std(y)
 
     def advance(
         self, state: LawState, outcome: Outcome, **changes: Any

@@ -22,15 +22,14 @@ the exact minimising step for a static linear plant and a Rayleigh-quotient esti
 Polyak step :math:`K_0 = \Gamma / \|g\|^2` is used. A candidate whose measured cost exceeds the last accepted cost is
 **rejected** (its trial is recorded with kind "rejected") and the step shortened to the
 minimiser of the quadratic through the accepted cost, the slope :math:`\langle g, d\rangle`
-and the rejected cost, safeguarded to [0.1, 0.5] × the step (Nocedal & Wright, §3.5). Without noise
-accepted costs therefore never increase, and every trial, rejected ones included, counts as a
-period.
+and the rejected cost, safeguarded to [0.1, 0.5] × the step (Nocedal & Wright, §3.5). Every
+trial, rejected ones included, counts as a period.
 No stability bound on :math:`K_0` is needed: too long a step is simply rejected and shortened.
 
 **Under measurement noise** (every real rig) three things change, each from the noise level
 :math:`\hat\sigma` the driver hands the law (:attr:`philc.Trial.noise_std`, estimated by
 :mod:`philc.noise_level` from the waits; the law falls back on the pseudo-residuals of the trial
-itself when it is given none):
+itself when it is given none), and a fourth follows the scheme's own variation:
 
 * *Acceptance relaxed by what noise explains* (as Shi, Xie, Byrd & Nocedal, SIAM J. Optim.
   2022, relax Armijo by the noise level of f). A measured cost is
@@ -53,6 +52,19 @@ itself when it is given none):
   probe at the first probe's size, :math:`\epsilon_k = \epsilon\|\Gamma_y^{(1)}\|/\|\Gamma_y^{(k)}\|`;
   ``probe = "scaled"`` keeps :math:`\epsilon` (v0.2).
 
+* *The spread of repeated measurements.* In the repetitive scheme every trial starts elsewhere
+  in the b-ball, so even without noise two measurements of one input differ. Each restart
+  measures the accepted input a second time; what the noise does not explain of the squared
+  difference gives a sample of the relative spread,
+  :math:`r^2 = \max(\Delta^2 - \operatorname{var}_{noise}, 0)/(\Gamma_1^2 + \Gamma_2^2)`, and the
+  variance of a candidate's cost difference gains :math:`\bar r^2(\Gamma_{acc}^2 +
+  \Gamma_{cand}^2)` (the mean of the last ``memory`` samples). A relative spread keeps the
+  tolerance below the cost as the cost falls (a spread growing as :math:`\sqrt\Gamma`, the
+  first-order term :math:`\langle\Gamma_y, \Phi\,\delta x_0\rangle` alone, did not: it let
+  candidates 13 % worse through and stalled). Before the first restart, and with
+  ``noise_tolerance = 0``, accepted costs never rise except at a restart's new measurement;
+  after it they may rise by less than that tolerance.
+
 Curvature pairs are kept as they come (only :math:`\langle s, y\rangle > 0` is required).
 
 A run of candidates rejected ``max_rejections`` times in a row (the reference cost may be
@@ -71,7 +83,7 @@ import numpy as np
 from .. import _validate as v
 from ..costs import Cost
 from ..errors import InvalidArgumentError
-from ..noise_level import noise_std
+from ..noise_level import cost_sd
 from ..signals import TimeGrid, inner, reverse
 from .base import Law, LawState, Outcome, Request
 
@@ -100,7 +112,8 @@ class LBFGSLaw(Law):
         Rejections in a row after which the iteration restarts (module docstring).
     noise_tolerance : float
         z >= 0: reject a candidate only when its cost rose by more than z standard deviations
-        of what the measurement noise explains; 0 rejects every rise (v0.2).
+        of what the measurement noise and the spread of repeated measurements explain; 0
+        rejects every rise (v0.2).
     probe : {"snr", "fixed", "scaled"}
         How :math:`\epsilon` follows the noise (module docstring): large enough for a
         signal-to-noise ratio of 3 ("snr"), the first probe's size ("fixed"), or fixed
@@ -119,7 +132,7 @@ class LBFGSLaw(Law):
     ``S`` and ``Y`` (the L-BFGS pairs, shape (k, N + 1, m), oldest first), ``probe_size``
     (the first probe's size), ``probe_gain`` (:math:`\gamma`), ``eps`` (:math:`\epsilon` of the last probe), ``noise`` (the noise
     level last used, per channel), ``restarts``, ``alpha0`` (the next line search's
-    first step).
+    first step), ``repeat_spread`` (the samples of :math:`r^2`).
     """
 
     trials_per_update = 2
@@ -172,6 +185,7 @@ class LBFGSLaw(Law):
             "restarts": 0,
             "alpha0": 1.0,
             "probe_gain": None,
+            "repeat_spread": np.zeros(0),
         }
 
     def _ip(self, a: np.ndarray, b: np.ndarray) -> float:
@@ -250,17 +264,26 @@ class LBFGSLaw(Law):
             return self.eps
         return float(size / norm) if norm > 0 and size > 0 else self.eps
 
-    def _noise(self, trial: object, y: np.ndarray) -> np.ndarray:
-        """σ per channel: the driver's estimate, else the trial's own pseudo-residuals."""
-        given = getattr(trial, "noise_std", None)
-        if given is not None:
-            return np.broadcast_to(np.asarray(given, dtype=float), (y.shape[1],))
-        return noise_std(y)
+    def _pair_var(
+        self, u1: np.ndarray, y1: np.ndarray, u2: np.ndarray, y2: np.ndarray, sigma: np.ndarray
+    ) -> float:
+        """Variance of the difference of two measured costs explained by the noise ``sigma``."""
+        return (
+            cost_sd(self.cost, self.grid, u1, y1, sigma) ** 2
+            + cost_sd(self.cost, self.grid, u2, y2, sigma) ** 2
+        )
 
-    def _cost_sd(self, gy: np.ndarray, sigma: np.ndarray, spread: float) -> float:
-        """Standard deviation of a measured cost with gradient ``gy`` under noise ``sigma``."""
-        w2 = self.grid.weights[:, None] ** 2
-        return float(np.sqrt(np.sum(w2 * gy**2 * sigma**2) + spread**2))
+    def _repeat_sample(
+        self, state: LawState, value: float, y: np.ndarray, sigma: np.ndarray
+    ) -> np.ndarray:
+        r"""Add one sample of :math:`r^2` (module docstring) from the accepted input measured
+        twice: what the noise does not explain of the squared difference, over the sum of the
+        costs' squares."""
+        diff2 = (value - state["cost"]) ** 2
+        excess = max(diff2 - self._pair_var(state.u, state["y"], state.u, y, sigma), 0.0)
+        total = value**2 + state["cost"] ** 2
+        r2 = excess / total if total > 0 else 0.0
+        return np.concatenate([state["repeat_spread"], [r2]])[-self.memory :]
 
     def request(self, state: LawState) -> Request:
         if state.stage == "nominal":
@@ -316,10 +339,12 @@ class LBFGSLaw(Law):
 
     def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
         y = self.measured(state, trial)
-        sigma = self._noise(trial, y)
+        sigma = self.noise_of(trial, y)
         if state.stage == "nominal":
             value = self.cost.value(self.grid, state.u, y).total
             data: dict[str, Any] = {"y": y, "cost": value, "noise": sigma}
+            if state["cost"] is not None:  # a restart measured the accepted input again
+                data["repeat_spread"] = self._repeat_sample(state, value, y, sigma)
             if state["probe_size"] is None:
                 gy = self.cost.grad_y(self.grid, state.u, y)
                 data["probe_size"] = self.eps * float(np.sqrt(self._ip(gy, gy)))
@@ -363,16 +388,17 @@ class LBFGSLaw(Law):
         candidate = self._candidate(state)
         value = self.cost.value(self.grid, candidate, y).total
         tol = 0.0
-        if self.noise_tolerance > 0 and np.any(sigma > 0):
-            spread = self.cost.noise_moments(self.grid, sigma)[1]
-            sd_ref = self._cost_sd(self.cost.grad_y(self.grid, state.u, state["y"]), sigma, spread)
-            sd_new = self._cost_sd(self.cost.grad_y(self.grid, candidate, y), sigma, spread)
-            tol = self.noise_tolerance * float(np.hypot(sd_ref, sd_new))
+        if self.noise_tolerance > 0:
+            var = self._pair_var(state.u, state["y"], candidate, y, sigma)
+            r2 = state["repeat_spread"]
+            if r2.size:
+                var += float(np.mean(r2)) * (state["cost"] ** 2 + value**2)
+            tol = self.noise_tolerance * float(np.sqrt(var))
         if value > state["cost"] + tol:  # rejected: shorten the step, restart after a run of them
             return self._reject(state, value, sigma)
         return self.advance(
             state,
-            Outcome("nominal", updated=True),
+            Outcome("nominal", updated=True, info={"tolerance": tol} if tol > 0 else {}),
             u=candidate,
             iteration=state.iteration + 1,
             stage="probe",

@@ -732,6 +732,13 @@ LAWS.register(
         "repeats": Param(
             1, "average this many nominal and probe trials (against noise)", integer(1), "int"
         ),
+        "anneal": Param(
+            False,
+            "once the cost stalls against the measured noise, decrease the gain as "
+            "K / (1 + (i − i0)/5) (Robbins–Monro; docs/noise.md)",
+            boolean(),
+            "bool",
+        ),
         "bounds": _BOUNDS,
     },
     build=lambda p, c: VariationalSymmetryLaw(
@@ -742,6 +749,7 @@ LAWS.register(
         repeats=p["repeats"],
         bounds=_bounds(p),
         support=c.support,
+        anneal=p["anneal"],
     ),
     tail=True,
     model_based=False,
