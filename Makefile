@@ -22,7 +22,16 @@ $(VENV)/.stamp-test: pyproject.toml | $(BIN)/python
 run: $(VENV)/.stamp-run
 	$(BIN)/philc reproduce all --out results --force
 
-test: $(VENV)/.stamp-test
+# The browser tests drive Debian's chromium; installed here when missing (needs root and apt).
+$(VENV)/.stamp-browser: | $(BIN)/python
+	@if command -v chromium >/dev/null && command -v chromedriver >/dev/null; then :; \
+	elif command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ]; then \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	    chromium chromium-driver >/dev/null; \
+	else echo "make: no chromium and no root apt-get: the browser tests will be skipped"; fi
+	touch $@
+
+test: $(VENV)/.stamp-test $(VENV)/.stamp-browser
 	$(BIN)/python -m pytest -q -n 2
 
 bench: $(VENV)/.stamp-test

@@ -38,6 +38,7 @@ LAYERS = [
     {"store", "optimum", "optimum_casadi"},
     {"report", "plotting"},
     {"experiments"},
+    {"watch"},  # a top-floor tool: reads the store, imported only by the CLI
     {"cli", "__main__"},
 ]
 

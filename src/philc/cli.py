@@ -23,6 +23,16 @@ def _periods(text: str) -> int:
     return n
 
 
+def _port(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a port number 0-65535; got {text!r}") from None
+    if not 0 <= n <= 65535:
+        raise argparse.ArgumentTypeError(f"must be a port number 0-65535; got {n}")
+    return n
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="philc",
@@ -194,6 +204,40 @@ def _parser() -> argparse.ArgumentParser:
             "--scheduler", metavar="ADDRESS", help="a running Dask scheduler, e.g. tcp://host:8786"
         )
 
+    wt = sub.add_parser(
+        "watch",
+        help="a live view of a run or sweep in the browser",
+        description="Serve a live view of a run directory (cost per period, waits, the latest "
+        "trial per joint, the input and its limits, the noise floor) or a sweep directory "
+        "(points done, running, failed and left, the table and the map) while it is written; "
+        "it only reads the directory. JSON for scripts at /api/summary. Needs "
+        "`pip install 'philc[watch]'`.",
+    )
+    wt.add_argument("dir", type=Path, help="a run directory or a sweep directory")
+    wt.add_argument("--port", type=_port, default=5006, help="port (default 5006; 0: a free one)")
+    wt.add_argument(
+        "--host",
+        default="127.0.0.1",
+        help="address to bind (default 127.0.0.1: this machine only; another host is warned about)",
+    )
+    wt.add_argument(
+        "--wait-for",
+        type=float,
+        default=0.0,
+        metavar="SECONDS",
+        help="wait this long for DIR to become a run or sweep (default: refuse at once)",
+    )
+    for p in (run, res, sw):
+        p.add_argument(
+            "--watch",
+            nargs="?",
+            const=5006,
+            type=_port,
+            metavar="PORT",
+            help="serve the live view (`philc watch`) beside the work on 127.0.0.1:PORT "
+            "(default 5006; 0: a free port) and print its URL",
+        )
+
     pl = sub.add_parser(
         "plot",
         help="(re)draw the figures and report of a stored run",
@@ -325,7 +369,49 @@ def _check_confirm(args: argparse.Namespace) -> None:
         )
 
 
+def _watch(args: argparse.Namespace) -> int:
+    """``philc watch``: serve until Ctrl-C."""
+    from .watch.server import WatchServer
+
+    if args.host not in ("127.0.0.1", "localhost", "::1"):
+        warnings.warn(
+            f"serving on {args.host}: anyone who can reach this machine on the port can see "
+            f"the run (read-only); the default 127.0.0.1 serves this machine only",
+            stacklevel=1,
+        )
+    server = WatchServer(args.dir, port=args.port, host=args.host, wait_for=args.wait_for)
+    print(f"philc: watching {args.dir} at {server.url} (Ctrl-C stops)", file=sys.stderr)
+    try:
+        server.run_forever()
+    except KeyboardInterrupt:
+        pass
+    return 0
+
+
 def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "watch":
+        return _watch(args)
+    if getattr(args, "watch", None) is not None:
+        from .watch.beside import watching
+
+        target = _work_dir(args)
+        with watching(target, args.watch):
+            return _dispatch_work(args)
+    return _dispatch_work(args)
+
+
+def _work_dir(args: argparse.Namespace) -> Path:
+    """The directory a run, resume or sweep writes (what ``--watch`` shows)."""
+    if args.command == "resume":
+        return args.run_dir
+    if args.command == "run":
+        from .spec import RunSpec
+
+        return args.out or Path("results") / RunSpec.from_toml(args.config).name
+    return args.out or Path("results") / f"sweep-{args.sweep_file.stem}"
+
+
+def _dispatch_work(args: argparse.Namespace) -> int:
     from .compile_cache import enable_compilation_cache
     from .experiments import runner  # imported here so that --help stays fast
 

@@ -603,7 +603,7 @@ class RunStore:
         """The committed trial files, in period order."""
         if not self.trials_dir.exists():
             return []
-        return sorted(self.trials_dir.glob("[0-9]*.nc"))
+        return sorted(self.trials_dir.glob("[0-9]*.nc"), key=lambda p: p.name)  # zero-padded
 
     def state_files(self) -> list[Path]:
         """The stored law states, in period order."""
@@ -676,40 +676,55 @@ class RunStore:
             {"description": "learned nominal input u-bar after the last update"},
         )
 
+    def read_record(self, path: Path) -> TrialRecord:
+        """One committed trial file (a path from :meth:`trial_files`) as a record.
+
+        Raises
+        ------
+        CorruptRunError
+            If the file cannot be read or its checksum does not match.
+        """
+        return _file_record(_read_file(path), path)
+
     def write_summary(self, history: History, spec: Any) -> dict:
         """Write summary.json from the history; return it."""
-        summary = {
-            "periods": [
-                {
-                    "index": r.index,
-                    "kind": r.kind,
-                    "cost": r.cost,
-                    "delta_t": r.delta_t,
-                    "t0": r.t0,
-                    "reached": r.reached,
-                    "saturated": None if r.saturated is None else int(np.sum(r.saturated)),
-                    "parts": r.parts,
-                    "true_cost": r.true_cost,
-                    **({} if r.clipped is None else {"clipped": int(np.sum(r.clipped))}),
-                    **({} if r.unsafe is None else {"unsafe": r.unsafe}),
-                    **({} if r.timing is None else {"timing": r.timing}),
-                }
-                for r in history.records
-            ],
-            "final_cost": history.final_cost if history.nominal else None,
-            "final_true_cost": (history.learned.true_cost if history.learned is not None else None),
-            "noise": None if history.noise is None else history.noise.to_dict(),
-            "stopped": history.stopped,
-            "monotone": history.monotone,
-            "waits_not_reached": int(sum(not r.reached for r in history.records)),
-            "unsafe_trials": int(sum(r.kind == "unsafe" for r in history.records)),
-            "clipped_samples": int(
-                sum(int(np.sum(r.clipped)) for r in history.records if r.clipped is not None)
-            ),
-            "parameters": spec.to_dict(),
-        }
+        summary = summary_dict(history, spec)
         atomic_write_bytes(self.path / "summary.json", json.dumps(summary, indent=1).encode())
         return summary
+
+
+def summary_dict(history: History, spec: Any) -> dict:
+    """The content of summary.json for ``history`` (a run's spec gives ``parameters``)."""
+    return {
+        "periods": [
+            {
+                "index": r.index,
+                "kind": r.kind,
+                "cost": r.cost,
+                "delta_t": r.delta_t,
+                "t0": r.t0,
+                "reached": r.reached,
+                "saturated": None if r.saturated is None else int(np.sum(r.saturated)),
+                "parts": r.parts,
+                "true_cost": r.true_cost,
+                **({} if r.clipped is None else {"clipped": int(np.sum(r.clipped))}),
+                **({} if r.unsafe is None else {"unsafe": r.unsafe}),
+                **({} if r.timing is None else {"timing": r.timing}),
+            }
+            for r in history.records
+        ],
+        "final_cost": history.final_cost if history.nominal else None,
+        "final_true_cost": (history.learned.true_cost if history.learned is not None else None),
+        "noise": None if history.noise is None else history.noise.to_dict(),
+        "stopped": history.stopped,
+        "monotone": history.monotone,
+        "waits_not_reached": int(sum(not r.reached for r in history.records)),
+        "unsafe_trials": int(sum(r.kind == "unsafe" for r in history.records)),
+        "clipped_samples": int(
+            sum(int(np.sum(r.clipped)) for r in history.records if r.clipped is not None)
+        ),
+        "parameters": spec.to_dict(),
+    }
 
 
 def open_run(path: str | Path) -> xr.Dataset:
