@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: run test bench lint clean
+.PHONY: run test bench lint docs wheel-check clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -22,17 +22,19 @@ $(VENV)/.stamp-test: pyproject.toml | $(BIN)/python
 run: $(VENV)/.stamp-run
 	$(BIN)/philc reproduce all --out results --force
 
-# The browser tests drive Debian's chromium; installed here when missing (needs root and apt).
+# The browser tests drive Debian's chromium, and the site uses Debian's MathJax offline;
+# installed here when missing (needs root and apt).
 $(VENV)/.stamp-browser: | $(BIN)/python
-	@if command -v chromium >/dev/null && command -v chromedriver >/dev/null; then :; \
+	@if command -v chromium >/dev/null && command -v chromedriver >/dev/null \
+	  && [ -f /usr/share/javascript/mathjax/MathJax.js ]; then :; \
 	elif command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ]; then \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-	    chromium chromium-driver >/dev/null; \
+	    chromium chromium-driver libjs-mathjax >/dev/null; \
 	else echo "make: no chromium and no root apt-get: the browser tests will be skipped"; fi
 	touch $@
 
 test: $(VENV)/.stamp-test $(VENV)/.stamp-browser
-	$(BIN)/python -m pytest -q -n 2
+	$(BIN)/python -m pytest -q -n 2 --dist worksteal
 
 bench: $(VENV)/.stamp-test
 	$(BIN)/python -m pip install -q -e '.[bench]'
@@ -44,6 +46,31 @@ bench: $(VENV)/.stamp-test
 lint: $(VENV)/.stamp-test
 	$(BIN)/python -m pip install -q 'ruff>=0.5'
 	$(BIN)/python -m ruff check src tests benchmarks examples
+
+# The documentation site, offline, warnings as errors, into docs/_build/html.
+$(VENV)/.stamp-docs: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install -e '.[docs]'
+	touch $@
+
+docs: $(VENV)/.stamp-docs $(VENV)/.stamp-browser
+	$(BIN)/python -m sphinx -W --keep-going -b html docs docs/_build/html
+
+# The wheel as a user gets it: built, installed with its MuJoCo extra into a fresh virtual
+# environment (dependencies from the index), then the paper's tracking problem and a robot
+# written by `philc init` run from it, outside the source tree.
+WHEEL_VENV := build/wheel-venv
+wheel-check: | $(BIN)/python
+	rm -rf dist $(WHEEL_VENV) build/wheel-run
+	$(BIN)/python -m pip wheel --no-deps -q -w dist .
+	$(PYTHON) -m venv $(WHEEL_VENV)
+	$(WHEEL_VENV)/bin/python -m pip install -q "$$(ls dist/philc-*.whl)[mujoco]"
+	mkdir -p build/wheel-run
+	cd build/wheel-run && ../wheel-venv/bin/python -c "import philc, sys; \
+	  assert 'wheel-venv' in philc.__file__, philc.__file__; print('philc', philc.__version__, philc.__file__)"
+	cd build/wheel-run && ../wheel-venv/bin/philc reproduce tracking --periods 6 --out out --no-figures
+	cd build/wheel-run && ../wheel-venv/bin/philc init paper-arm -o arm.toml
+	cd build/wheel-run && ../wheel-venv/bin/philc run arm.toml --periods 6 --out arm --no-figures
+	cd build/wheel-run && ../wheel-venv/bin/python -m philc status arm
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis

@@ -57,3 +57,39 @@ def smooth_signal(grid: philc.TimeGrid, rng: np.random.Generator, m: int, n_mode
     for k in range(1, n_modes + 1):
         out += rng.normal(size=m) / k * np.sin(np.pi * k * t / grid.L + rng.uniform(0, np.pi))
     return out
+
+
+# -- a real browser for the tests of the live view and of the documentation site ----------
+def _chromium():
+    for name in ("chromium", "chromium-browser", "google-chrome"):
+        if shutil.which(name):
+            return shutil.which(name)
+    return None
+
+
+@pytest.fixture(scope="session")
+def browser():
+    """One headless chromium per test process (skipped without it, except under CI, where the
+    Makefile has installed it)."""
+    webdriver = pytest.importorskip("selenium.webdriver")
+    binary, driver = _chromium(), shutil.which("chromedriver")
+    if binary is None or driver is None:
+        if os.environ.get("CI"):
+            pytest.fail("CI needs chromium and chromedriver (the Makefile installs them)")
+        pytest.skip("no chromium/chromedriver on this machine")
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    for arg in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-dev-shm-usage",
+        "--window-size=1300,1500",
+    ):
+        opts.add_argument(arg)
+    opts.binary_location = binary
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    drv = webdriver.Chrome(service=Service(driver), options=opts)
+    yield drv
+    drv.quit()

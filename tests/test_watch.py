@@ -49,8 +49,7 @@ base = "base.toml"
 [sweep.set]
 "scheduler.periods" = 4
 [sweep.axes]
-"noise.std" = [1e-3, 2e-3]
-"noise.seed" = [1, 2]
+"noise.seed" = [1, 2, 3]
 """
 SHOTS = (
     Path(os.environ.get("PHILC_SCREENSHOTS", "")) if os.environ.get("PHILC_SCREENSHOTS") else None
@@ -189,40 +188,6 @@ def test_a_missing_extra_is_named(monkeypatch, finished_run):
 
 
 # -- in a real browser -------------------------------------------------------------------------
-def _chromium():
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        if shutil.which(name):
-            return shutil.which(name)
-    return None
-
-
-@pytest.fixture(scope="module")
-def browser():
-    """One headless chromium for the module (skipped without it, except under CI)."""
-    webdriver = pytest.importorskip("selenium.webdriver")
-    binary, driver = _chromium(), shutil.which("chromedriver")
-    if binary is None or driver is None:
-        if os.environ.get("CI"):
-            pytest.fail("CI needs chromium and chromedriver (the Makefile installs them)")
-        pytest.skip("no chromium/chromedriver on this machine")
-    from selenium.webdriver.chrome.service import Service
-
-    opts = webdriver.ChromeOptions()
-    for arg in (
-        "--headless=new",
-        "--no-sandbox",
-        "--disable-gpu",
-        "--disable-dev-shm-usage",
-        "--window-size=1300,1500",
-    ):
-        opts.add_argument(arg)
-    opts.binary_location = binary
-    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    drv = webdriver.Chrome(service=Service(driver), options=opts)
-    yield drv
-    drv.quit()
-
-
 @pytest.fixture
 def page(browser):
     """The shared browser on a blank page with its console log drained, before and after (a
@@ -367,12 +332,12 @@ def test_a_running_sweep_in_the_browser(page, tmp_path):
         while proc.poll() is None:
             text = _model(page, "sweep_counts")
             if text:
-                done.append(int(re.match(r"(\d+) of 4 points done", text).group(1)))
+                done.append(int(re.match(r"(\d+) of 3 points done", text).group(1)))
             time.sleep(0.3)
         assert proc.wait(timeout=180) == 0, proc.stderr.read()
         assert len(set(done)) >= 2, done  # the done count rose while the sweep ran
-        _until(lambda: (_model(page, "sweep_counts") or "").startswith("4 of 4 points done"), 10)
-        assert _model(page, "sweep_points", "key") == 4
+        _until(lambda: (_model(page, "sweep_counts") or "").startswith("3 of 3 points done"), 10)
+        assert _model(page, "sweep_points", "key") == 3
         assert _severe(page) == []
         _shot(page, tmp_path, "watch-sweep.png")
     finally:

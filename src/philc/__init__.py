@@ -105,7 +105,7 @@ _EXPORTS = {
     "enable_compilation_cache": "compile_cache",
 }
 
-__version__ = "0.3.0.dev0"
+__version__ = "0.3.0"
 
 _LAZY = (
     "spec",

@@ -6,14 +6,14 @@ the grid's inner product (:func:`philc.signals.inner`), i.e. signals with
 These are the signals the learning law (6) uses. Every term is quadratic, so its second
 derivatives are constant operators (``hess_y``, ``hess_u``), used by Gauss–Newton-type laws.
 
-=================  ===============================================  ======================================
-term               value                                             gradient
-=================  ===============================================  ======================================
-:class:`Tracking`  :math:`\tfrac12 k\|y - y_d\|^2` (8)                :math:`\Gamma_y = k(y - y_d)`
-:class:`ViaPoints` :math:`\tfrac12 k_d\|F(y - y_d)\|^2`               :math:`\Gamma_y = k_d F^2 (y - y_d)`
-:class:`TimeSymmetry` :math:`\tfrac12 k_t\|y - \mathcal{R}y\|^2`      :math:`\Gamma_y = 2k_t(y - \mathcal{R}y)`
-:class:`InputEnergy` :math:`\tfrac12 k_u\|u\|^2`                     :math:`\Gamma_u = k_u u`
-=================  ===============================================  ======================================
+=====================  ==========================================  =========================================
+term                   value                                       gradient
+=====================  ==========================================  =========================================
+:class:`Tracking`      :math:`\tfrac12 k\|y - y_d\|^2` (8)         :math:`\Gamma_y = k(y - y_d)`
+:class:`ViaPoints`     :math:`\tfrac12 k_d\|F(y - y_d)\|^2`        :math:`\Gamma_y = k_d F^2 (y - y_d)`
+:class:`TimeSymmetry`  :math:`\tfrac12 k_t\|y - \mathcal{R}y\|^2`  :math:`\Gamma_y = 2k_t(y - \mathcal{R}y)`
+:class:`InputEnergy`   :math:`\tfrac12 k_u\|u\|^2`                 :math:`\Gamma_u = k_u u`
+=====================  ==========================================  =========================================
 
 The time-symmetry gradient uses that :math:`\mathcal{R}` is a self-adjoint involution:
 :math:`(I - \mathcal{R})^*(I - \mathcal{R}) = 2(I - \mathcal{R})`. For an indicator window

@@ -7,7 +7,7 @@ Three guards, each optional, per channel c:
   :math:`|u_c(t_{k+1}) - u_c(t_k)| \le \dot u_{max,c}\,\Delta t` run forward through the period.
   The request is **clipped, not refused**: a refused trial would stop the run at the first
   overshoot, while a clipped one is still a safe experiment; the samples changed are counted on
-  the trial (:attr:`philc.Trial.clipped`) and reported. A clipped trial's measured gradient is
+  the trial (``Trial.clipped``) and reported. A clipped trial's measured gradient is
   that of the clipped input, so the learning law's own ``bounds`` (a projection the law knows
   about) are the way to keep the input inside limits *by design*; this guard is the last line
   behind the law (an overshooting step, a bug, a user's own law).

@@ -16,7 +16,7 @@ A period is committed when its trial file is renamed into place (``os.replace``)
 state is written (and synced) before, so a process killed at any instant leaves only whole
 periods, each with its state. Every trial file carries a SHA-256 checksum of its arrays and
 scalars, verified when the run is read. The files are netCDF-3 (xarray's scipy backend, no
-extra library; written and read by :mod:`philc._netcdf` in the layout xarray writes), float64;
+extra library; written and read by ``philc._netcdf`` in the layout xarray writes), float64;
 :func:`open_run` concatenates them into one ``xarray.Dataset``.
 """
 

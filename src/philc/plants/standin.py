@@ -1,7 +1,7 @@
 """A stand-in for hardware: a MuJoCo model run against the wall clock in another process.
 
 :class:`MujocoStandIn` is a device in the sense of :class:`~philc.plants.RealtimeDevice`: a
-spawned process steps the model (with the PD pre-feedback of :class:`~philc.MujocoPlant`)
+spawned process steps the model (with the PD pre-feedback of :class:`~philc.plants.MujocoPlant`)
 in lock-step with :func:`time.monotonic`, applying the latest command it has received, held
 over each physics step (optionally ``delay`` s late), and publishes the joint angles (with
 Gaussian ``noise``) and the state, stamped with the time they hold at. ``exchange`` writes the
@@ -122,7 +122,7 @@ class MujocoStandIn:
     model : str or Path
         The MJCF file ("paper-arm": the shipped arm).
     actuators, joints, KP, KD, setpoint, gravity_compensation, x0
-        As for :class:`~philc.MujocoPlant` (the PD runs inside the stand-in, as it would in a
+        As for :class:`~philc.plants.MujocoPlant` (the PD runs inside the stand-in, as it would in a
         drive's firmware).
     physics_dt : float, optional
         The physics step [s] (the model's timestep by default).

@@ -84,7 +84,7 @@ class RunFeed:
         self._nominal: int | None = None
         self._seen: tuple | None = None
         self._recheck = 0.0
-        self._lock = threading.Lock()
+        self.lock = threading.RLock()  # held while the feed changes; pages hold it to read
         self._status = _live_status(self.store, self.meta)
         self.poll()
 
@@ -126,7 +126,7 @@ class RunFeed:
 
     def poll(self) -> int:
         """Read the periods committed since the last poll; return how many were new."""
-        with self._lock:
+        with self.lock:
             stamp = self._stamp()
             if stamp == self._seen and time.monotonic() < self._recheck:
                 return 0  # nothing was committed; the lock's liveness is rechecked every 2 s
@@ -195,7 +195,7 @@ class RunFeed:
 
     def summary(self) -> dict[str, Any]:
         """summary.json's content as of now, with ``status``, ``done``, ``planned`` and ``eta_s``."""
-        with self._lock:
+        with self.lock:
             out = summary_dict(self.history, self.spec) if self.history.records else {}
             out.update(
                 kind="run",
@@ -230,7 +230,7 @@ class SweepFeed:
         self.keys = [str(p["key"]) for p in self.points]
         self.version = 0
         self.rows: dict[str, dict[str, Any]] = {}
-        self._lock = threading.Lock()
+        self.lock = threading.RLock()  # held while the feed changes; pages hold it to read
         self.poll()
 
     def point_dir(self, key: str) -> Path:
@@ -270,7 +270,7 @@ class SweepFeed:
 
     def poll(self) -> int:
         """Re-read every point not yet done; return how many changed."""
-        with self._lock:
+        with self.lock:
             changed = 0
             for point in self.points:
                 key = str(point["key"])
@@ -298,7 +298,7 @@ class SweepFeed:
         )
 
     def summary(self) -> dict[str, Any]:
-        with self._lock:
+        with self.lock:
             return {
                 "kind": "sweep",
                 "source": self.meta.get("source"),

@@ -166,6 +166,10 @@ def run_page(feed: RunFeed, doc: Document) -> None:
     def refresh() -> None:
         if feed.version == shown["version"]:
             return
+        with feed.lock:  # the poller appends from its own thread: show one consistent state
+            _refresh()
+
+    def _refresh() -> None:
         shown["version"] = feed.version
         records = feed.history.records
         new = records[shown["n"] :]
@@ -303,6 +307,10 @@ def sweep_page(feed: SweepFeed, doc: Document) -> None:
     def refresh() -> None:
         if feed.version == shown["version"]:
             return
+        with feed.lock:
+            _refresh()
+
+    def _refresh() -> None:
         shown["version"] = feed.version
         counts.text = feed.progress_text()
         source.data = table_data()
