@@ -8,6 +8,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import threading
@@ -261,7 +262,10 @@ def _philc(*args: str, delay: float) -> subprocess.Popen:
 
 def test_a_running_run_in_the_browser(page, tmp_path):
     """`philc run --watch`: while the run is in progress, "period N of M" grows and the cost
-    plot holds one point per committed period, within a second of the store."""
+    plot holds one point per committed period, within a second of the store; Ctrl-C stops the
+    run and the view with it. The run is planned long (120 periods of 0.25 s) so that a slow
+    start of the view on a loaded machine still leaves periods to watch; it is interrupted as
+    soon as four have been seen."""
     (tmp_path / "base.toml").write_text(BASE)
     port = free_port()
     proc = _philc(
@@ -269,6 +273,8 @@ def test_a_running_run_in_the_browser(page, tmp_path):
         str(tmp_path / "base.toml"),
         "--out",
         str(tmp_path / "run"),
+        "--periods",
+        "120",
         "--no-figures",
         "--watch",
         str(port),
@@ -276,14 +282,14 @@ def test_a_running_run_in_the_browser(page, tmp_path):
     )
     url = f"http://127.0.0.1:{port}/"
     try:
-        _until(lambda: _status(url + "api/summary")[0] == 200 if _up(url) else False, 60)
+        _until(lambda: _up(url) or proc.poll() is not None, 90)
         page.get(url)
         seen = []
         deadline = time.monotonic() + 40
         while time.monotonic() < deadline and proc.poll() is None:
             text, points = page.execute_script(_PROGRESS_AND_POINTS) or (None, 0)
             if text:
-                n = int(re.search(r"period (\d+) of 20", text).group(1))
+                n = int(re.search(r"period (\d+) of 120", text).group(1))
                 committed = len(RunStore(tmp_path / "run").trial_files())
                 seen.append((n, points, committed))
                 if len({s[0] for s in seen}) >= 4:
@@ -295,8 +301,9 @@ def test_a_running_run_in_the_browser(page, tmp_path):
         assert _severe(page) == []
         _shot(page, tmp_path, "watch-run.png")
     finally:
+        proc.send_signal(signal.SIGINT)  # as Ctrl-C: the completed periods stay on disk
         proc.wait(timeout=120)
-    assert proc.returncode == 0, proc.stderr.read()
+    assert proc.returncode == 130, proc.stderr.read()
     assert not _up(url)  # the view ended with the run
 
 
