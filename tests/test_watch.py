@@ -209,16 +209,17 @@ return m.text !== undefined ? m.text : m.data[arguments[1]].length;
 """
 
 
-#: The progress text and the number of points on the cost plot, read in one step of the page's
-#: JavaScript (so that an update cannot fall between the two).
+#: The progress text and the periods of every point on the cost plot, read in one step of the
+#: page's JavaScript.
 _PROGRESS_AND_POINTS = """
 const doc = window.Bokeh && Bokeh.documents && Bokeh.documents[0];
 const m = doc && doc.get_model_by_name("progress");
 if (!m) return null;
-let n = 0;
+let periods = [];
 for (const k of ["nominal", "probe", "rejected", "unsafe"])
-  n += doc.get_model_by_name("cost_" + k).data.i.length;
-return [m.text, n];
+  periods = periods.concat(Array.from(doc.get_model_by_name("cost_" + k).data.i));
+periods.sort((a, b) => a - b);
+return [m.text, periods];
 """
 
 
@@ -262,7 +263,8 @@ def _philc(*args: str, delay: float) -> subprocess.Popen:
 
 def test_a_running_run_in_the_browser(page, tmp_path):
     """`philc run --watch`: while the run is in progress, "period N of M" grows and the cost
-    plot holds one point per committed period, within a second of the store; Ctrl-C stops the
+    plot holds one point per committed period (periods 1..k, each once), within a second of the
+    store; Ctrl-C stops the
     run and the view with it. The run is planned long (120 periods of 0.25 s) so that a slow
     start of the view on a loaded machine still leaves periods to watch; it is interrupted as
     soon as four have been seen."""
@@ -287,17 +289,21 @@ def test_a_running_run_in_the_browser(page, tmp_path):
         seen = []
         deadline = time.monotonic() + 40
         while time.monotonic() < deadline and proc.poll() is None:
-            text, points = page.execute_script(_PROGRESS_AND_POINTS) or (None, 0)
+            text, periods = page.execute_script(_PROGRESS_AND_POINTS) or (None, [])
             if text:
                 n = int(re.search(r"period (\d+) of 120", text).group(1))
                 committed = len(RunStore(tmp_path / "run").trial_files())
-                seen.append((n, points, committed))
+                # one point per committed period: the points are periods 1..k, each once
+                assert periods == list(range(1, len(periods) + 1)), periods
+                seen.append((n, len(periods), committed))
                 if len({s[0] for s in seen}) >= 4:
                     break
             time.sleep(0.2)
         assert len({s[0] for s in seen}) >= 4, seen  # "period N of M" rose while it ran
-        assert all(n == points for n, points, _ in seen), seen  # one point per period
-        assert all(0 <= c - n <= 4 for n, _, c in seen), seen  # ≤ 1 s behind (0.25 s periods)
+        # the new points and the new text reach the page as separate messages (points first):
+        # for a moment the points may be ahead of the text, by the periods of one refresh
+        assert all(0 <= points - n <= 4 for n, points, _ in seen), seen
+        assert all(0 <= c - p <= 4 for _, p, c in seen), seen  # ≤ 1 s behind (0.25 s periods)
         assert _severe(page) == []
         _shot(page, tmp_path, "watch-run.png")
     finally:
