@@ -114,7 +114,7 @@ class RunFeed:
         return None
 
     def _stamp(self) -> tuple:
-        """What changes when a period is committed or the status changes (two stats)."""
+        """What changes when a period is committed or the status changes (three stats)."""
         out = []
         for path in (self.store.trials_dir, self.path / "run.json", self.path / "run.lock"):
             try:
@@ -327,13 +327,3 @@ def open_feed(path: str | Path) -> RunFeed | SweepFeed:
     raise NotWatchableError(
         f"`{path}` is neither a philc run (no run.json) nor a sweep (no sweep.json)"
     )
-
-
-def wait_for(condition, timeout: float = 10.0, every: float = 0.05) -> bool:  # noqa: ANN001
-    """Poll ``condition()`` until true or ``timeout`` s (a helper for callers and tests)."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if condition():
-            return True
-        time.sleep(every)
-    return bool(condition())

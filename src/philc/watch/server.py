@@ -9,6 +9,7 @@ is read-only (other methods get 405) and errors are one line of JSON, never a tr
 from __future__ import annotations
 
 import errno
+import html
 import json
 import logging
 import math
@@ -148,7 +149,7 @@ class WatchServer:
         try:
             feed = self.feed_for(point)
         except PhilcError as exc:
-            doc.add_root(Div(text=f"<b>philc watch</b>: {_escape(str(exc))}", name="error"))
+            doc.add_root(Div(text=f"<b>philc watch</b>: {html.escape(str(exc))}", name="error"))
             return
         (run_page if isinstance(feed, RunFeed) else sweep_page)(feed, doc)
 
@@ -171,12 +172,6 @@ class WatchServer:
             self.server.stop()
         except Exception:  # noqa: BLE001 - stopping twice
             pass
-
-
-def _escape(text: str) -> str:
-    import html
-
-    return html.escape(text)
 
 
 def _summary_handler():  # noqa: ANN202 - a tornado RequestHandler class
