@@ -360,3 +360,30 @@ def test_anneal_without_noise_is_the_papers_law():
 def test_anneal_must_be_a_bool():
     with pytest.raises(ConfigError, match=r"\[law\] anneal: must be true or false; got 1"):
         _paper_law_spec(0, 1)
+
+
+def test_lbfgs_keeps_the_short_memory_only_near_the_noise_floor():
+    """``floor_memory`` pairs once the accepted cost is within NEAR_FLOOR × the floor that σ
+    implies, ``memory`` above it and without noise."""
+    from philc.laws.lbfgs import NEAR_FLOOR
+
+    grid = TimeGrid(1.0, 0.01)
+    cost = Cost(Tracking(np.zeros((grid.n_nodes, 2))))
+    law = LBFGSLaw(cost, grid, memory=10, floor_memory=5)
+    sigma = np.array([1e-3, 2e-3])
+    floor = cost.noise_moments(grid, sigma)[0]
+    state = law.init(np.zeros((grid.n_nodes, 2)))
+    at = {
+        c: law._memory(state.evolve(data={**state.data, "cost": c}), sigma)
+        for c in (0.5 * NEAR_FLOOR * floor, 2.0 * NEAR_FLOOR * floor)
+    }
+    assert list(at.values()) == [5, 10]
+    assert law._memory(state.evolve(data={**state.data, "cost": floor}), np.zeros(2)) == 10
+    assert (
+        LBFGSLaw(cost, grid, memory=3, floor_memory=5)._memory(
+            state.evolve(data={**state.data, "cost": floor}), sigma
+        )
+        == 3
+    )
+    with pytest.raises(philc.errors.InvalidArgumentError, match="floor_memory"):
+        LBFGSLaw(cost, grid, floor_memory=0)

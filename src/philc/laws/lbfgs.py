@@ -65,7 +65,16 @@ itself when it is given none), and a fourth follows the scheme's own variation:
   ``noise_tolerance = 0``, accepted costs never rise except at a restart's new measurement;
   after it they may rise by less than that tolerance.
 
-Curvature pairs are kept as they come (only :math:`\langle s, y\rangle > 0` is required).
+Curvature pairs are kept as they come (only :math:`\langle s, y\rangle > 0` is required): the
+last ``memory`` (10) of them, and the last ``floor_memory`` (5) once the accepted cost is within
+:data:`NEAR_FLOOR` (100) × the noise floor :math:`\tfrac12\sum_c\sigma_c^2 L` (of the configured
+cost, :meth:`philc.Cost.noise_moments`). The rule is measured, not derived: near the floor the
+full step of a long memory overshoots (on planar 6-link arms at σ = 1 mrad, accepted steps were
+0.1–0.4 of it and 11–13 % of the trials were rejected candidates whose noise-free cost had truly
+risen; with the shorter memory near the floor 4–5 %), while far from it the long memory
+converges faster (a 4-joint servo arm without noise: 1047× in 150 periods with 10 pairs, 533×
+with 5 throughout). Without noise the estimated floor is at rounding level (1.5e-21 on the
+paper's tracking problem) and ``memory`` holds throughout.
 
 A run of candidates rejected ``max_rejections`` times in a row (the reference cost may be
 stale: in the repetitive scheme every trial starts from another point of the b-ball) restarts
@@ -91,6 +100,8 @@ __all__ = ["LBFGSLaw"]
 
 #: Signal-to-noise ratio of the probe's answer that ``probe = "snr"`` keeps.
 SNR = 3.0
+#: ``floor_memory`` pairs are kept once the accepted cost is within this factor of the floor.
+NEAR_FLOOR = 100.0
 
 
 class LBFGSLaw(Law):
@@ -107,6 +118,9 @@ class LBFGSLaw(Law):
         Probe scale of the first probe, as in the paper's law (later ones: ``probe``).
     memory : int
         Number of (s, y) pairs kept (L-BFGS).
+    floor_memory : int
+        Pairs kept once the measured cost is within :data:`NEAR_FLOOR` × the noise floor
+        (module docstring); ``floor_memory >= memory`` keeps ``memory`` throughout.
     method : {"lbfgs", "bb"}
     max_rejections : int
         Rejections in a row after which the iteration restarts (module docstring).
@@ -145,6 +159,7 @@ class LBFGSLaw(Law):
         eps: float = 1.0,
         *,
         memory: int = 10,
+        floor_memory: int = 5,
         method: Literal["lbfgs", "bb"] = "lbfgs",
         max_rejections: int = 3,
         noise_tolerance: float = 2.0,
@@ -160,6 +175,7 @@ class LBFGSLaw(Law):
         self.gain = None if gain is None else v.positive("gain", gain)
         self.eps = v.positive("eps", eps)
         self.memory = v.positive_int("memory", memory)
+        self.floor_memory = v.positive_int("floor_memory", floor_memory)
         if method not in ("lbfgs", "bb"):
             raise InvalidArgumentError(f"`method` must be 'lbfgs' or 'bb'; got {method!r}")
         self.method = method
@@ -273,6 +289,15 @@ class LBFGSLaw(Law):
             + cost_sd(self.cost, self.grid, u2, y2, sigma) ** 2
         )
 
+    def _memory(self, state: LawState, sigma: np.ndarray) -> int:
+        """Pairs kept: ``memory``, or ``floor_memory`` once the measured cost is within
+        :data:`NEAR_FLOOR` of the noise floor that ``sigma`` implies (module docstring)."""
+        if self.floor_memory < self.memory and np.any(sigma > 0):
+            floor = self.cost.noise_moments(self.grid, sigma)[0]
+            if state["cost"] <= NEAR_FLOOR * floor:
+                return self.floor_memory
+        return self.memory
+
     def _repeat_sample(
         self, state: LawState, value: float, y: np.ndarray, sigma: np.ndarray
     ) -> np.ndarray:
@@ -358,8 +383,9 @@ class LBFGSLaw(Law):
             if state["g"] is not None and state["prev_u"] is not None:
                 s, yy = state.u - state["prev_u"], g - state["g"]
                 if self._ip(s, yy) > 1e-300:
-                    S = np.concatenate([S, s[None]])[-self.memory :]
-                    Y = np.concatenate([Y, yy[None]])[-self.memory :]
+                    keep = self._memory(state, sigma)
+                    S = np.concatenate([S, s[None]])[-keep:]
+                    Y = np.concatenate([Y, yy[None]])[-keep:]
             k0 = self._first_step(gy, dy, g, state["cost"], eps)
             # the plant's gain along the probe, its noise removed (for probe = "snr")
             dy2 = self._ip(dy, dy) - 2.0 * float(np.sum(sigma**2)) * self.grid.L

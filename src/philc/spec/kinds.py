@@ -796,6 +796,7 @@ def _quasi_newton(method: str):  # noqa: ANN202 - the builder of the lbfgs and b
             p["gain"],
             p["eps"],
             memory=p.get("memory", 1),  # BB uses only the last pair
+            floor_memory=p.get("floor_memory", 1),
             method=method,
             max_rejections=p["max_rejections"],
             noise_tolerance=p["noise_tolerance"],
@@ -810,7 +811,17 @@ def _quasi_newton(method: str):  # noqa: ANN202 - the builder of the lbfgs and b
 LAWS.register(
     "lbfgs",
     doc="L-BFGS steps on measured gradients; a candidate whose cost rises is rejected, the step halved.",
-    params={**_LBFGS_PARAMS, "memory": Param(10, "number of (s, y) pairs kept", integer(1), "int")},
+    params={
+        **_LBFGS_PARAMS,
+        "memory": Param(10, "number of (s, y) pairs kept", integer(1), "int"),
+        "floor_memory": Param(
+            5,
+            "pairs kept once the accepted cost is within 100x of the noise floor (a long memory "
+            "overshoots there); >= memory keeps memory throughout",
+            integer(1),
+            "int",
+        ),
+    },
     build=_quasi_newton("lbfgs"),
     tail=True,
     model_based=False,
