@@ -128,12 +128,18 @@ def _many_ops(x, gather: bool = False):  # noqa: ANN001, ANN202
     return jnp.concatenate([jnp.atleast_1d(v) for v in t])
 
 
-def _compiled_c(fn, n_in: int, tmp_path, lanes: int = 1):  # noqa: ANN001, ANN202
+def _compiled_c(fn, n_in: int, tmp_path, lanes: int = 1, params: bool = True):  # noqa: ANN001, ANN202
+    """``fn`` translated and compiled: its float constants read from ``p`` at run time
+    (``params``, as kernels are built) or written into the text as literals."""
     n_out = int(np.prod(jax.eval_shape(fn, jnp.zeros(n_in)).shape))
-    f = translate("f", jax.make_jaxpr(fn)(jnp.zeros(n_in)), n_out)
+    values: list[float] | None = [] if params else None
+    f = translate("f", jax.make_jaxpr(fn)(jnp.zeros(n_in)), n_out, values)
+    p = np.array((values or []) + [0.0])
     name = "f" if lanes == 1 else f"f{lanes}"
     text = (
-        PRELUDE + f.source(lanes) + f"void call(const double *a, double *o) {{ {name}(a, o); }}\n"
+        PRELUDE
+        + f.source(lanes)
+        + f"void call(const double *a, const double *p, double *o) {{ {name}(a, p, o); }}\n"
     )
     lib = ctypes.CDLL(str(_ckernel._build(text, _ckernel._compiler(), tmp_path)))
     ptr = ctypes.POINTER(ctypes.c_double)
@@ -141,21 +147,34 @@ def _compiled_c(fn, n_in: int, tmp_path, lanes: int = 1):  # noqa: ANN001, ANN20
     def call(x: np.ndarray) -> np.ndarray:
         x = np.ascontiguousarray(x, dtype=float)
         out = np.empty(lanes * n_out)
-        lib.call(x.ctypes.data_as(ptr), out.ctypes.data_as(ptr))
+        lib.call(x.ctypes.data_as(ptr), p.ctypes.data_as(ptr), out.ctypes.data_as(ptr))
         return out
 
+    call.n_params = p.size - 1
     return call, n_out
 
 
-def test_every_translated_primitive_matches_jax(tmp_path, rng) -> None:
-    call, n_out = _compiled_c(_many_ops, 12, tmp_path)
+@pytest.mark.parametrize("params", [True, False], ids=["constants as parameters", "literals"])
+def test_every_translated_primitive_matches_jax(tmp_path, rng, params) -> None:
+    call, n_out = _compiled_c(_many_ops, 12, tmp_path, params=params)
     f = jax.jit(_many_ops)
     assert n_out > 150
+    assert (call.n_params > 10) == params
     for _ in range(20):  # (absolute 1e-14: XLA's lgamma near 1 differs from libm's by 1e-15)
         x = rng.normal(size=12)
         np.testing.assert_allclose(call(x), np.asarray(f(x)), rtol=1e-13, atol=1e-14)
     with pytest.raises(philc._jaxpr_c.Unsupported, match="primitive 'gather'"):
         _compiled_c(lambda x: _many_ops(x, gather=True), 12, tmp_path)
+
+
+def test_constants_as_parameters_give_the_literals_results_bit_for_bit(tmp_path, rng) -> None:
+    """Reading the constants at run time changes no result: the same IEEE operations on the
+    same values (what lets one kernel serve every plant of a structure)."""
+    with_p, _ = _compiled_c(_many_ops, 12, tmp_path, params=True)
+    literal, _ = _compiled_c(_many_ops, 12, tmp_path, params=False)
+    for _ in range(50):
+        x = rng.normal(size=12)
+        np.testing.assert_array_equal(with_p(x), literal(x))
 
 
 def test_lanes_evaluate_independent_points_identically(tmp_path, rng) -> None:
@@ -304,19 +323,59 @@ def test_an_unwritable_kernel_directory_still_gives_c_trials(monkeypatch, tmp_pa
 
 def test_the_kernel_directory_keeps_the_recently_used_within_its_cap(monkeypatch, tmp_path):
     monkeypatch.setenv("PHILC_C_KERNELS", str(tmp_path))
-    chain = philc.mass_spring_damper_chain
-    first = _ckernel.kernel_for(chain([1.0], [1.0], [0.1]))
-    size = first.path.stat().st_size
-    monkeypatch.setattr(_ckernel, "MAX_BYTES", int(2.5 * size))
-    paths = [_ckernel.kernel_for(chain([1.0], [1.0], [d])).path for d in (0.2, 0.3)]
+
+    def chain(k: int, d: float = 0.1):  # noqa: ANN202 - k masses: one structure per k
+        return philc.mass_spring_damper_chain([1.0] * k, [1.0] * k, [d] * k)
+
+    first = _ckernel.kernel_for(chain(1))
+    paths = [_ckernel.kernel_for(chain(k)).path for k in (2, 3)]
+    sizes = [p.stat().st_size for p in paths]
+    first.path.unlink()
+    _ckernel.kernel_for(chain(1, 0.2))  # written again (a new inode), then the older two
+    for p in paths:
+        os.utime(p)  # the older two used more recently
+    monkeypatch.setattr(_ckernel, "MAX_BYTES", sum(sizes) + 16)
+    again = _ckernel.kernel_for(chain(2, 0.3))  # a structure met before: no build, no eviction
+    assert again.path == paths[0]
+    monkeypatch.setattr(_ckernel, "MAX_BYTES", sum(sizes) + 16)
+    _ckernel._evict(tmp_path, keep=paths[1])
     assert sorted(p.name for p in tmp_path.glob("*.so")) == sorted(p.name for p in paths)
     assert not first.path.exists()  # the least recently used went
     np.testing.assert_array_equal(  # and a model whose kernel went is compiled again
-        _ckernel.kernel_for(chain([1.0], [1.0], [0.1])).rollout(
-            np.ones((1, 2)), np.zeros((1, 11, 1)), 0.1
-        )[0],
+        _ckernel.kernel_for(chain(1)).rollout(np.ones((1, 2)), np.zeros((1, 11, 1)), 0.1)[0],
         first.rollout(np.ones((1, 2)), np.zeros((1, 11, 1)), 0.1)[0],
     )
+
+
+def test_plants_of_one_structure_share_one_kernel(monkeypatch, tmp_path):
+    """Parameters are run-time inputs: plants that differ only in their numbers (masses,
+    lengths, gains, friction, setpoint) share one compiled file, each computing its own
+    trial (equal to its XLA trial to rounding); a plant whose damping is 0 (a term the
+    translation drops) or with another joint count is another structure."""
+    monkeypatch.setenv("PHILC_C_KERNELS", str(tmp_path))
+    grid = philc.TimeGrid(1.0, 0.01)
+    u = 0.3 * np.sin(np.linspace(0, 6, grid.n_nodes))[:, None] * np.ones(2)
+
+    def arm(m, KD, friction=(0.5, 0.5, 0.5), setpoint=(0.1, 0.2, 0.3), n=2):  # noqa: ANN001, ANN202
+        a = philc.PlanarArm(
+            (1.0, 0.8, 0.5)[:n], m[:n], (0.3, 0.2, 0.1)[:n], friction=friction[:n], gravity=9.81
+        )
+        return a.closed_loop([20.0, 10.0, 5.0][:n], KD[:n], setpoint[:n])
+
+    plants = [arm((2.0, 1.5), (12.0, 3.5)), arm((2.9, 1.1), (10.0, 4.0), (0.3, 0.7), (0.2, -0.1))]
+    kernels = [_ckernel.kernel_for(s) for s in plants]
+    assert kernels[0].path == kernels[1].path and len(list(tmp_path.glob("*.so"))) == 1
+    assert not np.array_equal(kernels[0].params, kernels[1].params)
+    for s in plants:
+        c = philc.simulate(s, grid, u, np.zeros(4))
+        with monkeypatch.context() as m:
+            m.setenv("PHILC_C_KERNELS", "0")
+            x = philc.simulate(s, grid, u, np.zeros(4))
+        np.testing.assert_allclose(c.y, x.y, rtol=0, atol=1e-12)
+    undamped = arm((2.0, 1.5), (0.0, 3.5), (0.0, 0.5))  # joint 1's damping d1 + KD1 = 0
+    other = [undamped, arm((2.0, 1.5), (12.0, 3.5), (0.0, 0.5)), arm((2, 1, 1), (9, 5, 2), n=3)]
+    paths = [_ckernel.kernel_for(s).path for s in [*plants, *other]]
+    assert paths[3] == paths[0] and len(set(paths)) == 3  # friction 0 with KD > 0: the same
 
 
 def test_a_translator_failure_leaves_the_trial_to_xla(monkeypatch, rng) -> None:

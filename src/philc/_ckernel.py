@@ -38,8 +38,8 @@ FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-fno-math-errno")
 MAX_BYTES = 256 << 20  # the kernel directory's cap; least recently used kernels go first
 
 _TRIALS = r"""
-static void philc_trials{w}(long long N, double h, const double *x0, const double *u, double *x,
-                          double *y) {{
+static void philc_trials{w}(long long N, double h, const double *p, const double *x0,
+                          const double *u, double *x, double *y) {{
     /* {w} consecutive trials of the batch, stepped together through philc_f{fw} */
     const double hh = 0.5 * h, h6 = h / 6.0;
     double xk[{w} * NX], u0[{w} * NU], u1[{w} * NU], um[{w} * NU];
@@ -53,34 +53,34 @@ static void philc_trials{w}(long long N, double h, const double *x0, const doubl
                 u1[l * NU + i] = u[(l * (N + 1) + k + 1) * NU + i];
                 um[l * NU + i] = 0.5 * (u0[l * NU + i] + u1[l * NU + i]);
             }}
-        philc_f{fw}(xk, u0, k1);
+        philc_f{fw}(xk, u0, p, k1);
         for (int l = 0; l < {w}; ++l)  /* the output at node k: independent of the stages */
-            philc_g(xk + l * NX, u0 + l * NU, y + (l * (N + 1) + k) * NU);
+            philc_g(xk + l * NX, u0 + l * NU, p, y + (l * (N + 1) + k) * NU);
         for (int j = 0; j < {w} * NX; ++j) xs[j] = xk[j] + hh * k1[j];
-        philc_f{fw}(xs, um, k2);
+        philc_f{fw}(xs, um, p, k2);
         for (int j = 0; j < {w} * NX; ++j) xs[j] = xk[j] + hh * k2[j];
-        philc_f{fw}(xs, um, k3);
+        philc_f{fw}(xs, um, p, k3);
         for (int j = 0; j < {w} * NX; ++j) xs[j] = xk[j] + h * k3[j];
-        philc_f{fw}(xs, u1, k4);
+        philc_f{fw}(xs, u1, p, k4);
         for (int j = 0; j < {w} * NX; ++j)
             xk[j] = xk[j] + h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
         for (int l = 0; l < {w}; ++l)
             for (int i = 0; i < NX; ++i) x[(l * (N + 1) + k + 1) * NX + i] = xk[l * NX + i];
     }}
     for (int l = 0; l < {w}; ++l)
-        philc_g(xk + l * NX, u + (l * (N + 1) + N) * NU, y + (l * (N + 1) + N) * NU);
+        philc_g(xk + l * NX, u + (l * (N + 1) + N) * NU, p, y + (l * (N + 1) + N) * NU);
 }}
 """
 
 _ROLLOUT = r"""
-void philc_rollout(long long B, long long N, double h, const double *x0, const double *u,
-                   double *x, double *y) {{
+void philc_rollout(long long B, long long N, double h, const double *p, const double *x0,
+                   const double *u, double *x, double *y) {{
     long long b = 0;
     for (; b + {w} <= B; b += {w})
-        philc_trials{w}(N, h, x0 + b * NX, u + b * (N + 1) * NU, x + b * (N + 1) * NX,
+        philc_trials{w}(N, h, p, x0 + b * NX, u + b * (N + 1) * NU, x + b * (N + 1) * NX,
                         y + b * (N + 1) * NU);
     for (; b < B; ++b)
-        philc_trials1(N, h, x0 + b * NX, u + b * (N + 1) * NU, x + b * (N + 1) * NX,
+        philc_trials1(N, h, p, x0 + b * NX, u + b * (N + 1) * NU, x + b * (N + 1) * NX,
                       y + b * (N + 1) * NU);
 }}
 """
@@ -113,22 +113,28 @@ def lanes_for(n_statements: int) -> int:
     return 4 if n_statements <= 600 else 2 if n_statements <= 1000 else 1
 
 
-def source(system) -> tuple[str, int]:  # noqa: ANN001
-    """The C translation unit of ``system``'s trial and the trials its batches step together
-    (raises :class:`Unsupported`).
+def source(system) -> tuple[str, int, np.ndarray]:  # noqa: ANN001
+    """The C translation unit of ``system``'s trial, the trials its batches step together and
+    the parameters the unit reads at run time (raises :class:`Unsupported`).
 
     One trial is the RK4 loop around ``philc_f`` (the vector field); a batch steps W trials
     at a time through ``philc_fW``, the same statements written W times side by side, so
     that the processor overlaps W independent chains of operations (a single trial is bound
     by the latency of its chain); each trial's arithmetic is the same either way.
+
+    The text is the model's *structure*: its float constants other than 0 and 1 (masses,
+    lengths, gains, friction, setpoint, … and the numbers of its formulas) are the parameter
+    vector, passed at every call (:func:`philc._jaxpr_c.translate`). Plants that differ only
+    in those numbers share one text, so one compiled kernel (its hash names the file).
     """
     import jax
     import jax.numpy as jnp
 
     x = jnp.zeros(system.n_states)
     u = jnp.zeros(system.n_inputs)
-    f = translate("philc_f", jax.make_jaxpr(system.dynamics)(x, u), system.n_states)
-    g = translate("philc_g", jax.make_jaxpr(system.output)(x, u), system.n_inputs)
+    params: list[float] = []
+    f = translate("philc_f", jax.make_jaxpr(system.dynamics)(x, u), system.n_states, params)
+    g = translate("philc_g", jax.make_jaxpr(system.output)(x, u), system.n_inputs, params)
     w = lanes_for(len(f.statements))
     text = "".join(
         [
@@ -142,7 +148,7 @@ def source(system) -> tuple[str, int]:  # noqa: ANN001
             _ROLLOUT.format(w=w),
         ]
     )
-    return text, w
+    return text, w, np.array(params + [0.0], dtype=np.float64)  # never empty: a valid pointer
 
 
 @functools.cache
@@ -226,7 +232,9 @@ class CKernel:
     """A loaded kernel: ``rollout(x0 (B, n), u (B, N + 1, m), dt) -> (x, y)``, GIL released;
     a batch steps ``lanes`` trials at a time."""
 
-    def __init__(self, path: Path, n_states: int, n_inputs: int, lanes: int) -> None:
+    def __init__(
+        self, path: Path, n_states: int, n_inputs: int, lanes: int, params: np.ndarray
+    ) -> None:
         with _lock:
             if path not in _loaded:
                 _loaded[path] = ctypes.CDLL(str(path))
@@ -235,8 +243,10 @@ class CKernel:
         self._fn = lib.philc_rollout
         self._fn.restype = None
         pointer = ctypes.POINTER(ctypes.c_double)
-        self._fn.argtypes = [ctypes.c_longlong, ctypes.c_longlong, ctypes.c_double] + [pointer] * 4
+        self._fn.argtypes = [ctypes.c_longlong, ctypes.c_longlong, ctypes.c_double] + [pointer] * 5
         self.n_states, self.n_inputs, self.lanes = n_states, n_inputs, lanes
+        self.params = np.ascontiguousarray(params, dtype=np.float64)
+        self.params.setflags(write=False)
 
     def rollout(self, x0: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         x0 = np.ascontiguousarray(x0, dtype=np.float64)
@@ -245,7 +255,8 @@ class CKernel:
         x = np.empty((B, n_nodes, self.n_states))
         y = np.empty((B, n_nodes, self.n_inputs))
         ptr = ctypes.POINTER(ctypes.c_double)
-        self._fn(B, n_nodes - 1, float(dt), *(a.ctypes.data_as(ptr) for a in (x0, u, x, y)))
+        arrays = (self.params, x0, u, x, y)
+        self._fn(B, n_nodes - 1, float(dt), *(a.ctypes.data_as(ptr) for a in arrays))
         return x, y
 
 
@@ -273,7 +284,7 @@ def _make(system, directory: Path) -> CKernel | str:  # noqa: ANN001
     if cc is None:
         return "no C compiler found ($CC, cc or gcc)"
     try:
-        text, lanes = source(system)
+        text, lanes, params = source(system)
     except Unsupported as why:
         return f"not translatable to C ({why})"
     except Exception as why:  # noqa: BLE001 - a translator bug must not stop a trial XLA can run
@@ -285,7 +296,8 @@ def _make(system, directory: Path) -> CKernel | str:  # noqa: ANN001
         )
         return f"translation failed ({type(why).__name__}: {why})"
     try:
-        return CKernel(_build(text, cc, directory), system.n_states, system.n_inputs, lanes)
+        path = _build(text, cc, directory)
+        return CKernel(path, system.n_states, system.n_inputs, lanes, params)
     except (Unsupported, OSError, subprocess.SubprocessError) as why:
         warnings.warn(
             f"philc: compiling {system.name}'s trial in C failed, so it runs in XLA: {why}",

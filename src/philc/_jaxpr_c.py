@@ -114,10 +114,31 @@ def _literal_array(value: object, kind: str) -> np.ndarray:
 
 
 class _Writer:
-    """Collects the statements of one C function; names temporaries t0, t1, …"""
+    """Collects the statements of one C function; names temporaries t0, t1, …
 
-    def __init__(self) -> None:
+    With ``params`` (a list the writer appends to), every float constant of the jaxpr other
+    than 0 and 1 (whose simplifications shape the code) and non-finite values is read from
+    ``p[k]`` at run time, its value appended as entry k: the text then depends only on the
+    model's structure, not on its numbers (:func:`translate`)."""
+
+    def __init__(self, params: list[float] | None = None) -> None:
         self.lines: list[str] = []
+        self.params = params
+
+    def constants(self, value: object, kind: str) -> np.ndarray:
+        """The C expressions of a constant array of the jaxpr (a literal or a const)."""
+        if kind != "f" or self.params is None:
+            return _literal_array(value, kind)
+        arr = np.asarray(value, dtype=np.float64)
+        out = np.empty(arr.shape, dtype=object)
+        for idx, x in np.ndenumerate(arr):
+            fx = float(x)
+            if fx in (0.0, 1.0) or not math.isfinite(fx):
+                out[idx] = _literal(fx, "f")
+            else:
+                out[idx] = f"p[{len(self.params)}]"
+                self.params.append(fx)
+        return out
 
     def let(self, kind: str, expr: str) -> str:
         if len(self.lines) >= MAX_STATEMENTS:
@@ -234,14 +255,14 @@ class _Translator:
 
         def read(var) -> np.ndarray:  # noqa: ANN001
             if type(var).__name__ == "Literal":
-                return _literal_array(var.val, _kind(var.aval.dtype))
+                return self.w.constants(var.val, _kind(var.aval.dtype))
             return env[var]
 
         for var, c in zip(jaxpr.constvars, consts, strict=True):
             if isinstance(c, np.ndarray) and c.dtype == object:
                 env[var] = c
             else:
-                env[var] = _literal_array(np.asarray(c), _kind(var.aval.dtype))
+                env[var] = self.w.constants(np.asarray(c), _kind(var.aval.dtype))
         for var, a in zip(jaxpr.invars, args, strict=True):
             env[var] = a
         for eqn in jaxpr.eqns:
@@ -456,11 +477,15 @@ class CFunction:
     outputs: tuple[str, ...]
 
     def source(self, lanes: int = 1) -> str:
-        """``static void name(const double *a0, …, double *out)``; with ``lanes`` = W > 1,
-        ``nameW`` evaluates W independent points at once, every statement written W times
-        side by side (argument i and ``out`` hold the W points one after the other), which
-        gives the processor W independent chains of operations to overlap."""
-        params = ", ".join(f"const double *restrict a{i}" for i in range(len(self.sizes)))
+        """``static void name(const double *a0, …, const double *p, double *out)`` (``p``:
+        the parameters of :func:`translate`); with ``lanes`` = W > 1, ``nameW`` evaluates W
+        independent points at once, every statement written W times side by side (argument i
+        and ``out`` hold the W points one after the other; ``p`` is shared), which gives the
+        processor W independent chains of operations to overlap."""
+        params = ", ".join(
+            [f"const double *restrict a{i}" for i in range(len(self.sizes))]
+            + ["const double *restrict p"]
+        )
         lines = list(self.statements) + [f"out[{j}] = {e};" for j, e in enumerate(self.outputs)]
         name = self.name
         if lanes > 1:
@@ -484,7 +509,7 @@ class CFunction:
         return f"static void {name}({params}, double *restrict out) {{\n    {body}\n}}\n"
 
 
-def translate(name: str, closed_jaxpr, n_out: int) -> CFunction:  # noqa: ANN001
+def translate(name: str, closed_jaxpr, n_out: int, params: list[float] | None = None) -> CFunction:  # noqa: ANN001
     """Translate a jaxpr of float64 arrays to a C function (:meth:`CFunction.source`).
 
     Parameters
@@ -495,6 +520,15 @@ def translate(name: str, closed_jaxpr, n_out: int) -> CFunction:  # noqa: ANN001
         Of a function of float64 arrays returning float64 arrays.
     n_out : int
         Total size of the outputs, written to ``out`` in order, each flattened row-major.
+    params : list of float, optional
+        When given, the jaxpr's float constants other than 0, 1 and non-finite ones are read
+        from the function's ``p`` at run time, their values appended to ``params`` in the order
+        the translation meets them (the function reads ``p[len(params) before the call] …``).
+        Two jaxprs that differ only in those constants then give the same text: the model's
+        *structure* (its operations, shapes, and which constants are 0 or 1). The arithmetic is
+        the same either way (IEEE operations on the same values; the compiler folds nothing
+        that changes a result, as ``-ffp-contract=off`` keeps every product and sum apart).
+        Without it the constants are written into the text as literals and ``p`` is unused.
 
     Raises
     ------
@@ -509,7 +543,7 @@ def translate(name: str, closed_jaxpr, n_out: int) -> CFunction:  # noqa: ANN001
         shape = tuple(var.aval.shape)
         sizes.append(int(np.prod(shape, dtype=int)))
         args.append(np.array([f"a{i}[{j}]" for j in range(sizes[-1])], object).reshape(shape))
-    writer = _Writer()
+    writer = _Writer(params)
     outs = _Translator(writer).run(jaxpr, list(closed_jaxpr.consts), args)
     if any(_kind(v.aval.dtype) != "f" for v in jaxpr.outvars):
         raise Unsupported("a non-float64 output")
