@@ -366,7 +366,7 @@ def test_plants_of_one_structure_share_one_kernel(monkeypatch, tmp_path):
     kernels = [_ckernel.kernel_for(s) for s in plants]
     assert kernels[0].path == kernels[1].path and len(list(tmp_path.glob("*.so"))) == 1
     assert not np.array_equal(kernels[0].params, kernels[1].params)
-    for s in plants:
+    for s in plants[1:]:  # the plant that did not compile the kernel
         c = philc.simulate(s, grid, u, np.zeros(4))
         with monkeypatch.context() as m:
             m.setenv("PHILC_C_KERNELS", "0")

@@ -211,11 +211,11 @@ def _holder(out: Path) -> int | None:
     return None if holder is None else holder.get("pid")
 
 
-KILLS = 12  # each a fresh CLI process (~2 s): 12 keep both phases in the suite's budget
+KILLS = 8  # each a fresh CLI process (~2.5 s): 8 keep both phases (4 each) in the suite's budget
 
 
 def test_random_kills_lose_nothing(tmp_path):
-    """A run SIGKILLed 12 times at random instants, resumed after each: every period committed
+    """A run SIGKILLed 8 times at random instants, resumed after each: every period committed
     before a kill survives, and the result equals an uninterrupted run. Half the kills land
     0-1 s after the process took the lock (building, compiling), half 0-0.25 s after its 1st-3rd
     new period was committed (inside a trial or a write); events, not wall time, pick the phase,

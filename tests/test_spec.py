@@ -24,6 +24,7 @@ LAYERS = [
         "_netcdf",
         "_jaxpr_c",
         "_ckernel",
+        "_structural",
         "signals",
         "__version__",
         "compile_cache",

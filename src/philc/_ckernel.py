@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from ._jaxpr_c import PRELUDE, Unsupported, translate
+from ._structural import enabled
 from .errors import PhilcWarning
 
 __all__ = ["ENV", "CKernel", "kernel_for", "status", "kernel_directory"]
@@ -132,7 +133,7 @@ def source(system) -> tuple[str, int, np.ndarray]:  # noqa: ANN001
 
     x = jnp.zeros(system.n_states)
     u = jnp.zeros(system.n_inputs)
-    params: list[float] = []
+    params: list[float] | None = [] if enabled() else None  # None: literals (v0.2's text)
     f = translate("philc_f", jax.make_jaxpr(system.dynamics)(x, u), system.n_states, params)
     g = translate("philc_g", jax.make_jaxpr(system.output)(x, u), system.n_inputs, params)
     w = lanes_for(len(f.statements))
@@ -148,7 +149,7 @@ def source(system) -> tuple[str, int, np.ndarray]:  # noqa: ANN001
             _ROLLOUT.format(w=w),
         ]
     )
-    return text, w, np.array(params + [0.0], dtype=np.float64)  # never empty: a valid pointer
+    return text, w, np.array((params or []) + [0.0], dtype=np.float64)  # never empty
 
 
 @functools.cache

@@ -94,12 +94,13 @@ class Linearization:
 
     def jvp(self, du: np.ndarray) -> np.ndarray:
         r""":math:`G\,\delta u` (shape (N + 1, m))."""
-        return np.asarray(self._apply(self._linear, jnp.asarray(du, dtype=self._u.dtype)))
+        # a NumPy argument takes jit's fast path (jnp.asarray costs more than the product)
+        return np.asarray(self._apply(self._linear, np.asarray(du, dtype=self._u.dtype)))
 
     def vjp(self, w: np.ndarray) -> np.ndarray:
         r""":math:`G^\top w` (Euclidean; shape (N + 1, m))."""
         return np.asarray(
-            self._transpose(self._linear, jnp.asarray(w, dtype=self._u.dtype), self._u)
+            self._transpose(self._linear, np.asarray(w, dtype=self._u.dtype), self._u)
         )
 
 

@@ -3,11 +3,13 @@ kinds besides validation)."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
+from .._structural import enabled
 from ..costs import Cost
 from ..errors import InvalidArgumentError
 from ..laws.base import Law
@@ -24,6 +26,12 @@ from .kinds import COSTS, LAWS, PLANTS, LawContext, simulated_plant
 from .run import FEEDBACK_KEYS, RunSpec
 
 __all__ = ["Setup", "build"]
+
+#: JAX models by their table, so that runs of one plant in a process (the points of a sweep
+#: that differ in their law, a resume, a law's ``[law.model]``) share the model and every
+#: program compiled for it; a table's values are all a model is built from.
+_SYSTEMS: dict[str, PortHamiltonianSystem] = {}
+MAX_SYSTEMS = 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,8 +145,17 @@ class Setup:
     def _system(self, table: dict) -> PortHamiltonianSystem | None:
         kind = PLANTS[table["model"]]
         make = kind.extra.get("system")
-        fb = {k: table.get(k) for k in FEEDBACK_KEYS}
-        return None if make is None else make(table, fb)
+        if make is None:
+            return None
+        key = json.dumps(table, sort_keys=True, default=repr)
+        system = _SYSTEMS.pop(key, None) if enabled() else None
+        if system is None:
+            system = make(table, {k: table.get(k) for k in FEEDBACK_KEYS})
+        if enabled():
+            _SYSTEMS[key] = system  # most recently used last
+            while len(_SYSTEMS) > MAX_SYSTEMS:
+                _SYSTEMS.pop(next(iter(_SYSTEMS)))
+        return system
 
     @cached_property
     def system(self) -> PortHamiltonianSystem | None:

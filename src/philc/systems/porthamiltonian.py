@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _validate as v
+from .._structural import structural_jit
 from ..errors import InvalidArgumentError, StructureError
 
 __all__ = ["PortHamiltonianSystem", "STRUCTURE_RTOL"]
@@ -146,8 +147,10 @@ class PortHamiltonianSystem:
 
     # -- numpy conveniences --------------------------------------------------------------------
     def _jitted(self, key: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        """``fn`` compiled once per model structure (:func:`philc._structural.structural_jit`:
+        systems that differ only in their numbers share the compiled program)."""
         if key not in self._cache:
-            self._cache[key] = jax.jit(fn)
+            self._cache[key] = structural_jit(fn)
         return self._cache[key]
 
     def _args(self, x: object, u: object) -> tuple[np.ndarray, np.ndarray]:
