@@ -28,17 +28,22 @@ def test_mjcf_mass_matrix_matches_the_paper(rng):
         np.testing.assert_allclose(plant.mass_matrix(q), M, rtol=0, atol=1e-9)
 
 
-def test_mujoco_trial_matches_the_jax_model():
-    """Same input, same PD: MuJoCo's RK4 at 0.5 ms with the PD held over each physics step
-    against philc's RK4 at 1 ms; the zero-order hold of the feedback is first order in the
-    physics step (measured 9.9e-5 rad at 0.5 ms, 2.0e-5 at 0.1 ms): bound 2e-4 rad."""
+@pytest.mark.parametrize(
+    ("engine", "bound_y", "bound_p"), [("rollout", 1e-7, 6e-7), ("python", 2e-4, 1e-3)]
+)
+def test_mujoco_trial_matches_the_jax_model(engine, bound_y, bound_p):
+    """Same input, same PD, MuJoCo's RK4 at 0.5 ms against philc's RK4 at 1 ms. With the PD
+    inside MuJoCo (the rollout engine, the default) only the two integrations differ: measured
+    1.8e-8 rad in q and 1.2e-7 in p = M(q) q-dot, bounds 1e-7 and 6e-7. With the PD held over each
+    physics step (the Python engine) the zero-order hold is first order in the step: measured
+    9.9e-5 rad and 4.1e-4 (2.0e-5 rad at 0.1 ms), bounds 2e-4 and 1e-3."""
     g = philc.TimeGrid(4.0, 1e-3)
     u = 5.0 * np.stack([np.sin(g.t), 0.5 * np.cos(2 * g.t)], axis=1)
-    tr = _arm_plant(g).run(u)
+    tr = _arm_plant(g, engine=engine).run(u)
     ref = philc.simulate(ARM.closed_loop(), g, u, np.zeros(4))
     assert np.max(np.abs(ref.y)) > 0.2
-    assert np.max(np.abs(tr.y - ref.y)) <= 2e-4
-    np.testing.assert_allclose(tr.x[:, 2:], ref.x[:, 2:], atol=1e-3)  # p = M(q) q-dot from MuJoCo
+    assert np.max(np.abs(tr.y - ref.y)) <= bound_y
+    assert np.max(np.abs(tr.x[:, 2:] - ref.x[:, 2:])) <= bound_p  # p from MuJoCo's q-dot
     assert tr.saturated.tolist() == [0, 0]
 
 
@@ -95,7 +100,10 @@ def test_bad_models_and_names_are_rejected_before_running(tmp_path):
 
 def test_third_party_reacher_learns_100x():
     """gymnasium's reacher.xml, loaded unmodified: joints joint0/joint1, its two motors
-    (gear 200, ctrlrange +-1), PD KP = (20, 10), KD = (12, 3.5), physics step overridden to 1 ms."""
+    (gear 200, ctrlrange +-1), PD KP = (20, 10), KD = (12, 3.5), physics step overridden to 1 ms.
+    The claim (docs/blackbox.md): 1.3125 -> 4.6e-5 (28 000x) in 200 periods, 31 rises, the worst
+    235x above the best so far, no saturation. Measured 1.3125 -> 4.62e-5, 31 and 235x; bounds:
+    the ratio within 10 % of 28 000, rises and worst rise within 10 %."""
     path = str(resources.files("gymnasium").joinpath("envs/mujoco/assets/reacher.xml"))
     g = philc.TimeGrid(4.0, 0.01)
     plant = MujocoPlant(
@@ -104,8 +112,12 @@ def test_third_party_reacher_learns_100x():
     cost = philc.Cost(philc.Tracking(tracking_reference(g.t, 4.0, "rest-to-rest")))
     law = philc.VariationalSymmetryLaw(cost, g, 120.0)
     h = philc.run_repetitive(plant, law, cost, 200, 0.05)
-    c = h.nominal_costs
-    assert c[0] / c[-1] >= 100, (c[0], c[-1])  # measured 1.31 -> 6.8e-4
+    c = np.asarray(h.nominal_costs)
+    assert c[0] == pytest.approx(1.3125, rel=1e-4)
+    assert c[0] / c[-1] == pytest.approx(2.8e4, rel=0.1), (c[0], c[-1])
+    best = np.minimum.accumulate(c)
+    assert 28 <= int(np.sum(np.diff(c) > 0)) <= 34
+    assert np.max(c[1:] / best[:-1]) == pytest.approx(235.0, rel=0.1)
     assert sum(int(r.saturated.sum()) for r in h.records) == 0  # the limits were never reached
 
 

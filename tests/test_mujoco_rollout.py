@@ -62,8 +62,18 @@ def test_rollout_engine_saturation_counts_the_pd_force_too() -> None:
     # a 250 N m step exceeds the motor limit (ctrlrange 200) until the PD force opposes it
     u = np.zeros((grid.n_nodes, 2))
     u[:, 0] = 250.0
-    sat = _plant("rollout", grid).run(u).saturated
-    assert sat[0] > 0 and sat[1] == 0
+    trial = _plant("rollout", grid).run(u)
+    sat = trial.saturated
+    # independently: the force the motor is asked for, u - KP q - KD q' (q' by central
+    # differences), exceeds the limit at 36 of the 1001 samples (the first 36, until the PD force
+    # has grown); saturation is counted per physics step, 2 per 1 ms sample: 71 measured. Bound:
+    # twice the samples to ±2 steps (the crossing falls inside one sample)
+    q = trial.y[:, 0]
+    asked = 250.0 - ARM.KP[0] * q - ARM.KD[0] * np.gradient(q, grid.dt)
+    over = int(np.sum(np.abs(asked) > 200.0))
+    assert 20 <= over <= 60, over
+    assert abs(int(sat[0]) - 2 * over) <= 2, (sat, over)
+    assert sat[1] == 0
 
 
 def test_light_link_stable_with_mujocos_implicit_pd_where_the_python_pd_chatters() -> None:

@@ -18,6 +18,36 @@ def _smooth_input(t):
     )
 
 
+def test_rk4_is_fourth_order_on_the_arm(arm_system):
+    """The integrator's own error, against DOP853 (rtol 1e-12) with the same input: a piecewise-
+    linear input with its kinks on the 8 ms grid, which every step size here resolves exactly
+    (so the input's interpolation adds nothing). Halving the step divides the error by 2^p with
+    p = 4 for RK4: measured p = 4.06, 4.01 and 1.8e-10 at 1 ms; bound 3.7 ≤ p ≤ 4.3 and ≤ 1e-9
+    (Heun's second-order method measured p = 2.06, 2.03 and 5.4e-6: it fails both)."""
+    L, coarse = 1.0, 0.008
+    tc = np.linspace(0.0, L, round(L / coarse) + 1)
+    uc = _smooth_input(tc)
+
+    def u_of(t):  # noqa: ANN001, ANN202
+        return np.stack([np.interp(t, tc, uc[:, j]) for j in range(2)], axis=-1)
+
+    f = jax.jit(arm_system.dynamics)
+    x0 = np.array([0.1, -0.2, 0.0, 0.0])
+    ref = solve_ivp(
+        lambda t, x: np.asarray(f(x, u_of(t))), (0, L), x0, method="DOP853",
+        rtol=1e-12, atol=1e-14, dense_output=True,
+    )  # fmt: skip
+    assert ref.success
+    errors = []
+    for dt in (0.004, 0.002, 0.001):
+        g = philc.TimeGrid(L, dt)
+        traj = philc.simulate(arm_system, g, u_of(g.t), x0)
+        errors.append(np.max(np.abs(traj.x - ref.sol(g.t).T)))
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all((orders >= 3.7) & (orders <= 4.3)), (errors, orders)
+    assert errors[-1] <= 1e-9, errors
+
+
 def test_rk4_matches_dop853_on_the_arm(arm_system, grid):
     """RK4 at 1 ms against DOP853 (rtol 1e-10) with the same smooth input: max error <= 1e-5 rad."""
     x0 = np.array([0.1, -0.2, 0.0, 0.0])

@@ -111,7 +111,10 @@ def test_experiment_adjoint_along_tracking_reference(arm, arm_system, grid, rng)
     print(
         f"tracking reference: cosine {_cos(meas, model):.5f}, relative error {_rel(meas, model):.4f}"
     )
-    assert _cos(meas, model) >= 0.99
+    # measured: cosine 0.99929, relative error 3.96 % (the claim: 0.9993, 4.0 %); bounds with
+    # a margin of a tenth of the error: cosine >= 0.9992, relative error <= 4.4 %
+    assert _cos(meas, model) >= 0.9992
+    assert _rel(meas, model) <= 0.044
 
 
 _ARM = philc.TwoLinkArm()

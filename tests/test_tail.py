@@ -64,9 +64,24 @@ def test_paper_law_with_tail_is_monotone_and_dt_goes_to_zero(r2r):
     law = philc.VariationalSymmetryLaw(cost, ext, 120.0, eps=1.0, support=support)
     h = philc.run_repetitive(plant, law, cost, 200, 0.05)
     assert np.all(np.diff(h.nominal_costs) < 0)  # strictly, at every update
+    # measured: cost 9.958e-6 at period 200 (with its tail term); Δt <= 0.05 s from period 39
+    # on, exactly 0 from period 43; bounds: the cost to 1 %, the periods to ±3
+    assert h.final_cost == pytest.approx(9.96e-6, rel=0.01)
     settled = _first_settled(h)
-    assert settled is not None and settled <= 200  # measured: from period 39 on
+    assert settled is not None and 36 <= settled <= 42, settled
+    dts = np.array([r.delta_t for r in h.nominal])
+    zero = next(r.index for k, r in enumerate(h.nominal) if np.all(dts[k:] == 0))
+    assert 40 <= zero <= 46, zero
     assert np.all(h.final_input[support:] == 0)  # the input stays zero on the tail
+
+
+def test_paper_law_without_tail_never_learns_to_stop(r2r):
+    """The row the tail is measured against: without it Δt settles at 2.27 s (measured 2.273 s,
+    the median of the last 10 periods of 200; bound ±0.01 s) instead of going to 0."""
+    law = philc.VariationalSymmetryLaw(r2r.cost, r2r.grid, 120.0, eps=1.0)
+    plant = philc.SimulatedPlant(r2r.arm.closed_loop(), r2r.grid)
+    h = philc.run_repetitive(plant, law, r2r.cost, 200, 0.05)
+    assert np.median(np.asarray(h.delta_t)[-10:]) == pytest.approx(2.27, abs=0.01)
 
 
 def test_lbfgs_with_tail_meets_the_targets(lbfgs_r2r):
