@@ -101,6 +101,13 @@ def test_a_sweep_whose_client_is_killed_finishes_on_rerun_without_redoing_points
     out = tmp_path / "out"
     proc = _slow_sweep(path, out)
     deadline = time.time() + 300
+    while not (out / "sweep.lock").exists() and time.time() < deadline:
+        time.sleep(0.02)
+    # one writer per sweep directory: a second sweep into it, started while the first holds its
+    # lock (before its cluster is up, so the first cannot finish before the second checks), is
+    # refused naming the first
+    second = _cli("sweep", str(path), "--out", str(out), "--workers", "1", "--no-figures")
+    assert second.returncode == 2 and f"being written by process {proc.pid}" in second.stderr
     done: list[Path] = []
     while time.time() < deadline:
         done = [
@@ -111,9 +118,6 @@ def test_a_sweep_whose_client_is_killed_finishes_on_rerun_without_redoing_points
         if done:
             break
         time.sleep(0.05)
-    # one writer per sweep directory: a second sweep into it is refused, naming the first
-    second = _cli("sweep", str(path), "--out", str(out), "--workers", "1", "--no-figures")
-    assert second.returncode == 2 and f"being written by process {proc.pid}" in second.stderr
     os.killpg(proc.pid, signal.SIGKILL)  # the client and its local cluster
     proc.wait()
     assert done and len(done) < 4, "the kill must land between the first and the last point"
