@@ -141,7 +141,13 @@ def test_ctrl_c_during_a_trial_stops_the_device_and_sends_nothing_more(standin):
     dev = FaultyDevice(standin)  # no fault: counts the calls
     rt = RealtimeDevice(dev, GRID, 2, max_late=LOOSE)
     stops = standin.stops
-    threading.Timer(0.15, _thread.interrupt_main).start()
+
+    def interrupt_once_running() -> None:  # an event, not a wall time: early in the 0.4 s trial
+        while dev.calls < 5:
+            time.sleep(0.001)
+        _thread.interrupt_main()
+
+    threading.Thread(target=interrupt_once_running, daemon=True).start()
     with pytest.raises(KeyboardInterrupt):
         rt.run(_u())
     calls = dev.calls

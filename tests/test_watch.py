@@ -265,9 +265,9 @@ def test_a_running_run_in_the_browser(page, tmp_path):
     """`philc run --watch`: while the run is in progress, "period N of M" grows and the cost
     plot holds one point per committed period (periods 1..k, each once), within a second of the
     store; Ctrl-C stops the
-    run and the view with it. The run is planned long (120 periods of 0.25 s) so that a slow
-    start of the view on a loaded machine still leaves periods to watch; it is interrupted as
-    soon as four have been seen."""
+    run and the view with it. The run is planned long (400 periods of 0.25 s, longer than the
+    90 s the view may take to come up at nice +10 on a loaded machine) so that a slow start of
+    the view still leaves periods to watch; it is interrupted as soon as four have been seen."""
     (tmp_path / "base.toml").write_text(BASE)
     port = free_port()
     proc = _philc(
@@ -276,7 +276,7 @@ def test_a_running_run_in_the_browser(page, tmp_path):
         "--out",
         str(tmp_path / "run"),
         "--periods",
-        "120",
+        "400",
         "--no-figures",
         "--watch",
         str(port),
@@ -291,7 +291,7 @@ def test_a_running_run_in_the_browser(page, tmp_path):
         while time.monotonic() < deadline and proc.poll() is None:
             text, periods = page.execute_script(_PROGRESS_AND_POINTS) or (None, [])
             if text:
-                n = int(re.search(r"period (\d+) of 120", text).group(1))
+                n = int(re.search(r"period (\d+) of 400", text).group(1))
                 committed = len(RunStore(tmp_path / "run").trial_files())
                 # one point per committed period: the points are periods 1..k, each once
                 assert periods == list(range(1, len(periods) + 1)), periods
