@@ -3,6 +3,7 @@
 import asyncio
 import json
 import re
+import signal
 import sys
 import time
 from pathlib import Path
@@ -147,9 +148,15 @@ def test_ctrl_c_during_a_trial_stops_the_device_and_sends_nothing_more(standin):
             time.sleep(0.001)
         _thread.interrupt_main()
 
-    threading.Thread(target=interrupt_once_running, daemon=True).start()
-    with pytest.raises(KeyboardInterrupt):
-        rt.run(_u())
+    # interrupt_main does nothing while SIGINT is ignored, as it is in a process started in
+    # the background by a shell (a CI job): Python's Ctrl-C handler for the test's duration
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        threading.Thread(target=interrupt_once_running, daemon=True).start()
+        with pytest.raises(KeyboardInterrupt):
+            rt.run(_u())
+    finally:
+        signal.signal(signal.SIGINT, previous)
     calls = dev.calls
     assert 0 < calls < GRID.n_nodes and standin.stops >= stops + 1
     time.sleep(0.2)
@@ -251,7 +258,10 @@ def test_a_device_run_from_toml_stops_on_a_fault_and_resumes(tmp_path, monkeypat
 
     monkeypatch.setenv("PHILC_TEST_FAULT", "raise:400")
     out = tmp_path / "run"
-    with pytest.raises(DeviceError, match=r"period (\d+) .*device fault in trial \1 at") as info:
+    # the 400th exchange falls in trial 3 or, on a loaded machine, in the wait after it (the
+    # waits run on the wall clock): either way the error names the period
+    fault = r"period (\d+) .*device fault in trial \1(, in the wait after it)? at"
+    with pytest.raises(DeviceError, match=fault) as info:
         run_spec(_toml(tmp_path), out, progress=False)
     store = RunStore(out)
     assert len(store.trial_files()) == info.value.trial - 1

@@ -21,3 +21,31 @@ def test_manual_loop_keeps_learning_across_sessions(tmp_path):
         costs.append(float(res.stdout.split("cost ")[1].split(",")[0]))
     # nominal periods 1, 3, 5 of one learning run, across five processes
     assert costs[0] > costs[2] > costs[4]
+
+
+def test_philc_examples_copies_what_the_guides_run(tmp_path):
+    """The examples ship inside the package (a wheel has them) and `philc examples DIR` copies
+    them out: every file of the repository's examples/ arrives, and the sweep files' base
+    (package:philc/...) still resolves from the copy."""
+    from philc.experiments.examples import copy_examples, examples_directory
+    from philc.experiments.sweep import SweepSpec
+
+    shipped = sorted(
+        p.relative_to(examples_directory())
+        for p in examples_directory().rglob("*")
+        if p.suffix in (".toml", ".py") and "__pycache__" not in p.parts
+    )
+    assert Path("robots/paper_arm.toml") in shipped and len(shipped) >= 15
+    res = subprocess.run(
+        [sys.executable, "-m", "philc", "examples", str(tmp_path / "ex")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.relative_to(tmp_path / "ex") for p in (tmp_path / "ex").rglob("*.*")) == shipped
+    assert len(SweepSpec.from_toml(tmp_path / "ex" / "robustness_quick.toml").points) == 72
+    again = subprocess.run(
+        [sys.executable, "-m", "philc", "examples", str(tmp_path / "ex")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert again.returncode == 2 and again.stderr.count("\n") == 1 and "--force" in again.stderr
+    assert len(copy_examples(tmp_path / "ex", force=True)) == len(shipped)

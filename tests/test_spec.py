@@ -79,6 +79,8 @@ def test_no_module_imports_an_upper_layer():
     for path in sorted(SRC.rglob("*.py")):
         rel = path.relative_to(SRC.parent).with_suffix("")
         parts = list(rel.parts)
+        if parts[1] == "examples":
+            continue  # the shipped examples are scripts a user runs, not modules of philc
         if parts[-1] == "__init__":
             parts = parts[:-1]
         if parts == ["philc"]:

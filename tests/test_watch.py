@@ -250,6 +250,13 @@ def _shot(drv, tmp_path: Path, name: str) -> Path:  # noqa: ANN001
     return path
 
 
+def _ctrl_c_default() -> None:
+    # a process started in the background by a shell (a CI job) ignores SIGINT, and so would
+    # its children: give the child the default disposition, so that Python turns Ctrl-C into
+    # KeyboardInterrupt there as it does at a terminal
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _philc(*args: str, delay: float) -> subprocess.Popen:
     env = {**os.environ, "PHILC_TEST_DELAY": str(delay)}
     return subprocess.Popen(
@@ -258,6 +265,7 @@ def _philc(*args: str, delay: float) -> subprocess.Popen:
         stderr=subprocess.PIPE,
         text=True,
         env=env,
+        preexec_fn=_ctrl_c_default,  # noqa: PLW1509 - no threads of ours run at this point
     )
 
 

@@ -99,11 +99,21 @@ def _parser() -> argparse.ArgumentParser:
         "philc.MujocoStandIn (a rehearsal of the rig before the hardware)",
     )
 
-    for p in (rp, run, ini):
+    ex = sub.add_parser(
+        "examples",
+        help="copy the examples the documentation runs into a directory",
+        description="Copy the shipped examples (examples/*.toml and scripts, examples/robots) "
+        "into DIR, so that the commands of the guides work from an installed wheel, e.g. "
+        "`philc run DIR/robots/paper_arm.toml`.",
+    )
+    ex.add_argument("dir", type=Path, nargs="?", default=Path("examples"),
+                    help="where to copy them (default: ./examples)")  # fmt: skip
+
+    for p in (rp, run, ini, ex):
         p.add_argument(
             "--force",
             action="store_true",
-            help="overwrite a run directory that already holds a run (init: the TOML file)",
+            help="overwrite a run directory that already holds a run (init: the TOML file; examples: files of the same name)",
         )
 
     res = sub.add_parser(
@@ -510,6 +520,12 @@ def _dispatch_work(args: argparse.Namespace) -> int:
         )
         print(f"philc: {summary}", file=sys.stderr)
         print(path)
+    elif args.command == "examples":
+        from .experiments.examples import copy_examples
+
+        files = copy_examples(args.dir, force=args.force)
+        print(f"philc: {len(files)} example files in {args.dir}", file=sys.stderr)
+        print(f"philc run {args.dir / 'robots' / 'paper_arm.toml'}")
     elif args.command == "status":
         from .experiments.status import status_text
 

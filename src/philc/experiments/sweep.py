@@ -121,9 +121,17 @@ class SweepSpec:
         base_ref = sweep.get("base")
         if not isinstance(base_ref, str):
             raise err("base", f"must be the path of a run configuration; got {base_ref!r}")
-        bpath = Path(base_ref)
-        if not bpath.is_absolute() and base_dir is not None:
-            bpath = base_dir / bpath
+        if base_ref.startswith("package:"):  # a configuration shipped inside a package
+            from ..spec.kinds import package_file
+
+            try:
+                bpath = package_file(base_ref)
+            except ValueError as exc:
+                raise err("base", str(exc)) from None
+        else:
+            bpath = Path(base_ref)
+            if not bpath.is_absolute() and base_dir is not None:
+                bpath = base_dir / bpath
         base = RunSpec.from_toml(bpath)
         combine = sweep.get("combine", "cross")
         if combine not in ("cross", "zip"):
