@@ -250,23 +250,22 @@ def _shot(drv, tmp_path: Path, name: str) -> Path:  # noqa: ANN001
     return path
 
 
-def _ctrl_c_default() -> None:
-    # a process started in the background by a shell (a CI job) ignores SIGINT, and so would
-    # its children: give the child the default disposition, so that Python turns Ctrl-C into
-    # KeyboardInterrupt there as it does at a terminal
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 def _philc(*args: str, delay: float) -> subprocess.Popen:
     env = {**os.environ, "PHILC_TEST_DELAY": str(delay)}
-    return subprocess.Popen(
-        [sys.executable, "-m", "philc", *args],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-        preexec_fn=_ctrl_c_default,  # noqa: PLW1509 - no threads of ours run at this point
-    )
+    # a process started in the background by a shell (a CI job) ignores SIGINT, and so would
+    # its children (an ignored signal survives exec): the child is started with the default
+    # disposition, so that Python turns Ctrl-C into KeyboardInterrupt there as at a terminal
+    previous = signal.signal(signal.SIGINT, signal.SIG_DFL)
+    try:
+        return subprocess.Popen(
+            [sys.executable, "-m", "philc", *args],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def test_a_running_run_in_the_browser(page, tmp_path):
