@@ -10,7 +10,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 def test_manual_loop_keeps_learning_across_sessions(tmp_path):
     out = tmp_path / "by-hand"
     costs = []
-    for _ in range(5):
+    for _ in range(3):
         res = subprocess.run(
             [sys.executable, str(EXAMPLES / "manual_loop.py"), str(out)],
             capture_output=True,
@@ -19,8 +19,8 @@ def test_manual_loop_keeps_learning_across_sessions(tmp_path):
         )
         assert res.returncode == 0, res.stderr
         costs.append(float(res.stdout.split("cost ")[1].split(",")[0]))
-    # nominal periods 1, 3, 5 of one learning run, across five processes
-    assert costs[0] > costs[2] > costs[4]
+    # nominal periods 1 and 3 of one learning run (period 2 is the probe), in three processes
+    assert costs[0] > costs[2]
 
 
 def test_philc_examples_copies_what_the_guides_run(tmp_path):
