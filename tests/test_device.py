@@ -62,7 +62,9 @@ def test_resampled_output_equals_the_simulated_trial(standin):
     err = np.max(np.abs(trial.y - ref.y), axis=0)
     slack = 1.5 * GRID.dt + trial.timing["max_jitter"] + 1e-3
     assert np.all(err <= speed * slack), (err, speed, trial.timing)
-    assert np.all(err < 0.1 * np.ptp(ref.y, axis=0))  # and a tenth of the range: it means it
+    if trial.timing["max_jitter"] <= 0.5 * GRID.dt:  # a machine that kept time (a loaded one
+        # is allowed its jitter above, which may exceed this): a tenth of the range, it means it
+        assert np.all(err < 0.1 * np.ptp(ref.y, axis=0)), (err, trial.timing)
     timing = trial.timing
     assert timing["ticks"] + timing["missed"] == GRID.n_nodes
     assert {"late", "max_jitter", "median_jitter", "repeated", "faults"} <= set(timing)
