@@ -237,6 +237,7 @@ def _static_int(expr: str) -> int:
 
 
 def _sub_jaxpr(params: dict):  # noqa: ANN202 - (jaxpr, consts)
+    """The inner jaxpr of a call primitive (one of :data:`_CALLS`) and its constants."""
     for key in ("jaxpr", "call_jaxpr", "fun_jaxpr"):
         if key in params:
             inner = params[key]
@@ -244,6 +245,16 @@ def _sub_jaxpr(params: dict):  # noqa: ANN202 - (jaxpr, consts)
                 return inner.jaxpr, list(inner.consts)
             return inner, []
     raise Unsupported("a call without a jaxpr")
+
+
+def _linear_solve(params: dict, ins: list) -> tuple:
+    """A ``custom_linear_solve`` as its ``solve`` jaxpr, its constants and its arguments (the
+    solve's constants and the right-hand side): what the primitive's lowering evaluates."""
+    lengths = params["const_lengths"]
+    start = lengths.matvec + lengths.vecmat
+    solve = params["jaxprs"].solve
+    args = [*ins[start : start + lengths.solve], *ins[sum(lengths) :]]
+    return solve.jaxpr, list(solve.consts), args
 
 
 class _Translator:
@@ -285,12 +296,7 @@ class _Translator:
             inner, consts = _sub_jaxpr(p)
             return self.run(inner, consts, ins)
         if name == "custom_linear_solve":
-            lengths = p["const_lengths"]
-            start = lengths.matvec + lengths.vecmat
-            solve_consts = ins[start : start + lengths.solve]
-            rhs = ins[sum(lengths) :]
-            solve = p["jaxprs"].solve
-            return self.run(solve.jaxpr, list(solve.consts), solve_consts + rhs)
+            return self.run(*_linear_solve(p, ins))
         in_kinds = [_kind(v.aval.dtype) for v in eqn.invars] or [kind]
         if name in _COMPARE:
             a, b = ins

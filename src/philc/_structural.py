@@ -35,14 +35,15 @@ from typing import Any
 import jax
 import numpy as np
 
+from ._jaxpr_c import _CALLS, Unsupported, _linear_solve, _sub_jaxpr
+
 __all__ = ["structural_jit", "split", "programs", "enabled", "ENV"]
 
 ENV = "PHILC_STRUCTURAL"
 
-#: Call primitives whose inner jaxpr is walked in place of the call.
-_INLINE = {"pjit", "jit", "closed_call", "core_call", "custom_jvp_call", "custom_vjp_call",
-           "custom_vjp_call_jaxpr", "checkpoint", "remat", "remat2", "named_call"}  # fmt: skip
-_INNER = ("jaxpr", "call_jaxpr", "fun_jaxpr")
+#: Call primitives whose inner jaxpr is walked in place of the call (those the C translation
+#: inlines too).
+_INLINE = _CALLS
 #: Compiled evaluators by skeleton key (bounded: a process meets few structures).
 _PROGRAMS: dict[str, Callable[..., Any]] = {}
 _MAX_PROGRAMS = 512
@@ -58,23 +59,10 @@ def _is_literal(var: object) -> bool:
 
 
 def _inner(params: dict) -> tuple[Any, list]:
-    for key in _INNER:
-        if key in params:
-            inner = params[key]
-            if hasattr(inner, "consts"):
-                return inner.jaxpr, list(inner.consts)
-            return inner, []
-    raise _NotStraight("a call without a jaxpr")
-
-
-def _solve(params: dict, ins: list) -> tuple[Any, list, tuple]:
-    """A linear solve evaluated as its ``solve`` jaxpr on its constants and right-hand side
-    (what its lowering does)."""
-    lengths = params["const_lengths"]
-    start = lengths.matvec + lengths.vecmat
-    solve = params["jaxprs"].solve
-    args = (*ins[start : start + lengths.solve], *ins[sum(lengths) :])
-    return solve.jaxpr, list(solve.consts), args
+    try:
+        return _sub_jaxpr(params)
+    except Unsupported as why:
+        raise _NotStraight(str(why)) from None
 
 
 def _static(params: dict) -> str:
@@ -183,7 +171,7 @@ def _evaluator(jaxpr: Any, consts: list) -> Callable[..., Any]:
                 if eqn.primitive.name in _INLINE:
                     outs = run(*_inner(eqn.params), tuple(ins))
                 elif eqn.primitive.name == "custom_linear_solve":
-                    outs = run(*_solve(eqn.params, ins))
+                    outs = run(*_linear_solve(eqn.params, ins))
                 else:
                     bind = eqn.primitive.get_bind_params(eqn.params)
                     if isinstance(bind, tuple):  # (subfuns, params) in older JAX releases
