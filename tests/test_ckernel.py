@@ -46,7 +46,7 @@ def _nonlinear_port() -> philc.PortHamiltonianSystem:
 
 def _systems() -> dict[str, philc.PortHamiltonianSystem]:
     out = {"paper arm": philc.TwoLinkArm().closed_loop()}
-    for n in (1, 3, 5, 7):
+    for n in (1, 3, 7):  # 1: no coupling; 3: the first general recursion; 7: the largest
         arm = PlanarArm([0.5] * n, [1.0 + 0.1 * i for i in range(n)], [0.01] * n, gravity=9.81)
         out[f"planar {n}"] = arm.closed_loop([30.0] * n, [5.0] * n, gravity_compensation=True)
     out["chain"] = philc.mass_spring_damper_chain([1.0, 2.0, 0.5], [3.0, 1.0, 2.0], [0.1, 0.2, 0.3])

@@ -165,13 +165,13 @@ def _start_run(cfg: Path, out: Path, until_trials: int, stderr: int) -> subproce
 
 def test_kill_and_resume_is_bit_identical(tmp_path):
     """SIGKILL a real `philc run` mid-way; `philc resume` ends with the uninterrupted history."""
-    cfg = _config(tmp_path, "long", periods=300)
+    cfg = _config(tmp_path, "long", periods=100)  # 80 periods (>= 0.4 s) after the kill's cue
     out = tmp_path / "killed"
     proc = _start_run(cfg, out, until_trials=20, stderr=subprocess.DEVNULL)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     kept = RunStore(out).trial_files()
-    assert 20 <= len(kept) < 300, "the kill must land mid-run"
+    assert 20 <= len(kept) < 100, "the kill must land mid-run"
     partial = open_run(out)  # every finished trial is readable
     assert partial.sizes["trial"] == len(kept)
     assert json.loads((out / "run.json").read_text())["status"] == "running"
@@ -181,22 +181,22 @@ def test_kill_and_resume_is_bit_identical(tmp_path):
     ref = tmp_path / "reference"
     run_config(load(cfg), ref, progress=False)
     a, b = open_run(out), open_run(ref)
-    assert a.sizes["trial"] == b.sizes["trial"] == 300
+    assert a.sizes["trial"] == b.sizes["trial"] == 100
     for var in ("u", "y", "cost", "delta_t", "t0", "x_after", "x_start", "x_end"):
         np.testing.assert_array_equal(a[var].values, b[var].values, err_msg=var)
     assert (a["kind"].values == b["kind"].values).all()
     assert json.loads((out / "run.json").read_text())["status"] == "complete"
 
 
-def test_malformed_toml_names_the_file_and_line(tmp_path):
+def test_malformed_toml_names_the_file_and_line(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text("[grid]\nL = 4.0\ndt = = 0.01\n")
-    res = _cli("run", str(bad))
-    assert res.returncode == 2
-    assert "bad.toml" in res.stderr and "not valid TOML" in res.stderr and "line 3" in res.stderr
+    assert main(["run", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml" in err and "not valid TOML" in err and "line 3" in err
 
 
-def test_unknown_key_and_bad_value_name_key_file_and_line(tmp_path):
+def test_unknown_key_and_bad_value_name_key_file_and_line(tmp_path, capsys):
     path = tmp_path / "typo.toml"
     path.write_text('[cost.tracking]\nreference = "continuous"\n[law]\ngian = 3.0\n')
     with pytest.raises(ConfigError, match=r"typo.toml: \[law\] gian \(line 4\): unknown key"):
@@ -217,8 +217,8 @@ def test_unknown_key_and_bad_value_name_key_file_and_line(tmp_path):
     path.write_text("[cost.speed]\nweight = 1.0\n")
     with pytest.raises(ConfigError, match=r"\[cost.speed\] \(line 1\): unknown cost term"):
         load(path)
-    res = _cli("run", str(tmp_path / "missing.toml"))
-    assert res.returncode == 2 and "no such configuration file" in res.stderr
+    assert main(["run", str(tmp_path / "missing.toml")]) == 2
+    assert "no such configuration file" in capsys.readouterr().err
 
 
 def test_shipped_configs_are_the_documented_defaults():

@@ -14,19 +14,21 @@ grid = philc.TimeGrid(1.0, 1e-2)
 arm = philc.TwoLinkArm().closed_loop()
 jax.jit(lambda x: x + 1)(1.0)             # a compilation before the cache is enabled
 path = philc.enable_compilation_cache()
-u = np.stack([np.sin(grid.t), np.cos(grid.t)], -1)
-y = philc.simulate(arm, grid, u, np.zeros(4)).y
-np.save(sys.argv[1], y)
+if sys.argv[1] != "path only":
+    u = np.stack([np.sin(grid.t), np.cos(grid.t)], -1)
+    y = philc.simulate(arm, grid, u, np.zeros(4)).y
+    np.save(sys.argv[1], y)
 print(path, events.count("/jax/compilation_cache/cache_hits"))
 """
 
 
-def _run(tmp_path: Path, out: str, **env: str) -> tuple[str, int]:
+def _run(tmp_path: Path, out: str | None, **env: str) -> tuple[str, int]:
+    """The script in a fresh process; ``out=None``: only the cache directory it chose."""
     full = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_COMPILATION", "PHILC_"))}
     # trials in XLA (not compiled C), so that they go through JAX's cache
     full.update(XDG_CACHE_HOME=str(tmp_path / "xdg"), PHILC_C_KERNELS="0", **env)
     res = subprocess.run(
-        [sys.executable, "-c", SCRIPT, str(tmp_path / out)],
+        [sys.executable, "-c", SCRIPT, "path only" if out is None else str(tmp_path / out)],
         env=full,
         capture_output=True,
         text=True,
@@ -49,12 +51,12 @@ def test_second_process_reads_the_cache_and_gets_identical_results(tmp_path) -> 
 
 
 def test_opt_out_and_the_users_own_directory_are_respected(tmp_path) -> None:
-    path, _ = _run(tmp_path, "c.npy", PHILC_COMPILATION_CACHE="0")
+    path, _ = _run(tmp_path, "c.npy", PHILC_COMPILATION_CACHE="0")  # a trial compiles: no cache
     assert path == "None" and not (tmp_path / "xdg").exists()
     own = tmp_path / "mine"
-    path, _ = _run(tmp_path, "d.npy", JAX_COMPILATION_CACHE_DIR=str(own))
+    path, _ = _run(tmp_path, None, JAX_COMPILATION_CACHE_DIR=str(own))
     assert Path(path) == own  # (JAX's 1 s threshold applies to the user's own cache)
-    path, _ = _run(tmp_path, "e.npy", PHILC_COMPILATION_CACHE=str(tmp_path / "named"))
+    path, _ = _run(tmp_path, None, PHILC_COMPILATION_CACHE=str(tmp_path / "named"))
     assert Path(path) == tmp_path / "named"
 
 

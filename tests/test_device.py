@@ -79,8 +79,10 @@ def test_the_wait_runs_on_the_clock_until_the_ball(standin):
     rest = rt.rest(0.01, 10.0)
     wall = time.monotonic() - t
     assert rest.reached and rest.distance <= 0.01
-    assert rest.delta_t == pytest.approx(rest.timing["ticks"] * GRID.dt)
-    assert wall == pytest.approx(rest.delta_t, abs=0.1)  # it waited in real time
+    # the wait is the tick clock's time, ticks the loop skipped on a loaded machine included
+    ticks = rest.timing["ticks"] + rest.timing["missed"]
+    assert rest.delta_t == pytest.approx(ticks * GRID.dt)
+    assert wall == pytest.approx(rest.delta_t, abs=0.1), rest.timing  # it waited in real time
     assert rest.y.shape == (rest.timing["ticks"], 2)
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from philc.cli import main
 from philc.experiments.runner import resume_run, run_spec
 from philc.spec import RunSpec
 from philc.store import CorruptRunError, RunStore, open_run
@@ -138,7 +139,7 @@ def test_derived_files_are_rebuilt(tmp_path):
         "bad u0 channels",
     ],
 )
-def test_user_errors_are_one_paragraph_and_no_traceback(tmp_path, case):
+def test_user_errors_are_one_paragraph_and_no_traceback(tmp_path, case, capsys):
     cfg = _toml(tmp_path)
     if case == "binary config":
         cfg.write_bytes(b"\x00\xff\xfegarbage")
@@ -163,15 +164,18 @@ def test_user_errors_are_one_paragraph_and_no_traceback(tmp_path, case):
     else:
         cfg.write_text(cfg.read_text().replace("[grid]", "[plant]\nx0 = [0.0, 0.0, 0.0]\n[grid]"))
         args, want = ("run", str(cfg)), "[plant] x0"
-    res = _cli(*args)
-    assert res.returncode != 0 and want in res.stderr, res.stderr
-    assert "Traceback" not in res.stderr and res.stderr.count("\n") <= 2, res.stderr
-    if case == "binary config":
-        dbg = _cli(*args, "--debug")
-        assert "Traceback" in dbg.stderr
+    if case == "binary config":  # the console script itself, with and without --debug
+        res = _cli(*args)
+        returncode, stderr = res.returncode, res.stderr
+        assert "Traceback" in _cli(*args, "--debug").stderr
+    else:  # the same main() in this process (a CLI process costs seconds of imports)
+        returncode = main(list(args))
+        stderr = capsys.readouterr().err
+    assert returncode != 0 and want in stderr, stderr
+    assert "Traceback" not in stderr and stderr.count("\n") <= 2, stderr
 
 
-def test_plot_of_a_run_with_no_finished_period(tmp_path):
+def test_plot_of_a_run_with_no_finished_period(tmp_path, capsys):
     out = tmp_path / "empty-run"
     proc = _cli(
         "run", str(_toml(tmp_path)), "--out", str(out), "--no-figures", delay=5.0, wait=False
@@ -184,11 +188,12 @@ def test_plot_of_a_run_with_no_finished_period(tmp_path):
         proc.kill()
         proc.wait()
     assert not RunStore(out).trial_files()
-    res = _cli("plot", str(out))
-    assert res.returncode == 0, res.stderr
+    assert main(["plot", str(out)]) == 0, capsys.readouterr().err
     assert "no period has finished yet" in (out / "report.md").read_text()
-    status = _cli("status", str(out))
-    assert "0 of 6 periods" in status.stdout and "stale" in status.stdout
+    capsys.readouterr()
+    assert main(["status", str(out)]) == 0
+    status = capsys.readouterr().out
+    assert "0 of 6 periods" in status and "stale" in status
 
 
 def test_a_full_disk_fails_clearly_and_the_run_resumes(tmp_path, reference):

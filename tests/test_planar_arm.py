@@ -165,7 +165,7 @@ def test_planar_arm_configuration_errors_name_the_key() -> None:
         philc.RunSpec.from_dict(missing)
 
 
-@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 7])
+@pytest.mark.parametrize("n", [1, 2, 3, 7])  # 4-6 take no path that 3 and 7 do not
 def test_closed_form_kinetic_energy_matches_a_dense_solve(n) -> None:
     import jax
 

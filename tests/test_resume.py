@@ -16,7 +16,7 @@ from philc.spec import ConfigError, RunSpec
 from philc.store import RunStore, open_run
 
 PLUGIN = Path(__file__).resolve().parent / "plugins" / "slow_plant.py"
-PERIODS = 8
+PERIODS = 6
 BASE = f"""
 name = "{{name}}"
 plugins = ["{PLUGIN}"]

@@ -136,14 +136,17 @@ def _cli(*args, **kw):
     )
 
 
-def test_init_cli_errors_are_one_line(tmp_path):
+def test_init_cli_errors_are_one_line(tmp_path, capsys):
     res = _cli(
         "init", "package:gymnasium/envs/mujoco/assets/reacher.xml", "--joints", "joint1,nope"
     )
     assert res.returncode == 2 and "['nope'] are not actuated joints" in res.stderr
     assert res.stderr.count("\n") == 1
-    res = _cli("init", str(tmp_path / "none.xml"))
-    assert res.returncode == 2 and "no such MJCF file" in res.stderr
+    from philc.cli import main  # the same main() in this process: a CLI process costs seconds
+
+    assert main(["init", str(tmp_path / "none.xml")]) == 2
+    err = capsys.readouterr().err
+    assert "no such MJCF file" in err and err.count("\n") == 1
 
 
 def _config(tmp_path: Path) -> Path:

@@ -17,6 +17,7 @@ import pytest
 pytest.importorskip("distributed")
 import xarray as xr  # noqa: E402
 
+from philc.cli import main  # noqa: E402
 from philc.experiments.runner import run_spec  # noqa: E402
 from philc.experiments.sweep import SweepSpec  # noqa: E402
 from philc.experiments.sweep_run import run_sweep  # noqa: E402
@@ -71,9 +72,11 @@ def _cli(*args: str, delay: float = 0.0, wait: bool = True, **kw):  # noqa: ANN0
 
 
 def _slow_sweep(path: Path, out: Path) -> subprocess.Popen:
-    """`philc sweep` on 2 local workers in the background, 0.4 s per simulated period."""
-    args = ("sweep", str(path), "--out", str(out), "--workers", "2", "--no-figures")
-    return _cli(*args, delay=0.4, wait=False)
+    """`philc sweep` on one local worker in the background, 0.25 s per simulated period (a
+    point takes 1.5 s: time to land a kill inside one; each worker process costs seconds of
+    imports, and one is enough for what these tests kill)."""
+    args = ("sweep", str(path), "--out", str(out), "--workers", "1", "--no-figures")
+    return _cli(*args, delay=0.25, wait=False)
 
 
 def _one_by_one(sweep: SweepSpec) -> np.ndarray:
@@ -123,7 +126,7 @@ def test_a_sweep_whose_client_is_killed_finishes_on_rerun_without_redoing_points
     assert done and len(done) < 4, "the kill must land between the first and the last point"
     finished = {p.parent.name: p.parent.joinpath("trials").stat().st_mtime_ns for p in done}
     trials_before = {k: len(list((out / "points" / k / "trials").glob("*.nc"))) for k in finished}
-    res = _cli("sweep", str(path), "--out", str(out), "--workers", "2", "--no-figures")
+    res = _cli("sweep", str(path), "--out", str(out), "--workers", "1", "--no-figures")
     assert res.returncode == 0, res.stderr
     ds = xr.open_dataset(out / "results.nc")
     sweep = SweepSpec.from_toml(path)
@@ -242,13 +245,18 @@ def test_a_sweep_on_an_external_scheduler_and_worker(tmp_path):
         ('"scheduler.b" = [0.05, "x"]', "point 1"),
     ],
 )
-def test_bad_sweep_files_are_refused_before_any_work(tmp_path, axes, message):
+def test_bad_sweep_files_are_refused_before_any_work(tmp_path, axes, message, capsys):
     path = _files(tmp_path, SWEEP.split("[sweep.axes]")[0] + "[sweep.axes]\n" + axes + "\n")
     with pytest.raises(ConfigError, match=message):
         SweepSpec.from_toml(path)
-    res = _cli("sweep", str(path), "--out", str(tmp_path / "out"))
-    assert res.returncode == 2 and res.stderr.startswith("philc: error:")
-    assert len(res.stderr.strip().splitlines()) == 1
+    args = ("sweep", str(path), "--out", str(tmp_path / "out"))
+    if "gian" in axes:  # the console script once; main() in this process for the others
+        res = _cli(*args)
+        returncode, stderr = res.returncode, res.stderr
+    else:
+        returncode, stderr = main(list(args)), capsys.readouterr().err
+    assert returncode == 2 and stderr.startswith("philc: error:")
+    assert len(stderr.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
 
 

@@ -436,7 +436,7 @@ class RealtimeDevice:
             return inside[0] >= (1 if x is not None else hold)
 
         loop = self._ticks(lambda k: np.zeros(m), None, done, None, limit=steps)
-        waited = loop.ticks * dt
+        waited = (loop.ticks + loop.missed) * dt  # the clock's time: a skipped tick passed too
         self._time += waited
         ys = np.asarray(loop.y) if loop.y else None
         return RestResult(waited, last[0] <= b, self.state, last[0], ys, loop.timing())
@@ -500,6 +500,6 @@ class RealtimeDevice:
         if b is None:
             m = self.n_inputs
             loop = self._ticks(lambda k: np.zeros(m), self.grid.n_nodes, None, None)
-            self._time += loop.ticks * self.grid.dt
+            self._time += (loop.ticks + loop.missed) * self.grid.dt
         else:
             self._rest(b, max_wait, c)
