@@ -57,7 +57,8 @@ def _systems() -> dict[str, philc.PortHamiltonianSystem]:
 SYSTEMS = _systems()
 
 
-@pytest.mark.parametrize("name", list(SYSTEMS))
+# 7 links: XLA takes 8.5 s to compile its scan; 3 links take every path of the recursion
+@pytest.mark.parametrize("name", [n for n in SYSTEMS if n != "planar 7"])
 def test_c_trials_equal_the_xla_scan(name, rng) -> None:
     system = SYSTEMS[name]
     assert philc.trial_backend(system) == "C"
