@@ -76,6 +76,13 @@ def enable_compilation_cache(directory: str | Path | None = None) -> Path | None
     Path or None
         The cache directory in use, or None when the cache is off (``PHILC_COMPILATION_CACHE=0``,
         or the directory cannot be created: a :class:`~philc.errors.PhilcWarning` says why).
+
+    Examples
+    --------
+    >>> import philc.compile_cache
+    >>> path = enable_compilation_cache()         # ~/.cache/philc/jax unless you chose another
+    >>> path == philc.compile_cache.active_compilation_cache()
+    True
     """
     if os.environ.get(ENV) == "0":
         return None

@@ -112,6 +112,13 @@ class Tracking:
         The desired output :math:`y_d` on the grid.
     weight : float
         k >= 0 (1 in the paper).
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.01)
+    >>> term = Tracking(np.ones((grid.n_nodes, 2)), weight=2.0)  # y_d = 1 on both channels
+    >>> round(float(Cost(term).value(grid, grid.zeros(2), grid.zeros(2))), 6)  # 1/2 * 2 * 2 channels
+    2.0
     """
 
     reference: np.ndarray
@@ -161,6 +168,14 @@ class ViaPoints:
         The window F(t) (an indicator from :func:`philc.signals.window`, or any weight).
     weight : float
         :math:`k_d \ge 0`.
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.01)
+    >>> F = window(grid, [0.5], half_width=0.1)       # weigh |y - y_d|^2 on [0.4, 0.6] only
+    >>> term = ViaPoints(np.ones((grid.n_nodes, 1)), F)
+    >>> round(float(Cost(term).value(grid, grid.zeros(1), grid.zeros(1))), 6)
+    0.105
     """
 
     reference: np.ndarray
@@ -223,7 +238,17 @@ class ViaPoints:
 
 @dataclass(frozen=True, eq=False)
 class TimeSymmetry:
-    r"""Time-symmetry cost :math:`\tfrac12 k_t\|y - \mathcal{R}(y)\|^2_{L^2}`, a term of (10)."""
+    r"""Time-symmetry cost :math:`\tfrac12 k_t\|y - \mathcal{R}(y)\|^2_{L^2}`, a term of (10).
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.01)
+    >>> cost = Cost(TimeSymmetry())
+    >>> round(float(cost.value(grid, grid.zeros(1), grid.t[:, None])), 6)  # a ramp is not symmetric
+    0.1667
+    >>> round(float(cost.value(grid, grid.zeros(1), np.minimum(grid.t, 1 - grid.t)[:, None])), 12)
+    0.0
+    """
 
     weight: float = 1.0
     name: str = field(default="time_symmetry", init=False)
@@ -263,7 +288,15 @@ class TimeSymmetry:
 
 @dataclass(frozen=True, eq=False)
 class InputEnergy:
-    r"""Input-energy cost :math:`\tfrac12 k_u\|u\|^2_{L^2}`, a term of (10)."""
+    r"""Input-energy cost :math:`\tfrac12 k_u\|u\|^2_{L^2}`, a term of (10).
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=2.0, dt=0.01)
+    >>> cost = Cost(InputEnergy(weight=0.5))
+    >>> round(float(cost.value(grid, np.ones((grid.n_nodes, 1)), grid.zeros(1))), 6)  # 1/2 * 0.5 * 2 s
+    0.5
+    """
 
     weight: float = 1.0
     name: str = field(default="input_energy", init=False)
@@ -293,7 +326,18 @@ class InputEnergy:
 
 @dataclass(frozen=True)
 class CostValue(Mapping[str, float]):
-    """A cost's total and its parts by term name (a read-only mapping of the parts)."""
+    """A cost's total and its parts by term name (a read-only mapping of the parts).
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.01)
+    >>> cost = Cost(Tracking(np.ones((grid.n_nodes, 1))), InputEnergy(0.1))
+    >>> value = cost.value(grid, np.ones((grid.n_nodes, 1)), grid.zeros(1))
+    >>> round(float(value), 6)
+    0.55
+    >>> {name: round(part, 6) for name, part in value.items()}
+    {'tracking': 0.5, 'input_energy': 0.05}
+    """
 
     total: float
     parts: dict[str, float]

@@ -39,7 +39,13 @@ __all__ = ["Safety", "SafePlant", "UnsafeTrialError"]
 
 
 class UnsafeTrialError(InvalidArgumentError):
-    """A trial left the envelope and the law has no safe input to go back to."""
+    """A trial left the envelope and the law has no safe input to go back to.
+
+    Examples
+    --------
+    >>> issubclass(UnsafeTrialError, philc.errors.PhilcError)
+    True
+    """
 
 
 def _per_channel(name: str, value: object, m: int | None) -> np.ndarray | None:
@@ -69,6 +75,12 @@ class Safety:
         Trust region of the learning updates, :math:`\|\Delta\bar u\|_\infty \le` ``step``.
     y_lower, y_upper : float or array_like (m,), optional
         The output envelope (±inf for an open side).
+
+    Examples
+    --------
+    >>> safety = Safety(u_max=[1.0, 0.5], y_lower=[-1.0, -1.0], y_upper=[1.0, 1.0])
+    >>> safety.u_max
+    array([1. , 0.5])
     """
 
     u_max: np.ndarray | None = None
@@ -172,6 +184,14 @@ class SafePlant(PlantWrapper):
     ----------
     plant : Plant
     safety : Safety
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.01)
+    >>> plant = SafePlant(SimulatedPlant(mass_spring_damper(), grid), Safety(u_max=[0.5]))
+    >>> trial = plant.run(np.ones((grid.n_nodes, 1)))
+    >>> float(np.max(trial.u))                    # the command was limited to 0.5
+    0.5
     """
 
     def __init__(self, plant: Plant, safety: Safety) -> None:

@@ -124,6 +124,11 @@ def reverse(u: np.ndarray) -> np.ndarray:
     r"""Time reversal :math:`\mathcal{R}(u)(t) = u(L - t)` (5), on the nodes: ``u[::-1]``.
 
     :math:`\mathcal{R}` is an involution and is self-adjoint for :func:`inner`.
+
+    Examples
+    --------
+    >>> reverse(np.array([[0.0], [1.0], [2.0]]))[:, 0]
+    array([2., 1., 0.])
     """
     return np.asarray(u)[::-1]
 
@@ -154,6 +159,12 @@ def inner(grid: TimeGrid, a: np.ndarray, b: np.ndarray, rule: str = "trapezoid")
         "trapezoid" (default, philc's inner product): :math:`a^\top W b`, exact when the
         integrand is piecewise linear, :math:`O(\Delta t^2)` for a product of signals.
         "piecewise-linear": :math:`a^\top M b`, the exact integral for piecewise-linear a and b.
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=np.pi, dt=np.pi / 1000)
+    >>> round(inner(grid, np.sin(grid.t)[:, None], np.sin(grid.t)[:, None]), 6)   # pi / 2
+    1.570796
     """
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
@@ -175,7 +186,14 @@ def inner(grid: TimeGrid, a: np.ndarray, b: np.ndarray, rule: str = "trapezoid")
 
 
 def norm(grid: TimeGrid, a: np.ndarray) -> float:
-    r"""The L2 norm :math:`\|a\| = \langle a, a\rangle^{1/2}` on the grid."""
+    r"""The L2 norm :math:`\|a\| = \langle a, a\rangle^{1/2}` on the grid.
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=4.0, dt=0.01)
+    >>> norm(grid, np.ones((grid.n_nodes, 1)))    # sqrt(4)
+    2.0
+    """
     return float(np.sqrt(inner(grid, a, a)))
 
 
@@ -196,6 +214,12 @@ def window(grid: TimeGrid, times: Sequence[float], half_width: float) -> np.ndar
         1.0 at nodes inside a window, 0.0 elsewhere. A node is inside when
         :math:`|t_k - t_i| \le \epsilon` (to a tolerance of 1e-9 dt, so that windows
         whose edges fall on nodes include them).
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.1)
+    >>> window(grid, [0.5], half_width=0.1)
+    array([0., 0., 0., 0., 1., 1., 1., 0., 0., 0., 0.])
     """
     eps = v.positive("half_width", half_width)
     ts = v.finite_array("times", times, (None,))

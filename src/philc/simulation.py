@@ -61,6 +61,13 @@ class Trajectory:
     x : ndarray (N + 1, n), or (B, N + 1, n) for a batch
     u : ndarray (N + 1, m), or (B, N + 1, m)
     y : ndarray (N + 1, m), or (B, N + 1, m)
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.01)
+    >>> traj = simulate(mass_spring_damper(), grid, np.ones((grid.n_nodes, 1)), np.zeros(2))
+    >>> traj.t.shape, traj.x.shape, traj.u.shape, traj.y.shape
+    ((101,), (101, 2), (101, 1), (101, 1))
     """
 
     t: np.ndarray
@@ -142,6 +149,11 @@ def trial_backend(system: PortHamiltonianSystem) -> str:
     """How :func:`simulate` runs ``system``'s trials: ``"C"``, or ``"XLA: <why not C>"``.
 
     The first call translates and compiles the model (cached on the system and on disk).
+
+    Examples
+    --------
+    >>> trial_backend(mass_spring_damper()).split(":")[0] in ("C", "XLA")   # "C" with a compiler
+    True
     """
     if not isinstance(system, PortHamiltonianSystem):
         raise InvalidArgumentError(
@@ -180,6 +192,13 @@ def simulate(system: PortHamiltonianSystem, grid: TimeGrid, u: object, x0: objec
         For a malformed or non-finite ``u`` or ``x0`` (before simulating).
     SimulationError
         If the state becomes non-finite; ``.time`` is the first such node time.
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=10.0, dt=0.01)
+    >>> traj = simulate(mass_spring_damper(1.0, 4.0, 2.0), grid, np.ones((grid.n_nodes, 1)), np.zeros(2))
+    >>> round(float(traj.y[-1, 0]), 4)            # a unit force on k = 4 settles at 1/4
+    0.25
     """
     if not isinstance(system, PortHamiltonianSystem):
         raise InvalidArgumentError(
@@ -224,6 +243,17 @@ def simulate_batch(
     -------
     Trajectory
         With a leading batch axis on x, u and y.
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.01)
+    >>> u = np.ones((8, grid.n_nodes, 1)) * np.arange(8)[:, None, None]   # 8 trials at once
+    >>> batch = simulate_batch(mass_spring_damper(), grid, u, np.zeros((8, 2)))
+    >>> batch.y.shape
+    (8, 101, 1)
+    >>> one = simulate(mass_spring_damper(), grid, u[3], np.zeros(2))
+    >>> bool(np.array_equal(batch.y[3], one.y))
+    True
     """
     ua = v.finite_array("u", u, (None, grid.n_nodes, system.n_inputs))
     B = ua.shape[0]

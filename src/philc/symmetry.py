@@ -39,7 +39,14 @@ __all__ = [
 
 
 def mechanical_T(n_dof: int) -> np.ndarray:
-    r"""The matrix :math:`T = \operatorname{diag}(I_{n}, -I_{n})` for x = (q, p)."""
+    r"""The matrix :math:`T = \operatorname{diag}(I_{n}, -I_{n})` for x = (q, p).
+
+    Examples
+    --------
+    >>> mechanical_T(1)
+    array([[ 1.,  0.],
+           [ 0., -1.]])
+    """
     n = v.positive_int("n_dof", n_dof)
     return np.diag(np.concatenate([np.ones(n), -np.ones(n)]))
 
@@ -60,6 +67,12 @@ class SymmetryDefects:
         one value per evaluated state (shape (K,); K = 1 for a single state).
     hessian_scale : ndarray
         :math:`\|\mathcal{H}\|_F` at the same states, to judge the defect relatively.
+
+    Examples
+    --------
+    >>> d = theorem1_defects(TwoLinkArm().closed_loop(), mechanical_T(2), np.zeros(4), np.zeros(2))
+    >>> d.J, d.R, float(np.max(d.hessian))
+    (0.0, 0.0, 0.0)
     """
 
     J: float
@@ -95,6 +108,14 @@ def theorem1_defects(
     Returns
     -------
     SymmetryDefects
+
+    Examples
+    --------
+    >>> arm = TwoLinkArm().closed_loop()
+    >>> x = np.array([0.3, -0.2, 0.1, 0.4])      # (q, p)
+    >>> d = theorem1_defects(arm, mechanical_T(2), x, np.zeros(2))
+    >>> d.J, d.R, np.round(d.hessian / d.hessian_scale, 3)   # relative sizes
+    (0.0, 0.0, array([0.082]))
     """
     n, m = system.n_states, system.n_inputs
     Ta = v.finite_array("T", T, (n, n))
@@ -149,6 +170,19 @@ def experiment_adjoint(
     Returns
     -------
     ndarray (N + 1, m)
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=2.0, dt=0.01)
+    >>> system = mass_spring_damper(damping=0.5)
+    >>> u, w = np.sin(np.pi * grid.t)[:, None], np.cos(np.pi * grid.t)[:, None]
+    >>> def run(v):                                # one experiment: input in, output out
+    ...     return simulate(system, grid, v, np.zeros(2)).y
+    ...
+    >>> measured = experiment_adjoint(run, u, w, eps=1e-3)
+    >>> exact = model_adjoint(system, grid, np.zeros(2), u, w)
+    >>> f"{float(np.max(np.abs(measured - exact)) / np.max(np.abs(exact))):.1e}"
+    '1.6e-04'
     """
     e = v.positive("eps", eps)
     ua = v.finite_array("u", u, (None, None))
@@ -197,6 +231,16 @@ def model_adjoint(
     Returns
     -------
     ndarray (N + 1, m)
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=2.0, dt=0.01)
+    >>> system = mass_spring_damper(damping=0.5)
+    >>> u, du, w = np.zeros((grid.n_nodes, 1)), np.sin(np.pi * grid.t)[:, None], np.cos(grid.t)[:, None]
+    >>> Gdu = simulate(system, grid, u + du, np.zeros(2)).y - simulate(system, grid, u, np.zeros(2)).y
+    >>> GTw = model_adjoint(system, grid, np.zeros(2), u, w)
+    >>> f"{inner(grid, w, Gdu):.9f} {inner(grid, GTw, du, rule='piecewise-linear'):.9f}"
+    '0.085976914 0.085976914'
     """
     if input_product not in ("piecewise-linear", "trapezoid"):
         raise InvalidArgumentError(

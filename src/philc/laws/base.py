@@ -41,6 +41,12 @@ class Request:
 
     ``kind`` is "nominal" (the current input), "probe" (an extra experiment that measures a
     gradient) or "candidate" (a trial input the law may still reject).
+
+    Examples
+    --------
+    >>> request = Request(np.zeros((101, 2)), "nominal")
+    >>> request.kind, request.u.shape
+    ('nominal', (101, 2))
     """
 
     u: np.ndarray
@@ -60,6 +66,12 @@ class Outcome:
         Whether the law's nominal input changed with this trial.
     info : mapping
         Diagnostics of the update (e.g. CG iterations of norm-optimal ILC).
+
+    Examples
+    --------
+    >>> outcome = Outcome("probe", updated=True)
+    >>> outcome.kind, outcome.updated
+    ('probe', True)
     """
 
     kind: str
@@ -80,6 +92,12 @@ class GainSchedule:
         signal they scale.
     decay : float
         :math:`K(i) = K / (1 + i)^{decay}` for a constant K (0: constant).
+
+    Examples
+    --------
+    >>> K = GainSchedule(120.0, decay=0.5)      # K(i) = 120 / (1 + i)^0.5
+    >>> [round(float(K(i)), 3) for i in range(4)]
+    [120.0, 84.853, 69.282, 60.0]
     """
 
     def __init__(
@@ -164,6 +182,16 @@ class Law(metaclass=_Immutable):
     Subclasses implement :meth:`request` and :meth:`update`, and may override
     :meth:`initial_data` and :attr:`trials_per_update`. They set their parameters in
     ``__init__`` (after calling ``super().__init__``); afterwards the object is read-only.
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.01)
+    >>> law = VariationalSymmetryLaw(Cost(Tracking(np.ones((grid.n_nodes, 2)))), grid, gain=10.0)
+    >>> isinstance(law, Law), law.trials_per_update
+    (True, 2)
+    >>> state = law.init(grid.zeros(2))
+    >>> law.request(state).kind
+    'nominal'
     """
 
     #: Trials one update takes (for tables and progress; a law with rejections may take more).

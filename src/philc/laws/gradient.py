@@ -80,6 +80,17 @@ class VariationalSymmetryLaw(Law):
     ``pending`` (outputs of the repeats so far), ``gradient`` (the last measured gradient),
     ``costs`` and ``cost_sd`` (the last nominal costs and their noise standard deviations),
     ``anneal_from`` (:math:`i_0`, None before the stall).
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=2.0, dt=0.01)
+    >>> cost = Cost(Tracking(0.25 * np.sin(np.pi * grid.t / 2.0)[:, None] ** 2))  # rest to rest
+    >>> plant = SimulatedPlant(mass_spring_damper(1.0, 4.0, 3.0), grid)
+    >>> law = VariationalSymmetryLaw(cost, grid, gain=20.0)
+    >>> history = run_repetitive(plant, law, cost, periods=30, b=0.01)
+    >>> c = history.nominal_costs
+    >>> f"{c[0]:.3g} -> {c[-1]:.3g} in {len(history.records)} periods"
+    '0.0234 -> 4.32e-05 in 30 periods'
     """
 
     def __init__(

@@ -73,6 +73,14 @@ class LawState:
         Which trial the law waits for next ("nominal", "probe", "candidate", ...).
     data : mapping
         Law-specific entries: arrays, numbers, strings, bools or None.
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.01)
+    >>> law = VariationalSymmetryLaw(Cost(Tracking(np.ones((grid.n_nodes, 2)))), grid, gain=10.0)
+    >>> state = law.init(grid.zeros(2))
+    >>> state.stage, state.iteration, state.trials, state.u.shape
+    ('nominal', 0, 0, (101, 2))
     """
 
     u: np.ndarray

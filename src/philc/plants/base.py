@@ -50,6 +50,13 @@ class Trial:
     timing : dict or None
         A real-time device's timing of the trial (late ticks, largest jitter, missed samples,
         :class:`philc.RealtimeDevice`).
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.01)
+    >>> trial = SimulatedPlant(mass_spring_damper(), grid).run(np.ones((grid.n_nodes, 1)))
+    >>> trial.t0, trial.u.shape, trial.y.shape, trial.x.shape
+    (0.0, (101, 1), (101, 1), (101, 2))
     """
 
     t0: float
@@ -90,6 +97,15 @@ class RestResult:
         noise estimate of :mod:`philc.noise_level` prefers these samples).
     timing : dict or None
         A real-time device's timing of the wait (as :attr:`Trial.timing`).
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.01)
+    >>> plant = SimulatedPlant(mass_spring_damper(1.0, 4.0, 3.0), grid)
+    >>> _ = plant.run(np.ones((grid.n_nodes, 1)))
+    >>> rest = plant.rest(b=0.01, max_wait=20.0)
+    >>> rest.reached, rest.distance <= 0.01, round(rest.delta_t, 2)
+    (True, True, 2.27)
     """
 
     delta_t: float
@@ -112,6 +128,12 @@ class Plant(Protocol):
         The time grid of one period.
     n_inputs : int
         Number of input (and output) channels m.
+
+    Examples
+    --------
+    >>> plant = SimulatedPlant(mass_spring_damper(), TimeGrid(L=1.0, dt=0.01))
+    >>> isinstance(plant, Plant)
+    True
     """
 
     grid: TimeGrid

@@ -34,6 +34,21 @@ class CallbackPlant:
     rest_point : array_like (n,), optional
         The centre of the waiting step's ball, used to report the distance of a state that
         ``rest`` returns (zeros of the state's size by default).
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.01)
+    >>> def experiment(u):                 # your rig: apply u for one period, return y
+    ...     return 2.0 * u
+    ...
+    >>> def wait(b, max_wait):             # hold u = 0 until at rest: (delta_t, reached)
+    ...     return 0.5, True
+    ...
+    >>> plant = CallbackPlant(grid, 1, experiment, wait)
+    >>> plant.run(np.ones((grid.n_nodes, 1))).y[:3, 0]
+    array([2., 2., 2.])
+    >>> plant.rest(0.05, 10.0).delta_t
+    0.5
     """
 
     def __init__(

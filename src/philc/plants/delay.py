@@ -46,6 +46,16 @@ class DelayedPlant(PlantWrapper):
     plant : Plant
     delay : float
         :math:`d \ge 0` [s], less than the period.
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.01)
+    >>> u = np.ones((grid.n_nodes, 1))
+    >>> late = DelayedPlant(SimulatedPlant(mass_spring_damper(), grid), delay=0.05).run(u).y
+    >>> float(np.max(np.abs(late[:5])))           # t < 0.05 s: the command has not arrived
+    0.0
+    >>> float(late[-1, 0]) > 0
+    True
     """
 
     def __init__(self, plant: Plant, delay: float) -> None:

@@ -55,6 +55,15 @@ class NoisyPlant(PlantWrapper):
     output without sensor noise and quantisation; with actuator noise the wrapped plant is run
     a second time from the same state without it (where it can be restored), so ``y_true`` is
     the noise-free answer to the commanded input.
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.01)
+    >>> u = np.ones((grid.n_nodes, 1))
+    >>> clean = SimulatedPlant(mass_spring_damper(), grid).run(u).y
+    >>> noisy = NoisyPlant(SimulatedPlant(mass_spring_damper(), grid), std=1e-3, seed=0).run(u).y
+    >>> round(float(np.std(noisy - clean)), 4)
+    0.001
     """
 
     def __init__(

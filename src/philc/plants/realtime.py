@@ -57,7 +57,14 @@ _SPIN = 3e-4  # sleep until this long before a tick, then spin
 
 
 class DeviceError(SimulationError):
-    """The device failed (raised, hung, or returned a bad reading) beyond its retries."""
+    """The device failed (raised, hung, or returned a bad reading) beyond its retries.
+
+    Examples
+    --------
+    >>> err = DeviceError("trial 3: the device did not answer for 1 s", trial=3)
+    >>> err.trial, isinstance(err, philc.errors.PhilcError)
+    (3, True)
+    """
 
 
 class _Fault(Exception):
@@ -126,6 +133,20 @@ class RealtimeDevice:
         was within b of y* (0.1 s).
     clock : callable
         The monotonic clock (:func:`time.monotonic`).
+
+    Examples
+    --------
+    >>> class Echo:                         # a stand-in: reads back the command as the output
+    ...     def exchange(self, u):
+    ...         return u
+    ...     def stop(self):
+    ...         pass
+    ...
+    >>> grid = TimeGrid(L=0.05, dt=0.005)
+    >>> device = RealtimeDevice(Echo(), grid, n_inputs=1)
+    >>> trial = device.run(np.ones((grid.n_nodes, 1)))
+    >>> trial.y.shape, trial.timing["ticks"] + trial.timing["missed"] == grid.n_nodes
+    ((11, 1), True)
     """
 
     def __init__(

@@ -32,6 +32,14 @@ class SimulatedPlant:
         The centre :math:`x_*` of the ball in (7); ``x0`` by default.
     state_norm : callable, optional
         ``state_norm(x) -> float`` measuring :math:`\|x - x_*\|`; Euclidean by default.
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=1.0, dt=0.01)
+    >>> plant = SimulatedPlant(mass_spring_damper(), grid)
+    >>> y = plant.run(np.ones((grid.n_nodes, 1))).y
+    >>> y.shape, plant.time
+    ((101, 1), 1.0)
     """
 
     def __init__(

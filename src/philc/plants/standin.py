@@ -136,6 +136,16 @@ class MujocoStandIn:
         Seed of the noise and the jitter.
     start_timeout : float
         How long to wait for the process to start and load the model [s].
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=0.2, dt=0.01)
+    >>> standin = MujocoStandIn("paper-arm", ["tau1", "tau2"], ["theta1", "theta2"], (20.0, 10.0), (12.0, 3.5))
+    >>> device = RealtimeDevice(standin, grid, n_inputs=2)   # the loop a rig would run
+    >>> trial = device.run(np.full((grid.n_nodes, 2), 0.5))
+    >>> trial.y.shape, bool(np.max(np.abs(trial.y)) > 1e-4)   # the arm moved
+    ((21, 2), True)
+    >>> standin.close()                                       # ends the physics process
     """
 
     def __init__(

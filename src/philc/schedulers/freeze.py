@@ -29,6 +29,16 @@ def run_frozen(
     ``u`` may come from a law with an observation tail: only its first ``plant.grid.n_nodes``
     nodes are used. When the learned motion ends inside the ball, every :math:`\Delta t(i) = 0`
     and the scheme is plain repetitive control with period exactly L.
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=2.0, dt=0.01)
+    >>> cost = Cost(Tracking(0.25 * np.sin(np.pi * grid.t / 2.0)[:, None] ** 2))  # rest to rest
+    >>> plant = SimulatedPlant(mass_spring_damper(1.0, 4.0, 3.0), grid)
+    >>> learned = run_repetitive(plant, VariationalSymmetryLaw(cost, grid, 20.0), cost, 30, b=0.01)
+    >>> frozen = run_frozen(plant, learned.final_input, cost, periods=3, b=0.01)
+    >>> frozen.kinds, f"{frozen.nominal_costs[-1]:.3g}"
+    (['nominal', 'nominal', 'nominal'], '3.85e-05')
     """
     ua = v.finite_array("u", u, (None, None))[: plant.grid.n_nodes]
     ua = plant.grid.check("u", ua, plant.n_inputs)

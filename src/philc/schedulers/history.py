@@ -64,6 +64,15 @@ class TrialRecord:
         Why the trial left the output envelope (kind "unsafe"), or None.
     timing : dict or None
         A real-time device's timing of the trial and its wait (:class:`philc.RealtimeDevice`).
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=2.0, dt=0.01)
+    >>> cost = Cost(Tracking(0.25 * np.sin(np.pi * grid.t / 2.0)[:, None] ** 2))  # rest to rest
+    >>> plant = SimulatedPlant(mass_spring_damper(1.0, 4.0, 3.0), grid)
+    >>> record = run_repetitive(plant, VariationalSymmetryLaw(cost, grid, 20.0), cost, 2, b=0.01)[0]
+    >>> record.index, record.kind, round(record.cost, 6), record.t0, record.u.shape
+    (1, 'nominal', 0.023438, 0.0, (201, 1))
     """
 
     index: int
@@ -108,6 +117,17 @@ class History:
         The cost the trials were scored with (set by the drivers; gives :attr:`noise` its floor).
     stopped : str or None
         Why the run ended before its planned periods without an error (``stop_at_floor``).
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=2.0, dt=0.01)
+    >>> cost = Cost(Tracking(0.25 * np.sin(np.pi * grid.t / 2.0)[:, None] ** 2))  # rest to rest
+    >>> plant = SimulatedPlant(mass_spring_damper(1.0, 4.0, 3.0), grid)
+    >>> history = run_repetitive(plant, VariationalSymmetryLaw(cost, grid, 20.0), cost, 6, b=0.01)
+    >>> len(history.records), history.kinds[:4], history.monotone
+    (6, ['nominal', 'probe', 'nominal', 'probe'], True)
+    >>> history.final_input.shape
+    (201, 1)
     """
 
     grid: TimeGrid

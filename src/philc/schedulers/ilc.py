@@ -38,6 +38,16 @@ def run_ilc(
         The reset state; the plant's own initial state when None.
     state, on_record, divergence_factor, history
         As for :func:`~philc.schedulers.run_repetitive`.
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=2.0, dt=0.01)
+    >>> cost = Cost(Tracking(0.25 * np.sin(np.pi * grid.t / 2.0)[:, None] ** 2))  # rest to rest
+    >>> plant = SimulatedPlant(mass_spring_damper(1.0, 4.0, 3.0), grid)
+    >>> history = run_ilc(plant, VariationalSymmetryLaw(cost, grid, 20.0), cost, trials=30)
+    >>> c = history.nominal_costs
+    >>> f"{c[0]:.3g} -> {c[-1]:.3g}"
+    '0.0234 -> 4.28e-05'
     """
     schedule = Reset(x0)  # type: ignore[arg-type]
     if history is None or not len(history):

@@ -77,6 +77,16 @@ def run_repetitive(
     SimulationError, DivergenceError
         ``.history`` holds every completed period (so does any other exception raised
         during the run, e.g. KeyboardInterrupt).
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=2.0, dt=0.01)
+    >>> cost = Cost(Tracking(0.25 * np.sin(np.pi * grid.t / 2.0)[:, None] ** 2))  # rest to rest
+    >>> plant = SimulatedPlant(mass_spring_damper(1.0, 4.0, 3.0), grid)
+    >>> history = run_repetitive(plant, VariationalSymmetryLaw(cost, grid, 20.0), cost, 30, b=0.01)
+    >>> c = history.nominal_costs
+    >>> f"{c[0]:.3g} -> {c[-1]:.3g}", [round(float(d), 2) for d in history.delta_t[-2:]]
+    ('0.0234 -> 4.32e-05', [2.04, 2.03])
     """
     schedule = Repetitive(b, max_wait, rest_point)  # type: ignore[arg-type]
     return drive(

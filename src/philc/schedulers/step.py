@@ -42,6 +42,11 @@ class Repetitive:
     rest_point : array_like (n,), optional
         The centre :math:`x_*` of the ball, in the plant's state coordinates. None: the
         plant's own rest point (its initial state ``x0``, stationary by Step 0).
+
+    Examples
+    --------
+    >>> Repetitive(b=0.05)
+    Repetitive(b=0.05, max_wait=20.0, rest_point=None)
     """
 
     b: float
@@ -63,7 +68,13 @@ class Repetitive:
 
 @dataclass(frozen=True)
 class Reset:
-    """Reset-based ILC: put the plant back to ``x0`` (its own initial state when None)."""
+    """Reset-based ILC: put the plant back to ``x0`` (its own initial state when None).
+
+    Examples
+    --------
+    >>> Reset(x0=(0.0, 0.0))
+    Reset(x0=(0.0, 0.0))
+    """
 
     x0: tuple[float, ...] | None = None
 
@@ -163,6 +174,20 @@ def step(
     SimulationError
         If the trial or the wait fails; the message names the period, its kind and t0, and
         the law's state is unchanged (the period did not happen).
+
+    Examples
+    --------
+    >>> grid = TimeGrid(L=2.0, dt=0.01)
+    >>> cost = Cost(Tracking(0.25 * np.sin(np.pi * grid.t / 2.0)[:, None] ** 2))  # rest to rest
+    >>> plant = SimulatedPlant(mass_spring_damper(1.0, 4.0, 3.0), grid)
+    >>> law = VariationalSymmetryLaw(cost, grid, gain=20.0)
+    >>> state = law.init(grid.zeros(1))
+    >>> state, record = step(plant, law, state, cost, Repetitive(b=0.01))
+    >>> record.kind, round(record.cost, 6), record.reached
+    ('nominal', 0.023438, True)
+    >>> state, record = step(plant, law, state, cost, Repetitive(b=0.01))
+    >>> record.kind, state.iteration
+    ('probe', 1)
     """
     _check(plant, law, cost, schedule)
     if not isinstance(state, LawState):

@@ -949,6 +949,15 @@ def register_law(
         One line for ``docs/config.md`` (the first docstring line by default).
     replace : bool
         Override an existing kind of the same name.
+
+    Examples
+    --------
+    >>> register_law("paper-copy", VariationalSymmetryLaw, doc="The paper's law under another name.")
+    >>> law = {"kind": "paper-copy", "gain": 60.0}
+    >>> spec = RunSpec.from_dict({"name": "r", "cost": {"tracking": {}}, "law": law})
+    >>> spec.law["kind"], spec.law["gain"]
+    ('paper-copy', 60.0)
+    >>> philc.spec.LAWS.unregister("paper-copy")
     """
     if not (isinstance(cls, type) and issubclass(cls, Law)):
         raise InvalidArgumentError(f"`cls` must be a philc.laws.Law subclass; got {cls!r}")

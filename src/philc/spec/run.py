@@ -445,6 +445,19 @@ class RunSpec:
 
     Build it with :meth:`from_toml`, :meth:`from_dict` or :meth:`with_`; every default is
     written out, so :meth:`to_toml` reproduces the run exactly.
+
+    Examples
+    --------
+    >>> spec = RunSpec.from_dict({"name": "demo", "grid": {"dt": 0.01}, "cost": {"tracking": {}}})
+    >>> spec.name, spec.grid["L"], spec.grid["dt"], spec.law["kind"]
+    ('demo', 4.0, 0.01, 'variational-symmetry')
+    >>> print(spec.with_({"law.gain": 60.0}).to_toml().split("[law]")[1].split("[")[0].strip())
+    kind = "variational-symmetry"
+    gain = 60.0
+    gain_decay = 0.0
+    eps = 1.0
+    repeats = 1
+    anneal = false
     """
 
     name: str

@@ -43,6 +43,16 @@ def equilibrium(system: PortHamiltonianSystem, guess: object | None = None) -> n
     SimulationError
         When Newton's method does not converge, or the point found is a saddle or maximum of
         the energy (an unstable rest point: the waiting step would never reach it).
+
+    Examples
+    --------
+    >>> import jax.numpy as jnp
+    >>> def H(x, u):                       # a spring whose rest length puts the mass at q = 0.5
+    ...     return 0.5 * x[1]**2 + 0.5 * (x[0] - 0.5)**2 - x[0] * u[0]
+    ...
+    >>> system = PortHamiltonianSystem(H, [[0.0, 1.0], [-1.0, 0.0]], np.diag([0.0, 0.1]), 2, 1)
+    >>> equilibrium(system).round(12)
+    array([0.5, 0. ])
     """
     import jax
     import jax.numpy as jnp

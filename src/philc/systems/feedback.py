@@ -110,6 +110,16 @@ def pd_feedback(
     PortHamiltonianSystem
         The closed loop with :math:`H_{cl} = H + \tfrac12 (q - q_r)^\top K_P (q - q_r) - V(q)` and
         :math:`R_{cl} = R + \operatorname{diag}(0, K_D)`, input :math:`\bar u`, output y = q.
+
+    Examples
+    --------
+    >>> arm = TwoLinkArm()
+    >>> closed = pd_feedback(arm.open_loop(), KP=[20.0, 10.0], KD=[12.0, 3.5])
+    >>> closed.n_states, closed.n_inputs
+    (4, 2)
+    >>> x = np.array([0.1, -0.2, 0.3, 0.0])
+    >>> bool(np.allclose(closed.dynamics(x, np.zeros(2)), arm.closed_loop().dynamics(x, np.zeros(2))))
+    True
     """
     m = _check_mechanical(system)
     kp = gain_matrix("KP", KP, m)

@@ -34,6 +34,16 @@ def linear_port_hamiltonian(
         Structure and dissipation matrices.
     G : array_like (n, m)
         Input matrix; the output is :math:`y = G^\top x`.
+
+    Examples
+    --------
+    >>> system = linear_port_hamiltonian(
+    ...     Q=np.diag([4.0, 1.0]), J=[[0.0, 1.0], [-1.0, 0.0]], R=np.diag([0.0, 0.5]), G=[[1.0], [0.0]]
+    ... )
+    >>> system.n_states, system.n_inputs
+    (2, 1)
+    >>> np.asarray(system.output(np.array([0.2, 0.0]), np.zeros(1)))   # y = G^T Q x
+    array([0.2])
     """
     Qa = v.finite_array("Q", Q, (None, None))
     Ga = v.finite_array("G", G, (None, None))
@@ -59,6 +69,14 @@ def mass_spring_damper(
 
     :math:`x = (q, p)`, :math:`H = p^2 / 2m + k q^2 / 2 - q u`,
     :math:`J = \begin{pmatrix} 0 & 1 \\ -1 & 0 \end{pmatrix}`, :math:`R = \operatorname{diag}(0, c)`.
+
+    Examples
+    --------
+    >>> system = mass_spring_damper(mass=2.0, stiffness=8.0, damping=0.4)
+    >>> system.n_states, system.n_inputs
+    (2, 1)
+    >>> float(system.hamiltonian(np.array([0.5, 0.0]), np.zeros(1)))   # 1/2 k q^2
+    1.0
     """
     return mass_spring_damper_chain([mass], [stiffness], [damping])
 
@@ -86,6 +104,12 @@ def mass_spring_damper_chain(
     -------
     PortHamiltonianSystem
         x = (q_1..q_n, p_1..p_n), :math:`H = \tfrac12 p^\top M^{-1} p + \tfrac12 q^\top K q - (B u)^\top q`.
+
+    Examples
+    --------
+    >>> chain = mass_spring_damper_chain([1.0, 2.0, 0.5], [3.0, 1.0, 2.0], [0.1, 0.2, 0.3])
+    >>> chain.n_states, chain.n_inputs
+    (6, 3)
     """
     ms = v.finite_array("masses", masses, (None,))
     ks = v.finite_array("stiffnesses", stiffnesses, (None,))

@@ -86,6 +86,19 @@ class PortHamiltonianSystem:
     Notes
     -----
     Instances compare and hash by identity, so compiled simulators can be cached per system.
+
+    Examples
+    --------
+    >>> import jax.numpy as jnp
+    >>> def H(x, u):                       # a pendulum; the torque enters as -q u, so y = q
+    ...     q, p = x
+    ...     return 0.5 * p**2 + (1.0 - jnp.cos(q)) - q * u[0]
+    ...
+    >>> pendulum = PortHamiltonianSystem(H, [[0.0, 1.0], [-1.0, 0.0]], np.diag([0.0, 0.1]), 2, 1)
+    >>> np.asarray(pendulum.output(np.array([0.3, 0.0]), np.zeros(1)))
+    array([0.3])
+    >>> np.asarray(pendulum.dynamics(np.array([0.3, 0.0]), np.zeros(1))).round(6)
+    array([ 0.     , -0.29552])
     """
 
     hamiltonian: Hamiltonian
