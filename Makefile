@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: run test bench lint docs wheel-check clean
+.PHONY: run test test-slow bench lint docs wheel-check clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -34,7 +34,12 @@ $(VENV)/.stamp-browser: | $(BIN)/python
 	touch $@
 
 test: $(VENV)/.stamp-test $(VENV)/.stamp-browser
-	$(BIN)/python -m pytest -q -n 2 --dist worksteal
+	$(BIN)/python -m pytest -q -n 2 --dist worksteal -m "not slow"
+
+# The long multi-process tests (marked slow: SIGKILL and resume of every law, killed sweeps,
+# live views in a browser, the 200-period reacher); CI runs them after `make test`.
+test-slow: $(VENV)/.stamp-test $(VENV)/.stamp-browser
+	$(BIN)/python -m pytest -q -n 2 --dist worksteal -m slow
 
 bench: $(VENV)/.stamp-test
 	$(BIN)/python -m pip install -q -e '.[bench]'
@@ -43,9 +48,12 @@ bench: $(VENV)/.stamp-test
 	$(BIN)/python benchmarks/bench_noilc.py
 	$(BIN)/python benchmarks/bench_mujoco.py
 
+# Style (ruff) and types (mypy over src/, configured in pyproject.toml).
 lint: $(VENV)/.stamp-test
-	$(BIN)/python -m pip install -q 'ruff>=0.5'
+	$(BIN)/python -m pip install -q 'ruff>=0.5' 'mypy>=1.11'
 	$(BIN)/python -m ruff check src tests benchmarks examples
+	$(BIN)/python -m ruff format --check src tests benchmarks examples
+	$(BIN)/python -m mypy
 
 # The documentation site, offline, warnings as errors, into docs/_build/html.
 $(VENV)/.stamp-docs: pyproject.toml | $(BIN)/python

@@ -89,6 +89,7 @@ def test_run_writes_every_file_and_summary_matches_records(tmp_path):
     assert f"trials computed as {backend}." in report
 
 
+@pytest.mark.slow
 def test_reproduce_all_in_parallel_equals_the_sequential_runs(tmp_path, capsys):
     import json
 

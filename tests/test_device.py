@@ -256,6 +256,7 @@ max_late = 1000   # the suite shares 2 cores: no repeats for late ticks here
     return path
 
 
+@pytest.mark.slow
 def test_a_device_run_from_toml_stops_on_a_fault_and_resumes(tmp_path, monkeypatch):
     from philc.experiments.runner import resume_run, run_spec
     from philc.store import RunStore

@@ -219,6 +219,7 @@ def _holder(out: Path) -> int | None:
 KILLS = 8  # each a fresh CLI process (~2.5 s): 8 keep both phases (4 each) in the suite's budget
 
 
+@pytest.mark.slow
 def test_random_kills_lose_nothing(tmp_path):
     """A run SIGKILLed 8 times at random instants, resumed after each: every period committed
     before a kill survives, and the result equals an uninterrupted run. Half the kills land

@@ -4,9 +4,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
+@pytest.mark.slow
 def test_manual_loop_keeps_learning_across_sessions(tmp_path):
     out = tmp_path / "by-hand"
     costs = []

@@ -98,6 +98,7 @@ def test_bad_models_and_names_are_rejected_before_running(tmp_path):
         plant.run(np.zeros((g.n_nodes, 3)))
 
 
+@pytest.mark.slow
 def test_third_party_reacher_learns_100x():
     """gymnasium's reacher.xml, loaded unmodified: joints joint0/joint1, its two motors
     (gear 200, ctrlrange +-1), PD KP = (20, 10), KD = (12, 3.5), physics step overridden to 1 ms.

@@ -61,6 +61,7 @@ def _kill_after(out: Path, proc: subprocess.Popen, files: int) -> int:
     return len(RunStore(out).trial_files())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", sorted(LAWS))
 def test_every_law_resumes_after_sigkill_bit_for_bit(tmp_path, kind):
     cfg = _toml(tmp_path, kind)

@@ -97,6 +97,7 @@ def test_a_2x2_sweep_on_a_local_cluster_equals_the_runs_one_by_one(tmp_path):
         assert store.read_meta()["status"] == "complete"
 
 
+@pytest.mark.slow
 def test_a_sweep_whose_client_is_killed_finishes_on_rerun_without_redoing_points(tmp_path):
     """Killed mid-sweep: a second sweep into the directory meanwhile is refused (the sweep's
     lock), and the rerun after the kill takes the dead client's lock over and finishes."""
@@ -137,6 +138,7 @@ def test_a_sweep_whose_client_is_killed_finishes_on_rerun_without_redoing_points
         assert len(list(trials.glob("*.nc"))) == trials_before[key]
 
 
+@pytest.mark.slow
 def test_a_sweep_whose_worker_is_killed_finishes_and_keeps_the_finished_trials(tmp_path):
     psutil = pytest.importorskip("psutil")
     path = _files(tmp_path)
@@ -175,6 +177,7 @@ def test_a_sweep_whose_worker_is_killed_finishes_and_keeps_the_finished_trials(t
         assert f.stat().st_mtime_ns == mtime
 
 
+@pytest.mark.slow
 def test_a_sweep_on_an_external_scheduler_and_worker(tmp_path):
     path = _files(tmp_path)
     bindir = Path(sys.executable).parent

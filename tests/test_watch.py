@@ -268,6 +268,7 @@ def _philc(*args: str, delay: float) -> subprocess.Popen:
         signal.signal(signal.SIGINT, previous)
 
 
+@pytest.mark.slow
 def test_a_running_run_in_the_browser(page, tmp_path):
     """`philc run --watch`: while the run is in progress, "period N of M" grows and the cost
     plot holds one point per committed period (periods 1..k, each once), within a second of the
@@ -328,6 +329,7 @@ def _up(url: str) -> bool:
         return False
 
 
+@pytest.mark.slow
 def test_a_running_sweep_in_the_browser(page, tmp_path):
     """`philc watch` of a sweep being run by `philc sweep` (another process): the done count
     rises while it runs; once it has finished the same page shows every point done."""

@@ -107,7 +107,7 @@ _EXPORTS = {
 
 __version__ = "0.3.0"
 
-_LAZY = (
+_LAZY: tuple[str, ...] = (
     "spec",
     "store",
     "report",

@@ -25,6 +25,7 @@ import threading
 import time
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -244,7 +245,8 @@ class CKernel:
         self._fn = lib.philc_rollout
         self._fn.restype = None
         pointer = ctypes.POINTER(ctypes.c_double)
-        self._fn.argtypes = [ctypes.c_longlong, ctypes.c_longlong, ctypes.c_double] + [pointer] * 5
+        argtypes: list[Any] = [ctypes.c_longlong, ctypes.c_longlong, ctypes.c_double]
+        self._fn.argtypes = argtypes + [pointer] * 5
         self.n_states, self.n_inputs, self.lanes = n_states, n_inputs, lanes
         self.params = np.ascontiguousarray(params, dtype=np.float64)
         self.params.setflags(write=False)
@@ -269,7 +271,9 @@ def kernel_for(system) -> CKernel | None:  # noqa: ANN001
         return None
     cache = system._cache
     if key not in cache:
-        cache[key] = _make(system, kernel_directory())
+        directory = kernel_directory()
+        assert directory is not None  # the key is None when the C path is off
+        cache[key] = _make(system, directory)
     kernel = cache[key]
     return kernel if isinstance(kernel, CKernel) else None
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -84,7 +85,7 @@ def _kind(dtype: np.dtype) -> str:
     raise Unsupported(f"dtype {dtype}")
 
 
-def _literal(value: object, kind: str) -> str:
+def _literal(value: Any, kind: str) -> str:
     if kind == "b":
         return "1" if bool(value) else "0"
     if kind == "i":
@@ -154,7 +155,7 @@ class _Writer:
             out[idx] = self.let(kind, template.format(*(a[idx] for a in args)))
         return out
 
-    def fold(self, op: str, kind: str, terms: list[str]) -> str:
+    def fold(self, op: str, kind: str, terms: list[Any]) -> str:
         """terms[0] op terms[1] op … left to right, one temporary (literal 0/1 terms dropped)."""
         if kind == "f" and op in ("add", "mul"):
             values = [_value(t) for t in terms]
@@ -179,7 +180,7 @@ class _Writer:
             out[idx] = self._arithmetic(op, a[idx], b[idx])
         return out
 
-    def _arithmetic(self, op: str, a: str, b: str) -> str:
+    def _arithmetic(self, op: str, a: Any, b: Any) -> str:
         va, vb = _value(a), _value(b)
         if va is not None and vb is not None:  # IEEE float64, as the C compiler would fold it
             with np.errstate(all="ignore"):
@@ -360,7 +361,9 @@ class _Translator:
         if y < 0:
             if kind != "f":
                 raise Unsupported("a negative integer power of an integer")
+            assert acc is not None  # y != 0
             acc = w.elementwise("1.0 / {0}", "f", [acc], shape)
+        assert acc is not None  # y != 0
         return acc
 
     def _structural(self, name: str, p: dict, ins: list[np.ndarray], shape, kind: str):  # noqa: ANN001, ANN202, C901, PLR0911, PLR0912
@@ -405,19 +408,19 @@ class _Translator:
             return [_literal_array(grid, kind)]
         if name == "dynamic_slice":
             a, *starts = ins
-            index = []
+            window: list[slice] = []
             for axis, (s, size) in enumerate(zip(starts, p["slice_sizes"], strict=True)):
                 lo = min(max(_static_int(s.reshape(()).item()), 0), a.shape[axis] - size)
-                index.append(slice(lo, lo + size))
-            return [a[tuple(index)]]
+                window.append(slice(lo, lo + size))
+            return [a[tuple(window)]]
         if name == "dynamic_update_slice":
             a, update, *starts = ins
-            out, index = a.copy(), []
+            out, window = a.copy(), []
             for axis, s in enumerate(starts):
                 size = update.shape[axis]
                 lo = min(max(_static_int(s.reshape(()).item()), 0), a.shape[axis] - size)
-                index.append(slice(lo, lo + size))
-            out[tuple(index)] = update
+                window.append(slice(lo, lo + size))
+            out[tuple(window)] = update
             return [out]
         if name == "dot_general":
             return [self._dot(ins[0], ins[1], p["dimension_numbers"], shape, kind)]
@@ -437,7 +440,7 @@ class _Translator:
                 a = a[..., ::-1]
             out = np.empty(a.shape, dtype=object)
             for idx in np.ndindex(*a.shape[:-1]):
-                acc = None
+                acc: Any = None
                 for j in range(a.shape[-1]):
                     term = a[idx + (j,)]
                     acc = term if acc is None else w.fold(_CUMULATIVE[name], kind, [acc, term])
@@ -500,13 +503,14 @@ class CFunction:
             wide = []
             for line in lines:
                 for lane in range(lanes):
-                    text = _TEMP.sub(lambda m, k=lane: f"t{m.group(1)}_{k}", line)
-                    text = _ARG.sub(
-                        lambda m, k=lane: (
-                            f"a{m.group(1)}[{k * self.sizes[int(m.group(1))]} + {m.group(2)}]"
-                        ),
-                        text,
-                    )
+
+                    def temp(m: re.Match[str], k: int = lane) -> str:
+                        return f"t{m.group(1)}_{k}"
+
+                    def arg(m: re.Match[str], k: int = lane) -> str:
+                        return f"a{m.group(1)}[{k * self.sizes[int(m.group(1))]} + {m.group(2)}]"
+
+                    text = _ARG.sub(arg, _TEMP.sub(temp, line))
                     if text.startswith("out["):
                         text = f"out[{lane * n_out} + {text[4:]}"
                     wide.append(text)

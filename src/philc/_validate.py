@@ -26,7 +26,7 @@ def real_scalar(name: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         if not (isinstance(value, np.ndarray) and value.shape == ()):
             raise InvalidArgumentError(f"`{name}` must be a real number; got {_describe(value)}")
-    out = float(value)  # type: ignore[arg-type]
+    out = float(value)
     if not math.isfinite(out):
         raise InvalidArgumentError(f"`{name}` must be finite; got {out}")
     return out

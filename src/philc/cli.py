@@ -477,14 +477,14 @@ def _dispatch_work(args: argparse.Namespace) -> int:
     elif args.command == "theorem3":
         from .experiments.theorem3 import theorem3_study
 
-        result = theorem3_study(
+        study = theorem3_study(
             periods=args.periods,
             out=args.out,
             config=args.config,
             workers=args.workers,
             address=args.scheduler,
         )
-        print(result.table())
+        print(study.table())
         print(f"\n{args.out}/theorem3.json")
     elif args.command == "resume":
         _check_confirm(args)
@@ -500,13 +500,13 @@ def _dispatch_work(args: argparse.Namespace) -> int:
 
         sweep = SweepSpec.from_toml(args.sweep_file)
         out = args.out or Path("results") / f"sweep-{args.sweep_file.stem}"
-        result = run_sweep(sweep, out, address=args.scheduler, workers=args.workers)
+        swept = run_sweep(sweep, out, address=args.scheduler, workers=args.workers)
         if not args.no_figures:
             from .plotting.sweep import sweep_figures
 
-            sweep_figures(result.dataset, out / "figures")
-        failed = int((result.dataset["error"] != "").sum())
-        print(f"{len(sweep.points)} points, {failed} with errors: {result.path}")
+            sweep_figures(swept.dataset, out / "figures")
+        failed = int((swept.dataset["error"] != "").sum())
+        print(f"{len(sweep.points)} points, {failed} with errors: {swept.path}")
     elif args.command == "init":
         from .experiments.init_robot import write_init
 

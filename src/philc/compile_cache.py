@@ -59,7 +59,7 @@ def active_compilation_cache() -> Path | None:
     """The directory JAX's persistent cache uses in this process, or None."""
     import jax
 
-    current = jax.config.jax_compilation_cache_dir
+    current = getattr(jax.config, "jax_compilation_cache_dir", None)
     return Path(current) if current else None
 
 

@@ -10,6 +10,8 @@ Needs the optional dependency ``casadi`` (``pip install philc[casadi]``).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .costs import Cost, InputEnergy, TimeSymmetry, Tracking, ViaPoints
@@ -87,7 +89,7 @@ def solve_optimum_casadi(
     opti.subject_to(X[:, 1:] == step(X[:, :-1], U[:, :-1], U[:, 1:]))
     w = ca.DM(grid.weights).T
     Y = X[:2, :]
-    total = 0
+    total: Any = 0
     for term in cost.terms:
         if isinstance(term, Tracking):
             e = Y - ca.DM(np.asarray(term.reference).T)

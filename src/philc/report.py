@@ -78,6 +78,7 @@ def run_metrics(history: History, spec: RunSpec, setup=None) -> dict:  # noqa: A
         vp = terms["via_points"]
         y, F, ref = last.y, np.asarray(vp.window) > 0, np.asarray(vp.reference)
         vps = spec.term("via_points")
+        assert vps is not None  # the cost has the term
         times = vps["times"]
         t = history.grid.t[: F.size]
         y = y[: F.size]
@@ -262,8 +263,9 @@ def _differences(spec: RunSpec, m: dict, b: float) -> list[str]:
     out = []
     settled = m["delta_t_median_last20"]
     tol = 5.0 * float(spec.grid["dt"])
-    if spec.term("tracking") is not None:
-        ref = spec.term("tracking")["reference"]
+    tracking = spec.term("tracking")
+    if tracking is not None:
+        ref = tracking["reference"]
         out.append(f"The paper reports a {_PAPER_CLAIMS['tracking']}.")
         if ref == "continuous":
             out.append(

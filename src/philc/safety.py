@@ -205,7 +205,7 @@ class SafePlant(PlantWrapper):
         sent, changed = self.safety.limit_input(self.grid, u)
         # only a plant that aborts itself (a device), not a wrapper that forwards attributes
         if hasattr(type(self.plant), "run_guarded") and self.safety.guards_output:
-            trial = self.plant.run_guarded(sent, self.safety)
+            trial = self.plant.run_guarded(sent, self.safety)  # type: ignore[attr-defined]
         else:
             trial = self.plant.run(sent)
         unsafe = trial.unsafe

@@ -197,7 +197,7 @@ def norm(grid: TimeGrid, a: np.ndarray) -> float:
     return float(np.sqrt(inner(grid, a, a)))
 
 
-def window(grid: TimeGrid, times: Sequence[float], half_width: float) -> np.ndarray:
+def window(grid: TimeGrid, times: Sequence[float] | np.ndarray, half_width: float) -> np.ndarray:
     r"""The indicator window F(t) of (11): 1 on :math:`\bigcup_i [t_i - \epsilon, t_i + \epsilon]`.
 
     Parameters

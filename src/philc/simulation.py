@@ -287,7 +287,8 @@ def simulate_batch(
 
         def chunk(i: int) -> tuple[np.ndarray, np.ndarray]:
             sl = slice(i * size, (i + 1) * size)
-            return tuple(np.asarray(a) for a in fn(xp[sl], up[sl]))
+            x, y = fn(xp[sl], up[sl])
+            return np.asarray(x), np.asarray(y)
 
     if threads == 1:
         x, y = chunk(0)

@@ -117,7 +117,7 @@ def _tmp_name(path: Path) -> Path:
     return Path(tmp)
 
 
-def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+def _atomic_write(path: Path, write: Callable[[Path], object]) -> None:
     """``write(tmp)`` to a unique temporary file, sync it, rename it to ``path``, sync the folder.
 
     An OS error (full disk, permissions) becomes a :class:`StoreWriteError` naming ``path``;

@@ -11,6 +11,7 @@ L that the plain tracking cost cannot see. The waiting step follows the tail as 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -54,6 +55,6 @@ def extend(cost: Cost, grid: TimeGrid, tail: ObservationTail) -> tuple[TimeGrid,
         if ref is not None:
             m = np.asarray(ref).shape[1]
     y_rest = np.zeros(m or 1) if tail.y_rest is None else np.asarray(tail.y_rest, dtype=float)
-    terms = [Restricted(t, grid) for t in cost.terms]
+    terms: list[Any] = [Restricted(t, grid) for t in cost.terms]
     terms.append(TailCost(grid.n_nodes - 1, y_rest, tail.weight))
     return ext, Cost(*terms), grid.n_nodes

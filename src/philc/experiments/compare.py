@@ -130,7 +130,7 @@ def apply_mismatch(spec: RunSpec, factors: dict[str, float]) -> RunSpec:
         section = "plant" if key in plant else "feedback" if key in fb else None
         value = plant.get(key, fb.get(key))
         numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if section is None or not (numeric or isinstance(value, list)):
+        if section is None or value is None or not (numeric or isinstance(value, list)):
             keys = [
                 k
                 for k, v in {**plant, **fb}.items()

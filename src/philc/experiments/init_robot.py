@@ -110,10 +110,11 @@ def _servo(mj, m, a: int) -> tuple[float, float] | None:  # noqa: ANN001
     fixed, affine = int(mj.mjtGain.mjGAIN_FIXED), int(mj.mjtBias.mjBIAS_AFFINE)
     if int(m.actuator_gaintype[a]) != fixed or int(m.actuator_biastype[a]) != affine:
         return None
-    kp, b0, b1, b2 = m.actuator_gainprm[a, 0], *m.actuator_biasprm[a, :3]
+    kp = float(m.actuator_gainprm[a, 0])
+    b0, b1, b2 = (float(v) for v in m.actuator_biasprm[a, :3])
     if kp <= 0 or abs(b0) > 1e-12 or abs(b1 + kp) > 1e-9 * kp:
         return None
-    return float(kp), float(-b2)
+    return kp, -b2
 
 
 def inspect_model(model: str, joints: list[str] | None = None) -> RobotInit:
@@ -212,8 +213,8 @@ def inspect_model(model: str, joints: list[str] | None = None) -> RobotInit:
     rule = np.array([g.startswith("rule") for g in gains_from])
     if rule.any():  # keep the rule's gains within SPREAD of each other (module docstring)
         floor = KP[rule].max() / SPREAD
-        for i in np.flatnonzero(rule & (KP < floor)):
-            dof = m.jnt_dofadr[order[i]]
+        for i in np.flatnonzero(rule & (KP < floor)).tolist():
+            dof = int(m.jnt_dofadr[order[i]])
             mii = float(M[dof, dof])
             KP[i] = floor
             KD[i] = max(2 * DAMPING_RATIO * np.sqrt(KP[i] * mii) - m.dof_damping[dof], 0.0)
@@ -289,6 +290,7 @@ def stable_substeps(init: RobotInit, most: int = 16) -> int:
         plant.reset(x0)
         try:
             trial = plant.run(np.zeros((plant.grid.n_nodes, n)))
+            assert trial.x is not None  # a MuJoCo trial measures its state
             start = np.linalg.norm(x0 - plant.rest_point)
             end = np.linalg.norm(trial.x[-1] - plant.rest_point)
             ok = bool(np.all(np.isfinite(trial.x)) and end < start)

@@ -8,6 +8,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -85,7 +86,7 @@ class _Progress:
     def update(self, rec: TrialRecord, history: History | None = None) -> None:
         wait = f"{rec.delta_t:.3f}s" + ("" if rec.reached else " (max_wait, ball not reached)")
         self.unreached += not rec.reached
-        extra = {"unreached": self.unreached} if self.unreached else {}
+        extra: dict[str, object] = {"unreached": self.unreached} if self.unreached else {}
         est = None if history is None else history.noise
         learned = None if history is None else history.learned
         if est is not None and learned is not None and not est.negligible(learned.cost):
@@ -97,16 +98,20 @@ class _Progress:
         self.bar.close()
 
 
+_H = TypeVar("_H", bound=History)
+
+
 def _execute(
     store: RunStore | None,
     setup: Setup,
-    history: History,
+    history: _H,
     state: LawState | None,
     planned: int,
     progress: bool | None,
     on_record: Callable[[TrialRecord], None] | None = None,
     confirm: bool = False,
-) -> History:
+) -> _H:
+    """Run the periods from ``len(history)`` to ``planned``, appending to ``history``."""
     spec = setup.spec
     plant, law = setup.plant(), setup.law()
     if confirm:
@@ -501,18 +506,18 @@ def _reproduce_parallel(
     """The problems' parts as tasks of one pool of spawned processes: each problem's learning,
     then its figures and its GIFs side by side, then its report (which lists the figures)."""
     import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 
     from ..compile_cache import worker_cache
 
-    cache = worker_cache(None)  # this process's cache, if it has one
-    cache = cache and str(cache)
+    found = worker_cache(None)  # this process's cache, if it has one
+    cache = None if found is None else str(found)
     drawing = [p for p, on in (("figures", figures), ("GIFs", figures and gifs)) if on]
     seconds: dict[str, dict[str, float]] = {job[0]: {} for job in jobs}
     left = {job[0]: len(drawing) for job in jobs}
     ctx = multiprocessing.get_context("spawn")  # JAX is not fork-safe
     with ProcessPoolExecutor(pool, mp_context=ctx) as ex:
-        tasks = {
+        tasks: dict[Future[Any], tuple[str, str, str]] = {
             ex.submit(_learn, name, target, periods, force, False, cache): (
                 name,
                 target,
@@ -525,7 +530,7 @@ def _reproduce_parallel(
                 done, _ = wait(tasks, return_when=FIRST_COMPLETED)
                 for future in done:
                     name, target, part = tasks.pop(future)
-                    result = future.result()
+                    result: Any = future.result()
                     if part == "learning":
                         seconds[name]["learning"] = result
                         after = drawing or ["report"]

@@ -260,7 +260,7 @@ def _points(
     for key in scaled:
         if key not in flat:
             raise ConfigError(f"{source}: [sweep.scaled] {key!r}: no such key in the base")
-    out = []
+    out: list[SweepPoint] = []
     for combo in combos:
         coords = dict(zip(names, combo, strict=True))
         size = float(coords.get(MISMATCH_AXIS, 1.0))

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..compile_cache import worker_cache, worker_environment
 from ..errors import InvalidArgumentError, PhilcError
+from ..schedulers import History
 from ..spec import ConfigError
 from ..store import DirectoryLock, atomic_write_bytes
 from .sweep import SweepSpec
@@ -113,6 +114,7 @@ def _run_points_here(
         spec = RunSpec.from_dict(raw, f"<sweep point {key}>", None, base_dir)
         path = Path(folder)
         error = None
+        history: History | None
         try:
             if (path / "run.json").is_file():
                 history = resume_run(path, progress=False)  # a finished run is only read

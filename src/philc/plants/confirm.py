@@ -121,5 +121,5 @@ class ConfirmPlant(PlantWrapper):
         """As :meth:`run`, with the inner plant's own abort (a device) where it has one."""
         self._confirm(u)
         if hasattr(type(self.plant), "run_guarded"):
-            return self._sent(u, self.plant.run_guarded(u, safety))
+            return self._sent(u, self.plant.run_guarded(u, safety))  # type: ignore[attr-defined]
         return self._sent(u, self.plant.run(u))

@@ -573,6 +573,7 @@ def planar_arm_mjcf(
         "  <worldbody>",
     ]
     indent = "    "
+    assert arm.friction is not None and arm.com is not None  # set by PlanarArm
     for i in range(n):
         pos = "0 0 0" if i == 0 else f"{arm.lengths[i - 1]!r} 0 0"
         limit = ""

@@ -134,6 +134,7 @@ class RolloutEngine:
         if p.state_kind == "qv":
             return np.concatenate([q, v], axis=1)
         if sensors is not None:
+            assert self.sensors is not None  # sensor readings come with their description
             return np.concatenate([q, self.sensors.momenta(sensors, v)], axis=1)
         mj, m = self.mj, p.model
         d = self._scratch

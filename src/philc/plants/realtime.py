@@ -39,8 +39,9 @@ import asyncio
 import inspect
 import threading
 import time as _time
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -77,6 +78,10 @@ class _Fault(Exception):
 
 class _Hang(Exception):
     pass
+
+
+async def _awaited(out: Awaitable[Any]) -> Any:
+    return await out
 
 
 @dataclass
@@ -151,7 +156,7 @@ class RealtimeDevice:
 
     def __init__(
         self,
-        device: object,
+        device: Any,
         grid: TimeGrid,
         n_inputs: int,
         *,
@@ -175,7 +180,7 @@ class RealtimeDevice:
             raise InvalidArgumentError(
                 f"`device` must have stop() (the emergency stop); {type(device).__name__} has none"
             )
-        self.device = device
+        self.device: Any = device  # duck-typed: exchange(u), or command(u) and read(); stop()
         self.grid = grid
         self.n_inputs = v.positive_int("n_inputs", n_inputs)
         rp = getattr(device, "rest_point", None) if rest_point is None else rest_point
@@ -478,7 +483,7 @@ class RealtimeDevice:
         try:
             out = self.device.stop()
             if inspect.isawaitable(out):  # an asyncio device: run it here, on a loop of its own
-                asyncio.run(out)
+                asyncio.run(_awaited(out))
         except Exception:  # noqa: BLE001 - the stop is best effort; the fault is reported
             pass
 

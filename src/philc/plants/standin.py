@@ -70,7 +70,7 @@ def _serve(params: dict) -> None:
         )
         shm = shared_memory.SharedMemory(name=params["shm"])
         # the parent owns the segment: this process must not unlink it when it exits
-        resource_tracker.unregister(shm._name, "shared_memory")  # noqa: SLF001
+        resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]  # noqa: SLF001
     except Exception as exc:  # noqa: BLE001 - reported to the parent, which raises it
         say({"error": f"{type(exc).__name__}: {exc}"})
         return
@@ -211,8 +211,10 @@ class MujocoStandIn:
             stdout=subprocess.PIPE,
             text=True,
         )
-        ready, _, _ = select.select([self._proc.stdout], [], [], start_timeout)
-        line = self._proc.stdout.readline() if ready else ""
+        stdout = self._proc.stdout
+        assert stdout is not None  # stdout=PIPE
+        ready, _, _ = select.select([stdout], [], [], start_timeout)
+        line = stdout.readline() if ready else ""
         info = json.loads(line) if line.strip() else {"error": "it exited or did not answer"}
         if "error" in info:
             self.close()
@@ -253,10 +255,10 @@ class MujocoStandIn:
             proc.stdout.close()
         shm = getattr(self, "_shm", None)
         if shm is not None:
-            self._cmd_buf = self._out_buf = None
+            self._cmd_buf = self._out_buf = None  # type: ignore[assignment]  # closed
             shm.close()
             shm.unlink()
-            self._shm = None
+            self._shm = None  # type: ignore[assignment]  # closed
 
     def __enter__(self) -> MujocoStandIn:
         return self

@@ -89,7 +89,7 @@ def animate_arm(
     for k in frames:
         canvas.restore_region(background)
         arm_line.set_data(pts[k, :, 0], pts[k, :, 1])
-        if ref_line is not None:
+        if ref_line is not None and ref is not None:
             ref_line.set_data(ref[k, :, 0], ref[k, :, 1])
         text.set_text(f"t = {t[k]:.2f} s")
         for a in moving:

@@ -10,7 +10,7 @@ refer to the paper (Figs. 4–11).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -41,7 +41,7 @@ def new_figure(  # noqa: ANN201
     rows: int = 1,
     cols: int = 1,
     size: tuple[float, float] = (6.4, 4.0),
-    layout: str | None = "constrained",
+    layout: Literal["constrained", "compressed", "tight"] | None = "constrained",
 ):
     """A Figure with an Agg canvas and its axes (squeezed like ``plt.subplots``)."""
     fig = Figure(figsize=size, layout=layout)
@@ -303,7 +303,7 @@ def plot_end_state(history: History, b: float, title: str) -> Figure:
     r"""The state at the end of each period, :math:`\|x(t_L)\|`, against the ball radius b."""
     fig, (a1, a2) = new_figure(2, 1, (6.4, 5.0))
     idx = [r.index for r in history.records]
-    xe = np.array([np.linalg.norm(r.x_end) for r in history.records])
+    xe = np.array([np.nan if r.x_end is None else np.linalg.norm(r.x_end) for r in history.records])
     floor = 1e-3 * b
     a1.semilogy(
         idx, np.maximum(xe, floor), marker=".", ms=3, label=r"$\|x(t_L(i))\|$ (floored at b/1000)"

@@ -145,6 +145,8 @@ def _static_figures(spec: RunSpec, setup, hist, folder: Path, out: list[Path]) -
         _save(plot_delta_t(hist, f"{name}: excess time{fig(8)}"), folder, "fig08_delta_t", out)
     if "via_points" in terms:
         vp = terms["via_points"]
+        vps = spec.term("via_points")
+        assert vps is not None  # the cost has the term
         for j, joint in enumerate(names):
             _save(
                 plot_joint_periods(
@@ -167,7 +169,7 @@ def _static_figures(spec: RunSpec, setup, hist, folder: Path, out: list[Path]) -
                 np.asarray(vp.window),
                 np.asarray(vp.reference),
                 f"{name}: last nominal period and via-point windows",
-                times=spec.term("via_points")["times"],
+                times=vps["times"],
                 channels=names,
             ),
             folder,

@@ -89,11 +89,18 @@ def step_zero(plant: Plant, schedule: Repetitive | Reset) -> float | None:
     return rest.delta_t
 
 
-def _unreached_message(k: int, last: TrialRecord, schedule: Repetitive, center: object) -> str:
-    c = "the plant's rest point" if center is None else f"x* = {np.round(center, 6).tolist()}"
+def _unreached_message(
+    k: int, last: TrialRecord, schedule: Repetitive | Reset, center: object
+) -> str:
+    c = (
+        "the plant's rest point"
+        if center is None
+        else f"x* = {np.round(np.asarray(center, dtype=float), 6).tolist()}"
+    )
     return (
         f"the waits after the last {k} periods (up to period {last.index}) all ended at "
-        f"max_wait = {schedule.max_wait:g} s without ‖x − x*‖ ≤ b = {schedule.b:g} ({c}). Check "
+        f"max_wait = {getattr(schedule, 'max_wait', 0.0):g} s without ‖x − x*‖ ≤ b = "
+        f"{getattr(schedule, 'b', 0.0):g} ({c}). Check "
         f"that x* is the closed loop's rest point (leave [scheduler] rest_point out and philc "
         f"computes it; under gravity set [feedback] gravity_compensation = true), that b is "
         f"above the measurement noise, and that max_wait is long enough for the PD loop to "
@@ -212,6 +219,7 @@ def drive(
                 warned_floor = _warn_if_too_noisy(history, first_nominal)
             if stop_at_floor and _at_floor(history, stop_at_floor):
                 est = history.noise
+                assert est is not None  # the floor was reached, so it is known
                 history.stopped = (
                     f"noise floor reached at period {record.index}: the last 3 accepted costs "
                     f"(now {record.cost:.4g}) are within {stop_at_floor:g} × the floor "

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from ..costs import Cost
 from ..laws.base import Law
 from ..laws.state import LawState
@@ -24,7 +26,7 @@ def run_ilc(
     on_record: OnRecord | None = None,
     divergence_factor: float = 1e6,
     history: History | None = None,
-    **stops: float,
+    **stops: Any,
 ) -> History:
     """Run ``trials`` trials, resetting the plant to ``x0`` before each (Δt = 0).
 

@@ -9,6 +9,8 @@ Step i: (a) one learning trial on :math:`[t_0(i), t_L(i)]`, :math:`t_L(i) = t_0(
 
 from __future__ import annotations
 
+from typing import Any
+
 from ..costs import Cost
 from ..laws.base import Law
 from ..laws.state import LawState
@@ -33,7 +35,7 @@ def run_repetitive(
     on_record: OnRecord | None = None,
     divergence_factor: float = 1e6,
     history: History | None = None,
-    **stops: float,
+    **stops: Any,
 ) -> History:
     r"""Run the repetitive scheme for ``periods`` periods (each one trial, nominal or probe).
 

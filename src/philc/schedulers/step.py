@@ -216,8 +216,9 @@ def step(
     y_true = getattr(trial, "y_true", None)
     true_cost = None if y_true is None else cost.value(plant.grid, trial.u, y_true).total
     wait_ss, wait_n = (None, 0)
-    if wait is not None and getattr(wait, "y", None) is not None:
-        wait_ss, wait_n = residual_stats(wait.y)
+    wait_y = None if wait is None else getattr(wait, "y", None)
+    if wait_y is not None:
+        wait_ss, wait_n = residual_stats(wait_y)
     record = TrialRecord(
         index=index,
         kind=outcome.kind,

@@ -64,7 +64,7 @@ class Setup:
             kind = COSTS[t.kind]
             # terms that may be written relative to the rest point get its output
             extra = {"y_rest": self.y_rest} if kind.extra.get("relative") else {}
-            terms.append(kind.build(t.values(), self.grid, m, **extra))
+            terms.append(kind.make(t.values(), self.grid, m, **extra))
         return Cost(*terms)
 
     @cached_property
@@ -269,7 +269,7 @@ class Setup:
         ctx = LawContext(
             self.run_cost, self.run_grid, self.support, self.model, self.x0, self.n_channels
         )
-        law = LAWS[spec.kind].build(spec.values(), ctx)
+        law = LAWS[spec.kind].make(spec.values(), ctx)
         if not isinstance(law, Law):
             raise InvalidArgumentError(
                 f"the builder of law {spec.kind!r} returned {type(law).__name__}, not a philc Law"
@@ -295,5 +295,7 @@ def build(spec: RunSpec, rest_point: object | None = None) -> Setup:
     black-box plant's rest point when already known (:attr:`Setup.known_rest`)."""
     if not isinstance(spec, RunSpec):
         raise InvalidArgumentError(f"`spec` must be a RunSpec; got {type(spec).__name__}")
-    known = None if rest_point is None else tuple(float(x) for x in np.ravel(rest_point))
+    known = (
+        None if rest_point is None else tuple(float(x) for x in np.ravel(np.asarray(rest_point)))
+    )
     return Setup(spec, known)

@@ -11,7 +11,7 @@ import inspect
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -451,7 +451,7 @@ PLANTS.register(
 )
 
 
-def simulated_plant(system: Any, grid: TimeGrid, x0: np.ndarray, rest: np.ndarray):  # noqa: ANN201
+def simulated_plant(system: Any, grid: TimeGrid, x0: np.ndarray | None, rest: np.ndarray | None):  # noqa: ANN201
     """The default plant of a JAX model: :class:`~philc.SimulatedPlant`."""
     return SimulatedPlant(system, grid, x0, rest)
 
@@ -589,7 +589,7 @@ def reference_signal(
             values = values + (np.zeros(m) if y_rest is None else np.asarray(y_rest))
         return waypoint_reference(grid.t, waypoints["times"], values, waypoints["shape"])
     if isinstance(ref, str):
-        out = np.asarray(REFERENCES[ref].build(grid.t, grid.L), dtype=float)
+        out = np.asarray(REFERENCES[ref].make(grid.t, grid.L), dtype=float)
         if out.shape != (grid.n_nodes, m):
             raise InvalidArgumentError(
                 f"reference {ref!r} gave shape {out.shape}; expected ({grid.n_nodes}, {m})"
@@ -788,7 +788,7 @@ _LBFGS_PARAMS = {
 }
 
 
-def _quasi_newton(method: str):  # noqa: ANN202 - the builder of the lbfgs and bb kinds
+def _quasi_newton(method: Literal["lbfgs", "bb"]):  # noqa: ANN202 - the builder of the lbfgs and bb kinds
     def build(p: dict, c: LawContext) -> LBFGSLaw:
         return LBFGSLaw(
             c.cost,

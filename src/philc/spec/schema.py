@@ -90,6 +90,12 @@ class Kind:
     build: Callable[..., Any] | None = None
     extra: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
 
+    def make(self, *args: Any, **kwargs: Any) -> Any:
+        """Call the builder (a kind registered for documentation only has none)."""
+        if self.build is None:
+            raise InvalidArgumentError(f"{self.name!r} has no builder; it documents keys only")
+        return self.build(*args, **kwargs)
+
 
 class Registry:
     """Named kinds of one table (``[plant] model``, ``[law] kind``, ``[cost.<term>]`` ...)."""
@@ -133,7 +139,9 @@ class Registry:
     def __contains__(self, name: object) -> bool:
         return name in self._kinds
 
-    def __getitem__(self, name: str) -> Kind:
+    def __getitem__(self, name: str | None) -> Kind:  # None: a table without a kind
+        if name is None:
+            raise KeyError(f"{self.what}: no kind given")
         return self._kinds[name]
 
     def names(self) -> list[str]:

@@ -188,7 +188,7 @@ class PlanarArm:
         return len(self.lengths)
 
     @classmethod
-    def from_paper(cls, friction: object = (0.5, 0.5)) -> PlanarArm:
+    def from_paper(cls, friction: tuple[float, ...] = (0.5, 0.5)) -> PlanarArm:
         """The paper's two-link arm as physical links (those of the shipped MJCF):
         l1 = 1 m, c = 0.5 m, m = (2, 1.5) kg, I = (0.292, 0.225) kg m²."""
         return cls((1.0, 1.0), (2.0, 1.5), (0.292, 0.225), (0.5, 0.5), tuple(friction))
@@ -227,7 +227,8 @@ class PlanarArm:
             return h + self.potential(q) if has_gravity else h
 
         J = np.block([[np.zeros((n, n)), np.eye(n)], [-np.eye(n), np.zeros((n, n))]])
-        R = np.diag([0.0] * n + list(self.friction))
+        assert self.friction is not None  # set by __post_init__
+        R = np.diag(np.concatenate([np.zeros(n), np.asarray(self.friction, dtype=float)]))
         return PortHamiltonianSystem(hamiltonian, J, R, 2 * n, n, name=f"planar {n}-link arm")
 
     def closed_loop(

@@ -115,7 +115,7 @@ class RunFeed:
 
     def _stamp(self) -> tuple:
         """What changes when a period is committed or the status changes (three stats)."""
-        out = []
+        out: list[tuple[int, int, int] | None] = []
         for path in (self.store.trials_dir, self.path / "run.json", self.path / "run.lock"):
             try:
                 st = path.stat()
@@ -162,7 +162,7 @@ class RunFeed:
             self._nominal = last
         for i in [i for i in self._full if i not in (last, self._nominal)]:
             r = records[i]
-            records[i] = dataclasses.replace(r, u=None, y=None, x_start=None, x_end=None)
+            records[i] = dataclasses.replace(r, u=None, y=None, x_start=None, x_end=None)  # type: ignore[arg-type]
             self._full.remove(i)
         self._full.append(last)
 

@@ -161,7 +161,7 @@ def run_page(feed: RunFeed, doc: Document) -> None:
     in_src = ColumnDataSource({"t": t, **{f"u{c}": np.full(t.size, np.nan) for c in range(m)}})
     saturation = Div(text="", name="saturation")
 
-    shown = {"n": 0, "version": -1, "latest": None}
+    shown: dict[str, Any] = {"n": 0, "version": -1, "latest": None}
 
     def refresh() -> None:
         if feed.version == shown["version"]:

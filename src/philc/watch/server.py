@@ -151,7 +151,10 @@ class WatchServer:
         except PhilcError as exc:
             doc.add_root(Div(text=f"<b>philc watch</b>: {html.escape(str(exc))}", name="error"))
             return
-        (run_page if isinstance(feed, RunFeed) else sweep_page)(feed, doc)
+        if isinstance(feed, RunFeed):
+            run_page(feed, doc)
+        else:
+            sweep_page(feed, doc)
 
     def start(self) -> None:
         """Start serving (returns; the Tornado loop runs in :meth:`run_forever`)."""
