@@ -1,3 +1,5 @@
+import json
+
 import numpy as np
 import pytest
 
@@ -130,3 +132,40 @@ def test_an_error_that_is_not_a_simulation_error_keeps_the_periods():
     err = info.value
     assert len(err.history) == 3 and err.history.final_state.iteration == 1
     assert any("stopped in period 4" in n for n in err.__notes__)
+
+
+def _spec(**changes):
+    from philc.experiments.runner import paper_spec
+
+    return paper_spec("tracking").with_({"grid.dt": 0.01, **changes})
+
+
+def test_after_an_error_every_completed_period_is_on_disk(tmp_path):
+    """The refusal table's row: a diverging run and a Ctrl-C leave every completed period in
+    the run directory, the exception carries them (.history) and names where it stopped."""
+    from philc.experiments.runner import run_spec
+    from philc.store import RunStore, open_run
+
+    out = tmp_path / "diverged"
+    with pytest.raises((DivergenceError, SimulationError)) as info:
+        run_spec(_spec(**{"law.gain": 5000.0, "scheduler.periods": 60}), out, progress=False)
+    err = info.value
+    kept = len(err.history)
+    assert kept >= 2 and len(RunStore(out).trial_files()) == kept
+    assert f"period {err.trial}" in str(err)
+    ds = open_run(out)
+    np.testing.assert_array_equal(ds["cost"].values, [r.cost for r in err.history.records])
+    np.testing.assert_array_equal(ds["t0"].values, [r.t0 for r in err.history.records])
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "failed" and meta["completed_periods"] == kept
+
+    def interrupt(record):  # Ctrl-C once period 3 is stored
+        if record.index == 3:
+            raise KeyboardInterrupt
+
+    out = tmp_path / "interrupted"
+    with pytest.raises(KeyboardInterrupt) as info:
+        run_spec(_spec(**{"scheduler.periods": 10}), out, progress=False, on_record=interrupt)
+    assert len(info.value.history) == 3 and len(RunStore(out).trial_files()) == 3
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "interrupted" and meta["completed_periods"] == 3

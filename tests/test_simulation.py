@@ -161,3 +161,26 @@ def test_non_finite_state_raises_with_time():
         philc.simulate(_unstable(), g, g.zeros(1), np.array([1.0, 0.0]))
     # exact blow-up time of q'' = q^3, q(0) = 1, q'(0) = 0: int_1^inf dq / sqrt((q^4 - 1)/2) = 1.854
     assert 1.5 < info.value.time < 2.0
+
+
+def test_without_a_compiler_trials_and_batches_run_in_xla(monkeypatch, rng):
+    """The fall-back a machine without a C compiler takes (the C tests skip there): single
+    trials and batches in XLA, a batch split into chunks with the last one padded (B = 5 on
+    2 threads), every trial of it equal to that trial alone to rounding (the batched program
+    orders some operations otherwise: measured 1.1e-16 of states of size ~1; bound 1e-13)."""
+    from philc import _ckernel
+
+    monkeypatch.setattr(_ckernel, "_compiler", lambda: None)
+    system = philc.TwoLinkArm().closed_loop()
+    assert philc.trial_backend(system) == "XLA: no C compiler found ($CC, cc or gcc)"
+    grid = philc.TimeGrid(1.0, 1e-2)
+    B = 5
+    u = 0.5 * rng.normal(size=(B, grid.n_nodes, 2))
+    x0 = 0.1 * rng.normal(size=(B, 4))
+    batch = philc.simulate_batch(system, grid, u, x0, threads=2)
+    assert batch.y.shape == (B, grid.n_nodes, 2)
+    for b in range(B):
+        one = philc.simulate(system, grid, u[b], x0[b])
+        scale = np.max(np.abs(one.x))
+        np.testing.assert_allclose(batch.x[b], one.x, rtol=0, atol=1e-13 * scale)
+        np.testing.assert_allclose(batch.y[b], one.y, rtol=0, atol=1e-13 * scale)

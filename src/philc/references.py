@@ -33,6 +33,16 @@ def tracking_reference(t: np.ndarray, L: float = 4.0, variant: str = "continuous
     L : float
         The period (the paper's 4 s; the switch time of theta2_d is 3L/8).
     variant : {"continuous", "literal", "rest-to-rest"}
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 4.0, 5)
+    >>> tracking_reference(t, 4.0, "rest-to-rest").round(4)
+    array([[0.  , 0.  ],
+           [0.5 , 0.  ],
+           [1.  , 0.75],
+           [0.5 , 0.75],
+           [0.  , 0.  ]])
     """
     if variant not in TRACKING_VARIANTS:
         raise InvalidArgumentError(f"`variant` must be one of {TRACKING_VARIANTS}; got {variant!r}")

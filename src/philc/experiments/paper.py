@@ -39,7 +39,17 @@ _SHORT = {
 
 @dataclass(frozen=True, eq=False)
 class Problem:
-    """A learning problem: a :class:`~philc.spec.RunSpec` with handy views of what it builds."""
+    """A learning problem: a :class:`~philc.spec.RunSpec` with handy views of what it builds.
+
+    Examples
+    --------
+    >>> problem = tracking_problem(dt=0.01)
+    >>> problem.name, problem.grid.dt, problem.b
+    ('tracking', 0.01, 0.05)
+    >>> history = problem.run(4)
+    >>> len(history.records)
+    4
+    """
 
     spec: RunSpec
 
@@ -131,6 +141,13 @@ def tracking_problem(
     """Section IV.A: ``tracking.toml`` (law (9)); a keyword left None keeps the file's value.
 
     ``variant`` is the reference: "continuous" (the file's), "literal" or "rest-to-rest".
+
+    Examples
+    --------
+    >>> problem = tracking_problem(dt=0.01, gain=120.0)       # the paper's law (9) on its arm
+    >>> history = problem.run(20)
+    >>> f"{history.nominal_costs[0]:.3g} -> {history.final_cost:.3g}"
+    '1.35 -> 0.00328'
     """
     changes = {
         **_overrides(L=L, dt=dt, gain=gain, eps=eps, b=b, periods=periods),
@@ -161,6 +178,13 @@ def optimal_problem(
     """Section IV.B: ``optimal.toml`` (cost (10), law (12)); a keyword left None keeps the file's.
 
     ``via_point`` replaces the desired output at L/2; ``L`` moves the via points to 0, L/2, L.
+
+    Examples
+    --------
+    >>> problem = optimal_problem(dt=0.01)                    # law (12): via points, symmetry, energy
+    >>> history = problem.run(10)
+    >>> f"{history.nominal_costs[0]:.4g} -> {history.final_cost:.4g}"
+    '21 -> 5.483'
     """
     spec = paper_spec("optimal")
     changes = {

@@ -147,7 +147,14 @@ class GainSchedule:
 
 
 def as_gain(gain: object, n_channels: int | None = None) -> GainSchedule:
-    """Return ``gain`` as a :class:`GainSchedule` (unchanged if it already is one)."""
+    """Return ``gain`` as a :class:`GainSchedule` (unchanged if it already is one).
+
+    Examples
+    --------
+    >>> K = as_gain([120.0, 60.0])        # one gain per channel
+    >>> K(0)
+    array([120.,  60.])
+    """
     return gain if isinstance(gain, GainSchedule) else GainSchedule(gain, n_channels)
 
 

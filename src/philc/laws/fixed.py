@@ -13,6 +13,16 @@ class FixedInputLaw(Law):
     Used by :func:`philc.run_frozen` (the freeze step after learning) and to replay a stored
     input on a rig. Every trial counts as one iteration, so each is its own entry of
     :attr:`History.nominal_costs`.
+
+    Examples
+    --------
+    >>> grid = philc.TimeGrid(L=2.0, dt=0.01)
+    >>> cost = philc.Cost(philc.Tracking(0.25 * np.sin(np.pi * grid.t / 2.0)[:, None] ** 2))
+    >>> plant = philc.SimulatedPlant(philc.mass_spring_damper(1.0, 4.0, 3.0), grid)
+    >>> law = FixedInputLaw(cost, grid)            # repeats its input: a baseline, or replay
+    >>> history = philc.run_repetitive(plant, law, cost, 3, b=0.01)
+    >>> history.kinds, len(set(history.nominal_costs))
+    (['nominal', 'nominal', 'nominal'], 1)
     """
 
     def request(self, state: LawState) -> Request:

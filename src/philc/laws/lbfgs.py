@@ -147,6 +147,18 @@ class LBFGSLaw(Law):
     (the first probe's size), ``probe_gain`` (:math:`\gamma`), ``eps`` (:math:`\epsilon` of the last probe), ``noise`` (the noise
     level last used, per channel), ``restarts``, ``alpha0`` (the next line search's
     first step), ``repeat_spread`` (the samples of :math:`r^2`).
+
+    Examples
+    --------
+    >>> grid = philc.TimeGrid(L=2.0, dt=0.01)
+    >>> cost = philc.Cost(philc.Tracking(0.25 * np.sin(np.pi * grid.t / 2.0)[:, None] ** 2))
+    >>> plant = philc.SimulatedPlant(philc.mass_spring_damper(1.0, 4.0, 3.0), grid)
+    >>> law = LBFGSLaw(cost, grid)                 # no gain to tune: the first step is a line search
+    >>> history = philc.run_repetitive(plant, law, cost, 30, b=0.01)
+    >>> f"{history.nominal_costs[0]:.3g} -> {history.final_cost:.3g}"
+    '0.0234 -> 1.52e-05'
+    >>> history.kinds.count("rejected")
+    4
     """
 
     trials_per_update = 2

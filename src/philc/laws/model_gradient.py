@@ -61,6 +61,17 @@ class ModelGradientLaw(Law):
     gain : float, array_like (m,), callable or GainSchedule
     x0 : array_like (n,), optional
         The model's initial state when the trial does not report one (zeros by default).
+
+    Examples
+    --------
+    >>> grid = philc.TimeGrid(L=2.0, dt=0.01)
+    >>> cost = philc.Cost(philc.Tracking(0.25 * np.sin(np.pi * grid.t / 2.0)[:, None] ** 2))
+    >>> plant = philc.SimulatedPlant(philc.mass_spring_damper(1.0, 4.0, 3.0), grid)
+    >>> model = philc.mass_spring_damper(1.0, 4.4, 3.0)   # the adjoint from a model 10 % off
+    >>> law = ModelGradientLaw(cost, grid, model, gain=20.0)
+    >>> history = philc.run_repetitive(plant, law, cost, 30, b=0.01)
+    >>> f"{history.nominal_costs[0]:.3g} -> {history.final_cost:.3g}"
+    '0.0234 -> 1.6e-05'
     """
 
     trials_per_update = 1

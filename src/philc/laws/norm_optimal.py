@@ -54,6 +54,16 @@ class NormOptimalLaw(Law):
         Relative tolerance of the CG solve.
     maxiter : int
         CG iterations at most (each costs one JVP and one VJP of the model).
+
+    Examples
+    --------
+    >>> grid = philc.TimeGrid(L=2.0, dt=0.01)
+    >>> cost = philc.Cost(philc.Tracking(0.25 * np.sin(np.pi * grid.t / 2.0)[:, None] ** 2))
+    >>> plant = philc.SimulatedPlant(philc.mass_spring_damper(1.0, 4.0, 3.0), grid)
+    >>> law = NormOptimalLaw(cost, grid, philc.mass_spring_damper(1.0, 4.0, 3.0), input_weight=1e-4)
+    >>> history = philc.run_repetitive(plant, law, cost, 30, b=0.01)
+    >>> f"{history.nominal_costs[0]:.3g} -> {history.final_cost:.3g}"
+    '0.0234 -> 4.1e-07'
     """
 
     trials_per_update = 1

@@ -34,6 +34,16 @@ class PTypeLaw(Law):
         frequency 1 / (2 dt).
     order : int
         Butterworth order of the Q-filter (applied forwards and backwards: zero phase).
+
+    Examples
+    --------
+    >>> grid = philc.TimeGrid(L=2.0, dt=0.01)
+    >>> cost = philc.Cost(philc.Tracking(0.25 * np.sin(np.pi * grid.t / 2.0)[:, None] ** 2))
+    >>> plant = philc.SimulatedPlant(philc.mass_spring_damper(1.0, 4.0, 3.0), grid)
+    >>> law = PTypeLaw(cost, grid, gain=1.0)   # u <- u - K (y - y_d): no probe trial, and it stalls
+    >>> history = philc.run_repetitive(plant, law, cost, 30, b=0.01)
+    >>> f"{history.nominal_costs[0]:.3g} -> {history.final_cost:.3g}"
+    '0.0234 -> 0.0126'
     """
 
     trials_per_update = 1

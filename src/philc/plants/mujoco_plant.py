@@ -43,7 +43,14 @@ INTEGRATORS = {
 
 
 def paper_arm_mjcf() -> Path:
-    """The path of the shipped MJCF of the paper's two-link arm."""
+    """The path of the shipped MJCF of the paper's two-link arm.
+
+    Examples
+    --------
+    >>> path = paper_arm_mjcf()
+    >>> path.name, path.is_file()
+    ('two_link_arm.xml', True)
+    """
     return Path(str(resources.files("philc.plants").joinpath("assets/two_link_arm.xml")))
 
 
@@ -180,6 +187,14 @@ class MujocoPlant:
         and trials run in C through ``mujoco.rollout`` (:mod:`philc.plants.mujoco_rollout`);
         "python": the PD is computed in Python at every physics step, held over the step
         (needed for coupled, non-diagonal gains). "auto": rollout for diagonal gains.
+
+    Examples
+    --------
+    >>> grid = philc.TimeGrid(L=1.0, dt=0.01)
+    >>> plant = MujocoPlant(paper_arm_mjcf(), grid, ["tau1", "tau2"], ["theta1", "theta2"], (20.0, 10.0), (12.0, 3.5))
+    >>> trial = plant.run(np.full((grid.n_nodes, 2), 0.5))
+    >>> trial.y.shape, trial.x.shape, int(trial.saturated.sum())
+    ((101, 2), (101, 4), 0)
     """
 
     def __init__(
@@ -552,6 +567,13 @@ def planar_arm_mjcf(
     -------
     str
         The XML; load it with ``philc.MujocoPlant(xml, ...)`` or write it to a file.
+
+    Examples
+    --------
+    >>> arm = philc.PlanarArm((0.5, 0.4, 0.3), (1.0, 0.8, 0.5), (0.02, 0.01, 0.005), gravity=9.81)
+    >>> xml = planar_arm_mjcf(arm, timestep=0.001)
+    >>> xml.count("<joint "), xml.count("<motor ")
+    (3, 3)
     """
     from ..systems.planar_arm import PlanarArm
 

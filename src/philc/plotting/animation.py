@@ -18,7 +18,15 @@ __all__ = ["animate_arm", "arm_points", "plot_arm_snapshots"]
 
 
 def arm_points(q: np.ndarray, link_lengths: Sequence[float]) -> np.ndarray:
-    """Base, joint and tip positions for angles ``q`` (..., n): shape (..., n + 1, 2)."""
+    """Base, joint and tip positions for angles ``q`` (..., n): shape (..., n + 1, 2).
+
+    Examples
+    --------
+    >>> arm_points(np.array([[0.0, np.pi / 2]]), (1.0, 1.0)).round(12)   # base, elbow, tip
+    array([[[0., 0.],
+            [1., 0.],
+            [1., 1.]]])
+    """
     qa = np.asarray(q, dtype=float)
     lengths = np.asarray(link_lengths, dtype=float)
     if qa.shape[-1] != lengths.size:
@@ -57,6 +65,15 @@ def animate_arm(
 
     ``link_lengths`` (n,) draw the links (for the paper's arm, schematic unit lengths: the
     paper gives only the inertia parameters b1..b3). A reference, if given, is a faint arm.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> t = np.linspace(0.0, 1.0, 11)
+    >>> q = np.stack([t, -t], axis=1)
+    >>> gif = animate_arm(t, q, pathlib.Path(tempfile.mkdtemp()) / "arm.gif", fps=5)
+    >>> gif.suffix, gif.stat().st_size > 1000
+    ('.gif', True)
     """
     from PIL import Image
 
@@ -114,7 +131,15 @@ def plot_arm_snapshots(
     ax=None,  # noqa: ANN001
 ) -> Figure:
     """The arm at ``count`` instants of a period, overlaid (dark: early, light: late), with
-    the tip's path; the reference's tip path dashed (like the paper's arm drawings)."""
+    the tip's path; the reference's tip path dashed (like the paper's arm drawings).
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 1.0, 11)
+    >>> fig = plot_arm_snapshots(t, np.stack([t, -t], axis=1), count=4)
+    >>> len(fig.axes)
+    1
+    """
     from matplotlib import colormaps
 
     from .figures import _axes

@@ -82,7 +82,15 @@ def plot_reference(
     channels: Sequence[str] | None = None,
     ax=None,  # noqa: ANN001
 ) -> Figure:
-    """The desired output of every channel against time."""
+    """The desired output of every channel against time.
+
+    Examples
+    --------
+    >>> grid = philc.TimeGrid(L=4.0, dt=0.01)
+    >>> fig = plot_reference(grid, philc.experiments.tracking_reference(grid.t))
+    >>> len(fig.axes[0].lines)
+    2
+    """
     fig, ax = _axes(ax)
     names = channel_labels(yd.shape[1], channels)
     for i in range(yd.shape[1]):
@@ -100,6 +108,14 @@ def plot_periods(
 
     Periods are coloured along a sequential colour map (early: dark, late: light); probe
     trials are dashed.
+
+    Examples
+    --------
+    >>> problem = philc.experiments.tracking_problem(dt=0.01)
+    >>> history = problem.run(6)
+    >>> fig = plot_periods(history, [1, 3, 5], "periods 1, 3, 5")
+    >>> len(fig.axes)
+    2
     """
     names = _names(history, channels)
     m = len(names)
@@ -138,7 +154,16 @@ def plot_against_reference(
     channels: Sequence[str] | None = None,
     ax=None,  # noqa: ANN001
 ) -> Figure:
-    """Output against the reference in one period (Fig. 6)."""
+    """Output against the reference in one period (Fig. 6).
+
+    Examples
+    --------
+    >>> problem = philc.experiments.tracking_problem(dt=0.01)
+    >>> history = problem.run(6)
+    >>> fig = plot_against_reference(history, 5, problem.cost.terms[0].reference, "period 5")
+    >>> len(fig.axes)
+    1
+    """
     rec = history.records[period - 1]
     names = _names(history, channels)
     fig, ax = _axes(ax)
@@ -162,7 +187,16 @@ def plot_cost(
     *,
     ax=None,  # noqa: ANN001
 ) -> Figure:
-    """Cost against period on a log scale, by trial kind (Figs. 7, 10)."""
+    """Cost against period on a log scale, by trial kind (Figs. 7, 10).
+
+    Examples
+    --------
+    >>> problem = philc.experiments.tracking_problem(dt=0.01)
+    >>> history = problem.run(6)
+    >>> fig = plot_cost(history, "tracking cost")
+    >>> fig.axes[0].get_yscale()
+    'log'
+    """
     fig, ax = _axes(ax)
     idx = np.array([r.index for r in history.records])
     cost = history.costs
@@ -184,7 +218,16 @@ def plot_cost(
 
 
 def plot_delta_t(history: History, title: str) -> Figure:
-    r"""The excess time :math:`\Delta t(i)` and the full period :math:`L + \Delta t(i)` (Figs. 8, 11)."""
+    r"""The excess time :math:`\Delta t(i)` and the full period :math:`L + \Delta t(i)` (Figs. 8, 11).
+
+    Examples
+    --------
+    >>> problem = philc.experiments.tracking_problem(dt=0.01)
+    >>> history = problem.run(6)
+    >>> fig = plot_delta_t(history, "excess time")
+    >>> len(fig.axes[0].lines) >= 1
+    True
+    """
     fig, (a1, a2) = new_figure(2, 1, (6.4, 5.0))
     idx = [r.index for r in history.records]
     dt = history.delta_t
@@ -213,6 +256,14 @@ def plot_joint_periods(
 
     For each period the nominal trial at or before it is drawn (the input the law stood at),
     so a probe period shows the output of the nominal input instead.
+
+    Examples
+    --------
+    >>> problem = philc.experiments.tracking_problem(dt=0.01)
+    >>> history = problem.run(6)
+    >>> fig = plot_joint_periods(history, 0, [1, 3, 5], "joint 1")
+    >>> len(fig.axes[0].lines)
+    3
     """
     fig, ax = _axes(ax)
     t = history.grid.t
@@ -238,7 +289,17 @@ def plot_via_points(
     ax=None,  # noqa: ANN001
 ) -> Figure:
     """Every channel of the last nominal period, the via-point windows shaded and the targets
-    drawn on top (at ``times``; the windows' centres when not given)."""
+    drawn on top (at ``times``; the windows' centres when not given).
+
+    Examples
+    --------
+    >>> problem = philc.experiments.optimal_problem(dt=0.01)
+    >>> history = problem.run(4)
+    >>> vp = problem.cost.terms[0]
+    >>> fig = plot_via_points(history, np.asarray(vp.window), np.asarray(vp.reference), "via points")
+    >>> len(fig.axes)
+    1
+    """
     rec = history.nominal[-1]
     t = history.grid.t
     n = window.size
@@ -288,7 +349,15 @@ def plot_input(
     *,
     ax=None,  # noqa: ANN001
 ) -> Figure:
-    r"""The learned input :math:`\bar u` of every channel."""
+    r"""The learned input :math:`\bar u` of every channel.
+
+    Examples
+    --------
+    >>> grid = philc.TimeGrid(L=1.0, dt=0.01)
+    >>> fig = plot_input(grid, np.stack([np.sin(grid.t), np.cos(grid.t)], 1), "u")
+    >>> len(fig.axes[0].lines)
+    2
+    """
     fig, ax = _axes(ax)
     n = min(grid.n_nodes, u.shape[0])
     for i in range(u.shape[1]):
@@ -300,7 +369,16 @@ def plot_input(
 
 
 def plot_end_state(history: History, b: float, title: str) -> Figure:
-    r"""The state at the end of each period, :math:`\|x(t_L)\|`, against the ball radius b."""
+    r"""The state at the end of each period, :math:`\|x(t_L)\|`, against the ball radius b.
+
+    Examples
+    --------
+    >>> problem = philc.experiments.tracking_problem(dt=0.01)
+    >>> history = problem.run(6)
+    >>> fig = plot_end_state(history, problem.b, "end of each period")
+    >>> len(fig.axes)
+    2
+    """
     fig, (a1, a2) = new_figure(2, 1, (6.4, 5.0))
     idx = [r.index for r in history.records]
     xe = np.array([np.nan if r.x_end is None else np.linalg.norm(r.x_end) for r in history.records])

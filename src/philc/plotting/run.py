@@ -57,6 +57,15 @@ def draw_run(
 
     ``figures`` / ``gifs``: draw the static figures (PNG and PDF) / the arm's animated GIFs.
     ``seconds``, if given, receives the wall time of the figures and of the GIFs.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "run"
+    >>> spec = {"name": "d", "grid": {"dt": 0.01}, "cost": {"tracking": {}}, "scheduler": {"periods": 2}}
+    >>> _ = philc.experiments.runner.run_spec(spec, out, progress=False)
+    >>> sorted(p.name for p in draw_run(out, gifs=False) if p.suffix == ".png")[:3]
+    ['arm_snapshots.png', 'end_state.png', 'fig04_reference.png']
     """
     start = time.perf_counter()
     store = RunStore(run_dir)

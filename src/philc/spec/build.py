@@ -40,6 +40,12 @@ class Setup:
 
     ``grid`` and ``cost`` are those of one period [0, L]; with an observation tail the trials
     run on ``run_grid`` with ``run_cost`` and the law's updates are zero beyond ``support``.
+
+    Examples
+    --------
+    >>> setup = build(philc.RunSpec.from_dict({"name": "s", "grid": {"dt": 0.01}, "cost": {"tracking": {}}}))
+    >>> setup.grid.n_nodes, type(setup.plant()).__name__, type(setup.law()).__name__
+    (401, 'SimulatedPlant', 'VariationalSymmetryLaw')
     """
 
     spec: RunSpec
@@ -292,7 +298,15 @@ class Setup:
 
 def build(spec: RunSpec, rest_point: object | None = None) -> Setup:
     """The :class:`Setup` of a spec (objects are built on first use); ``rest_point``: a
-    black-box plant's rest point when already known (:attr:`Setup.known_rest`)."""
+    black-box plant's rest point when already known (:attr:`Setup.known_rest`).
+
+    Examples
+    --------
+    >>> spec = philc.RunSpec.from_dict({"name": "s", "grid": {"dt": 0.01}, "cost": {"tracking": {}}})
+    >>> setup = build(spec)                       # plant, cost, law and schedule, built on first use
+    >>> np.round(setup.x0, 12), type(setup.schedule()).__name__
+    (array([0., 0., 0., 0.]), 'Repetitive')
+    """
     if not isinstance(spec, RunSpec):
         raise InvalidArgumentError(f"`spec` must be a RunSpec; got {type(spec).__name__}")
     known = (

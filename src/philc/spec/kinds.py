@@ -92,6 +92,13 @@ class LawContext:
     x0 : ndarray
         The plant's initial state.
     n_channels : int
+
+    Examples
+    --------
+    >>> setup = build(philc.RunSpec.from_dict({"name": "s", "grid": {"dt": 0.01}, "cost": {"tracking": {}}}))
+    >>> ctx = LawContext(setup.run_cost, setup.run_grid, None, None, setup.x0, 2)   # what a law builder gets
+    >>> ctx.grid.dt, ctx.n_channels
+    (0.01, 2)
     """
 
     cost: Any

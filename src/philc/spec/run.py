@@ -201,7 +201,15 @@ def _thaw(value: Any, keep_none: bool = False) -> Any:
 
 @dataclass(frozen=True)
 class Section:
-    """One table of a spec: its kind (where the table has one) and its resolved parameters."""
+    """One table of a spec: its kind (where the table has one) and its resolved parameters.
+
+    Examples
+    --------
+    >>> spec = philc.RunSpec.from_dict({"name": "s", "cost": {"tracking": {}}, "law": {"gain": 60.0}})
+    >>> law = spec.law                            # a Section: its kind and its resolved keys
+    >>> law.kind, law["gain"], law.get("eps")
+    ('variational-symmetry', 60.0, 1.0)
+    """
 
     kind: str | None
     params: Mapping[str, Any]
@@ -765,7 +773,13 @@ class RunSpec:
 
 
 def load_spec(config: RunSpec | Mapping[str, Any] | str | Path) -> RunSpec:
-    """A spec from a spec, a configuration dict or a TOML path."""
+    """A spec from a spec, a configuration dict or a TOML path.
+
+    Examples
+    --------
+    >>> load_spec({"name": "s", "cost": {"tracking": {}}}).name     # a dict, a TOML path or a RunSpec
+    's'
+    """
     if isinstance(config, RunSpec):
         return config
     if isinstance(config, (str, Path)):

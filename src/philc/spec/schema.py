@@ -48,7 +48,17 @@ REQUIRED: Any = _Required()
 
 
 class ConfigError(InvalidArgumentError):
-    """A configuration file or value is malformed; the message names file, key and line."""
+    """A configuration file or value is malformed; the message names file, key and line.
+
+    Examples
+    --------
+    >>> try:
+    ...     philc.RunSpec.from_dict({"name": "c", "cost": {"tracking": {}}, "law": {"gian": 1.0}})
+    ... except ConfigError as err:
+    ...     print(err)
+    ...
+    <config>: [law] gian: unknown key; expected one of ['anneal', 'bounds', 'eps', 'gain', 'gain_decay', 'kind', 'model', 'repeats']
+    """
 
 
 @dataclass
@@ -72,7 +82,14 @@ Check = Callable[[Any, Context], Any]
 
 @dataclass(frozen=True)
 class Param:
-    """One TOML key: its default, its meaning, and the check that validates it."""
+    """One TOML key: its default, its meaning, and the check that validates it.
+
+    Examples
+    --------
+    >>> p = Param(1.0, "a positive weight", check=lambda x: None if x > 0 else "must be positive")
+    >>> p.default, p.doc
+    (1.0, 'a positive weight')
+    """
 
     default: Any
     doc: str

@@ -26,7 +26,13 @@ __all__ = ["RunFeed", "SweepFeed", "open_feed", "NotWatchableError"]
 
 
 class NotWatchableError(InvalidArgumentError):
-    """The directory is neither a philc run nor a philc sweep."""
+    """The directory is neither a philc run nor a philc sweep.
+
+    Examples
+    --------
+    >>> issubclass(NotWatchableError, philc.errors.PhilcError)
+    True
+    """
 
 
 def _live_status(store: RunStore, meta: dict) -> str:
@@ -61,6 +67,16 @@ class RunFeed:
         record keep their signals (``u``, ``y``), so a run of many periods stays small.
     version : int
         Increases with each change (new periods or a new status), for the pages' refresh.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "run"
+    >>> spec = {"name": "w", "grid": {"dt": 0.01}, "cost": {"tracking": {}}, "scheduler": {"periods": 2}}
+    >>> _ = philc.experiments.runner.run_spec(spec, out, progress=False)
+    >>> feed = RunFeed(out)                        # what `philc watch` reads from a run directory
+    >>> feed.poll(), feed.status, feed.progress_text()
+    (0, 'complete', 'period 2 of 2')
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -216,6 +232,25 @@ class SweepFeed:
 
     Point states: "done" (run complete), "running" (a live lock), "failed" (run failed or
     interrupted, or a killed run), "left" (not started).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib, tomli_w
+    >>> root = pathlib.Path(tempfile.mkdtemp())
+    >>> base = {"name": "b", "grid": {"dt": 0.01}, "cost": {"tracking": {}}, "scheduler": {"periods": 2}}
+    >>> _ = (root / "base.toml").write_text(tomli_w.dumps(base))
+    >>> sweep = {"sweep": {"base": "base.toml", "axes": {"law.gain": [60.0, 120.0]}}}
+    >>> _ = (root / "sweep.toml").write_text(tomli_w.dumps(sweep))
+    >>> from philc.experiments.sweep import SweepSpec
+    >>> from philc.experiments.sweep_run import run_sweep
+    >>> from distributed import LocalCluster
+    >>> with LocalCluster(processes=False, n_workers=1, dashboard_address=None) as cluster:
+    ...     spec = SweepSpec.from_toml(root / "sweep.toml")
+    ...     _ = run_sweep(spec, root / "out", address=cluster.scheduler_address, progress=False)
+    ...
+    >>> feed = SweepFeed(root / "out")            # what `philc watch` reads from a sweep directory
+    >>> feed.counts()
+    {'done': 2, 'running': 0, 'failed': 0, 'left': 0}
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -316,6 +351,16 @@ def open_feed(path: str | Path) -> RunFeed | SweepFeed:
     ------
     NotWatchableError
         If ``path`` is not a directory holding ``run.json`` or ``sweep.json``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> try:
+    ...     open_feed(tempfile.mkdtemp())
+    ... except NotWatchableError as err:
+    ...     print("is neither a philc run" in str(err))
+    ...
+    True
     """
     path = Path(path)
     if not path.is_dir():
