@@ -164,6 +164,7 @@ def _start_run(cfg: Path, out: Path, until_trials: int, stderr: int) -> subproce
     return proc
 
 
+@pytest.mark.slow
 def test_kill_and_resume_is_bit_identical(tmp_path):
     """SIGKILL a real `philc run` mid-way; `philc resume` ends with the uninterrupted history."""
     cfg = _config(tmp_path, "long", periods=100)  # 80 periods (>= 0.4 s) after the kill's cue

@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 SCRIPT = """
 import sys, numpy as np, jax, philc
 events = []
@@ -39,6 +41,7 @@ def _run(tmp_path: Path, out: str | None, **env: str) -> tuple[str, int]:
     return path, int(hits)
 
 
+@pytest.mark.slow
 def test_second_process_reads_the_cache_and_gets_identical_results(tmp_path) -> None:
     import numpy as np
 
@@ -50,6 +53,7 @@ def test_second_process_reads_the_cache_and_gets_identical_results(tmp_path) -> 
     np.testing.assert_array_equal(np.load(tmp_path / "a.npy"), np.load(tmp_path / "b.npy"))
 
 
+@pytest.mark.slow
 def test_opt_out_and_the_users_own_directory_are_respected(tmp_path) -> None:
     path, _ = _run(tmp_path, "c.npy", PHILC_COMPILATION_CACHE="0")  # a trial compiles: no cache
     assert path == "None" and not (tmp_path / "xdg").exists()

@@ -308,6 +308,7 @@ def test_device_keys_are_checked():
         RunSpec.from_dict({**base, "noise": {"std": 0.001}})
 
 
+@pytest.mark.slow
 def test_the_stand_in_exits_with_its_parent(tmp_path):
     """A killed parent leaves no physics process behind (the stand-in checks every 0.5 s)."""
     import signal

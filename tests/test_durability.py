@@ -196,6 +196,7 @@ def test_plot_of_a_run_with_no_finished_period(tmp_path, capsys):
     assert "0 of 6 periods" in status and "stale" in status
 
 
+@pytest.mark.slow
 def test_a_full_disk_fails_clearly_and_the_run_resumes(tmp_path, reference):
     out = tmp_path / "small-disk"
     res = _cli("run", str(_toml(tmp_path)), "--out", str(out), "--no-figures", limit=50_000)

@@ -135,6 +135,7 @@ def test_resume_can_extend_a_run(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_a_second_writer_is_refused_while_the_first_runs(tmp_path):
     cfg = _toml(tmp_path, "ptype")
     out = tmp_path / "busy"
