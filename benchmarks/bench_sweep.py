@@ -13,7 +13,7 @@ v0.2's behaviour), side by side.
 3. With ``--random``, the same for a 200-point random-plant sweep (the paper's tracking problem,
    b1, b2, b3, friction and KD drawn within ±50 %, the paper's law, 60 periods on a 10 ms grid).
 
-Run: ``python benchmarks/bench_sweep.py [--random]`` (about 4 minutes; 8 with ``--random``).
+Run: ``python benchmarks/bench_sweep.py [--random | --random-only]`` (about 4 minutes; 8 with ``--random``).
 """
 
 from __future__ import annotations
@@ -72,10 +72,14 @@ runs, _ = _distinct(sweep, Path(sys.argv[2]))
 out = []
 for p in runs:
     t0 = time.perf_counter()
-    setup = build(p.spec)
-    setup.law()
-    preflight(setup)
-    setup.trials
+    try:
+        setup = build(p.spec)
+        setup.law()
+        preflight(setup)
+        setup.trials
+    except PhilcError:  # refused before any trial (a random plant too stiff for dt): as in a sweep
+        out.append((p.spec.law["kind"], None, None, 0))
+        continue
     t1 = time.perf_counter()
     history = History(setup.run_grid, channels=tuple(p.spec.channel_names), cost=setup.run_cost)
     try:
@@ -164,13 +168,17 @@ def _report(name: str, sweep: Path) -> None:
     print("| | set-up per run, median (max) | law kinds: median set-up | periods per run, median |")
     print("| --- | --- | --- | --- |")
     for structural in (False, True):
-        rows = _setup_per_run(sweep, structural)
+        every = _setup_per_run(sweep, structural)
+        rows = [r for r in every if r[1] is not None]
+        refused = len(every) - len(rows)
         setup = np.array([r[1] for r in rows])
         by_kind = {}
         for kind, s, _, _ in rows:
             by_kind.setdefault(kind, []).append(s)
         kinds = ", ".join(f"{k} {np.median(v):.3f} s" for k, v in sorted(by_kind.items()))
         label = "one program per structure" if structural else "one per plant (PHILC_STRUCTURAL=0)"
+        if refused:
+            label += f" ({refused} of {len(every)} refused by preflight, not timed)"
         periods = np.median([r[2] for r in rows])
         print(
             f"| {label} | {np.median(setup):.3f} s ({setup.max():.2f} s) | {kinds} | "
@@ -195,8 +203,9 @@ def _report(name: str, sweep: Path) -> None:
 
 
 def main() -> int:
-    _report("examples/robustness_quick.toml (72 points, 52 distinct runs)", QUICK)
-    if "--random" in sys.argv[1:]:
+    if "--random-only" not in sys.argv[1:]:
+        _report("examples/robustness_quick.toml (72 points, 52 distinct runs)", QUICK)
+    if {"--random", "--random-only"} & set(sys.argv[1:]):
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "random.toml"
             base = ROOT / "src" / "philc" / "experiments" / "tracking.toml"
