@@ -89,9 +89,7 @@ def step_zero(plant: Plant, schedule: Repetitive | Reset) -> float | None:
     return rest.delta_t
 
 
-def _unreached_message(
-    k: int, last: TrialRecord, schedule: Repetitive | Reset, center: object
-) -> str:
+def _unreached_message(k: int, last: TrialRecord, schedule: Repetitive, center: object) -> str:
     c = (
         "the plant's rest point"
         if center is None
@@ -99,8 +97,7 @@ def _unreached_message(
     )
     return (
         f"the waits after the last {k} periods (up to period {last.index}) all ended at "
-        f"max_wait = {getattr(schedule, 'max_wait', 0.0):g} s without ‖x − x*‖ ≤ b = "
-        f"{getattr(schedule, 'b', 0.0):g} ({c}). Check "
+        f"max_wait = {schedule.max_wait:g} s without ‖x − x*‖ ≤ b = {schedule.b:g} ({c}). Check "
         f"that x* is the closed loop's rest point (leave [scheduler] rest_point out and philc "
         f"computes it; under gravity set [feedback] gravity_compensation = true), that b is "
         f"above the measurement noise, and that max_wait is long enough for the PD loop to "
@@ -207,7 +204,8 @@ def drive(
                 on_record(record)
             unreached = 0 if record.reached else unreached + 1
             if stop_unreached and unreached >= stop_unreached:
-                center = _center(plant, schedule) if isinstance(schedule, Repetitive) else None
+                assert isinstance(schedule, Repetitive)  # a reset's period is always reached
+                center = _center(plant, schedule)
                 raise RestNotReachedError(
                     _unreached_message(unreached, record, schedule, center), trial=record.index
                 )
