@@ -1,6 +1,8 @@
 """Norm-optimal ILC's inner solve: products with G and Gᵀ from one-shot JVP/VJP (each integrates
 the nominal trajectory again) against a linearisation computed once per update, on the paper's
-arm (4 s at 1 ms), side by side in one run. Medians of ``--repeats`` calls.
+arm (4 s at 1 ms), side by side in one run; then one whole update (``NormOptimalLaw.solve``) with
+the direct sparse solve against CG (rtol 1e-8, the default) on the paper's tracking and optimal
+problems at dt = 10 ms and 1 ms. Medians of ``--repeats`` calls.
 
     .venv/bin/python benchmarks/bench_noilc.py [--repeats 20]
 """
@@ -60,6 +62,46 @@ def main() -> None:
         f"{new_update / old_update:5.2f}"
     )
     print(f"largest difference of the products: {diff:.2e}")
+    print()
+    print(
+        "one NOILC update (r 1e-4)   direct      CG (iterations)    ratio   |du_d - du_cg|/|du_cg|"
+    )
+    for name in ("tracking", "optimal"):
+        for dt in (1e-2, 1e-3):
+            direct, cg, its, rel = _update(name, dt, r)
+            print(
+                f"{name:9s} dt {dt:g} s      {direct:7.1f} ms  {cg:7.1f} ms ({its:3d})   "
+                f"{direct / cg:5.2f}   {rel:.1e}"
+            )
+
+
+def _update(name: str, dt: float, repeats: int) -> tuple[float, float, int, float]:
+    from philc.experiments.runner import paper_spec
+    from philc.spec import RunSpec, build
+
+    spec = paper_spec(name)
+    raw = spec.to_dict()
+    raw["grid"]["dt"] = dt
+    steps = {}
+    times = {}
+    its = 0
+    for solver in ("direct", "cg"):
+        raw["law"] = {"kind": "norm-optimal", "solver": solver}
+        setup = build(RunSpec.from_dict(raw, name, None, spec.base_dir))
+        law, grid = setup.law(), setup.grid
+        rng = np.random.default_rng(0)
+        t = grid.t[:, None]
+        u = 0.3 * np.sin(2 * np.pi * t / grid.L * np.array([1.0, 2.0]) + rng.uniform(0, 6, 2))
+        y = philc.simulate(law.model, grid, u, law.x0).y
+        trial = philc.Trial(0.0, grid.t, u, y)
+        state = law.init(u)
+        times[solver] = median_ms(
+            lambda law=law, state=state, trial=trial: law.solve(state, trial), max(3, repeats // 4)
+        )
+        steps[solver], n, _ = law.solve(state, trial)
+        its = n if solver == "cg" else its
+    rel = np.linalg.norm(steps["direct"] - steps["cg"]) / np.linalg.norm(steps["cg"])
+    return times["direct"], times["cg"], its, float(rel)
 
 
 if __name__ == "__main__":

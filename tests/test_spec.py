@@ -30,7 +30,7 @@ LAYERS = [
         "compile_cache",
     },
     {"systems"},
-    {"simulation", "linearize"},
+    {"simulation", "linearize", "quadratic_step"},
     {"symmetry", "costs", "references", "reference_files", "noise_level"},
     {"plants", "tail", "safety"},
     {"laws"},

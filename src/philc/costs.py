@@ -22,11 +22,12 @@ The time-symmetry gradient uses that :math:`\mathcal{R}` is a self-adjoint invol
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
+import scipy.sparse as sp
 
 from . import _validate as v
 from .errors import InvalidArgumentError
@@ -149,6 +150,13 @@ class Tracking:
     def hess_u(self, v: np.ndarray) -> np.ndarray:
         return np.zeros_like(v)
 
+    def hess_u_matrix(self, n_nodes: int, m: int) -> sp.csr_matrix:
+        return _zero_matrix(n_nodes, m)
+
+    def hess_y_matrix(self, n_nodes: int, m: int) -> sp.csr_matrix:
+        """``hess_y`` as a sparse matrix on node-major flattened signals: :math:`kI`."""
+        return self.weight * sp.identity(n_nodes * m, format="csr")
+
     def noise_moments(self, grid: TimeGrid, var: np.ndarray) -> tuple[float, float]:
         r"""Mean and variance of :math:`\tfrac12 k\langle n, n\rangle` for white noise n of
         per-channel variance ``var``: :math:`\tfrac12 k\sum_k w_k\sum_c\sigma_c^2` and
@@ -228,8 +236,15 @@ class ViaPoints:
     def hess_y(self, v: np.ndarray) -> np.ndarray:
         return self.weight * self.window[:, None] ** 2 * v
 
+    def hess_y_matrix(self, n_nodes: int, m: int) -> sp.csr_matrix:
+        r"""``hess_y`` as a sparse matrix: :math:`k_d\,\mathrm{diag}(F^2) \otimes I_m`."""
+        return sp.diags(np.repeat(self.weight * self.window**2, m), format="csr")
+
     def hess_u(self, v: np.ndarray) -> np.ndarray:
         return np.zeros_like(v)
+
+    def hess_u_matrix(self, n_nodes: int, m: int) -> sp.csr_matrix:
+        return _zero_matrix(n_nodes, m)
 
     def noise_moments(self, grid: TimeGrid, var: np.ndarray) -> tuple[float, float]:
         r"""As :meth:`Tracking.noise_moments` with the weight :math:`k_d F(t)^2` at each node."""
@@ -269,8 +284,17 @@ class TimeSymmetry:
     def hess_y(self, v: np.ndarray) -> np.ndarray:
         return 2.0 * self.weight * (v - reverse(v))
 
+    def hess_y_matrix(self, n_nodes: int, m: int) -> sp.csr_matrix:
+        r"""``hess_y`` as a sparse matrix: :math:`2k_t(I - \mathcal{R})`, :math:`\mathcal{R}`
+        the node reversal (an anti-diagonal) on each channel."""
+        flip = sp.kron(sp.identity(n_nodes).tocsr()[::-1], sp.identity(m))
+        return (2.0 * self.weight * (sp.identity(n_nodes * m) - flip)).tocsr()
+
     def hess_u(self, v: np.ndarray) -> np.ndarray:
         return np.zeros_like(v)
+
+    def hess_u_matrix(self, n_nodes: int, m: int) -> sp.csr_matrix:
+        return _zero_matrix(n_nodes, m)
 
     def noise_moments(self, grid: TimeGrid, var: np.ndarray) -> tuple[float, float]:
         r"""Mean and variance of :math:`\tfrac12 k_t\|n - \mathcal{R}n\|^2`.
@@ -316,8 +340,15 @@ class InputEnergy:
     def hess_y(self, v: np.ndarray) -> np.ndarray:
         return np.zeros_like(v)
 
+    def hess_y_matrix(self, n_nodes: int, m: int) -> sp.csr_matrix:
+        return _zero_matrix(n_nodes, m)
+
     def hess_u(self, v: np.ndarray) -> np.ndarray:
         return self.weight * v
+
+    def hess_u_matrix(self, n_nodes: int, m: int) -> sp.csr_matrix:
+        """``hess_u`` as a sparse matrix: :math:`k_u I`."""
+        return self.weight * sp.identity(n_nodes * m, format="csr")
 
     def noise_moments(self, grid: TimeGrid, var: np.ndarray) -> tuple[float, float]:
         """Zero: the cost sees the commanded input, which carries no measurement noise."""
@@ -413,6 +444,25 @@ class Cost:
         r"""The (constant) second derivative in u applied to v."""
         return sum(t.hess_u(np.asarray(v, dtype=float)) for t in self.terms)  # type: ignore[return-value]
 
+    def hess_matrices(self, n_nodes: int, m: int) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+        r"""The constant Hessians :math:`H_y, H_u` as sparse matrices on signals of
+        ``n_nodes`` nodes and ``m`` channels flattened node-major (entry :math:`k m + c` is
+        node k, channel c), so that ``(H_y @ v.ravel()).reshape(v.shape) == hess_y(v)``.
+
+        A term's own ``hess_y_matrix`` / ``hess_u_matrix`` is used where it has one (every
+        term of this module); otherwise its ``hess_y`` / ``hess_u`` is applied to each unit
+        signal (:math:`(N + 1)m` applications).
+        """
+        n_nodes = v.positive_int("n_nodes", n_nodes)
+        m = v.positive_int("m", m)
+        size = n_nodes * m
+        hy = sp.csr_matrix((size, size))
+        hu = sp.csr_matrix((size, size))
+        for t in self.terms:
+            hy = hy + _term_matrix(t, "hess_y", n_nodes, m)
+            hu = hu + _term_matrix(t, "hess_u", n_nodes, m)
+        return hy.tocsr(), hu.tocsr()
+
     def noise_moments(self, grid: TimeGrid, std: object) -> tuple[float, float]:
         r"""Mean and standard deviation of the part of the measured cost that noise adds.
 
@@ -452,6 +502,37 @@ class Cost:
 
     def __repr__(self) -> str:
         return "Cost(" + ", ".join(f"{t.name}" for t in self.terms) + ")"
+
+
+def _zero_matrix(n_nodes: int, m: int) -> sp.csr_matrix:
+    return sp.csr_matrix((n_nodes * m, n_nodes * m))
+
+
+def _term_matrix(term: CostTerm, which: str, n_nodes: int, m: int) -> sp.csr_matrix:
+    """A term's ``hess_y`` or ``hess_u`` as a sparse matrix: its own, or probed column by
+    column on unit signals."""
+    own = getattr(term, f"{which}_matrix", None)
+    if own is not None:
+        return sp.csr_matrix(own(n_nodes, m))
+    return _probe_matrix(getattr(term, which), n_nodes, m)
+
+
+def _probe_matrix(apply: Callable[[np.ndarray], np.ndarray], n_nodes: int, m: int) -> sp.csr_matrix:
+    """The matrix of a linear map of signals, from its action on each unit signal."""
+    size = n_nodes * m
+    rows, cols, vals = [], [], []
+    e = np.zeros((n_nodes, m))
+    for j in range(size):
+        e.flat[j] = 1.0
+        col = np.asarray(apply(e), dtype=float).ravel()
+        e.flat[j] = 0.0
+        nz = np.flatnonzero(col)
+        rows.append(nz)
+        cols.append(np.full(nz.size, j))
+        vals.append(col[nz])
+    return sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(size, size)
+    )
 
 
 @dataclass(frozen=True, eq=False)

@@ -24,10 +24,18 @@ import numpy as np
 
 from . import _validate as v
 from .signals import TimeGrid
-from .simulation import rollout
+from .simulation import rk4_step, rollout
 from .systems.porthamiltonian import PortHamiltonianSystem
 
-__all__ = ["jvp", "vjp", "output", "linearization", "Linearization"]
+__all__ = [
+    "jvp",
+    "vjp",
+    "output",
+    "linearization",
+    "Linearization",
+    "step_jacobians",
+    "StepJacobians",
+]
 
 
 def _prep(system: PortHamiltonianSystem, grid: TimeGrid, x0: object, u: object):  # noqa: ANN202
@@ -132,3 +140,63 @@ def linearization(
     u_dev = jnp.asarray(ua)
     y, f = lin(jnp.asarray(xa), u_dev)
     return Linearization(np.asarray(y), f, u_dev, apply, transpose)
+
+
+@dataclass(frozen=True)
+class StepJacobians:
+    r"""The discretised model's Jacobians along a trajectory, one per RK4 step and node.
+
+    With :math:`x_{k+1} = \Phi(x_k, u_k, u_{k+1})` (an RK4 step, u linear between nodes) and
+    :math:`y_k = h(x_k, u_k)`, a variation of the input obeys
+
+    .. math::
+
+        \delta x_{k+1} = A_k\,\delta x_k + B^0_k\,\delta u_k + B^1_k\,\delta u_{k+1},
+        \qquad \delta y_k = C_k\,\delta x_k + D_k\,\delta u_k, \qquad \delta x_0 = 0,
+
+    which is :math:`\delta y = G\,\delta u` of :func:`jvp`, exactly (the chain rule of the
+    same step).
+
+    Attributes
+    ----------
+    A : ndarray (N, n, n)
+    B0, B1 : ndarray (N, n, m)
+    C : ndarray (N + 1, m, n)
+    D : ndarray (N + 1, m, m)
+    """
+
+    A: np.ndarray
+    B0: np.ndarray
+    B1: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+
+
+def step_jacobians(
+    system: PortHamiltonianSystem, grid: TimeGrid, x: object, u: object
+) -> StepJacobians:
+    r"""The Jacobians of each RK4 step and of the output along the trajectory ``x`` under ``u``.
+
+    Parameters
+    ----------
+    x : array_like (N + 1, n)
+        The model's states at the nodes under ``u`` (e.g. ``simulate(system, grid, u, x0).x``).
+    u : array_like (N + 1, m)
+
+    One compiled program per model structure and step (no loop: the steps are vectorised),
+    shared by models that differ only in their numbers.
+    """
+    xa = grid.check("x", x, system.n_states)
+    ua = grid.check("u", u, system.n_inputs)
+    h = grid.dt
+
+    def fn(xs: jax.Array, us: jax.Array) -> tuple:
+        def step(xk: jax.Array, a: jax.Array, b: jax.Array) -> jax.Array:
+            return rk4_step(system.dynamics, h, xk, a, b)
+
+        a, b0, b1 = jax.vmap(jax.jacfwd(step, argnums=(0, 1, 2)))(xs[:-1], us[:-1], us[1:])
+        c, d = jax.vmap(jax.jacfwd(system.output, argnums=(0, 1)))(xs, us)
+        return a, b0, b1, c, d
+
+    out = system._jitted(f"step-jacobians-{h!r}", fn)(xa, ua)
+    return StepJacobians(*(np.asarray(a) for a in out))

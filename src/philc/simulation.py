@@ -99,17 +99,21 @@ def rollout(
     return x, y
 
 
+def rk4_step(f, h: float, x: jax.Array, u0: jax.Array, u1: jax.Array) -> jax.Array:  # noqa: ANN001
+    """One RK4 step of ẋ = f(x, u) from x with u linear from u0 to u1 over the step h."""
+    um = 0.5 * (u0 + u1)
+    k1 = f(x, u0)
+    k2 = f(x + 0.5 * h * k1, um)
+    k3 = f(x + 0.5 * h * k2, um)
+    k4 = f(x + h * k3, u1)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
 def _rk4(f, h: float, x0: jax.Array, u: jax.Array) -> jax.Array:  # noqa: ANN001
     """RK4 of ẋ = f(x, u) from x0, u linear between nodes (the node axis first): all nodes."""
 
     def step(x: jax.Array, uu: tuple[jax.Array, jax.Array]) -> tuple[jax.Array, jax.Array]:
-        u0, u1 = uu
-        um = 0.5 * (u0 + u1)
-        k1 = f(x, u0)
-        k2 = f(x + 0.5 * h * k1, um)
-        k3 = f(x + 0.5 * h * k2, um)
-        k4 = f(x + h * k3, u1)
-        x_next = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        x_next = rk4_step(f, h, x, *uu)
         return x_next, x_next
 
     _, xs = jax.lax.scan(step, x0, (u[:-1], u[1:]), unroll=_UNROLL)

@@ -87,7 +87,13 @@ def default_laws(problem: str | RunSpec) -> list[LawEntry]:
         LawEntry("model gradient", {"kind": "model-gradient", "gain": k, "gain_decay": decay}),
         LawEntry(
             "norm-optimal (r 1e-4)",
-            {"kind": "norm-optimal", "input_weight": 1e-4, "rtol": 1e-6, "maxiter": 10},
+            {
+                "kind": "norm-optimal",
+                "input_weight": 1e-4,
+                "solver": "cg",
+                "rtol": 1e-6,
+                "maxiter": 10,
+            },
         ),
         LawEntry("paper + tail", paper, TAIL),
         LawEntry("L-BFGS + tail", {**paper, "kind": "lbfgs"}, TAIL),

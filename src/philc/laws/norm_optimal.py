@@ -11,25 +11,34 @@ exactly for the quadratic costs of :mod:`philc.costs`:
 :math:`(G^\top W H_y G + W H_u + r W)\,\Delta u = -(G^\top W \Gamma_y + W \Gamma_u)`, W the
 trapezoid weights, :math:`H_y, H_u` the cost's (constant) Hessians. For the tracking cost this
 is Amann–Owens NOILC with error weight 1 and input-change weight r:
-:math:`u^{(k+1)} = u^{(k)} + (G^* G + r)^{-1} G^* e^{(k)}`. The system is solved matrix-free by
-conjugate gradients on products with G and Gᵀ of a linearisation computed once per update
-(:func:`philc.linearize.linearization`; no N-by-N matrix is formed). One trial per update.
+:math:`u^{(k+1)} = u^{(k)} + (G^* G + r)^{-1} G^* e^{(k)}`. One trial per update.
 
-CG starts from zero. A warm start from the previous step (as is, or scaled by its Galerkin
-factor) changed the 200-period tracking cost by under 0.3 % and no solve stopped before
-``maxiter`` with it, so it would only add a product per update; it is not used.
+Two solvers, both on the model's linearisation along the current input:
+
+* ``"direct"`` (default): the exact minimiser by one sparse factorisation of the problem's
+  KKT system in the states and inputs (:func:`philc.quadratic_step.minimize_linearized`, from
+  the model's step Jacobians, :func:`philc.linearize.step_jacobians`; no dense G is formed).
+  On the paper's arm at dt = 0.01 s (802 unknowns) an update takes ~17 ms where CG to
+  ``rtol = 1e-8`` took ~60 ms (``benchmarks/bench_noilc.py``).
+* ``"cg"``: conjugate gradients on products with G and Gᵀ (:func:`philc.linearize.linearization`),
+  matrix-free, stopped at ``rtol`` or ``maxiter`` (a capped solve is a valid, shorter step). CG
+  starts from zero: a warm start from the previous step changed the 200-period tracking cost
+  by under 0.3 % and no solve stopped before ``maxiter`` with it.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.sparse.linalg import LinearOperator, cg
 
 from .. import _validate as v
 from .. import linearize
 from ..costs import Cost
-from ..errors import SimulationError
+from ..errors import InvalidArgumentError, SimulationError
+from ..quadratic_step import minimize_linearized
 from ..signals import TimeGrid
+from ..simulation import simulate
 from ..systems.porthamiltonian import PortHamiltonianSystem
 from .base import Law, LawState, Outcome, Request
 from .model_gradient import check_channels, check_model, initial_state
@@ -51,9 +60,11 @@ class NormOptimalLaw(Law):
     x0 : array_like (n,), optional
         The model's initial state when the trial does not report one.
     rtol : float
-        Relative tolerance of the CG solve.
+        Relative tolerance of the CG solve (``solver = "cg"``).
     maxiter : int
         CG iterations at most (each costs one JVP and one VJP of the model).
+    solver : {"direct", "cg"}
+        The exact sparse solve, or conjugate gradients.
 
     Examples
     --------
@@ -78,6 +89,7 @@ class NormOptimalLaw(Law):
         rtol: float = 1e-8,
         maxiter: int = 200,
         *,
+        solver: str = "direct",
         bounds: tuple | None = None,
     ) -> None:
         super().__init__(cost, grid, bounds=bounds)
@@ -85,6 +97,14 @@ class NormOptimalLaw(Law):
         self.r = v.positive("input_weight", input_weight)
         self.rtol = v.positive("rtol", rtol)
         self.maxiter = v.positive_int("maxiter", maxiter)
+        if solver not in ("direct", "cg"):
+            raise InvalidArgumentError(f'`solver` must be "direct" or "cg"; got {solver!r}')
+        self.solver = solver
+        if solver == "direct":  # the quadratic's constant Hessians, W H_y and W H_u + r W
+            m = self.model.n_inputs
+            hy, hu = cost.hess_matrices(grid.n_nodes, m)
+            w = sp.diags(np.repeat(grid.weights, m))
+            self._hessians = (w @ hy, w @ hu + self.r * w)
 
     def initial_data(self, u0: np.ndarray) -> dict:
         check_channels(self.model, u0)
@@ -94,11 +114,27 @@ class NormOptimalLaw(Law):
         return Request(state.u.copy(), "nominal")
 
     def solve(self, state: LawState, trial: object) -> tuple[np.ndarray, int, bool]:
-        """The update :math:`\\Delta u` for a measured nominal trial, CG's iterations and
-        whether CG met ``rtol`` within ``maxiter`` (a capped solve is a valid, shorter step)."""
+        r"""The update :math:`\Delta u` for a measured nominal trial, CG's iterations (0 for
+        the direct solve) and whether the solve met its tolerance (a capped CG solve is a
+        valid, shorter step)."""
         y = self.measured(state, trial)
         x0 = initial_state(trial, self.model, self.x0)
-        g, u = self.grid, state.u
+        if self.solver == "direct":
+            return self._solve_direct(state.u, y, x0), 0, True
+        return self._solve_cg(state.u, y, x0)
+
+    def _solve_direct(self, u: np.ndarray, y: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        g, c = self.grid, self.cost
+        P, S = self._hessians
+        x = simulate(self.model, g, u, x0).x
+        jac = linearize.step_jacobians(self.model, g, x, u)
+        W = g.weights[:, None]
+        return minimize_linearized(jac, P, S, W * c.grad_y(g, u, y), W * c.grad_u(g, u, y))
+
+    def _solve_cg(
+        self, u: np.ndarray, y: np.ndarray, x0: np.ndarray
+    ) -> tuple[np.ndarray, int, bool]:
+        g = self.grid
         shape = u.shape
         W = g.weights[:, None]
         c = self.cost

@@ -874,18 +874,41 @@ LAWS.register(
 )
 LAWS.register(
     "norm-optimal",
-    doc="Norm-optimal ILC (Amann–Owens) on the model's linearisation, solved by CG.",
+    doc="Norm-optimal ILC (Amann–Owens) on the model's linearisation: an exact sparse solve "
+    "per update, or CG.",
     params={
         "input_weight": Param(
             1e-4, "r > 0, the weight of the input change", number(positive=True), "float"
         ),
-        "rtol": Param(1e-8, "relative tolerance of the CG solve", number(positive=True), "float"),
-        "maxiter": Param(200, "CG iterations at most per update", integer(1), "int"),
+        "solver": Param(
+            "direct",
+            '"direct" (the exact minimiser, one sparse factorisation) or "cg" (matrix-free '
+            "conjugate gradients to rtol or maxiter)",
+            text(("direct", "cg")),
+            "str",
+        ),
+        "rtol": Param(
+            1e-8,
+            'relative tolerance of the CG solve (solver = "cg")',
+            number(positive=True),
+            "float",
+        ),
+        "maxiter": Param(
+            200, 'CG iterations at most per update (solver = "cg")', integer(1), "int"
+        ),
         "model": _MODEL,
         "bounds": _BOUNDS,
     },
     build=lambda p, c: NormOptimalLaw(
-        c.cost, c.grid, c.model, p["input_weight"], c.x0, p["rtol"], p["maxiter"], bounds=_bounds(p)
+        c.cost,
+        c.grid,
+        c.model,
+        p["input_weight"],
+        c.x0,
+        p["rtol"],
+        p["maxiter"],
+        solver=p["solver"],
+        bounds=_bounds(p),
     ),
     tail=False,
     model_based=True,
