@@ -317,10 +317,10 @@ def test_a_failed_write_of_period_k_leaves_the_store_consistent(tmp_path, refere
 
     real = store_mod._atomic_write_file
 
-    def failing(path, *args):
+    def failing(path, *args, **kwargs):
         if path.parent.name == "trials" and path.name == "00003.nc":
             raise StoreWriteError(f"cannot write `{path}`: No space left on device")
-        return real(path, *args)
+        return real(path, *args, **kwargs)
 
     monkeypatch.setattr(store_mod, "_atomic_write_file", failing)
     out = tmp_path / "run"

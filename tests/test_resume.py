@@ -155,12 +155,21 @@ def test_a_second_writer_is_refused_while_the_first_runs(tmp_path):
         proc.wait()
 
 
-def test_missing_law_state_is_recomputed_from_the_trials(tmp_path):
+@pytest.mark.parametrize("damage", ["missing", "torn"])
+def test_missing_law_state_is_recomputed_from_the_trials(tmp_path, damage):
+    """States are renamed into place without fsync (a cache of the trials): after a power cut
+    one may be gone, empty or cut short; resume recomputes it."""
     cfg = _toml(tmp_path, "huo")
     out = tmp_path / "nostate"
     run_spec(cfg, out, periods=4, progress=False)
-    for f in (out / "states").iterdir():
-        f.unlink()
+    files = sorted((out / "states").iterdir())
+    for f in files:
+        if damage == "missing":
+            f.unlink()
+    if damage == "torn":
+        last = files[-1].read_bytes()
+        files[-1].write_bytes(last[: len(last) // 2])
+        files[-2].write_bytes(b"")
     h = resume_run(out, periods=6, progress=False)
     assert any("recomputed" in n for n in h.notes)
     ref = run_spec(RunSpec.from_toml(cfg).with_({"scheduler.periods": 6}), progress=False)

@@ -12,9 +12,11 @@ Layout of a run directory::
     summary.json       per-period index, kind, cost, Δt, t0; final cost; monotone; parameters
     final_input.nc     the law's learned nominal input, for replay
 
-A period is committed when its trial file is renamed into place (``os.replace``): its law
-state is written (and synced) before, so a process killed at any instant leaves only whole
-periods, each with its state. Every trial file carries a SHA-256 checksum of its arrays and
+A period is committed when its trial file is renamed into place (``os.replace``) and synced
+(the file and its folder), so a process killed at any instant leaves only whole periods and a
+power cut or OS crash loses at most the period being written. Its law state is renamed into
+place before, not synced: it is a cache of what replaying the stored trials gives, checked
+against the digest in the trial file, so a state a crash lost is recomputed on resume. Every trial file carries a SHA-256 checksum of its arrays and
 scalars, verified when the run is read. The files are netCDF-3 (xarray's scipy backend, no
 extra library; written and read by ``philc._netcdf`` in the layout xarray writes), float64;
 :func:`open_run` concatenates them into one ``xarray.Dataset``.
@@ -117,8 +119,9 @@ def _tmp_name(path: Path) -> Path:
     return Path(tmp)
 
 
-def _atomic_write(path: Path, write: Callable[[Path], object]) -> None:
-    """``write(tmp)`` to a unique temporary file, sync it, rename it to ``path``, sync the folder.
+def _atomic_write(path: Path, write: Callable[[Path], object], sync: bool = True) -> None:
+    """``write(tmp)`` to a unique temporary file, sync it, rename it to ``path``, sync the folder
+    (without ``sync``: the rename only, atomic for other processes but not across a power cut).
 
     An OS error (full disk, permissions) becomes a :class:`StoreWriteError` naming ``path``;
     the temporary file never outlives a failure.
@@ -129,10 +132,12 @@ def _atomic_write(path: Path, write: Callable[[Path], object]) -> None:
         raise _write_failed(path, exc) from exc
     try:
         write(tmp)
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
+        if sync:
+            with open(tmp, "rb") as fh:
+                os.fsync(fh.fileno())
         os.replace(tmp, path)
-        _fsync_dir(path.parent)
+        if sync:
+            _fsync_dir(path.parent)
     except OSError as exc:
         tmp.unlink(missing_ok=True)
         raise _write_failed(path, exc) from exc
@@ -153,8 +158,8 @@ class _File(NamedTuple):
     attrs: dict[str, Any]
 
 
-def _atomic_write_file(path: Path, variables: dict, attrs: dict) -> None:
-    _atomic_write(path, lambda tmp: write_netcdf(tmp, variables, attrs))
+def _atomic_write_file(path: Path, variables: dict, attrs: dict, sync: bool = True) -> None:
+    _atomic_write(path, lambda tmp: write_netcdf(tmp, variables, attrs), sync)
 
 
 # -- law state <-> file ---------------------------------------------------------------------
@@ -588,7 +593,7 @@ class RunStore:
         state = self.states_dir / f"{record.index:05d}.nc"
         if record.law_state is not None:
             self.states_dir.mkdir(exist_ok=True)
-            _atomic_write_file(state, *_state_file(record.law_state))
+            _atomic_write_file(state, *_state_file(record.law_state), sync=False)  # a cache
         try:
             _atomic_write_file(
                 self.trials_dir / f"{record.index:05d}.nc", *_record_file(record, grid)
