@@ -32,6 +32,8 @@ def _maps(system, u):  # noqa: ANN001, ANN202
 @pytest.fixture
 def fresh_programs(monkeypatch):
     monkeypatch.setattr(_structural, "_PROGRAMS", {})
+    monkeypatch.setattr(_structural, "_DERIVED", {})
+    monkeypatch.setattr(_structural, "_TEMPLATES", {})
 
 
 @pytest.mark.parametrize("n", [2, 3])  # 3 joints: the written-out Cholesky's linear solves
@@ -53,6 +55,47 @@ def test_plants_of_one_structure_share_one_program_and_agree_with_jit(n, rng, fr
                 scale = max(1.0, float(np.max(np.abs(want))))
                 np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * scale, err_msg=name)
     assert _structural.programs() == 1 + 5
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_derived_maps_are_traced_once_per_structure(n, rng, fresh_programs):
+    """``PortHamiltonianSystem._program``: a derived function (here the Jacobian of the vector
+    field and a Newton step's Hessian) is traced once for all plants of a structure — only
+    each plant's Hamiltonian is traced — and gives jax.jit's values on that plant to
+    1e-13 · max(1, |value|_max) (the same primitives; XLA folds the constants jax.jit bakes
+    in)."""
+    traced = []
+
+    def jac_f(s, z):
+        traced.append(1)
+        return jax.jacfwd(lambda zz: s.dynamics(zz, jnp.zeros(s.n_inputs)))(z)
+
+    plants = [_arm(n), _arm(n, 1.3, 25.0, 0.2), _arm(n, 0.7, 15.0, -0.3)]
+    before = _structural.programs()
+    x = rng.normal(size=2 * n)
+    for system in plants:
+        got = np.asarray(system._program("test-jac-f", jac_f)(x))
+        want = np.asarray(jax.jit(lambda z, s=system: jac_f(s, z))(x))
+        scale = max(1.0, float(np.max(np.abs(want))))
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * scale)
+    assert len(traced) == 1 + len(plants)  # once shared, once per plant for jax.jit here
+    assert _structural.programs() == before + 1
+    for system in plants:  # the per-plant part: one first-order trace of H, then cached
+        assert system._program("test-jac-f", jac_f) is system._program("test-jac-f", jac_f)
+
+
+def test_a_derived_map_does_not_depend_on_which_plant_compiled_it(rng, monkeypatch):
+    x = rng.normal(size=6)
+
+    def hess(s, z):
+        return jax.hessian(lambda zz: s.hamiltonian(zz, jnp.zeros(s.n_inputs)))(z)
+
+    monkeypatch.setattr(_structural, "_DERIVED", {})
+    alone = np.asarray(_arm(3, 1.3, 25.0, 0.2)._program("test-hess", hess)(x))
+    monkeypatch.setattr(_structural, "_DERIVED", {})
+    _arm(3)._program("test-hess", hess)(x)
+    after = np.asarray(_arm(3, 1.3, 25.0, 0.2)._program("test-hess", hess)(x))
+    np.testing.assert_array_equal(after, alone)
 
 
 def test_a_plants_values_do_not_depend_on_which_plant_compiled_the_program(rng, monkeypatch):

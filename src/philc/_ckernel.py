@@ -135,8 +135,13 @@ def source(system) -> tuple[str, int, np.ndarray]:  # noqa: ANN001
     x = jnp.zeros(system.n_states)
     u = jnp.zeros(system.n_inputs)
     params: list[float] | None = [] if enabled() else None  # None: literals (v0.2's text)
-    f = translate("philc_f", jax.make_jaxpr(system.dynamics)(x, u), system.n_states, params)
-    g = translate("philc_g", jax.make_jaxpr(system.output)(x, u), system.n_inputs, params)
+    shared = getattr(system, "_trial_jaxprs", None)  # a structure's jaxprs, traced once
+    if shared is not None and params is not None:
+        jf, jg = shared()
+    else:
+        jf, jg = jax.make_jaxpr(system.dynamics)(x, u), jax.make_jaxpr(system.output)(x, u)
+    f = translate("philc_f", jf, system.n_states, params)
+    g = translate("philc_g", jg, system.n_inputs, params)
     w = lanes_for(len(f.statements))
     text = "".join(
         [

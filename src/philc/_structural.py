@@ -87,9 +87,10 @@ def _aval(var: object) -> str:
 class _Walk:
     """One pass over a jaxpr: the skeleton's key and the parameter values, in order."""
 
-    def __init__(self) -> None:
+    def __init__(self, bind_solves: bool = False) -> None:
         self.key: list[str] = []
         self.values: list[np.ndarray] = []
+        self.bind_solves = bind_solves
 
     def constant(self, value: object, var: Any) -> None:
         arr = np.asarray(value, dtype=var.aval.dtype)
@@ -121,6 +122,8 @@ class _Walk:
                 self.key.append(f"call({ins})[")
                 self.run(*_inner(eqn.params))
                 self.key.append("]")
+            elif prim == "custom_linear_solve" and self.bind_solves:
+                self.key.append(f"bound-solve({ins}){{{_bound_solve_key(eqn.params)}}}")
             elif prim == "custom_linear_solve":
                 solve = eqn.params["jaxprs"].solve
                 self.key.append(f"solve({ins}){eqn.params['const_lengths']!r}[")
@@ -140,9 +143,26 @@ def _pack(values: list[np.ndarray]) -> dict[str, np.ndarray]:
     return {k: np.concatenate(parts) for k, parts in out.items()}
 
 
-def _evaluator(jaxpr: Any, consts: list) -> Callable[..., Any]:
+def _bound_solve_key(params: dict) -> str:
+    """The text of a ``custom_linear_solve`` bound as it is (its jaxprs' own numbers in the
+    key, not parameters); refused when its jaxprs hold constant arrays."""
+    jaxprs = params["jaxprs"]
+    parts = [f"const_lengths={params['const_lengths']!r}"]
+    for name in jaxprs._fields:
+        closed = getattr(jaxprs, name)
+        if closed is None:
+            parts.append(f"{name}=None")
+            continue
+        if closed.consts:
+            raise _NotStraight("a linear solve with constant arrays")
+        parts.append(f"{name}={closed.jaxpr}")
+    return ";".join(parts)
+
+
+def _evaluator(jaxpr: Any, consts: list, bind_solves: bool = False) -> Callable[..., Any]:
     """``evaluate(packed, *args)``: the skeleton's primitives bound on the parameters read
-    from ``packed`` in the walk's order."""
+    from ``packed`` in the walk's order (with ``bind_solves``, a ``custom_linear_solve`` is
+    bound as the primitive it is, keeping its derivative rule, instead of inlined)."""
 
     def evaluate(packed: dict, *args: Any) -> list:
         offsets = dict.fromkeys(packed, 0)
@@ -170,6 +190,8 @@ def _evaluator(jaxpr: Any, consts: list) -> Callable[..., Any]:
                 ins = [read(v) for v in eqn.invars]
                 if eqn.primitive.name in _INLINE:
                     outs = run(*_inner(eqn.params), tuple(ins))
+                elif eqn.primitive.name == "custom_linear_solve" and bind_solves:
+                    outs = eqn.primitive.bind(*ins, **eqn.params)
                 elif eqn.primitive.name == "custom_linear_solve":
                     outs = run(*_linear_solve(eqn.params, ins))
                 else:
@@ -189,10 +211,10 @@ def _evaluator(jaxpr: Any, consts: list) -> Callable[..., Any]:
     return evaluate
 
 
-def split(closed: Any) -> tuple[str, dict[str, np.ndarray]]:
+def split(closed: Any, bind_solves: bool = False) -> tuple[str, dict[str, np.ndarray]]:
     """The skeleton key of a closed jaxpr and its packed parameters (raises
     :class:`_NotStraight` for a jaxpr this module leaves to ``jax.jit``)."""
-    walk = _Walk()
+    walk = _Walk(bind_solves)
     walk.run(closed.jaxpr, list(closed.consts))
     return "\n".join(walk.key), _pack(walk.values)
 
@@ -203,8 +225,9 @@ def enabled() -> bool:
 
 
 def programs() -> int:
-    """How many skeletons this process has compiled (for tests and benchmarks)."""
-    return len(_PROGRAMS)
+    """How many programs this process has compiled for skeletons: by :func:`structural_jit`
+    and by :func:`derived` (for tests and benchmarks)."""
+    return len(_PROGRAMS) + len(_DERIVED)
 
 
 def _program(key: str, closed: Any) -> Callable[..., Any]:
@@ -244,3 +267,66 @@ def structural_jit(fn: Callable[..., Any]) -> Callable[..., Any]:
         return jax.tree_util.tree_unflatten(tree, program(packed, *args))
 
     return call
+
+
+#: Evaluators of Hamiltonian skeletons, and the programs derived from them, by key.
+_TEMPLATES: dict[str, Callable[..., Any]] = {}
+_DERIVED: dict[tuple, Callable[..., Any]] = {}
+
+
+def template(fn: Callable[..., Any], *args: Any) -> tuple[str, dict, Callable[..., Any]] | None:
+    """``fn``'s skeleton key, its packed parameters and a function ``evaluate(packed, *args)``
+    that computes what ``fn`` does with the parameters as arguments, the same Python object
+    for every ``fn`` of that skeleton (so what JAX derives from it — gradients, Hessians,
+    Jacobians of a step — is traced and compiled once per skeleton). None when the jaxpr
+    cannot be split or sharing is off (``PHILC_STRUCTURAL=0``).
+    """
+    if not enabled():
+        return None
+    closed = jax.make_jaxpr(fn)(*args)
+    if _custom_rules(closed.jaxpr):
+        return None
+    try:
+        key, packed = split(closed, bind_solves=True)
+    except _NotStraight:
+        return None
+    key = "template\n" + key
+    with _lock:
+        evaluate = _TEMPLATES.get(key)
+        if evaluate is None:
+            evaluate = _evaluator(closed.jaxpr, list(closed.consts), bind_solves=True)
+            _TEMPLATES[key] = evaluate
+    return key, packed, evaluate
+
+
+#: Calls whose derivatives are their own rules, not those of the operations they run: an
+#: evaluator that inlines them may be differentiated only where it was traced already
+#: differentiated (structural_jit), never as a template (a linear solve is bound as itself).
+_CUSTOM_RULES = {"custom_jvp_call", "custom_vjp_call", "custom_vjp_call_jaxpr"}
+
+
+def _custom_rules(jaxpr: Any) -> bool:
+    for eqn in jaxpr.eqns:
+        if eqn.primitive.name in _CUSTOM_RULES:
+            return True
+        if eqn.primitive.name in _INLINE:
+            try:
+                inner, _ = _sub_jaxpr(eqn.params)
+            except Unsupported:
+                return True
+            if _custom_rules(inner):
+                return True
+    return False
+
+
+def derived(key: tuple, build: Callable[[], Callable[..., Any]]) -> Callable[..., Any]:
+    """The compiled program ``key`` (a skeleton key and what is derived from it), built by
+    ``build()`` the first time."""
+    with _lock:
+        program = _DERIVED.get(key)
+        if program is None:
+            if len(_DERIVED) >= _MAX_PROGRAMS:
+                _DERIVED.pop(next(iter(_DERIVED)))
+            program = build()
+            _DERIVED[key] = program
+    return program

@@ -190,13 +190,13 @@ def step_jacobians(
     ua = grid.check("u", u, system.n_inputs)
     h = grid.dt
 
-    def fn(xs: jax.Array, us: jax.Array) -> tuple:
+    def fn(s: PortHamiltonianSystem, xs: jax.Array, us: jax.Array) -> tuple:
         def step(xk: jax.Array, a: jax.Array, b: jax.Array) -> jax.Array:
-            return rk4_step(system.dynamics, h, xk, a, b)
+            return rk4_step(s.dynamics, h, xk, a, b)
 
         a, b0, b1 = jax.vmap(jax.jacfwd(step, argnums=(0, 1, 2)))(xs[:-1], us[:-1], us[1:])
-        c, d = jax.vmap(jax.jacfwd(system.output, argnums=(0, 1)))(xs, us)
+        c, d = jax.vmap(jax.jacfwd(s.output, argnums=(0, 1)))(xs, us)
         return a, b0, b1, c, d
 
-    out = system._jitted(f"step-jacobians-{h!r}", fn)(xa, ua)
+    out = system._program(f"step-jacobians-{h!r}", fn)(xa, ua)
     return StepJacobians(*(np.asarray(a) for a in out))

@@ -331,10 +331,11 @@ def rk4_growth(system: PortHamiltonianSystem, x: object, dt: float) -> tuple[flo
     """
     xa = v.finite_array("x", x, (system.n_states,))
     h = v.positive("dt", dt)
-    u0 = jnp.zeros(system.n_inputs)
-    A = np.asarray(
-        system._jitted("jac_f", jax.jacfwd(lambda z: system.dynamics(z, u0)))(jnp.asarray(xa))
-    )
+
+    def jac_f(s: PortHamiltonianSystem, z: jax.Array) -> jax.Array:
+        return jax.jacfwd(lambda zz: s.dynamics(zz, jnp.zeros(s.n_inputs)))(z)
+
+    A = np.asarray(system._program("jac_f", jac_f)(jnp.asarray(xa)))
     lam = np.linalg.eigvals(A)
     z = lam * h
     R = np.abs(1 + z + z**2 / 2 + z**3 / 6 + z**4 / 24)

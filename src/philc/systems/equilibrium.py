@@ -10,6 +10,8 @@ Hessian there is positive definite. For a PD loop under gravity, :math:`p_* = 0`
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .. import _validate as v
@@ -57,11 +59,17 @@ def equilibrium(system: PortHamiltonianSystem, guess: object | None = None) -> n
     import jax
     import jax.numpy as jnp
 
-    n, m = system.n_states, system.n_inputs
+    n = system.n_states
     x = np.zeros(n) if guess is None else v.finite_array("guess", guess, (n,)).copy()
-    zero_u = jnp.zeros(m)
-    grad = system._jitted("grad_H0", jax.grad(lambda z: system.hamiltonian(z, zero_u)))
-    hess = system._jitted("hess_H0", jax.hessian(lambda z: system.hamiltonian(z, zero_u)))
+
+    def grad_h0(s: Any, z: jax.Array) -> jax.Array:
+        return jax.grad(lambda zz: s.hamiltonian(zz, jnp.zeros(s.n_inputs)))(z)
+
+    def hess_h0(s: Any, z: jax.Array) -> jax.Array:
+        return jax.hessian(lambda zz: s.hamiltonian(zz, jnp.zeros(s.n_inputs)))(z)
+
+    grad = system._program("grad_H0", grad_h0)
+    hess = system._program("hess_H0", hess_h0)
     g = np.asarray(grad(jnp.asarray(x)))
     if not np.any(g):  # exactly at rest (e.g. no gravity, setpoint 0): nothing to solve
         return x

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _validate as v
-from .._structural import structural_jit
+from .._structural import derived, structural_jit, template
 from ..errors import InvalidArgumentError, StructureError
 
 __all__ = ["PortHamiltonianSystem", "STRUCTURE_RTOL"]
@@ -166,6 +166,89 @@ class PortHamiltonianSystem:
             self._cache[key] = structural_jit(fn)
         return self._cache[key]
 
+    def _program(self, name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        """``lambda *args: fn(self, *args)`` compiled once per *Hamiltonian structure*.
+
+        ``fn(system, *args)`` may use the system's ``hamiltonian``, ``dynamics``, ``output``,
+        ``hessian``, ``J``, ``R``, ``n_states`` and ``n_inputs``; ``name`` names what it
+        computes (one ``fn`` per name). The Hamiltonian is traced once (first order, cheap)
+        and split into its skeleton and its numbers (:func:`philc._structural.template`);
+        ``fn`` runs on a stand-in whose Hamiltonian is the skeleton with the numbers, J and R
+        as arguments, so systems that differ only in their numbers share one trace and one
+        compiled program of ``fn`` (no trace per plant of the derived function). A system
+        whose Hamiltonian cannot be split, or a subclass that overrides the derived maps,
+        gets ``structural_jit`` of ``fn`` on itself.
+        """
+        if name in self._cache:
+            return self._cache[name]
+        shared = self._template() if _derives_as_base(type(self)) else None
+        if shared is None:
+            program = structural_jit(lambda *a: fn(self, *a))
+        else:
+            key, theta, evaluate = shared
+            n, m = self.n_states, self.n_inputs
+
+            def build() -> Callable[..., Any]:
+                def run(th: tuple, *a: Any) -> Any:
+                    return fn(_Parametric(evaluate, th, n, m), *a)
+
+                return jax.jit(run)
+
+            compiled = derived((key, name), build)
+
+            def program(*a: Any) -> Any:
+                return compiled(theta, *a)
+
+        self._cache[name] = program
+        return program
+
+    def _trial_jaxprs(self) -> tuple[Any, Any]:
+        """The closed jaxprs of ``dynamics`` and ``output`` (for the C translation of trials).
+
+        With a shared structure (:meth:`_program`) they are the structure's jaxprs, traced once,
+        with this system's numbers, J and R bound as constants (the C text is then the same
+        for every plant of the structure and only the parameter vector differs); otherwise
+        traced on this system.
+        """
+        x, u = jnp.zeros(self.n_states), jnp.zeros(self.n_inputs)
+        shared = self._template() if _derives_as_base(type(self)) else None
+        if shared is not None:
+            key, theta, evaluate = shared
+            n, m = self.n_states, self.n_inputs
+            leaves, _ = jax.tree_util.tree_flatten(theta)
+            out = []
+            for name in ("dynamics", "output"):
+
+                def build(name: str = name) -> Any:
+                    def fn(th: tuple, x_: jax.Array, u_: jax.Array) -> jax.Array:
+                        return getattr(_Parametric(evaluate, th, n, m), name)(x_, u_)
+
+                    return jax.make_jaxpr(fn)(theta, x, u)
+
+                closed = derived((key, f"jaxpr-{name}"), build)
+                bound = _bind_leading(closed, [np.asarray(a) for a in leaves])
+                if bound is None:
+                    break
+                out.append(bound)
+            if len(out) == 2:
+                return out[0], out[1]
+        return jax.make_jaxpr(self.dynamics)(x, u), jax.make_jaxpr(self.output)(x, u)
+
+    def _template(self) -> tuple | None:
+        if "template" not in self._cache:
+            x = jnp.zeros(self.n_states)
+            u = jnp.zeros(self.n_inputs)
+            found = template(self.hamiltonian, x, u)
+            shared: tuple | None = None
+            if found is not None:
+                key, packed, evaluate = found
+                key = f"{key}\nJ{self.J.shape}R{self.R.shape}"
+                # (J - R)^T as the base class's dynamics computes it (in NumPy, once)
+                theta = (packed, self.J, self.R, np.ascontiguousarray((self.J - self.R).T))
+                shared = (key, theta, evaluate)
+            self._cache["template"] = shared
+        return self._cache["template"]
+
     def _args(self, x: object, u: object) -> tuple[np.ndarray, np.ndarray]:
         return (
             v.finite_array("x", x, (self.n_states,)),
@@ -174,19 +257,64 @@ class PortHamiltonianSystem:
 
     def energy_at(self, x: object, u: object) -> float:
         """H(x, u) as a float (validated, compiled)."""
-        return float(self._jitted("H", self.hamiltonian)(*self._args(x, u)))
+        return float(self._program("H", lambda s, x_, u_: s.hamiltonian(x_, u_))(*self._args(x, u)))
 
     def dynamics_at(self, x: object, u: object) -> np.ndarray:
         """The vector field at (x, u) as a numpy array."""
-        return np.asarray(self._jitted("f", self.dynamics)(*self._args(x, u)))
+        return np.asarray(
+            self._program("f", lambda s, x_, u_: s.dynamics(x_, u_))(*self._args(x, u))
+        )
 
     def output_at(self, x: object, u: object) -> np.ndarray:
         """The output y at (x, u) as a numpy array."""
-        return np.asarray(self._jitted("y", self.output)(*self._args(x, u)))
+        return np.asarray(self._program("y", lambda s, x_, u_: s.output(x_, u_))(*self._args(x, u)))
 
     def hessian_at(self, x: object, u: object) -> np.ndarray:
         """The Hessian of H at (x, u) as a numpy array."""
-        return np.asarray(self._jitted("hess", self.hessian)(*self._args(x, u)))
+        return np.asarray(
+            self._program("hess", lambda s, x_, u_: s.hessian(x_, u_))(*self._args(x, u))
+        )
 
     def __repr__(self) -> str:
         return f"PortHamiltonianSystem(name={self.name!r}, n_states={self.n_states}, n_inputs={self.n_inputs})"
+
+
+_DERIVED_MAPS = ("dynamics", "output", "hessian")
+
+
+def _bind_leading(closed: Any, values: list[np.ndarray]) -> Any:
+    """``closed`` with its first ``len(values)`` arguments made constants of these values
+    (None where this JAX's jaxprs cannot be rebuilt so)."""
+    j = closed.jaxpr
+    k = len(values)
+    try:
+        new = j.replace(constvars=[*j.constvars, *j.invars[:k]], invars=list(j.invars[k:]))
+        return type(closed)(new, [*closed.consts, *values])
+    except (AttributeError, TypeError):
+        return None
+
+
+def _derives_as_base(cls: type) -> bool:
+    """Whether ``cls`` derives its maps from H, J and R as the base class does."""
+    return all(getattr(cls, k) is getattr(PortHamiltonianSystem, k) for k in _DERIVED_MAPS)
+
+
+class _Parametric:
+    """A stand-in system inside a shared program: the Hamiltonian's skeleton evaluated on
+    parameters that are arguments (``theta = (packed numbers, J, R)``), the derived maps those
+    of :class:`PortHamiltonianSystem`."""
+
+    def __init__(self, evaluate: Callable[..., Any], theta: tuple, n: int, m: int) -> None:
+        self._evaluate = evaluate
+        self._packed, self.J, self.R, self._jr_t = theta
+        self.n_states, self.n_inputs = n, m
+
+    def hamiltonian(self, x: jax.Array, u: jax.Array) -> jax.Array:
+        return self._evaluate(self._packed, x, u)[0]
+
+    def dynamics(self, x: jax.Array, u: jax.Array) -> jax.Array:
+        # PortHamiltonianSystem.dynamics with (J - R)^T given (the same operations)
+        return jnp.dot(jax.grad(self.hamiltonian, argnums=0)(x, u), self._jr_t)
+
+    output = PortHamiltonianSystem.output
+    hessian = PortHamiltonianSystem.hessian
