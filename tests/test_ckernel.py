@@ -379,6 +379,33 @@ def test_plants_of_one_structure_share_one_kernel(monkeypatch, tmp_path):
     assert paths[3] == paths[0] and len(set(paths)) == 3  # friction 0 with KD > 0: the same
 
 
+@pytest.mark.parametrize("n", [2, 3])  # 3 links: the Hamiltonian's linear solve
+def test_a_structures_shared_jaxprs_give_the_plants_own_trial_bit_for_bit(monkeypatch, tmp_path, n):
+    """The kernel of a plant is translated from its structure's jaxprs, traced once, with its
+    numbers bound as constants; its trials equal those of the kernel translated from the
+    plant's own jaxprs (traced on it, as before) bit for bit."""
+    monkeypatch.setenv("PHILC_C_KERNELS", str(tmp_path))
+    grid = philc.TimeGrid(1.0, 0.01)
+    u = 0.3 * np.sin(np.linspace(0, 6, grid.n_nodes))[:, None] * np.ones(n)
+
+    def arm(m):  # noqa: ANN001, ANN202
+        a = philc.PlanarArm((1.0, 0.8, 0.5)[:n], m, (0.3, 0.2, 0.1)[:n], (0.5,) * n, gravity=9.81)
+        return a.closed_loop([20.0, 10.0, 5.0][:n], [12.0, 3.5, 2.0][:n], [0.1, 0.2, 0.3][:n])
+
+    masses = [(2.0, 1.5, 1.0)[:n], (2.9, 1.1, 0.7)[:n]]
+    shared = [philc.simulate(arm(m), grid, u, np.zeros(2 * n)) for m in masses]
+
+    def own(self):  # noqa: ANN001, ANN202 - the plant's own trace, as before templates
+        x, v = jnp.zeros(self.n_states), jnp.zeros(self.n_inputs)
+        return jax.make_jaxpr(self.dynamics)(x, v), jax.make_jaxpr(self.output)(x, v)
+
+    monkeypatch.setattr(philc.PortHamiltonianSystem, "_trial_jaxprs", own)
+    for m, trial in zip(masses, shared, strict=True):
+        alone = philc.simulate(arm(m), grid, u, np.zeros(2 * n))
+        np.testing.assert_array_equal(trial.x, alone.x)
+        np.testing.assert_array_equal(trial.y, alone.y)
+
+
 def test_a_translator_failure_leaves_the_trial_to_xla(monkeypatch, rng) -> None:
     def broken(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
         raise KeyError("padding_config")
