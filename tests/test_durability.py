@@ -335,3 +335,40 @@ def test_a_failed_write_of_period_k_leaves_the_store_consistent(tmp_path, refere
     monkeypatch.setattr(store_mod, "_atomic_write_file", real)
     resume_run(out, progress=False)
     _same(out, reference)
+
+
+@pytest.mark.parametrize("sync", ["period", "end"])
+def test_sync_modes_write_the_same_run_and_differ_in_when_it_reaches_the_disk(
+    tmp_path, reference, monkeypatch, sync
+):
+    """``sync = "period"`` syncs each period's trial file (and folder) before it counts;
+    ``"end"`` (sweeps) syncs none of them and flushes the file system once, before the status
+    "complete" is written. The run is the same either way, and resume keeps the mode."""
+    import philc.store as store_mod
+
+    fsyncs, flushes = [], []
+    real_fsync, real_flush = os.fsync, store_mod._sync_filesystem
+    monkeypatch.setattr(os, "fsync", lambda fd: (fsyncs.append(fd), real_fsync(fd))[1])
+
+    def flush(path):
+        flushes.append(RunStore(path).read_meta()["status"])
+        real_flush(path)
+
+    monkeypatch.setattr(store_mod, "_sync_filesystem", flush)
+    counts = {}
+    for periods in (3, 6):
+        fsyncs.clear()
+        out = tmp_path / f"run{periods}"
+        run_spec(_toml(tmp_path, periods=periods), out, progress=False, sync=sync)
+        counts[periods] = len(fsyncs)
+    _same(tmp_path / "run6", reference)
+    more = counts[6] - counts[3]
+    if sync == "period":
+        assert more >= 2 * 3 and flushes == []  # the trial file and its folder, each period
+    else:  # the same fixed writes (run.json, summary, final input) whatever the periods
+        assert more == 0 and flushes == ["running", "running"]  # once per run, before "complete"
+    out = tmp_path / "run3"
+    assert RunStore(out).read_meta()["sync"] == sync
+    resume_run(out, periods=6, progress=False)
+    _same(out, reference)
+    assert RunStore(out).read_meta()["sync"] == sync

@@ -345,3 +345,36 @@ def test_compare_and_theorem3_in_parallel_give_the_sequential_results(tmp_path, 
     t_seq = theorem3_study((0.1, 0.05), periods=4, config=base)
     t_par = theorem3_study((0.1, 0.05), periods=4, config=base, address=shared_cluster)
     assert t_seq.data == t_par.data
+
+
+def test_a_point_damaged_by_a_crash_before_its_end_sync_runs_again(tmp_path):
+    """``[sweep] sync = "end"`` (the default): a point's periods are renamed into place
+    without fsync and the point is flushed when it ends. A point a power cut caught mid-run
+    may hold a damaged trial before its last; the sweep sets it aside (``damaged/``) and runs
+    it again, giving the undamaged run's numbers; a damaged run of ``sync = "period"`` is an
+    error, as before."""
+    from philc.experiments.sweep_run import _run_points_here
+
+    sweep = SweepSpec.from_toml(_files(tmp_path))
+    assert sweep.sync == "end"
+    p = sweep.points[0]
+    folder = tmp_path / "out" / "points" / p.key
+    folder.parent.mkdir(parents=True)
+    job = (p.key, p.spec.to_dict(), p.spec.base_dir, str(folder), "end")
+    first = _run_points_here([job])[0]
+    assert first[2] is None and RunStore(folder).read_meta()["sync"] == "end"
+    victim = folder / "trials" / "00002.nc"
+    victim.write_bytes(victim.read_bytes()[:100])  # torn: written, never synced
+    again = _run_points_here([job])[0]
+    assert again[2] is None and again[1]["final_cost"] == first[1]["final_cost"]
+    assert (tmp_path / "out" / "damaged" / f"{p.key}.1" / "trials" / "00002.nc").is_file()
+    meta = RunStore(folder).read_meta()
+    meta["sync"] = "period"
+    RunStore(folder).write_meta(meta)
+    victim.write_bytes(victim.read_bytes()[:100])
+    key, metrics, error = _run_points_here([(*job[:4], "period")])[0]
+    assert error is not None and "CorruptRunError" in error and "period 2 of 6" in error
+    with pytest.raises(ConfigError, match=r'\[sweep\] sync: must be "end"'):
+        SweepSpec.from_toml(
+            _files(tmp_path, SWEEP.replace("[sweep.set]", 'sync = "x"\n[sweep.set]'))
+        )

@@ -23,6 +23,17 @@ sweep gives what it gives alone. A jaxpr with a primitive whose parameters hold 
 a jaxpr this walk does not inline (``scan``, ``while``, ``cond``, callbacks) is compiled by
 ``jax.jit`` as before. ``PHILC_STRUCTURAL=0`` turns the sharing off (here, in the C kernels'
 parameters and in the reuse of identical plant tables: one program per plant, as in v0.2).
+
+:func:`structural_jit` still traces its function once per plant (tracing a Hessian of an
+arm's energy costs ~0.1 s, more than running it). :func:`template` removes that: it traces
+only a plant's *Hamiltonian* (first order, milliseconds) and returns an evaluator of its
+skeleton with the numbers as an argument, one Python object per skeleton; what a system
+derives from it (gradients, Hessians, the Jacobians of an RK4 step, the C kernel's jaxprs) is
+then a function of (numbers, x, u) traced and compiled once per skeleton (:func:`derived`;
+``PortHamiltonianSystem._program``). A template differentiates through its evaluator, so it
+binds a ``custom_linear_solve`` as itself (its own derivative rule, its jaxprs' text in the
+key) and refuses calls with custom derivative rules (``custom_jvp_call``, ``custom_vjp_call``),
+which structural_jit handles as before.
 """
 
 from __future__ import annotations

@@ -100,6 +100,29 @@ def _write_failed(path: Path, exc: OSError) -> StoreWriteError:
     )
 
 
+#: How a run's periods reach the disk (:class:`RunStore`).
+SYNC_MODES = ("period", "end")
+
+
+def _sync_filesystem(path: Path) -> None:
+    """Flush the file system holding ``path`` (Linux ``syncfs``; ``os.sync`` elsewhere)."""
+    import ctypes
+    import sys
+
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            fd = os.open(path, os.O_RDONLY)
+            try:
+                if libc.syncfs(fd) == 0:
+                    return
+            finally:
+                os.close(fd)
+        except (OSError, AttributeError):
+            pass
+    os.sync()
+
+
 def _fsync_dir(path: Path) -> None:
     try:
         fd = os.open(path, os.O_RDONLY)
@@ -401,8 +424,15 @@ class RunStore:
     path : str or Path
     """
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, sync: str = "period") -> None:
         self.path = Path(path)
+        if sync not in SYNC_MODES:
+            raise InvalidArgumentError(f"`sync` must be one of {SYNC_MODES}; got {sync!r}")
+        #: "period": each period's trial file is synced before it counts (a power cut loses
+        #: at most the period being written); "end": periods are renamed into place only and
+        #: the whole run is synced when it ends (a killed process loses nothing; a power cut or
+        #: OS crash may lose or damage the periods of a run still going).
+        self.sync = sync
         self._lock = DirectoryLock(self.path, "run.lock")
         #: What this store repaired (restored files, stale locks taken over), for the user.
         self.notes: list[str] = []
@@ -491,6 +521,7 @@ class RunStore:
                 "config": spec.to_dict(),
                 **({} if trials is None else {"trials": trials}),
                 **({} if rest_point is None else {"rest_point": list(rest_point)}),
+                "sync": self.sync,
             }
         )
         self.trials_dir.mkdir(exist_ok=True)  # after run.json: a directory with trials has one
@@ -556,7 +587,10 @@ class RunStore:
         atomic_write_bytes(self.path / "run.json", json.dumps(meta, indent=2).encode())
 
     def set_status(self, status: str, **extra: Any) -> None:
-        """Update the run's status in run.json."""
+        """Update the run's status in run.json (with ``sync = "end"``, a run that ends —
+        complete, failed or interrupted — is flushed to disk first)."""
+        if self.sync == "end" and status != "running":
+            self.flush()
         meta = self.read_meta()
         meta.update(status=status, **extra)
         self.write_meta(meta)
@@ -596,13 +630,20 @@ class RunStore:
             _atomic_write_file(state, *_state_file(record.law_state), sync=False)  # a cache
         try:
             _atomic_write_file(
-                self.trials_dir / f"{record.index:05d}.nc", *_record_file(record, grid)
+                self.trials_dir / f"{record.index:05d}.nc",
+                *_record_file(record, grid),
+                sync=self.sync == "period",
             )
         except BaseException:  # the period is not committed: no state without its trial
             state.unlink(missing_ok=True)
             raise
         for old in self.state_files()[:-_KEEP_STATES]:
             old.unlink(missing_ok=True)
+
+    def flush(self) -> None:
+        """Make every file of the run durable (one ``syncfs`` of its file system on Linux,
+        ``os.sync`` elsewhere): what ``sync = "end"`` does before the run's status changes."""
+        _sync_filesystem(self.path)
 
     def trial_files(self) -> list[Path]:
         """The committed trial files, in period order."""

@@ -215,12 +215,15 @@ def run_spec(
     progress: bool | None = None,
     on_record: Callable[[TrialRecord], None] | None = None,
     confirm: bool = False,
+    sync: str = "period",
 ) -> History:
     """Run a spec (or a configuration dict or TOML path), into the run directory ``out`` if given.
 
     Without ``out`` the run stays in memory (studies use this). ``on_record`` is called with
     each period's record once it is complete (and stored). ``confirm`` asks on the terminal
-    before every trial (:class:`philc.plants.confirm.ConfirmPlant`).
+    before every trial (:class:`philc.plants.confirm.ConfirmPlant`). ``sync`` is how periods
+    reach the disk (:class:`philc.store.RunStore`): "period" (each synced before it counts)
+    or "end" (the run synced when it ends; sweeps of simulated plants).
     """
     spec = load_spec(spec)
     if periods is not None:
@@ -233,7 +236,7 @@ def run_spec(
     history = History(setup.run_grid, channels=tuple(spec.channel_names), cost=setup.run_cost)
     if out is None:
         return _execute(None, setup, history, None, spec.periods, progress, on_record, confirm)
-    store = RunStore(out)
+    store = RunStore(out, sync=sync)
     store.acquire()
     try:
         # a black box: keep its rest point, so that the run is read back without the plant
@@ -339,6 +342,7 @@ def resume_run(
             notes.append(note)
         spec = store.read_spec()
         meta = store.read_meta(repair=True)
+        store.sync = meta.get("sync", "period")  # as the run was started
         _check_unchanged(store, meta, spec)
         planned = int(meta["planned_periods"]) if periods is None else int(periods)
         setup = build(spec, rest_point=meta.get("rest_point"))

@@ -47,7 +47,7 @@ __all__ = ["SweepSpec", "SweepPoint", "MISMATCH_AXIS"]
 
 #: The axis that scales random factors (not a configuration key).
 MISMATCH_AXIS = "mismatch"
-_SWEEP_KEYS = {"base", "combine", "set", "axes", "random", "scaled", "batch"}
+_SWEEP_KEYS = {"base", "combine", "set", "axes", "random", "scaled", "batch", "sync"}
 _RANDOM_KEYS = {"n", "seed", "factors"}
 
 
@@ -97,6 +97,8 @@ class SweepSpec:
     scaled: dict[str, Any]
     batch: int
     points: tuple[SweepPoint, ...]
+    #: How each point's periods reach the disk ("end" or "period", :class:`philc.store.RunStore`).
+    sync: str = "end"
 
     # -- construction ---------------------------------------------------------------------
     @classmethod
@@ -186,6 +188,13 @@ class SweepSpec:
         batch = sweep.get("batch", 1)
         if not isinstance(batch, int) or batch < 1:
             raise err("batch", f"must be a positive integer (runs per task); got {batch!r}")
+        sync = sweep.get("sync", "end")
+        if sync not in ("end", "period"):
+            raise err(
+                "sync",
+                f'must be "end" (each point synced when it ends: a power cut reruns the points '
+                f'that were running) or "period" (every period synced); got {sync!r}',
+            )
         points = _points(base, fixed, axes, combine, n, seed, factors, scaled, source)
         if not points:
             raise err("axes", "the sweep has no points")
@@ -201,6 +210,7 @@ class SweepSpec:
             dict(scaled),
             batch,
             tuple(points),
+            sync,
         )
 
     # -- shape ----------------------------------------------------------------------------

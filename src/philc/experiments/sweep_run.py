@@ -90,7 +90,7 @@ def point_metrics(history: Any) -> dict[str, float]:
 
 
 def _run_points(
-    jobs: list[tuple[str, dict, str | None, str]],
+    jobs: list[tuple[str, dict, str | None, str, str]],
 ) -> list[tuple[str, dict, str | None]]:
     """A Dask task: run (or resume, or read) each point; (key, metrics, error) per point."""
     import dask
@@ -103,23 +103,30 @@ def _run_points(
 
 
 def _run_points_here(
-    jobs: list[tuple[str, dict, str | None, str]],
+    jobs: list[tuple[str, dict, str | None, str, str]],
 ) -> list[tuple[str, dict, str | None]]:
     from ..spec import RunSpec, build
-    from ..store import RunStore
+    from ..store import CorruptRunError, RunStore
     from .runner import resume_run, run_spec
 
     out = []
-    for key, raw, base_dir, folder in jobs:
+    for key, raw, base_dir, folder, sync in jobs:
         spec = RunSpec.from_dict(raw, f"<sweep point {key}>", None, base_dir)
         path = Path(folder)
         error = None
         history: History | None
         try:
             if (path / "run.json").is_file():
-                history = resume_run(path, progress=False)  # a finished run is only read
+                try:
+                    history = resume_run(path, progress=False)  # a finished run is only read
+                except CorruptRunError:
+                    if RunStore(path).read_meta().get("sync") != "end":
+                        raise
+                    # a point not synced when the machine went down: a simulation, run again
+                    _set_aside(path)
+                    history = run_spec(spec, path, progress=False, sync=sync)
             else:
-                history = run_spec(spec, path, progress=False)
+                history = run_spec(spec, path, progress=False, sync=sync)
         except PhilcError as exc:  # diverged, failed simulation, ...: a result, not a crash
             history = getattr(exc, "history", None)
             error = f"{type(exc).__name__}: {exc}"
@@ -131,6 +138,16 @@ def _run_points_here(
         metrics = point_metrics(history) if history is not None and len(history) else {}
         out.append((key, metrics, error))
     return out
+
+
+def _set_aside(path: Path) -> None:
+    """Move a damaged point directory to ``<sweep>/damaged/<key>.<n>`` (kept for a look)."""
+    aside = path.parent.parent / "damaged"
+    aside.mkdir(exist_ok=True)
+    n = 1
+    while (aside / f"{path.name}.{n}").exists():
+        n += 1
+    os.replace(path, aside / f"{path.name}.{n}")
 
 
 @dataclass
@@ -298,7 +315,10 @@ def _run_sweep(sweep, out, address, workers, progress, on_point, xr):  # noqa: A
         ).encode(),
     )
     runs, same_as = _distinct(sweep, points_dir)
-    jobs = [(p.key, p.spec.to_dict(), p.spec.base_dir, str(points_dir / p.key)) for p in runs]
+    jobs = [
+        (p.key, p.spec.to_dict(), p.spec.base_dir, str(points_dir / p.key), sweep.sync)
+        for p in runs
+    ]
     results: dict[str, tuple[dict, str | None]] = {}
     cache = worker_cache(out / ".jax-cache")
     with dask_client(address, workers or os.cpu_count() or 1, cache) as client:
