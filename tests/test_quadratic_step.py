@@ -10,7 +10,7 @@ import scipy.sparse as sp
 from conftest import smooth_signal
 
 import philc
-from philc import Cost, InputEnergy, TimeSymmetry, Tracking, ViaPoints, linearize
+from philc import Cost, InputEnergy, TimeSymmetry, Tracking, ViaPoints, linearize, quadratic_step
 from philc.errors import InvalidArgumentError
 from philc.laws import NormOptimalLaw
 from philc.quadratic_step import minimize_linearized
@@ -131,6 +131,10 @@ def test_kkt_solve_is_the_dense_normal_equations_solution(arm_system, rng, case)
     # both solve M du = b to rounding amplified by M's condition number (measured ~1e4-1e5):
     # 1e-9 of |du|
     assert np.linalg.norm(du - ref) <= 1e-9 * np.linalg.norm(ref)
+    blocks = quadratic_step._node_blocks(sp.csr_matrix(P), g.n_nodes, 2)
+    assert (blocks is not None) == (case == "tracking")  # the band of node blocks, or sparse
+    general = quadratic_step._minimize_sparse(jac, sp.csr_matrix(P), sp.csr_matrix(S), py, pu)
+    assert np.linalg.norm(general - ref) <= 1e-9 * np.linalg.norm(ref)
 
 
 def test_norm_optimal_direct_and_cg_take_the_same_step(arm_system, rng):

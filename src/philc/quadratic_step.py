@@ -23,17 +23,26 @@ equality-constrained quadratic programme with the KKT system
     \qquad Q = J^\top P J + \Pi^\top S\,\Pi,\quad g = J^\top p_y + \Pi^\top p_u,
 
 J the output map :math:`\delta y_k = C_k\delta x_k + D_k\delta u_k` and Π the selection of
-the inputs. Its unknowns are ordered in time (:math:`\delta x_k, \delta u_k, \lambda_k` node by
-node), so its matrix has :math:`O(N(2n + m)^2)` non-zeros in a band of :math:`2(2n + m) - 1`
-diagonals, plus P's couplings across time (the time-symmetry term couples node k with node
-N − k). A band of at most :data:`BAND_LIMIT` diagonals is factorised by LAPACK's band LU with
-partial pivoting (:func:`scipy.linalg.solve_banded`), a wider matrix by SuperLU with the COLAMD
-ordering (:func:`scipy.sparse.linalg.splu`). Eliminating z and λ gives the equation above, so
-the result is the exact minimiser (to the rounding of the factorisation), where a
-matrix-free conjugate-gradient solve of the same equation stops at its tolerance.
+the inputs. Its unknowns are ordered in time, so its matrix is a band plus P's couplings
+across time (the time-symmetry term couples node k with node N − k):
+
+* a quadratic without couplings across nodes (tracking, via-points, input energy: P and S
+  block diagonal) is assembled block by block straight into LAPACK band storage, the unknowns
+  ordered :math:`\lambda_0, (\delta x_k, \delta u_k, \lambda_{k+1})_k`, which gives a band of
+  :math:`2n + m - 1` sub- and super-diagonals, and solved by band LU with partial pivoting
+  (:func:`scipy.linalg.solve_banded`);
+* any other is assembled as a sparse matrix and solved as a band when it is one of at most
+  :data:`BAND_LIMIT` diagonals, else by SuperLU with the COLAMD ordering
+  (:func:`scipy.sparse.linalg.splu`).
+
+Eliminating z and λ gives the equation above, so the result is the exact minimiser (to the
+rounding of the factorisation), where a matrix-free conjugate-gradient solve of the same
+equation stops at its tolerance.
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 import scipy.sparse as sp
@@ -89,6 +98,96 @@ def minimize_linearized(
     SimulationError
         If the KKT matrix is singular (:math:`G^\top P G + S` is not positive definite).
     """
+    nodes, m = jac.C.shape[0], jac.C.shape[1]
+    Pb, Sb = _node_blocks(P, nodes, m), _node_blocks(S, nodes, m)
+    if Pb is not None and Sb is not None:
+        return _minimize_blocks(jac, Pb, Sb, p_y, p_u)
+    return _minimize_sparse(jac, P, S, p_y, p_u)
+
+
+def _node_blocks(M: sp.spmatrix, nodes: int, m: int) -> np.ndarray | None:
+    """M's (m, m) diagonal blocks, (nodes, m, m), when it couples no two nodes; else None."""
+    coo = sp.csr_matrix(M).tocoo()
+    r, c = coo.row, coo.col
+    if np.any(r // m != c // m):
+        return None
+    blocks = np.zeros((nodes, m, m))
+    blocks[r // m, r % m, c % m] = coo.data
+    return blocks
+
+
+@functools.lru_cache(maxsize=16)
+def _band_indices(nodes: int, n: int, m: int) -> tuple[np.ndarray, ...]:
+    r"""The order of the unknowns and where the KKT matrix's entries go in band storage.
+
+    Order: :math:`\lambda_0`, then node by node :math:`(\delta x_k, \delta u_k,
+    \lambda_{k+1})` (no :math:`\lambda_{N+1}`): every coupling is within a node's block or
+    between :math:`\lambda_{k+1}` and node k + 1's first n + m unknowns, so the band has
+    :math:`2n + m - 1` sub- and super-diagonals. Returned: the band rows and columns of the
+    blocks Q_k (node k's (dx, du) square), of :math:`\lambda_{k+1}` against node k's
+    (dx, du) and against node k + 1's, of :math:`\lambda_0` against dx_0, and the positions
+    of (dx_k, du_k) and of du_k in the solution.
+    """
+    nb, nxu = 2 * n + m, n + m
+    band = nb - 1
+    off = n + np.arange(nodes) * nb  # where node k's dx_k starts
+    lam = off[:-1] + nxu  # lambda_{k+1}, k < N
+    i, j = np.meshgrid(np.arange(nxu), np.arange(nxu), indexing="ij")
+    q = (off[:, None, None] + i, off[:, None, None] + j)
+    li, lj = np.meshgrid(np.arange(n), np.arange(nxu), indexing="ij")
+    own = (lam[:, None, None] + li, off[:-1, None, None] + lj)  # lambda_{k+1} x (dx_k, du_k)
+    nxt = (lam[:, None, None] + li, off[1:, None, None] + lj)  # lambda_{k+1} x node k + 1
+    first = (np.arange(n), n + np.arange(n))  # lambda_0 x dx_0
+
+    def at(rc: tuple) -> tuple[np.ndarray, np.ndarray]:
+        r, c = (np.ravel(x) for x in rc)
+        return band + r - c, c
+
+    xu = (off[:, None] + np.arange(nxu)).ravel()
+    ui = (off[:, None] + n + np.arange(m)).ravel()
+    parts = [at(q), at(own), at(own[::-1]), at(nxt), at(nxt[::-1]), at(first), at(first[::-1])]
+    return (*(x for rc in parts for x in rc), xu, ui)
+
+
+def _minimize_blocks(
+    jac: StepJacobians, Pb: np.ndarray, Sb: np.ndarray, p_y: np.ndarray, p_u: np.ndarray
+) -> np.ndarray:
+    """The KKT system of a quadratic without couplings across nodes, assembled block by
+    block straight into band storage (no sparse matrices), in the order of
+    :func:`_band_indices`."""
+    A, B0, B1, C, D = jac.A, jac.B0, jac.B1, jac.C, jac.D
+    steps, n, _ = A.shape
+    nodes, m = C.shape[0], C.shape[1]
+    nb = 2 * n + m
+    band = nb - 1
+    Mk = np.concatenate([C, D], axis=2)  # (nodes, m, n + m): dy_k = M_k (dx_k, du_k)
+    Q = np.einsum("kai,kab,kbj->kij", Mk, Pb, Mk)
+    Q[:, n:, n:] += Sb
+    own = -np.concatenate([A, B0], axis=2)  # lambda_{k+1}: -A_k dx_k - B0_k du_k ...
+    nxt = np.concatenate(
+        [np.broadcast_to(np.eye(n), (steps, n, n)), -B1], axis=2
+    )  # + dx_{k+1} - B1_k du_{k+1}
+    idx = _band_indices(nodes, n, m)
+    ab = np.zeros((2 * band + 1, nodes * nb))
+    values = [Q, own, own, nxt, nxt, np.ones(n), np.ones(n)]  # each coupling and its mirror
+    for t, v in enumerate(values):
+        ab[idx[2 * t], idx[2 * t + 1]] = np.ravel(v)
+    xu, ui = idx[-2], idx[-1]
+    g = np.einsum("kai,ka->ki", Mk, np.asarray(p_y, dtype=float).reshape(nodes, m))
+    g[:, n:] += np.asarray(p_u, dtype=float).reshape(nodes, m)
+    rhs = np.zeros(nodes * nb)
+    rhs[xu] = -g.ravel()
+    try:
+        z = solve_banded((band, band), ab, rhs, check_finite=False)
+    except np.linalg.LinAlgError as exc:
+        raise SimulationError(f"the linearised quadratic has no unique minimiser ({exc})") from None
+    return z[ui].reshape(nodes, m)
+
+
+def _minimize_sparse(
+    jac: StepJacobians, P: sp.spmatrix, S: sp.spmatrix, p_y: np.ndarray, p_u: np.ndarray
+) -> np.ndarray:
+    """The KKT system assembled as a sparse matrix (any couplings across nodes)."""
     A, B0, B1, C, D = jac.A, jac.B0, jac.B1, jac.C, jac.D
     steps, n, _ = A.shape
     nodes, m = C.shape[0], C.shape[1]
