@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from philc import __version__
 from philc.experiments.runner import resume_run, run_spec
 from philc.spec import ConfigError, RunSpec
 from philc.store import RunStore, open_run
@@ -174,3 +175,21 @@ def test_missing_law_state_is_recomputed_from_the_trials(tmp_path, damage):
     assert any("recomputed" in n for n in h.notes)
     ref = run_spec(RunSpec.from_toml(cfg).with_({"scheduler.periods": 6}), progress=False)
     assert h.final_state.same_as(ref.final_state)
+
+
+def test_a_run_killed_while_it_was_created_resumes(tmp_path):
+    """Killed in ``RunStore.create`` after run.json, before trials/ and states/ exist (found
+    by a killed sweep in CI): resume runs every period and gives the uninterrupted run."""
+    import shutil
+
+    cfg = _toml(tmp_path, "variational-symmetry")
+    out = tmp_path / "early"
+    spec = RunSpec.from_toml(cfg).with_({"scheduler.periods": 3})
+    store = RunStore(out)
+    store.create(spec, 3, __version__)
+    shutil.rmtree(out / "trials")
+    shutil.rmtree(out / "states")
+    h = resume_run(out, progress=False)
+    ref = run_spec(spec, progress=False)
+    assert len(h) == 3 and h.final_state.same_as(ref.final_state)
+    assert [p.name for p in RunStore(out).trial_files()] == ["00001.nc", "00002.nc", "00003.nc"]

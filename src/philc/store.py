@@ -434,6 +434,7 @@ class RunStore:
         #: OS crash may lose or damage the periods of a run still going).
         self.sync = sync
         self._lock = DirectoryLock(self.path, "run.lock")
+        self._dirs_ready = False
         #: What this store repaired (restored files, stale locks taken over), for the user.
         self.notes: list[str] = []
 
@@ -625,8 +626,11 @@ class RunStore:
     def append(self, record: TrialRecord, grid: TimeGrid) -> None:
         """Commit one finished period: its law state first, then its trial file."""
         state = self.states_dir / f"{record.index:05d}.nc"
-        if record.law_state is not None:
+        if not self._dirs_ready:  # a run killed in create() has run.json but no trials/ yet
+            self.trials_dir.mkdir(exist_ok=True)
             self.states_dir.mkdir(exist_ok=True)
+            self._dirs_ready = True
+        if record.law_state is not None:
             _atomic_write_file(state, *_state_file(record.law_state), sync=False)  # a cache
         try:
             _atomic_write_file(
