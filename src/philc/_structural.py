@@ -236,8 +236,8 @@ def enabled() -> bool:
 
 
 def programs() -> int:
-    """How many programs this process has compiled for skeletons: by :func:`structural_jit`
-    and by :func:`derived` (for tests and benchmarks)."""
+    """How many programs this process holds for skeletons: compiled by :func:`structural_jit`,
+    and derived (programs and traced jaxprs) by :func:`derived` (for tests and benchmarks)."""
     return len(_PROGRAMS) + len(_DERIVED)
 
 
@@ -282,7 +282,7 @@ def structural_jit(fn: Callable[..., Any]) -> Callable[..., Any]:
 
 #: Evaluators of Hamiltonian skeletons, and the programs derived from them, by key.
 _TEMPLATES: dict[str, Callable[..., Any]] = {}
-_DERIVED: dict[tuple, Callable[..., Any]] = {}
+_DERIVED: dict[tuple, Any] = {}
 
 
 def template(fn: Callable[..., Any], *args: Any) -> tuple[str, dict, Callable[..., Any]] | None:
@@ -330,9 +330,9 @@ def _custom_rules(jaxpr: Any) -> bool:
     return False
 
 
-def derived(key: tuple, build: Callable[[], Callable[..., Any]]) -> Callable[..., Any]:
-    """The compiled program ``key`` (a skeleton key and what is derived from it), built by
-    ``build()`` the first time."""
+def derived(key: tuple, build: Callable[[], Any]) -> Any:
+    """What is derived from a skeleton under ``key`` (a skeleton key and a name: a compiled
+    program, a traced jaxpr), built by ``build()`` the first time."""
     with _lock:
         program = _DERIVED.get(key)
         if program is None:

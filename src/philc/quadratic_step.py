@@ -31,9 +31,8 @@ across time (the time-symmetry term couples node k with node N − k):
   ordered :math:`\lambda_0, (\delta x_k, \delta u_k, \lambda_{k+1})_k`, which gives a band of
   :math:`2n + m - 1` sub- and super-diagonals, and solved by band LU with partial pivoting
   (:func:`scipy.linalg.solve_banded`);
-* any other is assembled as a sparse matrix and solved as a band when it is one of at most
-  :data:`BAND_LIMIT` diagonals, else by SuperLU with the COLAMD ordering
-  (:func:`scipy.sparse.linalg.splu`).
+* any other is assembled as a sparse matrix and factorised by SuperLU with the COLAMD
+  ordering (:func:`scipy.sparse.linalg.splu`).
 
 Eliminating z and λ gives the equation above, so the result is the exact minimiser (to the
 rounding of the factorisation), where a matrix-free conjugate-gradient solve of the same
@@ -187,7 +186,7 @@ def _minimize_blocks(
 def _minimize_sparse(
     jac: StepJacobians, P: sp.spmatrix, S: sp.spmatrix, p_y: np.ndarray, p_u: np.ndarray
 ) -> np.ndarray:
-    """The KKT system assembled as a sparse matrix (any couplings across nodes)."""
+    """The KKT system assembled as a sparse matrix (any couplings across nodes), for SuperLU."""
     A, B0, B1, C, D = jac.A, jac.B0, jac.B1, jac.C, jac.D
     steps, n, _ = A.shape
     nodes, m = C.shape[0], C.shape[1]
@@ -224,23 +223,9 @@ def _minimize_sparse(
     return z[ui].reshape(nodes, m)
 
 
-#: The widest band (sub- or super-diagonals) solved as a band; wider: sparse LU.
-BAND_LIMIT = 64
-
-
 def _solve(K: sp.coo_matrix, rhs: np.ndarray) -> np.ndarray:
-    """``K z = rhs``: as a band matrix (LAPACK gbsv, partial pivoting) when its couplings are
-    local in time (the unknowns are in time order, so a cost without couplings across time
-    — tracking, via-points, input energy — gives a band of 2(2n + m) - 1), else by SuperLU."""
-    keep = K.data != 0
-    r, c, v = K.row[keep], K.col[keep], K.data[keep]
-    lower = int(np.max(r - c, initial=0))
-    upper = int(np.max(c - r, initial=0))
+    """``K z = rhs`` by SuperLU with the COLAMD ordering."""
     try:
-        if max(lower, upper) <= BAND_LIMIT:
-            ab = np.zeros((lower + upper + 1, K.shape[0]))
-            np.add.at(ab, (upper + r - c, c), v)
-            return solve_banded((lower, upper), ab, rhs, check_finite=False)
-        return splu(sp.csc_matrix((v, (r, c)), shape=K.shape), permc_spec="COLAMD").solve(rhs)
-    except (RuntimeError, np.linalg.LinAlgError) as exc:  # "exactly singular"
+        return splu(K.tocsc(), permc_spec="COLAMD").solve(rhs)
+    except RuntimeError as exc:  # "Factor is exactly singular"
         raise SimulationError(f"the linearised quadratic has no unique minimiser ({exc})") from None

@@ -16,7 +16,9 @@ A period is committed when its trial file is renamed into place (``os.replace``)
 (the file and its folder), so a process killed at any instant leaves only whole periods and a
 power cut or OS crash loses at most the period being written. Its law state is renamed into
 place before, not synced: it is a cache of what replaying the stored trials gives, checked
-against the digest in the trial file, so a state a crash lost is recomputed on resume. Every trial file carries a SHA-256 checksum of its arrays and
+against the digest in the trial file, so a state a crash lost is recomputed on resume (with
+``RunStore(sync="end")`` the trial files are not synced either, only the whole run when it
+ends). Every trial file carries a SHA-256 checksum of its arrays and
 scalars, verified when the run is read. The files are netCDF-3 (xarray's scipy backend, no
 extra library; written and read by ``philc._netcdf`` in the layout xarray writes), float64;
 :func:`open_run` concatenates them into one ``xarray.Dataset``.

@@ -42,6 +42,7 @@ import numpy as np
 
 from ..spec import ConfigError, RunSpec
 from ..spec.run import read_toml
+from ..store import SYNC_MODES
 
 __all__ = ["SweepSpec", "SweepPoint", "MISMATCH_AXIS"]
 
@@ -189,7 +190,7 @@ class SweepSpec:
         if not isinstance(batch, int) or batch < 1:
             raise err("batch", f"must be a positive integer (runs per task); got {batch!r}")
         sync = sweep.get("sync", "end")
-        if sync not in ("end", "period"):
+        if sync not in SYNC_MODES:
             raise err(
                 "sync",
                 f'must be "end" (each point synced when it ends: a power cut reruns the points '

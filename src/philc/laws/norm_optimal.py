@@ -15,11 +15,12 @@ is Amann–Owens NOILC with error weight 1 and input-change weight r:
 
 Two solvers, both on the model's linearisation along the current input:
 
-* ``"direct"`` (default): the exact minimiser by one sparse factorisation of the problem's
-  KKT system in the states and inputs (:func:`philc.quadratic_step.minimize_linearized`, from
-  the model's step Jacobians, :func:`philc.linearize.step_jacobians`; no dense G is formed).
-  On the paper's arm at dt = 0.01 s (802 unknowns) an update takes ~17 ms where CG to
-  ``rtol = 1e-8`` took ~60 ms (``benchmarks/bench_noilc.py``).
+* ``"direct"`` (default): the exact minimiser by one factorisation of the problem's KKT
+  system in the states and inputs (:func:`philc.quadratic_step.minimize_linearized`, from the
+  model's step Jacobians, :func:`philc.linearize.step_jacobians`; no dense G is formed). On
+  the paper's arm, tracking at dt = 0.01 s (802 unknowns), an update took 5.0 ms where CG to
+  ``rtol = 1e-8`` took 23.7 ms (``benchmarks/bench_noilc.py``; a time-symmetry cost 19.7 ms
+  against 39.6 ms).
 * ``"cg"``: conjugate gradients on products with G and Gᵀ (:func:`philc.linearize.linearization`),
   matrix-free, stopped at ``rtol`` or ``maxiter`` (a capped solve is a valid, shorter step). CG
   starts from zero: a warm start from the previous step changed the 200-period tracking cost

@@ -159,13 +159,6 @@ class PortHamiltonianSystem:
         return jax.hessian(h)(jnp.concatenate([x, u]))
 
     # -- numpy conveniences --------------------------------------------------------------------
-    def _jitted(self, key: str, fn: Callable[..., Any]) -> Callable[..., Any]:
-        """``fn`` compiled once per model structure (:func:`philc._structural.structural_jit`:
-        systems that differ only in their numbers share the compiled program)."""
-        if key not in self._cache:
-            self._cache[key] = structural_jit(fn)
-        return self._cache[key]
-
     def _program(self, name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
         """``lambda *args: fn(self, *args)`` compiled once per *Hamiltonian structure*.
 
@@ -181,7 +174,7 @@ class PortHamiltonianSystem:
         """
         if name in self._cache:
             return self._cache[name]
-        shared = self._template() if _derives_as_base(type(self)) else None
+        shared = self._template()
         if shared is None:
             program = structural_jit(lambda *a: fn(self, *a))
         else:
@@ -211,34 +204,32 @@ class PortHamiltonianSystem:
         traced on this system.
         """
         x, u = jnp.zeros(self.n_states), jnp.zeros(self.n_inputs)
-        shared = self._template() if _derives_as_base(type(self)) else None
+        shared = self._template()
         if shared is not None:
             key, theta, evaluate = shared
             n, m = self.n_states, self.n_inputs
-            leaves, _ = jax.tree_util.tree_flatten(theta)
-            out = []
-            for name in ("dynamics", "output"):
+            leaves = [np.asarray(a) for a in jax.tree_util.tree_leaves(theta)]
 
-                def build(name: str = name) -> Any:
-                    def fn(th: tuple, x_: jax.Array, u_: jax.Array) -> jax.Array:
-                        return getattr(_Parametric(evaluate, th, n, m), name)(x_, u_)
+            def traced(name: str) -> Any:
+                def fn(th: tuple, x_: jax.Array, u_: jax.Array) -> jax.Array:
+                    return getattr(_Parametric(evaluate, th, n, m), name)(x_, u_)
 
-                    return jax.make_jaxpr(fn)(theta, x, u)
+                closed = derived((key, f"jaxpr-{name}"), lambda: jax.make_jaxpr(fn)(theta, x, u))
+                return _bind_leading(closed, leaves)
 
-                closed = derived((key, f"jaxpr-{name}"), build)
-                bound = _bind_leading(closed, [np.asarray(a) for a in leaves])
-                if bound is None:
-                    break
-                out.append(bound)
-            if len(out) == 2:
-                return out[0], out[1]
+            f, g = traced("dynamics"), traced("output")
+            if f is not None and g is not None:
+                return f, g
         return jax.make_jaxpr(self.dynamics)(x, u), jax.make_jaxpr(self.output)(x, u)
 
     def _template(self) -> tuple | None:
+        """(key, theta, evaluate) of the Hamiltonian's structure, or None (not splittable,
+        sharing off, or a subclass that derives its maps in its own way)."""
         if "template" not in self._cache:
             x = jnp.zeros(self.n_states)
             u = jnp.zeros(self.n_inputs)
-            found = template(self.hamiltonian, x, u)
+            base = _derives_as_base(type(self))
+            found = template(self.hamiltonian, x, u) if base else None
             shared: tuple | None = None
             if found is not None:
                 key, packed, evaluate = found
@@ -301,8 +292,8 @@ def _derives_as_base(cls: type) -> bool:
 
 class _Parametric:
     """A stand-in system inside a shared program: the Hamiltonian's skeleton evaluated on
-    parameters that are arguments (``theta = (packed numbers, J, R)``), the derived maps those
-    of :class:`PortHamiltonianSystem`."""
+    parameters that are arguments (``theta = (packed numbers, J, R, (J - R)^T)``), the derived
+    maps those of :class:`PortHamiltonianSystem`."""
 
     def __init__(self, evaluate: Callable[..., Any], theta: tuple, n: int, m: int) -> None:
         self._evaluate = evaluate
