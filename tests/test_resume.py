@@ -130,7 +130,8 @@ def test_resume_can_extend_a_run(tmp_path):
     run_spec(cfg, out, periods=3, progress=False)
     h = resume_run(out, periods=6, progress=False)
     ref = run_spec(RunSpec.from_toml(cfg).with_({"scheduler.periods": 6}), progress=False)
-    assert [f.name for f in RunStore(out).state_files()] == ["00005.nc", "00006.nc"]  # last two
+    names = [f.name for f in RunStore(out).state_files()]
+    assert names[-1] == "00006.nc" and len(names) <= 2  # the last period's, and at most two
     np.testing.assert_array_equal(
         np.stack([r.u for r in h.records]), np.stack([r.u for r in ref.records])
     )
@@ -193,3 +194,67 @@ def test_a_run_killed_while_it_was_created_resumes(tmp_path):
     ref = run_spec(spec, progress=False)
     assert len(h) == 3 and h.final_state.same_as(ref.final_state)
     assert [p.name for p in RunStore(out).trial_files()] == ["00001.nc", "00002.nc", "00003.nc"]
+
+
+@pytest.mark.parametrize("interval", [0.0, float("inf")])
+def test_law_states_are_stored_at_most_once_an_interval_and_with_the_last_period(
+    tmp_path, monkeypatch, interval
+):
+    """With ``STATE_INTERVAL`` 0 every period stores its state (the newest two kept); with an
+    interval no run reaches, the first period's and the last's only."""
+    import philc.store as store_mod
+
+    monkeypatch.setattr(store_mod, "STATE_INTERVAL", interval)
+    out = tmp_path / "states"
+    run_spec(_toml(tmp_path, "lbfgs"), out, periods=5, progress=False)
+    names = [f.name for f in RunStore(out).state_files()]
+    assert names == (["00004.nc", "00005.nc"] if interval == 0 else ["00001.nc", "00005.nc"])
+
+
+def test_an_interrupted_run_stores_the_state_of_its_last_period(tmp_path, monkeypatch):
+    """Ctrl-C after period 3 (between two stored states): the state after period 3 is written
+    on the way out, so resume need not replay."""
+    import philc.store as store_mod
+
+    monkeypatch.setattr(store_mod, "STATE_INTERVAL", float("inf"))
+    out = tmp_path / "ctrl-c"
+
+    def stop(rec):
+        if rec.index == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_spec(_toml(tmp_path, "huo"), out, periods=6, progress=False, on_record=stop)
+    assert [f.name for f in RunStore(out).state_files()] == ["00001.nc", "00003.nc"]
+    h = resume_run(out, progress=False)
+    assert not any("recomputed" in n for n in h.notes), h.notes
+
+
+@pytest.mark.parametrize("kind", ["huo", "lbfgs", "bb", "variational-symmetry", "lbfgs-step"])
+def test_resume_replays_the_updates_after_the_newest_stored_state(tmp_path, monkeypatch, kind):
+    """A run killed after period 4 whose newest stored state is period 1's (what a SIGKILL
+    between two stored states leaves): resume replays periods 2-4 from it, each update checked
+    against the digests, and finishes as the uninterrupted run, bit for bit. The replay shows
+    each update what the run showed it: the noise estimated from the periods before (L-BFGS
+    judges costs against it: without it the replay is refused at period 2; sensor noise and
+    repeats with the paper's law), under the safety envelope's trust region (``lbfgs-step``)."""
+    import philc.store as store_mod
+
+    monkeypatch.setattr(store_mod, "STATE_INTERVAL", float("inf"))
+    if kind == "lbfgs-step":
+        cfg = tmp_path / "step.toml"
+        cfg.write_text(BASE.format(name=kind) + LAWS["lbfgs"] + "[safety]\nstep = 0.0002\n")
+    else:
+        cfg = _toml(tmp_path, kind)
+    out = tmp_path / "killed"
+    run_spec(cfg, out, periods=6, progress=False)
+    for name in ("00005.nc", "00006.nc"):  # as if killed after period 4 was committed
+        (out / "trials" / name).unlink()
+    (out / "states" / "00006.nc").unlink()
+    h = resume_run(out, progress=False)
+    assert any("from the state after period 1 (3 updates replayed)" in n for n in h.notes), h.notes
+    ref = run_spec(RunSpec.from_toml(cfg).with_({"scheduler.periods": 6}), progress=False)
+    assert h.final_state.same_as(ref.final_state)
+    np.testing.assert_array_equal(
+        np.stack([r.u for r in h.records]), np.stack([r.u for r in ref.records])
+    )

@@ -8,17 +8,21 @@ Layout of a run directory::
     run.lock           held by the one process writing the run (pid, host, start time)
     trials/00001.nc    one netCDF file per finished period: signals, scalars, checksum, and the
                        digest of the law's state after it
-    states/00001.nc    the law's state after that period (the last two are kept)
+    states/00007.nc    the law's state after a period: the first, then at most one a second,
+                       and the last (the newest two are kept)
     summary.json       per-period index, kind, cost, Δt, t0; final cost; monotone; parameters
     final_input.nc     the law's learned nominal input, for replay
 
 A period is committed when its trial file is renamed into place (``os.replace``) and synced
 (the file and its folder), so a process killed at any instant leaves only whole periods and a
-power cut or OS crash loses at most the period being written. Its law state is renamed into
-place before, not synced: it is a cache of what replaying the stored trials gives, checked
-against the digest in the trial file, so a state a crash lost is recomputed on resume (with
-``RunStore(sync="end")`` the trial files are not synced either, only the whole run when it
-ends). Every trial file carries a SHA-256 checksum of its arrays and
+power cut or OS crash loses at most the period being written (with ``RunStore(sync="end")``
+the trial files are not synced either, only the whole run when it ends). The law's state is a
+cache of what replaying the stored trials gives, checked against the digest in each trial
+file: it is written (renamed into place, not synced) with the first period, then when
+:data:`STATE_INTERVAL` seconds have passed since the last one, and when the run ends or stops
+(:meth:`RunStore.save_state`). Resume continues from the newest state that matches its digest
+and replays the law's updates on the trials after it (at most about a second of updates after
+a kill; every period's when none survived). Every trial file carries a SHA-256 checksum of its arrays and
 scalars, verified when the run is read. The files are netCDF-3 (xarray's scipy backend, no
 extra library; written and read by ``philc._netcdf`` in the layout xarray writes), float64;
 :func:`open_run` concatenates them into one ``xarray.Dataset``.
@@ -27,10 +31,12 @@ extra library; written and read by ``philc._netcdf`` in the layout xarray writes
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import socket
 import tempfile
+import time
 from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
@@ -58,6 +64,8 @@ __all__ = [
 ]
 
 _KEEP_STATES = 2
+#: Seconds between two stored law states while a run goes on (module docstring).
+STATE_INTERVAL = 1.0
 _SCALARS = (
     "index",
     "kind",
@@ -437,6 +445,9 @@ class RunStore:
         self.sync = sync
         self._lock = DirectoryLock(self.path, "run.lock")
         self._dirs_ready = False
+        self._states: list[int] | None = None  # the periods whose states are stored
+        self._state_time = -math.inf  # time.monotonic() of the last stored state
+        self._unsaved: TrialRecord | None = None  # committed, its state not written yet
         #: What this store repaired (restored files, stale locks taken over), for the user.
         self.notes: list[str] = []
 
@@ -626,14 +637,15 @@ class RunStore:
 
     # -- trials ---------------------------------------------------------------------------
     def append(self, record: TrialRecord, grid: TimeGrid) -> None:
-        """Commit one finished period: its law state first, then its trial file."""
-        state = self.states_dir / f"{record.index:05d}.nc"
+        """Commit one finished period: its law state first when one is due (module
+        docstring), then its trial file."""
         if not self._dirs_ready:  # a run killed in create() has run.json but no trials/ yet
             self.trials_dir.mkdir(exist_ok=True)
             self.states_dir.mkdir(exist_ok=True)
             self._dirs_ready = True
-        if record.law_state is not None:
-            _atomic_write_file(state, *_state_file(record.law_state), sync=False)  # a cache
+        due = record.law_state is not None and time.monotonic() - self._state_time >= STATE_INTERVAL
+        if due:
+            self._write_state(record)
         try:
             _atomic_write_file(
                 self.trials_dir / f"{record.index:05d}.nc",
@@ -641,10 +653,43 @@ class RunStore:
                 sync=self.sync == "period",
             )
         except BaseException:  # the period is not committed: no state without its trial
-            state.unlink(missing_ok=True)
+            if due:
+                self._forget_state(record.index)
             raise
-        for old in self.state_files()[:-_KEEP_STATES]:
-            old.unlink(missing_ok=True)
+        self._unsaved = None if due or record.law_state is None else record
+        if due:
+            self._prune_states()
+
+    def save_state(self) -> None:
+        """Write the law state of the last committed period if :meth:`append` left it for
+        later (called when a run ends, fails or is interrupted)."""
+        record = self._unsaved
+        if record is not None:
+            self._write_state(record)
+            self._unsaved = None
+            self._prune_states()
+
+    def _write_state(self, record: TrialRecord) -> None:
+        assert record.law_state is not None
+        path = self.states_dir / f"{record.index:05d}.nc"
+        _atomic_write_file(path, *_state_file(record.law_state), sync=False)  # a cache
+        self._state_time = time.monotonic()
+        if self._states is None:
+            self._states = sorted(int(p.stem) for p in self.state_files())
+        if record.index not in self._states:
+            self._states.append(record.index)
+            self._states.sort()
+
+    def _forget_state(self, index: int) -> None:
+        (self.states_dir / f"{index:05d}.nc").unlink(missing_ok=True)
+        if self._states is not None and index in self._states:
+            self._states.remove(index)
+
+    def _prune_states(self) -> None:
+        """Keep the newest :data:`_KEEP_STATES` states (a torn newest leaves the one before)."""
+        assert self._states is not None
+        while len(self._states) > _KEEP_STATES:
+            self._forget_state(self._states[0])
 
     def flush(self) -> None:
         """Make every file of the run durable (one ``syncfs`` of its file system on Linux,
@@ -673,6 +718,17 @@ class RunStore:
         except CorruptRunError:
             return None
         return state if state.digest() == digest else None
+
+    def newest_state(self, digests: list[str]) -> tuple[int, LawState | None]:
+        """The newest stored law state that matches the digest its trial file records, and
+        its period; ``(0, None)`` when there is none. ``digests[k - 1]`` is period k's."""
+        for path in reversed(self.state_files()):
+            k = int(path.stem)
+            if 1 <= k <= len(digests):
+                state = self.read_state(k, digests[k - 1])
+                if state is not None:
+                    return k, state
+        return 0, None
 
     def load_history(self, grid: TimeGrid, *, repair: bool = False) -> StoredRun:
         """All committed periods as a :class:`~philc.schedulers.History`, with the digest of

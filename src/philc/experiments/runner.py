@@ -170,6 +170,7 @@ def _execute(
         if store is not None:
             status = "failed" if isinstance(exc, Exception) else "interrupted"
             try:
+                store.save_state()
                 store.write_summary(history, spec)
                 store.set_status(
                     status, error=str(exc) or type(exc).__name__, completed_periods=len(history)
@@ -200,6 +201,7 @@ def _with_confirmation(plant, channels: list[str]):  # noqa: ANN001, ANN202 - Pl
 def _finalize(store: RunStore, history: History, setup: Setup) -> None:
     """The end of a run: the learned input, summary.json, status complete (each idempotent, so
     a run killed anywhere in here is finished by resume)."""
+    store.save_state()
     store.write_final_input(history.final_state.u, setup.run_grid)  # type: ignore[union-attr]
     store.write_summary(history, setup.spec)
     extra = {} if history.stopped is None else {"stopped": history.stopped}
@@ -303,20 +305,68 @@ def _verify_request(law: Law, state: LawState, rec: TrialRecord, setup: Setup) -
         )
 
 
-def _replay(law: Law, setup: Setup, history: History, digests: list[str]) -> LawState:
-    """Recompute the law's state from the stored trials (when a stored state is missing)."""
-    state = setup.initial_state(law)
-    for rec, digest in zip(history.records, digests, strict=True):
+def _replay(
+    law: Law,
+    setup: Setup,
+    history: History,
+    digests: list[str],
+    start: int = 0,
+    state: LawState | None = None,
+) -> LawState:
+    """The law's state after the last stored trial, recomputed by replaying the law's updates
+    on the trials after period ``start`` from ``state``, the state after it (the initial
+    state when ``start`` is 0); each request and each state is checked against the store.
+
+    Each update sees the noise estimated from the periods before it (:attr:`History.noise`),
+    as :func:`philc.step` showed it to the law."""
+    if state is None:
+        state = setup.initial_state(law)
+    before = History(history.grid, list(history.records[:start]), cost=history.cost)
+    for rec, digest in zip(history.records[start:], digests[start:], strict=True):
         _verify_request(law, state, rec, setup)
         x = None if rec.x_start is None else np.asarray(rec.x_start)[None]
-        trial = Trial(rec.t0, history.grid.t, rec.u, rec.y, x, unsafe=rec.unsafe)
+        noise = before.noise
+        trial = Trial(
+            rec.t0,
+            history.grid.t,
+            rec.u,
+            rec.y,
+            x,
+            unsafe=rec.unsafe,
+            noise_std=None if noise is None else np.asarray(noise.std),
+        )
         state, _ = (law.unsafe if rec.unsafe else law.update)(state, trial)
+        before.append(rec)
         if digest and state.digest() != digest:
             raise CorruptRunError(
                 f"period {rec.index}: replaying the stored trials gives another law state than "
                 f"the run stored; the run cannot be continued bit for bit"
             )
     return state
+
+
+def _stored_state(
+    store: RunStore, law: Law, setup: Setup, history: History, digests: list[str]
+) -> tuple[LawState, str | None]:
+    """The law's state after the last stored period: the stored one when it is there (its
+    request checked against the state before it when that is stored too), else the newest
+    stored state brought forward by :func:`_replay`; and a note when it was recomputed."""
+    done = len(history)
+    start, state = store.newest_state(digests)
+    if start == done and state is not None:
+        previous = (
+            setup.initial_state(law) if done == 1 else store.read_state(done - 1, digests[-2])
+        )
+        if previous is not None:
+            _verify_request(law, previous, history.records[-1], setup)
+        return state, None
+    state = _replay(law, setup, history, digests, start, state)
+    since = "the stored trials" if start == 0 else f"the state after period {start}"
+    updates = done - start
+    return state, (
+        f"the law state after period {done} was not stored; recomputed it from {since} "
+        f"({updates} update{'s' if updates != 1 else ''} replayed)"
+    )
 
 
 def resume_run(
@@ -364,9 +414,8 @@ def resume_run(
         law = setup.law()
         done = len(history)
         if done >= planned or (meta.get("stopped") and periods is None):
-            history.final_state = store.read_state(done, loaded.digests[-1]) if done else None
-            if done and history.final_state is None:
-                history.final_state = _replay(law, setup, history, loaded.digests)
+            if done:
+                history.final_state, _ = _stored_state(store, law, setup, history, loaded.digests)
             history.stopped = meta.get("stopped")
             why = f"; it stopped early: {meta['stopped']}" if meta.get("stopped") else ""
             finalized = (
@@ -384,19 +433,9 @@ def resume_run(
             return history
         state = None
         if done:
-            state = store.read_state(done, loaded.digests[-1])
-            previous = (
-                setup.initial_state(law)
-                if done == 1
-                else store.read_state(done - 1, loaded.digests[-2])
-            )
-            if state is None:
-                notes.append(
-                    f"the law state after period {done} is missing; recomputed it from the stored trials"
-                )
-                state = _replay(law, setup, history, loaded.digests)
-            elif previous is not None:
-                _verify_request(law, previous, history.records[-1], setup)
+            state, recomputed = _stored_state(store, law, setup, history, loaded.digests)
+            if recomputed:
+                notes.append(recomputed)
         if planned != int(meta["planned_periods"]):
             store.set_status("running", planned_periods=planned)
         else:
