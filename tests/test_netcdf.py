@@ -90,3 +90,57 @@ def test_a_run_written_by_xarray_reads_and_resumes_identically(tmp_path):
         np.testing.assert_array_equal(a.u, b.u)
         np.testing.assert_array_equal(a.y, b.y)
     assert open_run(tmp_path / "old").sizes["trial"] == 6
+
+
+def _scipy_bytes(path: Path, variables: dict, attrs: dict) -> bytes:
+    """The file ``scipy.io.netcdf_file`` writes from the same contents (philc's writer before
+    0.3, and the layout of xarray's scipy backend)."""
+    from scipy.io import netcdf_file
+
+    from philc._netcdf import _attribute
+
+    with netcdf_file(path, "w", version=2) as f:
+        for dims, value in variables.values():
+            for dim, n in zip(dims, np.shape(value), strict=True):
+                if dim not in f.dimensions:
+                    f.createDimension(dim, n)
+        for key, value in attrs.items():
+            setattr(f, key, _attribute(key, value))
+        for name, (dims, value) in variables.items():
+            arr = np.asarray(value)
+            arr = arr.astype(np.int32) if arr.dtype.kind in "iub" else arr.astype(np.float64)
+            f.createVariable(name, arr.dtype.char, dims)[...] = arr
+    return path.read_bytes()
+
+
+@pytest.mark.parametrize("case", ["trial", "state", "empty text", "no attributes", "ties"])
+def test_the_writer_gives_scipys_bytes(tmp_path, case):
+    """philc encodes the file itself; its bytes are scipy's, byte for byte: a run's own trial
+    and state files, text with non-ASCII and empty values, int and float attributes, no
+    attributes, variables of equal shapes (scipy's order: by shape, largest first, stable)."""
+    from philc.store import _record_file, _state_file
+
+    rng = np.random.default_rng(3)
+    if case in ("trial", "state"):
+        cfg = tmp_path / "nc.toml"
+        cfg.write_text(CONFIG.format(periods=3))
+        h = run_spec(RunSpec.from_toml(cfg), progress=False)
+        rec = h.records[-1]
+        variables, attrs = (
+            _record_file(rec, h.grid) if case == "trial" else _state_file(rec.law_state)
+        )
+    elif case == "empty text":
+        variables = {"u": (("time", "channel"), rng.standard_normal((5, 3)))}
+        attrs = {"note": "", "who": "Fujimoto & Satoh — ü", "n": 7, "ok": True, "x": -1.5e-300}
+    elif case == "no attributes":
+        variables = {"k": (("i",), np.arange(3, dtype=np.int64))}
+        attrs = {}
+    else:
+        variables = {
+            name: (("a", "b"), rng.standard_normal((4, 2))) for name in ("p", "q", "r")
+        } | {"s": (("c",), rng.standard_normal(9)), "t": (("a",), np.arange(4.0))}
+        attrs = {"f": float("nan")}
+    write_netcdf(tmp_path / "philc.nc", variables, attrs)
+    assert (tmp_path / "philc.nc").read_bytes() == _scipy_bytes(
+        tmp_path / "scipy.nc", variables, attrs
+    )

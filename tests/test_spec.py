@@ -25,6 +25,7 @@ LAYERS = [
         "_jaxpr_c",
         "_ckernel",
         "_structural",
+        "_program_cache",
         "signals",
         "__version__",
         "compile_cache",

@@ -5,10 +5,18 @@ itself writes and reads them here, without building an ``xarray.Dataset`` per pe
 first construction in a process imports every installed duck-array library, dask included:
 about a second). The layout is the one xarray's scipy backend writes (64-bit-offset netCDF-3,
 big-endian, dimension coordinates as variables), so files from either are read by both.
+
+:func:`write_netcdf` encodes the file itself, in memory, and writes it at once: the bytes are
+those ``scipy.io.netcdf_file`` writes (tests compare them), for the subset philc stores
+(fixed dimensions, float64 and int32 variables without attributes, text, int32 and float64
+global attributes), at a tenth of its cost (~0.1 ms instead of ~1.2 ms for a trial file, whose
+~200 small writes and seeks were a quarter of a short period); anything else goes through
+``netcdf_file``.
 """
 
 from __future__ import annotations
 
+import struct
 from pathlib import Path
 from typing import Any
 
@@ -63,13 +71,78 @@ def write_netcdf(
             if sizes.setdefault(dim, n) != n:
                 raise ValueError(f"dimension {dim!r}: sizes {sizes[dim]} and {n}")
         arrays[name] = (dims, arr)
-    with netcdf_file(path, "w", version=2) as f:
+    encoded = {key: _attribute(key, value) for key, value in attrs.items()}
+    if 0 in sizes.values():  # a zero length is netCDF-3's record dimension: scipy's writer
+        with netcdf_file(path, "w", version=2) as f:
+            for dim, n in sizes.items():
+                f.createDimension(dim, n)
+            for key, value in encoded.items():
+                setattr(f, key, value)
+            for name, (dims, arr) in arrays.items():
+                f.createVariable(name, arr.dtype.char, dims)[...] = arr
+        return
+    data = _encode(sizes, encoded, arrays)
+    with open(path, "wb") as fh:
+        fh.write(data)
+
+
+_NC_TYPE = {"b": 2, "i": 4, "d": 6}  # NC_CHAR (text), NC_INT, NC_DOUBLE
+_BIG = {"i": ">i4", "d": ">f8"}
+
+
+def _name(out: list[bytes], text: str) -> None:
+    raw = text.encode("latin1")
+    out.append(struct.pack(">i", len(raw)) + raw + b"\0" * (-len(raw) % 4))
+
+
+def _encode(sizes: dict[str, int], attrs: dict[str, Any], arrays: dict[str, tuple]) -> bytes:
+    """The netCDF-3 64-bit-offset file ``netcdf_file(..., version=2)`` writes, byte for byte:
+    header (dimensions, global attributes, variables sorted by shape, largest first, each with
+    the 8-byte offset of its data), then the data, big-endian."""
+    out = [b"CDF\x02", struct.pack(">i", 0)]  # no record variables
+    if sizes:
+        out.append(struct.pack(">ii", 10, len(sizes)))
         for dim, n in sizes.items():
-            f.createDimension(dim, n)
+            _name(out, dim)
+            out.append(struct.pack(">i", n))
+    else:
+        out.append(b"\0" * 8)
+    if attrs:
+        out.append(struct.pack(">ii", 12, len(attrs)))
         for key, value in attrs.items():
-            setattr(f, key, _attribute(key, value))
-        for name, (dims, arr) in arrays.items():
-            f.createVariable(name, arr.dtype.char, dims)[...] = arr
+            _name(out, key)
+            if isinstance(value, bytes):
+                raw = value or b"\0"  # numpy stores b"" as one NUL, as scipy writes it
+                out.append(struct.pack(">ii", 2, len(raw)) + raw + b"\0" * (-len(raw) % 4))
+            elif isinstance(value, np.int32):
+                out.append(struct.pack(">iii", 4, 1, int(value)))
+            else:
+                out.append(struct.pack(">ii", 6, 1) + struct.pack(">d", float(value)))
+    else:
+        out.append(b"\0" * 8)
+    order = sorted(arrays, key=lambda k: arrays[k][1].shape, reverse=True)
+    dim_ids = {dim: i for i, dim in enumerate(sizes)}
+    blobs, offsets = [], []
+    if order:
+        out.append(struct.pack(">ii", 11, len(order)))
+        for name in order:
+            dims, arr = arrays[name]
+            blob = np.ascontiguousarray(arr, dtype=_BIG[arr.dtype.char]).tobytes()
+            blobs.append(blob)
+            _name(out, name)
+            out.append(struct.pack(">i", len(dims)))
+            out.extend(struct.pack(">i", dim_ids[d]) for d in dims)
+            out.append(b"\0" * 8)  # no variable attributes
+            out.append(struct.pack(">ii", _NC_TYPE[arr.dtype.char], len(blob)))
+            offsets.append(len(out))
+            out.append(b"")  # the data's offset, known once the header is
+    else:
+        out.append(b"\0" * 8)
+    start = sum(map(len, out)) + 8 * len(offsets)
+    for slot, blob in zip(offsets, blobs, strict=True):
+        out[slot] = struct.pack(">q", start)
+        start += len(blob)
+    return b"".join(out + blobs)
 
 
 def _decoded(value: Any) -> Any:

@@ -3,7 +3,8 @@ r"""The linearised input–output map of a model, :math:`G = \partial y / \parti
 :func:`jvp` gives :math:`G v` and :func:`vjp` gives :math:`G^\top w` (plain Euclidean transpose
 of the discretised map; see :func:`philc.symmetry.model_adjoint` for the adjoint in the grid's
 inner products). Both are JAX transformations of :func:`philc.simulation.rollout`, compiled once
-per (system, dt) and cached on the system. They need the model: they are what the model-based
+per model structure and step (models that differ only in their numbers share the program) and
+kept on disk while the compilation cache is on (:mod:`philc._program_cache`). They need the model: they are what the model-based
 baselines and the oracles use, never the paper's law.
 
 Each call of :func:`jvp` or :func:`vjp` integrates the nominal trajectory again. A solver that
@@ -45,10 +46,12 @@ def _prep(system: PortHamiltonianSystem, grid: TimeGrid, x0: object, u: object):
 def output(system: PortHamiltonianSystem, grid: TimeGrid, x0: object, u: object) -> np.ndarray:
     r""":math:`y = \Sigma(u)` of the model (no non-finite check; for optimisers)."""
     xa, ua = _prep(system, grid, x0, u)
-    key = ("y-only", grid.dt)
-    if key not in system._cache:
-        system._cache[key] = jax.jit(lambda x0_, u_: rollout(system, grid.dt, x0_, u_)[1])
-    return np.asarray(system._cache[key](xa, ua))
+    h = grid.dt
+
+    def fn(s: PortHamiltonianSystem, x0_: jax.Array, u_: jax.Array) -> jax.Array:
+        return rollout(s, h, x0_, u_)[1]
+
+    return np.asarray(system._program(f"output-{h!r}", fn)(xa, ua))
 
 
 def jvp(
@@ -57,14 +60,12 @@ def jvp(
     r""":math:`G\,\delta u`: the output change of the linearised model along ``du``."""
     xa, ua = _prep(system, grid, x0, u)
     da = grid.check("du", du, system.n_inputs)
-    key = ("jvp", grid.dt)
-    if key not in system._cache:
+    h = grid.dt
 
-        def fn(x0_: jax.Array, u_: jax.Array, d_: jax.Array) -> jax.Array:
-            return jax.jvp(lambda uu: rollout(system, grid.dt, x0_, uu)[1], (u_,), (d_,))[1]
+    def fn(s: PortHamiltonianSystem, x0_: jax.Array, u_: jax.Array, d_: jax.Array) -> jax.Array:
+        return jax.jvp(lambda uu: rollout(s, h, x0_, uu)[1], (u_,), (d_,))[1]
 
-        system._cache[key] = jax.jit(fn)
-    return np.asarray(system._cache[key](xa, ua, da))
+    return np.asarray(system._program(f"jvp-{h!r}", fn)(xa, ua, da))
 
 
 def vjp(
@@ -73,15 +74,13 @@ def vjp(
     r""":math:`G^\top w` (Euclidean): the pull-back of the output-space vector ``w``."""
     xa, ua = _prep(system, grid, x0, u)
     wa = grid.check("w", w, system.n_inputs)
-    key = ("vjp", grid.dt)
-    if key not in system._cache:
+    h = grid.dt
 
-        def fn(x0_: jax.Array, u_: jax.Array, ct: jax.Array) -> jax.Array:
-            _, pullback = jax.vjp(lambda uu: rollout(system, grid.dt, x0_, uu)[1], u_)
-            return pullback(ct)[0]
+    def fn(s: PortHamiltonianSystem, x0_: jax.Array, u_: jax.Array, ct: jax.Array) -> jax.Array:
+        _, pullback = jax.vjp(lambda uu: rollout(s, h, x0_, uu)[1], u_)
+        return pullback(ct)[0]
 
-        system._cache[key] = jax.jit(fn)
-    return np.asarray(system._cache[key](xa, ua, jnp.asarray(wa)))
+    return np.asarray(system._program(f"vjp-{h!r}", fn)(xa, ua, wa))
 
 
 @dataclass(frozen=True, eq=False)
@@ -191,8 +190,10 @@ def step_jacobians(
     h = grid.dt
 
     def fn(s: PortHamiltonianSystem, xs: jax.Array, us: jax.Array) -> tuple:
+        f = jax.jit(s.dynamics)
+
         def step(xk: jax.Array, a: jax.Array, b: jax.Array) -> jax.Array:
-            return rk4_step(s.dynamics, h, xk, a, b)
+            return rk4_step(f, h, xk, a, b)
 
         a, b0, b1 = jax.vmap(jax.jacfwd(step, argnums=(0, 1, 2)))(xs[:-1], us[:-1], us[1:])
         c, d = jax.vmap(jax.jacfwd(s.output, argnums=(0, 1)))(xs, us)

@@ -94,7 +94,7 @@ def rollout(
     x : (N + 1, n) array
     y : (N + 1, m) array
     """
-    x = _rk4(system.dynamics, dt, x0, u)
+    x = _rk4(jax.jit(system.dynamics), dt, x0, u)
     y = jax.vmap(system.output)(x, u)
     return x, y
 

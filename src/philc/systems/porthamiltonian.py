@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _validate as v
+from .._program_cache import persistent
 from .._structural import derived, structural_jit, template
 from ..errors import InvalidArgumentError, StructureError
 
@@ -185,7 +186,7 @@ class PortHamiltonianSystem:
                 def run(th: tuple, *a: Any) -> Any:
                     return fn(_Parametric(evaluate, th, n, m), *a)
 
-                return jax.jit(run)
+                return persistent(run, f"{key}\n{name}")
 
             compiled = derived((key, name), build)
 
