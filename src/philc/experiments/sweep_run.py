@@ -233,7 +233,7 @@ def dask_client(address: str | None, workers: int, cache: Path | None = None) ->
             n_workers=workers,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=":0",  # a free port: no clash with another cluster
+            dashboard_address=None,  # no Bokeh dashboard: ~1 s of start-up nobody looks at
             env=env,  # set in each worker process, not in this one
         ) as cluster,
         Client(cluster) as client,
