@@ -63,16 +63,17 @@ def _code_digest() -> str:
     return h.hexdigest()
 
 
-def _signature(args: tuple) -> str:
+def _signature(args: tuple) -> tuple:
+    """What a traced program depends on in its arguments: their tree, shapes and dtypes (a
+    Python scalar is weakly typed: its type, not its value); hashable and cheap (every call)."""
     leaves, tree = jax.tree_util.tree_flatten(args)
-    avals = [
-        f"{leaf.dtype}{tuple(leaf.shape)}" if hasattr(leaf, "dtype") else type(leaf).__name__
+    return tree, tuple(
+        (leaf.shape, leaf.dtype.str) if hasattr(leaf, "dtype") else type(leaf).__name__
         for leaf in leaves
-    ]  # a Python scalar is weakly typed: its type, not its value, shapes the program
-    return f"{tree}|{','.join(avals)}"
+    )
 
 
-def _file_key(key: str, signature: str) -> str:
+def _file_key(key: str, signature: tuple) -> str:
     import jaxlib
 
     h = hashlib.sha256()
@@ -83,7 +84,7 @@ def _file_key(key: str, signature: str) -> str:
         str(bool(jax.config.read("jax_enable_x64"))),
         _code_digest(),
         key,
-        signature,
+        f"{signature[0]}|{signature[1]}",
     ):
         h.update(part.encode())
         h.update(b"\0")
@@ -115,7 +116,7 @@ def _save(path: Path, data: bytes) -> None:
         pass
 
 
-def _build(run: Callable[..., Any], key: str, args: tuple) -> Callable[..., Any]:
+def _build(run: Callable[..., Any], key: str, args: tuple, sig: tuple) -> Callable[..., Any]:
     """The program for these arguments' signature: read from disk, or traced, exported and
     written; ``jax.jit(run)`` where nothing can be kept."""
     folder = program_directory()
@@ -123,7 +124,7 @@ def _build(run: Callable[..., Any], key: str, args: tuple) -> Callable[..., Any]
         return jax.jit(run)
     from jax import export
 
-    path = folder / f"{_file_key(key, _signature(args))}{_SUFFIX}"
+    path = folder / f"{_file_key(key, sig)}{_SUFFIX}"
     exported = _load(path)
     if exported is None:
         try:
@@ -146,7 +147,7 @@ def persistent(run: Callable[..., Any], key: str) -> Callable[..., Any]:
     key : str
         Names what ``run`` computes (e.g. a Hamiltonian skeleton's key and a derived map).
     """
-    programs: dict[str, Callable[..., Any]] = {}
+    programs: dict[tuple, Callable[..., Any]] = {}
 
     def call(*args: Any) -> Any:
         sig = _signature(args)
@@ -155,7 +156,7 @@ def persistent(run: Callable[..., Any], key: str) -> Callable[..., Any]:
             with _lock:
                 program = programs.get(sig)
                 if program is None:
-                    program = _build(run, key, args)
+                    program = _build(run, key, args, sig)
                     programs[sig] = program
         return program(*args)
 
