@@ -70,6 +70,8 @@ def test_bad_contents_are_refused_by_name(tmp_path):
         write_netcdf(path, {"i": (("n",), np.array([2**40]))}, {})
     with pytest.raises(ValueError, match="dimension 'n'"):
         write_netcdf(path, {"a": (("n",), np.zeros(2)), "b": (("n",), np.zeros(3))}, {})
+    with pytest.raises(ValueError, match="dimension 'k' has length 0"):
+        write_netcdf(path, {"a": (("k", "c"), np.zeros((0, 2)))}, {})
 
 
 def test_a_run_written_by_xarray_reads_and_resumes_identically(tmp_path):

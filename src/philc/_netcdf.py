@@ -1,4 +1,4 @@
-"""netCDF-3 files of named arrays and attributes, written and read with ``scipy.io.netcdf_file``.
+"""netCDF-3 files of named arrays and attributes: written by philc, read with ``scipy.io.netcdf_file``.
 
 The run directory's files are read by users with xarray (:func:`philc.store.open_run`); philc
 itself writes and reads them here, without building an ``xarray.Dataset`` per period (whose
@@ -10,7 +10,7 @@ big-endian, dimension coordinates as variables), so files from either are read b
 those ``scipy.io.netcdf_file`` writes (tests compare them), for the subset philc stores
 (fixed dimensions, float64 and int32 variables without attributes, text, int32 and float64
 global attributes), at a tenth of its cost (~0.1 ms instead of ~1.2 ms for a trial file, whose
-~200 small writes and seeks were a quarter of a short period); anything else goes through
+~200 small writes and seeks were a quarter of a short period). Reading stays with
 ``netcdf_file``.
 """
 
@@ -71,17 +71,10 @@ def write_netcdf(
             if sizes.setdefault(dim, n) != n:
                 raise ValueError(f"dimension {dim!r}: sizes {sizes[dim]} and {n}")
         arrays[name] = (dims, arr)
-    encoded = {key: _attribute(key, value) for key, value in attrs.items()}
-    if 0 in sizes.values():  # a zero length is netCDF-3's record dimension: scipy's writer
-        with netcdf_file(path, "w", version=2) as f:
-            for dim, n in sizes.items():
-                f.createDimension(dim, n)
-            for key, value in encoded.items():
-                setattr(f, key, value)
-            for name, (dims, arr) in arrays.items():
-                f.createVariable(name, arr.dtype.char, dims)[...] = arr
-        return
-    data = _encode(sizes, encoded, arrays)
+    for dim, n in sizes.items():
+        if n == 0:  # netCDF-3 reserves length 0 for its record (unlimited) dimension
+            raise ValueError(f"dimension {dim!r} has length 0; netCDF-3 cannot store it")
+    data = _encode(sizes, {key: _attribute(key, value) for key, value in attrs.items()}, arrays)
     with open(path, "wb") as fh:
         fh.write(data)
 

@@ -14,10 +14,10 @@ results do not depend on which happened (tests compare them bit for bit).
 A file's key is the SHA-256 of what the program depends on: the caller's key (the Hamiltonian's
 skeleton and the name of the derived map, :meth:`PortHamiltonianSystem._program`), the shapes,
 dtypes and tree of the arguments, JAX's and jaxlib's versions, whether 64-bit floats are on,
-and the source text of philc itself (an edited philc traces afresh). The store is used only
-while JAX's persistent cache is (``philc`` commands and sweep workers turn it on;
-``PHILC_COMPILATION_CACHE=0`` turns both off), holds at most :data:`MAX_FILES` programs (the
-oldest go first), and deleting it is always safe. A program that cannot be exported (a host
+the backend (cpu, gpu) and the source text of philc itself (an edited philc traces afresh).
+The store is used only while JAX's persistent cache is (``philc`` commands and sweep workers
+turn it on; ``PHILC_COMPILATION_CACHE=0`` turns both off), holds at most :data:`MAX_FILES`
+programs (the oldest go first), and deleting it is always safe. A program that cannot be exported (a host
 callback, say) is compiled by ``jax.jit`` as before.
 """
 
@@ -82,6 +82,7 @@ def _file_key(key: str, signature: tuple) -> str:
         jax.__version__,
         getattr(jaxlib, "__version__", "?"),
         str(bool(jax.config.read("jax_enable_x64"))),
+        jax.default_backend(),  # exported for one platform: a GPU process traces its own
         _code_digest(),
         key,
         f"{signature[0]}|{signature[1]}",
