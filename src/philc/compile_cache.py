@@ -21,7 +21,7 @@ The directory is ``PHILC_COMPILATION_CACHE`` when it names one, else
 stored, and the cache is capped at ``JAX_COMPILATION_CACHE_MAX_SIZE`` bytes (philc: 1 GiB, the
 least recently used entries go first; JAX needs ``filelock`` for that) unless you set those
 variables. Its ``philc-programs`` folder keeps the programs philc traces from a Hamiltonian,
-exported (:mod:`philc._program_cache`), so that a new process neither traces nor compiles
+exported (``philc._program_cache``), so that a new process neither traces nor compiles
 them; the same switches apply. Deleting the directory is always safe. Worker processes of sweeps and parallel
 studies get the same settings
 (:func:`worker_environment`).

@@ -4,8 +4,8 @@ r"""The linearised input–output map of a model, :math:`G = \partial y / \parti
 of the discretised map; see :func:`philc.symmetry.model_adjoint` for the adjoint in the grid's
 inner products). Both are JAX transformations of :func:`philc.simulation.rollout`, compiled once
 per model structure and step (models that differ only in their numbers share the program) and
-kept on disk while the compilation cache is on (:mod:`philc._program_cache`). They need the model: they are what the model-based
-baselines and the oracles use, never the paper's law.
+kept on disk while the compilation cache is on (``philc._program_cache``). They need the
+model: they are what the model-based baselines and the oracles use, never the paper's law.
 
 Each call of :func:`jvp` or :func:`vjp` integrates the nominal trajectory again. A solver that
 applies G and Gᵀ many times at one input (norm-optimal ILC's conjugate gradients) uses
