@@ -9,9 +9,9 @@ big-endian, dimension coordinates as variables), so files from either are read b
 :func:`write_netcdf` encodes the file itself, in memory, and writes it at once: the bytes are
 those ``scipy.io.netcdf_file`` writes (tests compare them), for the subset philc stores
 (fixed dimensions, float64 and int32 variables without attributes, text, int32 and float64
-global attributes), at a tenth of its cost (~0.1 ms instead of ~1.2 ms for a trial file, whose
-~200 small writes and seeks were a quarter of a short period). Reading stays with
-``netcdf_file``.
+global attributes), in 0.41× its time (a trial file of the arm at 10 ms, median of 400
+writes with the file's open and close: 0.44 ms against 1.09 ms for ~200 small writes and seeks).
+Reading stays with ``netcdf_file``.
 """
 
 from __future__ import annotations
