@@ -47,6 +47,8 @@ bench: $(VENV)/.stamp-test
 	$(BIN)/python benchmarks/bench_batch.py
 	$(BIN)/python benchmarks/bench_noilc.py
 	$(BIN)/python benchmarks/bench_mujoco.py
+	$(BIN)/python benchmarks/bench_store.py
+	$(BIN)/python benchmarks/bench_first_point.py
 
 # Style (ruff) and types (mypy over src/, configured in pyproject.toml).
 lint: $(VENV)/.stamp-test

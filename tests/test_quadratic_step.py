@@ -133,6 +133,9 @@ def test_kkt_solve_is_the_dense_normal_equations_solution(arm_system, rng, case)
     assert np.linalg.norm(du - ref) <= 1e-9 * np.linalg.norm(ref)
     blocks = quadratic_step._node_blocks(sp.csr_matrix(P), g.n_nodes, 2)
     assert (blocks is not None) == (case == "tracking")  # the band of node blocks, or sparse
+    split = quadratic_step.node_blocks(sp.csr_matrix(P), sp.csr_matrix(S), g.n_nodes, 2)
+    again = minimize_linearized(jac, sp.csr_matrix(P), sp.csr_matrix(S), py, pu, blocks=split)
+    np.testing.assert_array_equal(again, du)  # split once by the caller: the same step
     general = quadratic_step._minimize_sparse(jac, sp.csr_matrix(P), sp.csr_matrix(S), py, pu)
     assert np.linalg.norm(general - ref) <= 1e-9 * np.linalg.norm(ref)
 

@@ -9,9 +9,9 @@ big-endian, dimension coordinates as variables), so files from either are read b
 :func:`write_netcdf` encodes the file itself, in memory, and writes it at once: the bytes are
 those ``scipy.io.netcdf_file`` writes (tests compare them), for the subset philc stores
 (fixed dimensions, float64 and int32 variables without attributes, text, int32 and float64
-global attributes), in 0.41× its time (a trial file of the arm at 10 ms, median of 400
-writes with the file's open and close: 0.44 ms against 1.09 ms for ~200 small writes and seeks).
-Reading stays with ``netcdf_file``.
+global attributes), in about half its time (``benchmarks/bench_store.py``: a trial file of
+the arm at 10 ms, open and close included, 0.34 ms against 0.69 ms for its ~200 small writes
+and seeks). Reading stays with ``netcdf_file``.
 """
 
 from __future__ import annotations
@@ -79,8 +79,10 @@ def write_netcdf(
         fh.write(data)
 
 
-_NC_TYPE = {"b": 2, "i": 4, "d": 6}  # NC_CHAR (text), NC_INT, NC_DOUBLE
-_BIG = {"i": ">i4", "d": ">f8"}
+# netCDF-3's tags: the lists (absent: 8 zero bytes) and the types philc stores
+_DIMENSIONS, _VARIABLES, _ATTRIBUTES = 10, 11, 12
+_CHAR, _INT, _DOUBLE = 2, 4, 6
+_VAR_TYPE = {"i": (_INT, ">i4"), "d": (_DOUBLE, ">f8")}  # by dtype.char: tag, big-endian dtype
 
 
 def _name(out: list[bytes], text: str) -> None:
@@ -94,39 +96,40 @@ def _encode(sizes: dict[str, int], attrs: dict[str, Any], arrays: dict[str, tupl
     the 8-byte offset of its data), then the data, big-endian."""
     out = [b"CDF\x02", struct.pack(">i", 0)]  # no record variables
     if sizes:
-        out.append(struct.pack(">ii", 10, len(sizes)))
+        out.append(struct.pack(">ii", _DIMENSIONS, len(sizes)))
         for dim, n in sizes.items():
             _name(out, dim)
             out.append(struct.pack(">i", n))
     else:
         out.append(b"\0" * 8)
     if attrs:
-        out.append(struct.pack(">ii", 12, len(attrs)))
+        out.append(struct.pack(">ii", _ATTRIBUTES, len(attrs)))
         for key, value in attrs.items():
             _name(out, key)
             if isinstance(value, bytes):
                 raw = value or b"\0"  # numpy stores b"" as one NUL, as scipy writes it
-                out.append(struct.pack(">ii", 2, len(raw)) + raw + b"\0" * (-len(raw) % 4))
+                out.append(struct.pack(">ii", _CHAR, len(raw)) + raw + b"\0" * (-len(raw) % 4))
             elif isinstance(value, np.int32):
-                out.append(struct.pack(">iii", 4, 1, int(value)))
+                out.append(struct.pack(">iii", _INT, 1, int(value)))
             else:
-                out.append(struct.pack(">ii", 6, 1) + struct.pack(">d", float(value)))
+                out.append(struct.pack(">iid", _DOUBLE, 1, float(value)))
     else:
         out.append(b"\0" * 8)
     order = sorted(arrays, key=lambda k: arrays[k][1].shape, reverse=True)
     dim_ids = {dim: i for i, dim in enumerate(sizes)}
     blobs, offsets = [], []
     if order:
-        out.append(struct.pack(">ii", 11, len(order)))
+        out.append(struct.pack(">ii", _VARIABLES, len(order)))
         for name in order:
             dims, arr = arrays[name]
-            blob = np.ascontiguousarray(arr, dtype=_BIG[arr.dtype.char]).tobytes()
+            tag, big = _VAR_TYPE[arr.dtype.char]
+            blob = np.ascontiguousarray(arr, dtype=big).tobytes()
             blobs.append(blob)
             _name(out, name)
             out.append(struct.pack(">i", len(dims)))
             out.extend(struct.pack(">i", dim_ids[d]) for d in dims)
             out.append(b"\0" * 8)  # no variable attributes
-            out.append(struct.pack(">ii", _NC_TYPE[arr.dtype.char], len(blob)))
+            out.append(struct.pack(">ii", tag, len(blob)))
             offsets.append(len(out))
             out.append(b"")  # the data's offset, known once the header is
     else:

@@ -51,7 +51,7 @@ from scipy.sparse.linalg import splu
 from .errors import SimulationError
 from .linearize import StepJacobians
 
-__all__ = ["minimize_linearized"]
+__all__ = ["minimize_linearized", "node_blocks"]
 
 
 def _blocks(rows: np.ndarray, cols: np.ndarray, vals: np.ndarray) -> tuple:
@@ -74,6 +74,7 @@ def minimize_linearized(
     S: sp.spmatrix,
     p_y: np.ndarray,
     p_u: np.ndarray,
+    blocks: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     r"""The :math:`\delta u` that minimises the quadratic q above, exactly.
 
@@ -87,6 +88,9 @@ def minimize_linearized(
         :math:`G^\top P G + S` positive definite.
     p_y, p_u : ndarray (N + 1, m)
         The linear terms.
+    blocks : (Pb, Sb), optional
+        :func:`node_blocks` of P and S, for a caller that solves with the same Hessians many
+        times (split here when not given).
 
     Returns
     -------
@@ -97,30 +101,24 @@ def minimize_linearized(
     SimulationError
         If the KKT matrix is singular (:math:`G^\top P G + S` is not positive definite).
     """
-    nodes, m = jac.C.shape[0], jac.C.shape[1]
-    Pb, Sb = _node_blocks(P, nodes, m), _node_blocks(S, nodes, m)
-    if Pb is not None and Sb is not None:
-        return _minimize_blocks(jac, Pb, Sb, p_y, p_u)
+    if blocks is None:
+        blocks = node_blocks(P, S, jac.C.shape[0], jac.C.shape[1])
+    if blocks is not None:
+        return _minimize_blocks(jac, *blocks, p_y, p_u)
     return _minimize_sparse(jac, P, S, p_y, p_u)
 
 
-#: The node blocks of recently seen matrices (a law passes the same P and S every update).
-_BLOCKS: dict[int, tuple[sp.spmatrix, int, int, np.ndarray | None]] = {}
+def node_blocks(
+    P: sp.spmatrix, S: sp.spmatrix, n_nodes: int, m: int
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """P's and S's (m, m) diagonal blocks, each (n_nodes, m, m), when neither couples two
+    nodes (the band path of :func:`minimize_linearized`); else None."""
+    Pb, Sb = _node_blocks(P, n_nodes, m), _node_blocks(S, n_nodes, m)
+    return None if Pb is None or Sb is None else (Pb, Sb)
 
 
 def _node_blocks(M: sp.spmatrix, nodes: int, m: int) -> np.ndarray | None:
     """M's (m, m) diagonal blocks, (nodes, m, m), when it couples no two nodes; else None."""
-    seen = _BLOCKS.get(id(M))
-    if seen is not None and seen[0] is M and seen[1:3] == (nodes, m):
-        return seen[3]
-    blocks = _find_blocks(M, nodes, m)
-    if len(_BLOCKS) >= 16:
-        _BLOCKS.pop(next(iter(_BLOCKS)))
-    _BLOCKS[id(M)] = (M, nodes, m, blocks)
-    return blocks
-
-
-def _find_blocks(M: sp.spmatrix, nodes: int, m: int) -> np.ndarray | None:
     coo = sp.csr_matrix(M).tocoo()
     r, c = coo.row, coo.col
     if np.any(r // m != c // m):

@@ -445,7 +445,6 @@ class RunStore:
         self.sync = sync
         self._lock = DirectoryLock(self.path, "run.lock")
         self._dirs_ready = False
-        self._states: list[int] | None = None  # the periods whose states are stored
         self._state_time = -math.inf  # time.monotonic() of the last stored state
         self._unsaved: TrialRecord | None = None  # committed, its state not written yet
         #: What this store repaired (restored files, stale locks taken over), for the user.
@@ -654,7 +653,7 @@ class RunStore:
             )
         except BaseException:  # the period is not committed: no state without its trial
             if due:
-                self._forget_state(record.index)
+                (self.states_dir / f"{record.index:05d}.nc").unlink(missing_ok=True)
             raise
         self._unsaved = None if due or record.law_state is None else record
         if due:
@@ -674,22 +673,12 @@ class RunStore:
         path = self.states_dir / f"{record.index:05d}.nc"
         _atomic_write_file(path, *_state_file(record.law_state), sync=False)  # a cache
         self._state_time = time.monotonic()
-        if self._states is None:
-            self._states = sorted(int(p.stem) for p in self.state_files())
-        if record.index not in self._states:
-            self._states.append(record.index)
-            self._states.sort()
-
-    def _forget_state(self, index: int) -> None:
-        (self.states_dir / f"{index:05d}.nc").unlink(missing_ok=True)
-        if self._states is not None and index in self._states:
-            self._states.remove(index)
 
     def _prune_states(self) -> None:
-        """Keep the newest :data:`_KEEP_STATES` states (a torn newest leaves the one before)."""
-        assert self._states is not None
-        while len(self._states) > _KEEP_STATES:
-            self._forget_state(self._states[0])
+        """Keep the newest :data:`_KEEP_STATES` states (a torn newest leaves the one before;
+        at most once a second, so the folder is listed, not tracked)."""
+        for old in self.state_files()[:-_KEEP_STATES]:
+            old.unlink(missing_ok=True)
 
     def flush(self) -> None:
         """Make every file of the run durable (one ``syncfs`` of its file system on Linux,

@@ -37,7 +37,7 @@ from .. import _validate as v
 from .. import linearize
 from ..costs import Cost
 from ..errors import InvalidArgumentError, SimulationError
-from ..quadratic_step import minimize_linearized
+from ..quadratic_step import minimize_linearized, node_blocks
 from ..signals import TimeGrid
 from ..simulation import simulate
 from ..systems.porthamiltonian import PortHamiltonianSystem
@@ -106,6 +106,7 @@ class NormOptimalLaw(Law):
             hy, hu = cost.hess_matrices(grid.n_nodes, m)
             w = sp.diags(np.repeat(grid.weights, m))
             self._hessians = (w @ hy, w @ hu + self.r * w)
+            self._blocks = node_blocks(*self._hessians, grid.n_nodes, m)  # split once
 
     def initial_data(self, u0: np.ndarray) -> dict:
         check_channels(self.model, u0)
@@ -130,7 +131,9 @@ class NormOptimalLaw(Law):
         x = simulate(self.model, g, u, x0).x
         jac = linearize.step_jacobians(self.model, g, x, u)
         W = g.weights[:, None]
-        return minimize_linearized(jac, P, S, W * c.grad_y(g, u, y), W * c.grad_u(g, u, y))
+        return minimize_linearized(
+            jac, P, S, W * c.grad_y(g, u, y), W * c.grad_u(g, u, y), blocks=self._blocks
+        )
 
     def _solve_cg(
         self, u: np.ndarray, y: np.ndarray, x0: np.ndarray
