@@ -80,3 +80,36 @@ def test_unwritable_directory_warns_and_runs_without_cache(tmp_path) -> None:
     )
     assert res.returncode == 0, res.stderr
     assert res.stdout.split() == ["None", "True"]
+
+
+def test_enabled_before_jax_loads_it_imports_no_jax_and_jax_takes_the_settings(tmp_path) -> None:
+    """A sweep's client enables the cache without paying JAX's import: JAX, loaded later,
+    reads the directory, philc's 0.05 s threshold and 1 GiB cap from its own variables; a
+    user's own threshold is kept."""
+    script = (
+        "import sys\n"
+        "from philc.compile_cache import enable_compilation_cache, active_compilation_cache\n"
+        f"path = enable_compilation_cache({str(tmp_path / 'cc')!r})\n"
+        "assert 'jax' not in sys.modules\n"
+        "assert active_compilation_cache() == path\n"
+        "import jax\n"
+        "c = jax.config\n"
+        "print(c.jax_compilation_cache_dir, c.jax_persistent_cache_min_compile_time_secs, "
+        "c.jax_compilation_cache_max_size, active_compilation_cache())\n"
+    )
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("JAX_", "PHILC_"))}
+    for extra, threshold in (
+        ({}, "0.05"),
+        ({"JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "2"}, "2.0"),
+    ):
+        res = subprocess.run(
+            [sys.executable, "-c", script],
+            env={**env, **extra},
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert res.returncode == 0, res.stderr
+        directory, secs, cap, active = res.stdout.split()
+        assert directory == active == str(tmp_path / "cc")
+        assert secs == threshold and cap == str(1 << 30)

@@ -125,6 +125,35 @@ def test_stepping_interface_alternates():
     np.testing.assert_array_equal(law.request(s1).u, req.u)
 
 
+def test_hash_entries_is_the_documented_digest_so_stored_runs_stay_readable():
+    """Stored trial files and law states carry these digests: the function must keep giving
+    SHA-256 over name, then dtype+shape+bytes (arrays) or sorted-key JSON (scalars), in name
+    order — computed here from that description, independently of the implementation."""
+    import hashlib
+    import json
+
+    from philc.laws.state import hash_entries
+
+    items = {
+        "z": np.arange(6.0).reshape(2, 3),
+        "a": 1.5,
+        "m": "ü text",
+        "k": {"b": [1, 2.0], "a": None},
+        "n": float("nan"),
+        "i": np.int64(7),
+        "t": True,
+    }
+    h = hashlib.sha256()
+    for key in sorted(items):
+        v = items[key]
+        h.update(key.encode())
+        if isinstance(v, np.ndarray):
+            h.update(f"{v.dtype.str}{v.shape}".encode() + v.tobytes())
+        else:
+            h.update(json.dumps(v, sort_keys=True, default=lambda o: o.item()).encode())
+    assert hash_entries(items) == h.hexdigest()
+
+
 def test_law_state_is_immutable_shares_frozen_arrays_and_hashes_bits():
     from philc.laws import LawState
 

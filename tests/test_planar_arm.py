@@ -131,7 +131,7 @@ def _planar_config(**feedback: object) -> dict:
 
 
 def test_planar_arm_from_a_configuration_rests_at_its_equilibrium() -> None:
-    from philc.spec.build import build
+    from philc.spec import build
 
     spec = philc.RunSpec.from_dict(_planar_config())
     setup = build(spec)

@@ -230,6 +230,30 @@ def test_an_interrupted_run_stores_the_state_of_its_last_period(tmp_path, monkey
     assert not any("recomputed" in n for n in h.notes), h.notes
 
 
+def test_a_stop_whose_exception_was_dropped_ends_the_run_after_its_period(tmp_path):
+    """SIGTERM's KeyboardInterrupt can land in a finalizer, where Python prints it and goes
+    on; the handler also records the stop (philc._interrupt), and the run ends after the
+    period with the status a Ctrl-C gives."""
+    import json
+
+    from philc import _interrupt
+
+    out = tmp_path / "dropped"
+
+    def dropped(rec):
+        if rec.index == 3:
+            _interrupt.request("SIGTERM")  # what the handler records; its raise was "ignored"
+
+    try:
+        with pytest.raises(KeyboardInterrupt, match="SIGTERM"):
+            run_spec(_toml(tmp_path, "huo"), out, periods=6, progress=False, on_record=dropped)
+    finally:
+        _interrupt.clear()
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["status"] == "interrupted" and meta["completed_periods"] == 3
+    assert len(resume_run(out, progress=False)) == 6  # and it resumes
+
+
 @pytest.mark.parametrize("kind", ["huo", "lbfgs", "bb", "variational-symmetry", "lbfgs-step"])
 def test_resume_replays_the_updates_after_the_newest_stored_state(tmp_path, monkeypatch, kind):
     """A run killed after period 4 whose newest stored state is period 1's (what a SIGKILL

@@ -12,8 +12,7 @@ import pytest
 import philc
 from philc.errors import DivergenceError, PhilcWarning, RestNotReachedError
 from philc.experiments.runner import run_spec
-from philc.spec import ConfigError, RunSpec
-from philc.spec.build import build
+from philc.spec import ConfigError, RunSpec, build
 
 ROBOTS = Path(__file__).parents[1] / "examples" / "robots"
 

@@ -26,6 +26,7 @@ LAYERS = [
         "_ckernel",
         "_structural",
         "_program_cache",
+        "_interrupt",
         "signals",
         "__version__",
         "compile_cache",
@@ -92,6 +93,44 @@ def test_no_module_imports_an_upper_layer():
             if mod and _layer(mod) > own:
                 bad.append(f"{'.'.join(parts)} imports {mod}")
     assert not bad, "\n".join(bad)
+
+
+LAZY_PACKAGES = ("philc.laws", "philc.systems", "philc.plotting", "philc.experiments", "philc.spec")
+_SCRIPT = """
+import importlib, pkgutil, sys, types
+QUICK = sys.argv[1]
+# a sweep's client: validating a sweep and enabling the cache load no JAX, SciPy or matplotlib
+from philc.compile_cache import enable_compilation_cache
+enable_compilation_cache()
+from philc.experiments.sweep import SweepSpec
+from philc.experiments.sweep_run import run_sweep
+sweep = SweepSpec.from_toml(QUICK)
+specs = [p.spec.to_dict() for p in sweep.points]
+heavy = sorted(m for m in ("jax", "scipy", "matplotlib") if m in sys.modules)
+# every submodule first, then every exported name: none may be shadowed by a submodule
+for pkg in sys.argv[2:]:
+    mod = importlib.import_module(pkg)
+    for info in pkgutil.walk_packages(mod.__path__, pkg + "."):
+        importlib.import_module(info.name)
+shadowed = [f"{pkg}.{n}" for pkg in sys.argv[2:] for n in importlib.import_module(pkg).__all__
+            if isinstance(getattr(importlib.import_module(pkg), n), types.ModuleType)]
+print(len(specs), heavy, shadowed)
+"""
+
+
+def test_a_sweep_is_validated_without_jax_and_lazy_names_are_never_modules():
+    """The lazy packages load their names on first use, so `philc sweep`'s own process (which
+    only validates, schedules and combines) starts without JAX's import; a submodule named
+    like an export (``spec.build``, ``systems.equilibrium``) would shadow it after import."""
+    quick = Path(__file__).parents[1] / "examples" / "robustness_quick.toml"
+    res = subprocess.run(
+        [sys.executable, "-c", _SCRIPT, str(quick), *LAZY_PACKAGES],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split(None, 1) == ["72", "[] []\n"]
 
 
 def test_docs_config_md_is_generated_from_the_registries():

@@ -326,6 +326,38 @@ def test_identical_points_run_once_and_link_to_their_twin(tmp_path, shared_clust
     np.testing.assert_array_equal(again.dataset["final_cost"].values, final)
 
 
+def test_the_figures_drawn_on_the_workers_are_those_drawn_here(tmp_path, shared_cluster):
+    """`run_sweep(figures=)` draws each figure on a worker while the dataset is written: the
+    PNG files are byte for byte what `sweep_figures` draws in this process (Agg is
+    deterministic; the PDF files carry their creation time, so only their form is checked)."""
+    from philc.plotting.sweep import figure_stems, render_figure, sweep_figures
+
+    sweep_text = (
+        SWEEP.split("[sweep.axes]")[0].replace('"scheduler.periods" = 6', '"scheduler.periods" = 3')
+        + '[sweep.axes]\n"law.gain" = [60.0, 120.0]\nmismatch = [0.0, 0.3]\n'
+        + '[sweep.random]\nn = 2\nseed = 4\n[sweep.random.factors]\n"plant.b1" = 1.0\n'
+    )
+    sweep = SweepSpec.from_toml(_files(tmp_path, sweep_text))
+    figs = tmp_path / "out" / "figures"
+    result = run_sweep(
+        sweep, tmp_path / "out", address=shared_cluster, progress=False, figures=figs
+    )
+    stems = figure_stems(result.dataset)
+    assert stems == ["sweep_final_cost", "sweep_delta_t_final", "robustness"]
+    assert sorted(p.name for p in figs.iterdir()) == sorted(
+        f"{s}.{e}" for s in stems for e in ("png", "pdf")
+    )
+    here = sweep_figures(result.dataset, tmp_path / "here")
+    assert len(here) == 6
+    for stem in stems:
+        assert (figs / f"{stem}.png").read_bytes() == (
+            tmp_path / "here" / f"{stem}.png"
+        ).read_bytes()
+        assert (figs / f"{stem}.pdf").read_bytes().startswith(b"%PDF-")
+    with pytest.raises(ValueError, match="stem: expected one of"):
+        render_figure(result.dataset, "sweep_nothing")
+
+
 def test_compare_and_theorem3_in_parallel_give_the_sequential_results(tmp_path, shared_cluster):
     from philc.experiments.compare import LawEntry, compare
     from philc.experiments.theorem3 import theorem3_study

@@ -21,7 +21,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.io import netcdf_file
 
 __all__ = ["read_netcdf", "write_netcdf"]
 
@@ -154,6 +153,8 @@ def _decoded(value: Any) -> Any:
 def read_netcdf(path: str | Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """The data variables (native byte order; dimension coordinates left out) and the global
     attributes (str, int or float) of a netCDF-3 file."""
+    from scipy.io import netcdf_file  # (writing needs no scipy)
+
     with netcdf_file(path, "r", mmap=False) as f:
         arrays = {}
         for name, var in f.variables.items():

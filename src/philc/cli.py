@@ -298,8 +298,13 @@ def cli_reference() -> str:
 
 def _stop_signal(signum: int, frame: object) -> None:
     """SIGTERM and SIGHUP (systemd, Docker, Kubernetes, SLURM, a closed terminal) stop a run as
-    Ctrl-C does: the period in progress is dropped, every completed one stays on disk."""
-    raise KeyboardInterrupt(signal.Signals(signum).name)
+    Ctrl-C does: the period in progress is dropped, every completed one stays on disk (also
+    recorded, so a run stops after its period should the exception land in a finalizer)."""
+    from . import _interrupt
+
+    name = signal.Signals(signum).name
+    _interrupt.request(name)
+    raise KeyboardInterrupt(name)
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
@@ -312,12 +317,16 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if not getattr(args, "debug", False):
         warnings.showwarning = _one_line_warning
+    from . import _interrupt
+
+    _interrupt.clear()
     for name in ("SIGTERM", "SIGHUP"):
         if hasattr(signal, name):
             signal.signal(getattr(signal, name), _stop_signal)
     try:
         return _dispatch(args)
     except KeyboardInterrupt as exc:
+        _interrupt.clear()
         by = f" by {exc.args[0]}" if exc.args else ""
         print(
             f"philc: interrupted{by}; every completed period is on disk (`philc resume` continues).",
@@ -421,11 +430,28 @@ def _work_dir(args: argparse.Namespace) -> Path:
     return args.out or Path("results") / f"sweep-{args.sweep_file.stem}"
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    """``philc sweep``: this process only validates, schedules and combines (no JAX: the
+    workers run the points and draw the figures)."""
+    from .experiments.sweep import SweepSpec
+    from .experiments.sweep_run import run_sweep
+
+    sweep = SweepSpec.from_toml(args.sweep_file)
+    out = args.out or Path("results") / f"sweep-{args.sweep_file.stem}"
+    folder = None if args.no_figures else out / "figures"
+    swept = run_sweep(sweep, out, address=args.scheduler, workers=args.workers, figures=folder)
+    failed = int((swept.dataset["error"] != "").sum())
+    print(f"{len(sweep.points)} points, {failed} with errors: {swept.path}")
+    return 0
+
+
 def _dispatch_work(args: argparse.Namespace) -> int:
     from .compile_cache import enable_compilation_cache
-    from .experiments import runner  # imported here so that --help stays fast
 
-    enable_compilation_cache()
+    enable_compilation_cache()  # (before JAX loads: imports no JAX)
+    if args.command == "sweep":
+        return _sweep(args)
+    from .experiments import runner  # imported here so that --help stays fast
 
     gifs = not getattr(args, "no_gifs", False)
     figures = not getattr(args, "no_figures", False)
@@ -494,19 +520,6 @@ def _dispatch_work(args: argparse.Namespace) -> int:
         if not any("nothing to do" in n for n in hist.notes):
             runner.finish(args.run_dir, gifs=gifs, figures=figures)
         print(f"{args.run_dir}/report.md")
-    elif args.command == "sweep":
-        from .experiments.sweep import SweepSpec
-        from .experiments.sweep_run import run_sweep
-
-        sweep = SweepSpec.from_toml(args.sweep_file)
-        out = args.out or Path("results") / f"sweep-{args.sweep_file.stem}"
-        swept = run_sweep(sweep, out, address=args.scheduler, workers=args.workers)
-        if not args.no_figures:
-            from .plotting.sweep import sweep_figures
-
-            sweep_figures(swept.dataset, out / "figures")
-        failed = int((swept.dataset["error"] != "").sum())
-        print(f"{len(sweep.points)} points, {failed} with errors: {swept.path}")
     elif args.command == "init":
         from .experiments.init_robot import write_init
 

@@ -30,6 +30,7 @@ studies get the same settings
 from __future__ import annotations
 
 import os
+import sys
 import warnings
 from pathlib import Path
 
@@ -58,10 +59,14 @@ def default_cache_directory() -> Path:
 
 
 def active_compilation_cache() -> Path | None:
-    """The directory JAX's persistent cache uses in this process, or None."""
-    import jax
+    """The directory JAX's persistent cache uses in this process, or None (without importing
+    JAX: before JAX is loaded, the ``JAX_COMPILATION_CACHE_DIR`` it will read)."""
+    if "jax" not in sys.modules:
+        current: str | None = os.environ.get("JAX_COMPILATION_CACHE_DIR")
+    else:
+        import jax
 
-    current = getattr(jax.config, "jax_compilation_cache_dir", None)
+        current = getattr(jax.config, "jax_compilation_cache_dir", None)
     return Path(current) if current else None
 
 
@@ -88,8 +93,6 @@ def enable_compilation_cache(directory: str | Path | None = None) -> Path | None
     """
     if os.environ.get(ENV) == "0":
         return None
-    import jax
-
     existing = active_compilation_cache()
     if existing is not None:
         return existing
@@ -104,6 +107,11 @@ def enable_compilation_cache(directory: str | Path | None = None) -> Path | None
             stacklevel=2,
         )
         return None
+    if "jax" not in sys.modules:  # JAX reads its own variables when it loads
+        os.environ.update({**worker_environment(path), **os.environ})
+        return path
+    import jax
+
     jax.config.update("jax_compilation_cache_dir", str(path))
     try:  # JAX decides once whether a cache is used: forget a "no" from an earlier compile
         from jax.experimental.compilation_cache import compilation_cache
@@ -120,13 +128,9 @@ def enable_compilation_cache(directory: str | Path | None = None) -> Path | None
 
 def _can_cap() -> bool:
     """JAX evicts entries only with ``filelock`` (a cap without it disables the cache)."""
-    import jax
+    import importlib.util
 
-    try:
-        import filelock  # noqa: F401
-    except ImportError:  # pragma: no cover - a dependency of philc
-        return False
-    return hasattr(jax.config, "jax_compilation_cache_max_size")
+    return importlib.util.find_spec("filelock") is not None  # a dependency of philc
 
 
 def worker_environment(cache: Path) -> dict[str, str]:

@@ -47,11 +47,12 @@ import numpy as np
 from ._netcdf import read_netcdf, write_netcdf
 from .errors import InvalidArgumentError, PhilcError
 from .laws.state import LawState, hash_entries
-from .schedulers.history import History, TrialRecord
 from .signals import TimeGrid
 
 if TYPE_CHECKING:
     import xarray as xr
+
+    from .schedulers.history import History, TrialRecord
 
 __all__ = [
     "RunStore",
@@ -283,6 +284,8 @@ def _record_file(rec: TrialRecord, grid: TimeGrid) -> tuple[dict, dict]:
 
 
 def _file_record(ds: _File, path: Path) -> TrialRecord:
+    from .schedulers.history import TrialRecord  # (the schedulers load with the first read)
+
     a = dict(ds.attrs)
     try:
         arrays = dict(ds.arrays)
@@ -731,6 +734,8 @@ class RunStore:
         CorruptRunError
             For a damaged trial that is not the last, or a gap in the numbering.
         """
+        from .schedulers.history import History
+
         hist = History(grid)
         notes: list[str] = []
         digests: list[str] = []

@@ -12,7 +12,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .. import __version__
+from .. import __version__, _interrupt
 from ..errors import InvalidArgumentError, PhilcError
 from ..laws.base import Law
 from ..laws.state import LawState
@@ -148,6 +148,7 @@ def _execute(
         bar.update(rec, history)
         if on_record is not None:
             on_record(rec)
+        _interrupt.check()  # a stop whose KeyboardInterrupt was dropped (philc._interrupt)
 
     try:
         if planned > done:

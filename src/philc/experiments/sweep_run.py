@@ -14,20 +14,23 @@ from __future__ import annotations
 import json
 import os
 import sys
+import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..compile_cache import worker_cache, worker_environment
 from ..errors import InvalidArgumentError, PhilcError
-from ..schedulers import History
 from ..spec import ConfigError
 from ..store import DirectoryLock, atomic_write_bytes
 from .sweep import SweepSpec
+
+if TYPE_CHECKING:
+    from ..schedulers import History
 
 __all__ = ["run_sweep", "SweepResult", "point_metrics", "dask_client"]
 
@@ -260,6 +263,7 @@ def run_sweep(
     workers: int | None = None,
     progress: bool | None = None,
     on_point: Callable[[str, dict, str | None], None] | None = None,
+    figures: str | Path | None = None,
 ) -> SweepResult:
     """Run every point of a sweep (skipping complete ones) and write ``results.nc``.
 
@@ -272,6 +276,13 @@ def run_sweep(
         A running Dask scheduler (``tcp://host:8786``); a ``LocalCluster`` when None.
     workers : int, optional
         Worker processes of the local cluster (the number of cores by default).
+    progress : bool, optional
+        Show a progress bar (default: when standard error is a terminal).
+    on_point : callable, optional
+        Called as ``on_point(key, metrics, error)`` as each point finishes.
+    figures : path, optional
+        Draw the dataset's figures (:func:`philc.plotting.sweep.sweep_figures`) into this
+        folder (in this process, while the local cluster closes).
 
     Raises
     ------
@@ -285,10 +296,40 @@ def run_sweep(
     if out.exists() and not out.is_dir():
         raise InvalidArgumentError(f"`{out}` is a file, not a directory; choose another --out")
     with DirectoryLock(out, "sweep.lock"):  # one writer per sweep directory
-        return _run_sweep(sweep, out, address, workers, progress, on_point, xr)
+        return _run_sweep(sweep, out, address, workers, progress, on_point, figures, xr)
 
 
-def _run_sweep(sweep, out, address, workers, progress, on_point, xr):  # noqa: ANN001, ANN202
+class _Drawing(threading.Thread):
+    """The dataset's figures drawn in a thread of this process while the cluster closes (its
+    workers' exit is mostly waiting); :meth:`result` joins and re-raises what failed."""
+
+    def __init__(self, ds: Any, folder: Path, progress: bool) -> None:
+        super().__init__(name="philc-sweep-figures")
+        self.ds, self.folder, self.progress = ds, Path(folder), progress
+        self.error: BaseException | None = None
+        self.start()
+
+    def run(self) -> None:
+        from tqdm import tqdm
+
+        from ..plotting.sweep import figure_stems, render_figure, write_figure
+
+        try:
+            stems = figure_stems(self.ds)
+            with tqdm(total=len(stems), unit="figure", disable=not self.progress) as bar:
+                for stem in stems:
+                    write_figure(self.folder, stem, render_figure(self.ds, stem))
+                    bar.update(1)
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller by result()
+            self.error = exc
+
+    def result(self) -> None:
+        self.join()
+        if self.error is not None:
+            raise self.error
+
+
+def _run_sweep(sweep, out, address, workers, progress, on_point, figures, xr):  # noqa: ANN001, ANN202, PLR0913
     from distributed import as_completed
     from tqdm import tqdm
 
@@ -339,13 +380,16 @@ def _run_sweep(sweep, out, address, workers, progress, on_point, xr):  # noqa: A
                     bar.set_postfix(
                         done=len(results), running=min(running, left), failed=failed, left=left
                     )
-    for key, twin in same_as.items():
-        results[key] = results[twin]
-    ds = _dataset(sweep, results, xr)
-    path = out / "results.nc"
-    tmp = out / "results.nc.tmp"
-    ds.to_netcdf(tmp)
-    tmp.replace(path)
+        for key, twin in same_as.items():
+            results[key] = results[twin]
+        ds = _dataset(sweep, results, xr)
+        drawing = None if figures is None else _Drawing(ds, figures, on)
+        path = out / "results.nc"
+        tmp = out / "results.nc.tmp"
+        ds.to_netcdf(tmp)
+        tmp.replace(path)
+    if drawing is not None:
+        drawing.result()
     return SweepResult(path, ds)
 
 

@@ -1,15 +1,39 @@
 """Learning laws behind one contract (immutable parameters, explicit state): the paper's law
-and the baselines. See :mod:`philc.laws.base` for the contract."""
+and the baselines. See :mod:`philc.laws.base` for the contract.
 
-from .base import GainSchedule, Law, Outcome, Request, as_gain
-from .fixed import FixedInputLaw
-from .gradient import VariationalSymmetryLaw
-from .huo import HuoModelFreeLaw
-from .lbfgs import LBFGSLaw
-from .model_gradient import ModelGradientLaw
-from .norm_optimal import NormOptimalLaw
-from .ptype import PTypeLaw
-from .state import LawState
+The names load on first use (importing ``philc.laws.state`` does not import JAX).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .base import GainSchedule, Law, Outcome, Request, as_gain
+    from .fixed import FixedInputLaw
+    from .gradient import VariationalSymmetryLaw
+    from .huo import HuoModelFreeLaw
+    from .lbfgs import LBFGSLaw
+    from .model_gradient import ModelGradientLaw
+    from .norm_optimal import NormOptimalLaw
+    from .ptype import PTypeLaw
+    from .state import LawState
+
+_EXPORTS = {
+    "Law": "base",
+    "LawState": "state",
+    "Request": "base",
+    "Outcome": "base",
+    "GainSchedule": "base",
+    "as_gain": "base",
+    "VariationalSymmetryLaw": "gradient",
+    "PTypeLaw": "ptype",
+    "ModelGradientLaw": "model_gradient",
+    "NormOptimalLaw": "norm_optimal",
+    "HuoModelFreeLaw": "huo",
+    "LBFGSLaw": "lbfgs",
+    "FixedInputLaw": "fixed",
+}
 
 __all__ = [
     "Law",
@@ -26,3 +50,17 @@ __all__ = [
     "LBFGSLaw",
     "FixedInputLaw",
 ]
+
+
+def __getattr__(name: str):  # noqa: ANN202 - PEP 562
+    import importlib
+
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -23,6 +23,9 @@ from ..errors import InvalidArgumentError
 __all__ = ["LawState", "hash_entries"]
 
 _SCALARS = (bool, int, float, str, type(None))
+# json.dumps(value, sort_keys=True, default=...) builds an encoder per call; one shared encoder
+# writes the same text
+_JSON = json.JSONEncoder(sort_keys=True, default=lambda o: o.item())
 
 
 def hash_entries(items: Mapping[str, Any]) -> str:
@@ -36,7 +39,7 @@ def hash_entries(items: Mapping[str, Any]) -> str:
             h.update(f"{arr.dtype.str}{arr.shape}".encode())
             h.update(arr.tobytes())
         else:
-            h.update(json.dumps(value, sort_keys=True, default=lambda o: o.item()).encode())
+            h.update(_JSON.encode(value).encode())
     return h.hexdigest()
 
 

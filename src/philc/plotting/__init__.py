@@ -1,18 +1,26 @@
-"""Figures from learning runs and stored run directories (matplotlib, no pyplot state)."""
+"""Figures from learning runs and stored run directories (matplotlib, no pyplot state).
 
-from .animation import animate_arm, arm_points, plot_arm_snapshots
-from .figures import (
-    plot_against_reference,
-    plot_cost,
-    plot_delta_t,
-    plot_end_state,
-    plot_input,
-    plot_joint_periods,
-    plot_periods,
-    plot_reference,
-    plot_via_points,
-)
-from .run import draw_run
+The functions load on first use (``philc.plotting.sweep`` can be imported for
+``figure_stems`` without matplotlib's import cost).
+"""
+
+from __future__ import annotations
+
+_EXPORTS = {
+    "animate_arm": "animation",
+    "arm_points": "animation",
+    "plot_arm_snapshots": "animation",
+    "draw_run": "run",
+    "plot_against_reference": "figures",
+    "plot_cost": "figures",
+    "plot_delta_t": "figures",
+    "plot_end_state": "figures",
+    "plot_input": "figures",
+    "plot_joint_periods": "figures",
+    "plot_periods": "figures",
+    "plot_reference": "figures",
+    "plot_via_points": "figures",
+}
 
 __all__ = [
     "animate_arm",
@@ -29,3 +37,17 @@ __all__ = [
     "plot_reference",
     "plot_via_points",
 ]
+
+
+def __getattr__(name: str):  # noqa: ANN202 - PEP 562
+    import importlib
+
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'philc.plotting' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -2,14 +2,25 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from matplotlib.figure import Figure
 
-from .figures import _axes, new_figure
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
-__all__ = ["plot_sweep", "plot_robustness", "sweep_figures"]
+__all__ = [
+    "plot_sweep",
+    "plot_robustness",
+    "sweep_figures",
+    "figure_stems",
+    "render_figure",
+    "write_figure",
+]
 
 _LOG = {"final_cost", "best_cost", "first_cost", "ratio"}
+_SWEEP_VARS = ("final_cost", "delta_t_final")
+_FORMATS = ("png", "pdf")
 
 
 def _reduce(da, keep: list[str]):  # noqa: ANN001, ANN202 - median over the other dimensions
@@ -20,6 +31,8 @@ def _reduce(da, keep: list[str]):  # noqa: ANN001, ANN202 - median over the othe
 def plot_sweep(ds, var: str = "final_cost", *, ax=None) -> Figure:  # noqa: ANN001
     """``var`` against the sweep's axes: a line for one axis, a heat map for two (medians over
     samples and any further axes)."""
+    from .figures import _axes
+
     axes = [d for d in ds[var].dims if d != "sample"]
     fig, ax = _axes(ax)
     da = ds[var]
@@ -58,6 +71,8 @@ def plot_robustness(
     fell below ``threshold`` × the first, the fraction of runs that ended early (a rising-cost
     stop, a refused configuration or a failed simulation), and the median final cost with the
     10-90 % range of the plants."""
+    from .figures import new_figure
+
     fig, (top, middle, bottom) = new_figure(3, 1, (6.4, 8.4))
     ratio = ds["final_cost"] / ds["first_cost"]
     x = ds[size].values
@@ -83,22 +98,54 @@ def plot_robustness(
     return fig
 
 
-def sweep_figures(ds, folder) -> list:  # noqa: ANN001
-    """Final cost and Δt∞ against the axes; robustness curves when the sweep has a mismatch
-    axis, samples and a second axis. Returns the files written (PNG and PDF)."""
+def figure_stems(ds) -> list[str]:  # noqa: ANN001
+    """The figures :func:`sweep_figures` draws for ``ds``: final cost and Δt∞ against the
+    axes, and robustness curves when the sweep has a mismatch axis, samples and one more axis."""
+    stems = [f"sweep_{v}" for v in _SWEEP_VARS]
+    axes = [d for d in ds.dims if d != "sample"]
+    if "mismatch" in ds.dims and "sample" in ds.dims and len(axes) == 2:
+        stems.append("robustness")
+    return stems
+
+
+def render_figure(ds, stem: str) -> dict[str, bytes]:  # noqa: ANN001
+    """One figure of :func:`figure_stems` as ``{"png": …, "pdf": …}`` (150 dpi)."""
+    import io
+
+    if stem == "robustness":
+        by = next(d for d in ds.dims if d not in ("sample", "mismatch"))
+        fig = plot_robustness(ds, by=by)
+    elif stem.startswith("sweep_") and stem[len("sweep_") :] in _SWEEP_VARS:
+        fig = plot_sweep(ds, stem[len("sweep_") :])
+    else:
+        raise ValueError(f"stem: expected one of {figure_stems(ds)}; got {stem!r}")
+    out = {}
+    for ext in _FORMATS:
+        buf = io.BytesIO()
+        fig.savefig(buf, format=ext, dpi=150)
+        out[ext] = buf.getvalue()
+    return out
+
+
+def write_figure(folder, stem: str, images: dict[str, bytes]) -> list:  # noqa: ANN001
+    """Write what :func:`render_figure` returned as ``folder/<stem>.<ext>`` (each atomically)."""
     from pathlib import Path
+
+    from ..store import atomic_write_bytes
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    out = []
-    figs = {f"sweep_{v}": plot_sweep(ds, v) for v in ("final_cost", "delta_t_final")}
-    axes = [d for d in ds.dims if d != "sample"]
-    if "mismatch" in ds.dims and "sample" in ds.dims and len(axes) == 2:
-        by = next(d for d in axes if d != "mismatch")
-        figs["robustness"] = plot_robustness(ds, by=by)
-    for stem, fig in figs.items():
-        for ext in ("png", "pdf"):
-            path = folder / f"{stem}.{ext}"
-            fig.savefig(path, dpi=150)
-            out.append(path)
-    return out
+    paths = []
+    for ext, data in images.items():
+        path = folder / f"{stem}.{ext}"
+        atomic_write_bytes(path, data)
+        paths.append(path)
+    return paths
+
+
+def sweep_figures(ds, folder) -> list:  # noqa: ANN001
+    """Draw every figure of :func:`figure_stems` into ``folder`` as PNG and PDF. Returns the
+    files written."""
+    return [
+        p for stem in figure_stems(ds) for p in write_figure(folder, stem, render_figure(ds, stem))
+    ]

@@ -5,11 +5,15 @@
 :data:`PLANTS`, :data:`LAWS` (:func:`register_law`), :data:`COSTS`, :data:`REFERENCES`.
 """
 
+from typing import TYPE_CHECKING
+
 from . import device_kind  # noqa: F401 - registers [plant] model = "device"
-from .build import Setup, build
 from .kinds import COSTS, LAWS, PLANTS, REFERENCES, SCHEDULERS, LawContext, register_law
 from .run import RunSpec, Section, load_spec
 from .schema import REQUIRED, ConfigError, Param
+
+if TYPE_CHECKING:
+    from .builder import Setup, build
 
 __all__ = [
     "RunSpec",
@@ -28,3 +32,13 @@ __all__ = [
     "LawContext",
     "register_law",
 ]
+
+
+def __getattr__(name: str):  # noqa: ANN202 - PEP 562: the builder (JAX) loads on first use
+    if name in ("Setup", "build"):
+        from . import builder as module
+
+        value = getattr(module, name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

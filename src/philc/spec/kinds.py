@@ -11,23 +11,12 @@ import inspect
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from ..costs import InputEnergy, TimeSymmetry, Tracking, ViaPoints
+from .. import laws, systems
 from ..errors import InvalidArgumentError
-from ..laws import (
-    HuoModelFreeLaw,
-    Law,
-    LBFGSLaw,
-    ModelGradientLaw,
-    NormOptimalLaw,
-    PTypeLaw,
-    VariationalSymmetryLaw,
-)
-from ..laws.base import GainSchedule
-from ..plants.simulated import SimulatedPlant
 from ..reference_files import (
     REFERENCE_SUFFIXES,
     SEGMENT_SHAPES,
@@ -39,8 +28,7 @@ from ..reference_files import (
 )
 from ..references import TRACKING_VARIANTS, tracking_reference
 from ..signals import TimeGrid
-from ..systems import TwoLinkArm, mass_spring_damper_chain, pd_feedback
-from ..systems.porthamiltonian import PortHamiltonianSystem
+from ..systems.arm_parameters import DEFAULT_FRICTION, DEFAULT_KD, DEFAULT_KP, PAPER_B
 from .schema import (
     REQUIRED,
     Context,
@@ -57,6 +45,10 @@ from .schema import (
     text,
     vector,
 )
+
+if TYPE_CHECKING:
+    from ..laws.base import GainSchedule, Law
+    from ..systems import PortHamiltonianSystem, TwoLinkArm
 
 __all__ = [
     "PLANTS",
@@ -110,7 +102,8 @@ class LawContext:
 
 
 # -- plants -------------------------------------------------------------------------------
-_ARM = TwoLinkArm()
+# (the packages costs, laws and systems load their classes on first use: validating a run
+# description, as a sweep's client does, imports no JAX)
 _X0 = Param(
     None, "initial (stationary) state x0 = (q, p); zeros when left out", optional(vector()), "list"
 )
@@ -123,7 +116,7 @@ _DELAY = Param(
 
 
 def _arm(params: dict, fb: dict) -> TwoLinkArm:
-    return TwoLinkArm(
+    return systems.TwoLinkArm(
         params["b1"],
         params["b2"],
         params["b3"],
@@ -137,7 +130,7 @@ def _arm_system(params: dict, fb: dict) -> PortHamiltonianSystem:
     arm = _arm(params, fb)
     if fb.get("setpoint") is None:
         return arm.closed_loop()
-    return pd_feedback(arm.open_loop(), fb["KP"], fb["KD"], setpoint=fb["setpoint"])
+    return systems.pd_feedback(arm.open_loop(), fb["KP"], fb["KD"], setpoint=fb["setpoint"])
 
 
 def _check_arm(params: dict) -> None:
@@ -153,14 +146,16 @@ PLANTS.register(
     doc="The paper's two-link arm on a horizontal plane (Section IV), simulated in JAX.",
     params={
         "b1": Param(
-            _ARM.b1, "inertia parameter b1 of M(q) [kg m²]", number(positive=True), "float"
+            PAPER_B[0], "inertia parameter b1 of M(q) [kg m²]", number(positive=True), "float"
         ),
         "b2": Param(
-            _ARM.b2, "inertia parameter b2 of M(q) [kg m²]", number(positive=True), "float"
+            PAPER_B[1], "inertia parameter b2 of M(q) [kg m²]", number(positive=True), "float"
         ),
-        "b3": Param(_ARM.b3, "inertia coupling b3 of M(q) [kg m²]; b3² < b1 b2", number(), "float"),
+        "b3": Param(
+            PAPER_B[2], "inertia coupling b3 of M(q) [kg m²]; b3² < b1 b2", number(), "float"
+        ),
         "friction": Param(
-            list(_ARM.friction),
+            list(DEFAULT_FRICTION),
             "joint friction d1, d2 [N m s/rad]",
             vector(length=2, nonnegative=True),
             "list",
@@ -170,7 +165,7 @@ PLANTS.register(
     },
     channels=lambda p: 2,
     channel_names=lambda p: ["θ1", "θ2"],
-    feedback_defaults=lambda p: {"KP": list(_ARM.KP), "KD": list(_ARM.KD)},
+    feedback_defaults=lambda p: {"KP": list(DEFAULT_KP), "KD": list(DEFAULT_KD)},
     system=_arm_system,
     arm=_arm,
     validate=_check_arm,
@@ -178,8 +173,10 @@ PLANTS.register(
 
 
 def _chain(params: dict, fb: dict) -> PortHamiltonianSystem:
-    open_ = mass_spring_damper_chain(params["masses"], params["stiffnesses"], params["dampings"])
-    return pd_feedback(open_, fb["KP"], fb["KD"], setpoint=fb.get("setpoint"))
+    open_ = systems.mass_spring_damper_chain(
+        params["masses"], params["stiffnesses"], params["dampings"]
+    )
+    return systems.pd_feedback(open_, fb["KP"], fb["KD"], setpoint=fb.get("setpoint"))
 
 
 def _check_chain(params: dict) -> None:
@@ -338,7 +335,7 @@ PLANTS.register(
     channels=lambda p: len(p["joints"]),
     channel_names=lambda p: [str(j) for j in p["joints"]],
     feedback_defaults=lambda p: (
-        {"KP": list(_ARM.KP), "KD": list(_ARM.KD)} if p["file"] == "paper-arm" else None
+        {"KP": list(DEFAULT_KP), "KD": list(DEFAULT_KD)} if p["file"] == "paper-arm" else None
     ),
     system=None,
     plant=_mujoco_plant,
@@ -460,6 +457,8 @@ PLANTS.register(
 
 def simulated_plant(system: Any, grid: TimeGrid, x0: np.ndarray | None, rest: np.ndarray | None):  # noqa: ANN201
     """The default plant of a JAX model: :class:`~philc.SimulatedPlant`."""
+    from ..plants.simulated import SimulatedPlant
+
     return SimulatedPlant(system, grid, x0, rest)
 
 
@@ -632,6 +631,23 @@ def _check_via(params: dict) -> None:
         raise ValueError(f"`values` must have one row per time ({len(params['times'])})")
 
 
+def _cost_class(name: str) -> Any:
+    from .. import costs  # scipy.sparse: loaded when a cost is built, not when one is validated
+
+    return getattr(costs, name)
+
+
+def _tracking(p: dict, grid: TimeGrid, m: int, y_rest: np.ndarray | None = None) -> Any:
+    ref = reference_signal(grid, p["reference"], m, p.get("waypoints"), y_rest)
+    return _cost_class("Tracking")(ref, p["weight"])
+
+
+def _via_points(p: dict, grid: TimeGrid, m: int) -> Any:
+    return _cost_class("ViaPoints").from_points(
+        grid, p["times"], p["values"], p["half_width"], p["weight"]
+    )
+
+
 COSTS.register(
     "tracking",
     doc="½ k ∫|y − y_d|² dt, cost (8). The reference is `reference` or `waypoints` (one of them).",
@@ -654,9 +670,7 @@ COSTS.register(
         ),
         "weight": _weight("k"),
     },
-    build=lambda p, grid, m, y_rest=None: Tracking(
-        reference_signal(grid, p["reference"], m, p.get("waypoints"), y_rest), p["weight"]
-    ),
+    build=_tracking,
     validate=_check_tracking,
     relative=True,
 )
@@ -674,22 +688,20 @@ COSTS.register(
         "half_width": Param(0.1, "half-width ε of each window [s]", number(positive=True), "float"),
         "weight": _weight("k_d"),
     },
-    build=lambda p, grid, m: ViaPoints.from_points(
-        grid, p["times"], p["values"], p["half_width"], p["weight"]
-    ),
+    build=_via_points,
     validate=_check_via,
 )
 COSTS.register(
     "time_symmetry",
     doc="½ k_t ∫|y − 𝓡y|² dt, a term of (10).",
     params={"weight": _weight("k_t")},
-    build=lambda p, grid, m: TimeSymmetry(p["weight"]),
+    build=lambda p, grid, m: _cost_class("TimeSymmetry")(p["weight"]),
 )
 COSTS.register(
     "input_energy",
     doc="½ k_u ∫|u|² dt, a term of (10).",
     params={"weight": _weight("k_u")},
-    build=lambda p, grid, m: InputEnergy(p["weight"]),
+    build=lambda p, grid, m: _cost_class("InputEnergy")(p["weight"]),
 )
 
 
@@ -722,7 +734,7 @@ _MODEL = Param(
 
 
 def _schedule(p: dict) -> GainSchedule:
-    return GainSchedule(p["gain"], decay=p.get("gain_decay", 0.0))
+    return laws.GainSchedule(p["gain"], decay=p.get("gain_decay", 0.0))
 
 
 def _bounds(p: dict) -> tuple | None:
@@ -748,7 +760,7 @@ LAWS.register(
         ),
         "bounds": _BOUNDS,
     },
-    build=lambda p, c: VariationalSymmetryLaw(
+    build=lambda p, c: laws.VariationalSymmetryLaw(
         c.cost,
         c.grid,
         _schedule(p),
@@ -796,8 +808,8 @@ _LBFGS_PARAMS = {
 
 
 def _quasi_newton(method: Literal["lbfgs", "bb"]):  # noqa: ANN202 - the builder of the lbfgs and bb kinds
-    def build(p: dict, c: LawContext) -> LBFGSLaw:
-        return LBFGSLaw(
+    def build(p: dict, c: LawContext) -> Law:
+        return laws.LBFGSLaw(
             c.cost,
             c.grid,
             p["gain"],
@@ -856,7 +868,7 @@ LAWS.register(
         "order": Param(2, "Butterworth order of the Q-filter", integer(1), "int"),
         "bounds": _BOUNDS,
     },
-    build=lambda p, c: PTypeLaw(
+    build=lambda p, c: laws.PTypeLaw(
         c.cost, c.grid, _schedule(p), p["cutoff"], p["order"], bounds=_bounds(p)
     ),
     tail=False,
@@ -866,7 +878,7 @@ LAWS.register(
     "model-gradient",
     doc="Law (6) with the adjoint computed from a model (JAX VJP); one trial per update.",
     params={"gain": _gain(120.0), "gain_decay": _DECAY, "model": _MODEL, "bounds": _BOUNDS},
-    build=lambda p, c: ModelGradientLaw(
+    build=lambda p, c: laws.ModelGradientLaw(
         c.cost, c.grid, c.model, _schedule(p), c.x0, bounds=_bounds(p)
     ),
     tail=False,
@@ -899,7 +911,7 @@ LAWS.register(
         "model": _MODEL,
         "bounds": _BOUNDS,
     },
-    build=lambda p, c: NormOptimalLaw(
+    build=lambda p, c: laws.NormOptimalLaw(
         c.cost,
         c.grid,
         c.model,
@@ -922,7 +934,9 @@ LAWS.register(
         "alpha": Param(1.0, "perturbation size α > 0", number(positive=True), "float"),
         "bounds": _BOUNDS,
     },
-    build=lambda p, c: HuoModelFreeLaw(c.cost, c.grid, _schedule(p), p["alpha"], bounds=_bounds(p)),
+    build=lambda p, c: laws.HuoModelFreeLaw(
+        c.cost, c.grid, _schedule(p), p["alpha"], bounds=_bounds(p)
+    ),
     tail=False,
     model_based=False,
 )
@@ -989,7 +1003,7 @@ def register_law(
     ('paper-copy', 60.0)
     >>> philc.spec.LAWS.unregister("paper-copy")
     """
-    if not (isinstance(cls, type) and issubclass(cls, Law)):
+    if not (isinstance(cls, type) and issubclass(cls, laws.Law)):
         raise InvalidArgumentError(f"`cls` must be a philc.laws.Law subclass; got {cls!r}")
     sig = inspect.signature(cls.__init__)
     accepted = set(sig.parameters)

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..costs import Tracking, ViaPoints
 from ..errors import PhilcWarning, SimulationError
-from .build import Setup
+from .builder import Setup
 from .schema import ConfigError
 
 __all__ = ["preflight", "LIMIT_MARGIN", "max_stable_dt"]

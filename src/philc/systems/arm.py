@@ -24,17 +24,11 @@ import numpy as np
 
 from .. import _validate as v
 from ..errors import InvalidArgumentError
+from .arm_parameters import DEFAULT_FRICTION, DEFAULT_KD, DEFAULT_KP, PAPER_B
 from .feedback import gain_matrix, pd_feedback
 from .porthamiltonian import PortHamiltonianSystem
 
 __all__ = ["TwoLinkArm", "PAPER_B", "DEFAULT_FRICTION", "DEFAULT_KP", "DEFAULT_KD"]
-
-#: Inertia parameters (b1, b2, b3) printed in the paper.
-PAPER_B = (2.292, 0.600, 0.750)
-#: Defaults the paper leaves unstated (docs/paper.md): friction D, PD gains KP, KD.
-DEFAULT_FRICTION = (0.5, 0.5)
-DEFAULT_KP = (20.0, 10.0)
-DEFAULT_KD = (12.0, 3.5)
 
 
 def _pair(name: str, value: object) -> tuple[float, float]:

@@ -89,7 +89,7 @@ class Setup:
             if self.known_rest is not None:
                 return np.asarray(self.known_rest, dtype=float)
             return np.asarray(self._probe.rest_point, dtype=float)
-        from ..systems.equilibrium import equilibrium
+        from ..systems.equilibria import equilibrium
 
         guess = np.zeros(2 * self.n_channels)
         setpoint = self.spec.feedback.get("setpoint")
