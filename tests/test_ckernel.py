@@ -418,3 +418,50 @@ def test_a_translator_failure_leaves_the_trial_to_xla(monkeypatch, rng) -> None:
     u = rng.normal(size=(grid.n_nodes, 1))
     x, _ = _compiled(system, grid.dt, batched=False)(np.zeros(2), u)
     np.testing.assert_array_equal(philc.simulate(system, grid, u, np.zeros(2)).x, x)
+
+
+# -- step Jacobians (philc._ckernel_jacobians) ------------------------------------------------
+# The C kernel sums the same derivatives as jax.jacfwd of the RK4 step in another order
+# (stage by stage): measured 4e-15 of each block's largest entry at most on these models
+# (1e-16 on the arm), so 1e-12 leaves a factor 250 and fails for any wrong term.
+@pytest.mark.parametrize("name", [n for n in SYSTEMS if n != "planar 7"])
+def test_c_step_jacobians_equal_jaxs_jacfwd_of_the_step(name, rng) -> None:
+    from philc import linearize
+    from philc._ckernel_jacobians import jacobian_kernel_for
+
+    system = SYSTEMS[name]
+    assert jacobian_kernel_for(system) is not None
+    grid = philc.TimeGrid(1.0, 2e-3)
+    u = rng.normal(size=(grid.n_nodes, system.n_inputs))
+    x = philc.simulate(system, grid, u, 0.2 * rng.normal(size=system.n_states)).x
+    assert np.max(np.abs(x)) > 0.05  # the trajectory moves
+    c = linearize.step_jacobians(system, grid, x, u)
+    ref = linearize._step_jacobians_xla(system, grid, x, u)
+    for block in ("A", "B0", "B1", "C", "D"):
+        a, b = getattr(c, block), getattr(ref, block)
+        assert a.shape == b.shape
+        scale = max(np.max(np.abs(b)), 1e-300)
+        assert np.max(np.abs(a - b)) <= 1e-12 * scale, (block, np.max(np.abs(a - b)) / scale)
+
+
+def test_step_jacobians_share_a_kernel_per_structure_and_switch_off_to_xla(
+    monkeypatch, tmp_path, rng
+):
+    from philc import linearize
+    from philc._ckernel_jacobians import jacobian_kernel_for
+
+    monkeypatch.setenv("PHILC_C_KERNELS", str(tmp_path))
+    grid = philc.TimeGrid(1.0, 1e-2)
+    arms = [
+        philc.TwoLinkArm(b1=b1, KD=(kd, 3.5)).closed_loop() for b1, kd in ((2.3, 12.0), (3.1, 9.0))
+    ]
+    kernels = [jacobian_kernel_for(a) for a in arms]
+    assert kernels[0].path == kernels[1].path and len(list(tmp_path.glob("*.so"))) == 1
+    u = 0.3 * rng.normal(size=(grid.n_nodes, 2))
+    x = philc.simulate(arms[1], grid, u, np.zeros(4)).x
+    c = linearize.step_jacobians(arms[1], grid, x, u)
+    monkeypatch.setenv("PHILC_C_KERNELS", "0")
+    assert jacobian_kernel_for(arms[1]) is None
+    xla = linearize.step_jacobians(arms[1], grid, x, u)  # the XLA program
+    np.testing.assert_allclose(c.A, xla.A, rtol=0, atol=1e-12 * np.max(np.abs(xla.A)))
+    assert not np.array_equal(c.A, linearize.step_jacobians(arms[0], grid, x, u).A)

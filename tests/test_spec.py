@@ -24,6 +24,7 @@ LAYERS = [
         "_netcdf",
         "_jaxpr_c",
         "_ckernel",
+        "_ckernel_jacobians",
         "_structural",
         "_program_cache",
         "_interrupt",

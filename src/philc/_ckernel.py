@@ -235,6 +235,14 @@ def _evict(directory: Path, keep: Path) -> None:
                 total -= size
 
 
+def load(path: Path) -> ctypes.CDLL:
+    """The shared library at ``path``, loaded once per process."""
+    with _lock:
+        if path not in _loaded:
+            _loaded[path] = ctypes.CDLL(str(path))
+        return _loaded[path]
+
+
 class CKernel:
     """A loaded kernel: ``rollout(x0 (B, n), u (B, N + 1, m), dt) -> (x, y)``, GIL released;
     a batch steps ``lanes`` trials at a time."""
@@ -242,10 +250,7 @@ class CKernel:
     def __init__(
         self, path: Path, n_states: int, n_inputs: int, lanes: int, params: np.ndarray
     ) -> None:
-        with _lock:
-            if path not in _loaded:
-                _loaded[path] = ctypes.CDLL(str(path))
-            lib = _loaded[path]
+        lib = load(path)
         self.path = path
         self._fn = lib.philc_rollout
         self._fn.restype = None

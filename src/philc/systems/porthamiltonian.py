@@ -204,6 +204,23 @@ class PortHamiltonianSystem:
         for every plant of the structure and only the parameter vector differs); otherwise
         traced on this system.
         """
+        return self._map_jaxprs(
+            {"dynamics": lambda s, x, u: s.dynamics(x, u), "output": lambda s, x, u: s.output(x, u)}
+        )
+
+    def _jacobian_jaxprs(self) -> tuple[Any, Any]:
+        r"""The closed jaxprs of :math:`(\partial f/\partial x, \partial f/\partial u)` and
+        :math:`(\partial y/\partial x, \partial y/\partial u)` (for the C step Jacobians), as
+        :meth:`_trial_jaxprs`."""
+
+        def jac(name: str) -> Callable[..., Any]:
+            return lambda s, x, u: jax.jacfwd(getattr(s, name), argnums=(0, 1))(x, u)
+
+        return self._map_jaxprs({"jac-dynamics": jac("dynamics"), "jac-output": jac("output")})
+
+    def _map_jaxprs(self, maps: dict[str, Callable[..., Any]]) -> tuple[Any, ...]:
+        """The closed jaxprs of ``fn(system, x, u)`` for each named map (see
+        :meth:`_trial_jaxprs`)."""
         x, u = jnp.zeros(self.n_states), jnp.zeros(self.n_inputs)
         shared = self._template()
         if shared is not None:
@@ -211,17 +228,19 @@ class PortHamiltonianSystem:
             n, m = self.n_states, self.n_inputs
             leaves = [np.asarray(a) for a in jax.tree_util.tree_leaves(theta)]
 
-            def traced(name: str) -> Any:
-                def fn(th: tuple, x_: jax.Array, u_: jax.Array) -> jax.Array:
-                    return getattr(_Parametric(evaluate, th, n, m), name)(x_, u_)
+            def traced(name: str, fn: Callable[..., Any]) -> Any:
+                def run(th: tuple, x_: jax.Array, u_: jax.Array) -> Any:
+                    return fn(_Parametric(evaluate, th, n, m), x_, u_)
 
-                closed = derived((key, f"jaxpr-{name}"), lambda: jax.make_jaxpr(fn)(theta, x, u))
+                closed = derived((key, f"jaxpr-{name}"), lambda: jax.make_jaxpr(run)(theta, x, u))
                 return _bind_leading(closed, leaves)
 
-            f, g = traced("dynamics"), traced("output")
-            if f is not None and g is not None:
-                return f, g
-        return jax.make_jaxpr(self.dynamics)(x, u), jax.make_jaxpr(self.output)(x, u)
+            found = tuple(traced(name, fn) for name, fn in maps.items())
+            if all(j is not None for j in found):
+                return found
+        return tuple(
+            jax.make_jaxpr(lambda x_, u_, f=fn: f(self, x_, u_))(x, u) for fn in maps.values()
+        )
 
     def _template(self) -> tuple | None:
         """(key, theta, evaluate) of the Hamiltonian's structure, or None (not splittable,
