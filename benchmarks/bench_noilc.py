@@ -2,7 +2,8 @@
 the nominal trajectory again) against a linearisation computed once per update, on the paper's
 arm (4 s at 1 ms), side by side in one run; then one whole update (``NormOptimalLaw.solve``) with
 the direct sparse solve against CG (rtol 1e-8, the default) on the paper's tracking and optimal
-problems at dt = 10 ms and 1 ms. Medians of ``--repeats`` calls.
+problems at dt = 10 ms and 1 ms; then the step Jacobians the direct solve needs, in compiled
+C against XLA's ``jacfwd`` of the step. Medians of ``--repeats`` calls.
 
     .venv/bin/python benchmarks/bench_noilc.py [--repeats 20]
 """
@@ -72,6 +73,42 @@ def main() -> None:
             print(
                 f"{name:9s} dt {dt:g} s      {direct:7.1f} ms  {cg:7.1f} ms ({its:3d})   "
                 f"{direct / cg:5.2f}   {rel:.1e}"
+            )
+    _jacobians(r)
+
+
+def _jacobians(repeats: int) -> None:
+    from philc.systems.planar_arm import PlanarArm
+
+    print()
+    print("step Jacobians (4 s)        C           XLA        ratio   max rel. difference")
+    arm3 = PlanarArm([0.5] * 3, [1.0, 1.1, 1.2], [0.01] * 3, gravity=9.81)
+    models = {
+        "paper arm": philc.TwoLinkArm().closed_loop(),
+        "planar 3 links": arm3.closed_loop([30.0] * 3, [5.0] * 3, gravity_compensation=True),
+    }
+    for name, system in models.items():
+        for dt in (1e-2, 1e-3) if name == "paper arm" else (2e-3,):  # (3 links: stiff at 10 ms)
+            grid = philc.TimeGrid(4.0, dt)
+            t = grid.t[:, None]
+            u = 0.5 * np.sin(2 * np.pi * t / grid.L * np.arange(1, system.n_inputs + 1))
+            x = philc.simulate(system, grid, u, np.zeros(system.n_states)).x
+            c = median_ms(
+                lambda s=system, g=grid, x=x, u=u: linearize.step_jacobians(s, g, x, u), repeats
+            )
+            xla = median_ms(
+                lambda s=system, g=grid, x=x, u=u: linearize._step_jacobians_xla(s, g, x, u),
+                repeats,
+            )
+            a = linearize.step_jacobians(system, grid, x, u)
+            b = linearize._step_jacobians_xla(system, grid, x, u)
+            rel = max(
+                np.max(np.abs(getattr(a, k) - getattr(b, k))) / np.max(np.abs(getattr(b, k)))
+                for k in ("A", "B0", "B1", "C", "D")
+                if np.any(getattr(b, k))  # (the arm's D is zero)
+            )
+            print(
+                f"{name:15s} dt {dt:g} s  {c:7.2f} ms  {xla:7.2f} ms   {c / xla:5.2f}   {rel:.1e}"
             )
 
 

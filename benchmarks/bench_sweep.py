@@ -7,13 +7,14 @@ v0.2's behaviour), side by side.
    the spec to the first trial (build, the law's checks, the rest point, preflight, the trial
    kernel), then its periods. Fresh kernel and compilation cache directories, so the first
    point of each structure pays its compilation.
-2. *Wall time* of ``philc sweep examples/robustness_quick.toml --workers 2`` from a cold start
-   (fresh cache directories) and warm (the same caches, a new output directory), the trials per
-   second it ran and the largest resident memory of a worker.
+2. *Wall time* of ``philc sweep examples/robustness_quick.toml --workers 2`` (figures included)
+   from a cold start (fresh cache directories) and warm (the same caches, a new output
+   directory; the median of three), the trials per second it ran and the largest resident
+   memory of a worker.
 3. With ``--random``, the same for a 200-point random-plant sweep (the paper's tracking problem,
    b1, b2, b3, friction and KD drawn within ±50 %, the paper's law, 60 periods on a 10 ms grid).
 
-Run: ``python benchmarks/bench_sweep.py [--random | --random-only]`` (about 4 minutes; 8 with ``--random``).
+Run: ``python benchmarks/bench_sweep.py [--random | --random-only]`` (about 7 minutes; 12 with ``--random``).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = ROOT / "examples" / "robustness_quick.toml"
+WARM = 3  # warm sweeps per configuration (a shared machine: the median is reported)
 
 RANDOM = """
 [sweep]
@@ -186,18 +188,22 @@ def _report(name: str, sweep: Path) -> None:
             flush=True,
         )
     print(
-        "\n| `philc sweep --workers 2` | cold: wall | warm: wall | trials/s (warm) | worker RSS, max |"
+        f"\n| `philc sweep --workers 2` (with its figures) | cold: wall | warm: wall, median of "
+        f"{WARM} (range) | trials/s (warm) | worker RSS, max |"
     )
     print("| --- | --- | --- | --- | --- |")
     for structural in (False, True):
         with tempfile.TemporaryDirectory() as tmp:
             tmp = Path(tmp)
-            cold, _, rss1 = _sweep_wall(sweep, tmp, tmp / "out1", structural)
-            warm, trials, rss2 = _sweep_wall(sweep, tmp, tmp / "out2", structural)
+            cold, _, rss = _sweep_wall(sweep, tmp, tmp / "out0", structural)
+            warm = [_sweep_wall(sweep, tmp, tmp / f"out{i + 1}", structural) for i in range(WARM)]
+        walls = np.array([w for w, _, _ in warm])
+        trials = warm[0][1]
         label = "one program per structure" if structural else "one per plant (PHILC_STRUCTURAL=0)"
         print(
-            f"| {label} | {cold:.1f} s | {warm:.1f} s | {trials / warm:.0f} | "
-            f"{max(rss1, rss2):.0f} MiB |",
+            f"| {label} | {cold:.1f} s | {np.median(walls):.1f} s ({walls.min():.1f}-"
+            f"{walls.max():.1f}) | {trials / np.median(walls):.0f} | "
+            f"{max([rss] + [r for _, _, r in warm]):.0f} MiB |",
             flush=True,
         )
 

@@ -422,8 +422,8 @@ def test_a_translator_failure_leaves_the_trial_to_xla(monkeypatch, rng) -> None:
 
 # -- step Jacobians (philc._ckernel_jacobians) ------------------------------------------------
 # The C kernel sums the same derivatives as jax.jacfwd of the RK4 step in another order
-# (stage by stage): measured 4e-15 of each block's largest entry at most on these models
-# (1e-16 on the arm), so 1e-12 leaves a factor 250 and fails for any wrong term.
+# (stage by stage): measured 8e-15 of each block's largest entry at most on these models
+# (4e-16 on the arm), so 1e-12 leaves a factor 100 and fails for any wrong term.
 @pytest.mark.parametrize("name", [n for n in SYSTEMS if n != "planar 7"])
 def test_c_step_jacobians_equal_jaxs_jacfwd_of_the_step(name, rng) -> None:
     from philc import linearize
