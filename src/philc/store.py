@@ -30,12 +30,13 @@ extra library; written and read by ``philc._netcdf`` in the layout xarray writes
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
+import secrets
 import shutil
 import socket
-import tempfile
 import time
 from collections.abc import Callable
 from datetime import UTC, datetime
@@ -145,12 +146,14 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+_TOKEN = secrets.token_hex(4)  # with the pid: writers on hosts sharing a directory differ
+_COUNTER = itertools.count()
+
+
 def _tmp_name(path: Path) -> Path:
-    """A temporary name unique to this writer, beside ``path`` (same file system: atomic rename)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    os.chmod(tmp, 0o644)  # mkstemp makes 0600; run files are ordinary files
-    return Path(tmp)
+    """A temporary name unique to this writer, beside ``path`` (same file system: atomic
+    rename): the process, a random token and a counter, so it needs no file to claim it."""
+    return path.parent / f".{path.name}.{os.getpid()}-{_TOKEN}-{next(_COUNTER)}.tmp"
 
 
 def _atomic_write(path: Path, write: Callable[[Path], object], sync: bool = True) -> None:
@@ -160,10 +163,7 @@ def _atomic_write(path: Path, write: Callable[[Path], object], sync: bool = True
     An OS error (full disk, permissions) becomes a :class:`StoreWriteError` naming ``path``;
     the temporary file never outlives a failure.
     """
-    try:
-        tmp = _tmp_name(path)
-    except OSError as exc:
-        raise _write_failed(path, exc) from exc
+    tmp = _tmp_name(path)
     try:
         write(tmp)
         if sync:

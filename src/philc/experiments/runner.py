@@ -86,6 +86,8 @@ class _Progress:
     def update(self, rec: TrialRecord, history: History | None = None) -> None:
         wait = f"{rec.delta_t:.3f}s" + ("" if rec.reached else " (max_wait, ball not reached)")
         self.unreached += not rec.reached
+        if self.bar.disable:  # nothing shown: the noise estimate is not worth computing
+            return
         extra: dict[str, object] = {"unreached": self.unreached} if self.unreached else {}
         est = None if history is None else history.noise
         learned = None if history is None else history.learned
