@@ -113,3 +113,13 @@ def test_enabled_before_jax_loads_it_imports_no_jax_and_jax_takes_the_settings(t
         directory, secs, cap, active = res.stdout.split()
         assert directory == active == str(tmp_path / "cc")
         assert secs == threshold and cap == str(1 << 30)
+
+
+def test_a_worker_environment_needs_a_directory() -> None:
+    from philc.compile_cache import worker_environment
+    from philc.errors import InvalidArgumentError
+
+    for bad in (None, ""):
+        with pytest.raises(InvalidArgumentError, match="`cache` must be a directory"):
+            worker_environment(bad)
+    assert worker_environment("/tmp/x")["JAX_COMPILATION_CACHE_DIR"] == "/tmp/x"

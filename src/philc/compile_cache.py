@@ -34,7 +34,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from .errors import PhilcWarning
+from .errors import InvalidArgumentError, PhilcWarning
 
 __all__ = [
     "enable_compilation_cache",
@@ -133,8 +133,13 @@ def _can_cap() -> bool:
     return importlib.util.find_spec("filelock") is not None  # a dependency of philc
 
 
-def worker_environment(cache: Path) -> dict[str, str]:
+def worker_environment(cache: str | Path) -> dict[str, str]:
     """Environment variables that give a spawned worker process the same cache settings."""
+    if not isinstance(cache, (str, Path)) or not str(cache):
+        raise InvalidArgumentError(
+            f"`cache` must be a directory (a path); got {cache!r} (for no cache, give the "
+            f"workers {ENV}=0 instead)"
+        )
     env = {
         "JAX_COMPILATION_CACHE_DIR": str(cache),
         "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": os.environ.get(
