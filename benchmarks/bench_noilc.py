@@ -11,22 +11,12 @@ C against XLA's ``jacfwd`` of the step. Medians of ``--repeats`` calls.
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
+from _timing import median_ms  # benchmarks/_timing.py (the script's folder)
 
 import philc
 from philc import linearize
-
-
-def median_ms(fn, repeats: int) -> float:  # noqa: ANN001
-    fn()  # compile
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return 1e3 * float(np.median(times))
 
 
 def main() -> None:

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _timing import median_ms  # benchmarks/_timing.py (the script's folder)
 from scipy.io import netcdf_file
 
 import philc.store as store_mod
@@ -40,16 +41,6 @@ def _scipy_write(path: Path, variables: dict, attrs: dict) -> None:
             f.createVariable(name, arr.dtype.char, dims)[...] = arr
 
 
-def _median_ms(fn, repeats: int) -> float:  # noqa: ANN001
-    fn()
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return 1e3 * float(np.median(times))
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=400)
@@ -61,8 +52,8 @@ def main() -> None:
     variables, attrs = _record_file(history.records[-1], history.grid)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        a = _median_ms(lambda: _scipy_write(tmp / "a.nc", variables, attrs), args.repeats)
-        b = _median_ms(lambda: write_netcdf(tmp / "b.nc", variables, attrs), args.repeats)
+        a = median_ms(lambda: _scipy_write(tmp / "a.nc", variables, attrs), args.repeats)
+        b = median_ms(lambda: write_netcdf(tmp / "b.nc", variables, attrs), args.repeats)
         same = (tmp / "a.nc").read_bytes() == (tmp / "b.nc").read_bytes()
         print("| one trial file | scipy.io.netcdf_file | philc._netcdf | ratio | same bytes |")
         print("| --- | --- | --- | --- | --- |")

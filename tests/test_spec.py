@@ -28,6 +28,7 @@ LAYERS = [
         "_structural",
         "_program_cache",
         "_interrupt",
+        "_lazy",
         "signals",
         "__version__",
         "compile_cache",

@@ -15,6 +15,8 @@ has not created its CPU backend yet. ``PHILC_XLA_FLAGS=0`` leaves XLA alone; a u
 import os as _os
 import sys as _sys
 
+from ._lazy import exports as _exports
+
 #: What philc puts in ``XLA_FLAGS`` when it is unset (see the module docstring).
 XLA_FLAGS = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000"
 
@@ -134,20 +136,9 @@ _LAZY += (
 )
 
 
-def __getattr__(name: str):  # noqa: ANN202 - PEP 562: heavier submodules load on first use
-    import importlib
-
-    if name in _LAZY:
-        return importlib.import_module(f"{__name__}.{name}")
-    if name in _EXPORTS:
-        value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
-        globals()[name] = value  # later look-ups are plain attribute reads
-        return value
-    raise AttributeError(f"module 'philc' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = _exports(
+    __name__, {name: f".{module}" for name, module in _EXPORTS.items()}, _LAZY
+)
 
 
 __all__ = [

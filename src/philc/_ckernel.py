@@ -24,6 +24,7 @@ import tempfile
 import threading
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -276,48 +277,65 @@ class CKernel:
 def kernel_for(system) -> CKernel | None:  # noqa: ANN001
     """The compiled kernel of ``system`` (built on first use, cached on the system), or None
     when the C path is off or unavailable for it (:func:`status` says why)."""
+
+    def make(s: Any) -> tuple[str, Callable[[Path], CKernel]]:
+        text, lanes, params = source(s)
+        return text, lambda path: CKernel(path, s.n_states, s.n_inputs, lanes, params)
+
+    kernel = cached_kernel(system, "c-kernel", "trial", make)
+    return kernel if isinstance(kernel, CKernel) else None
+
+
+def _key() -> tuple[str, str] | None:
+    """What the kernel directory is made of (read at every trial: no Path built)."""
+    given = os.environ.get(ENV, "")
+    return None if given == "0" else (given, os.environ.get("XDG_CACHE_HOME", ""))
+
+
+def cached_kernel(
+    system: Any, label: str, what: str, make: Callable[[Any], tuple[str, Callable[[Path], Any]]]
+) -> Any:
+    """The kernel ``label`` of ``system``, built on first use and cached on the system: None
+    when the C path is off, else the loaded kernel or why there is none (a string).
+
+    ``make(system)`` gives the C text and a function that loads the compiled file; a text
+    the translator refuses, a translator bug or a failed compilation leave ``what`` (e.g.
+    "trial") to XLA, the latter two with a warning.
+    """
     key = _key()
     if key is None:
         return None
     cache = system._cache
-    if key not in cache:
-        directory = kernel_directory()
-        assert directory is not None  # the key is None when the C path is off
-        cache[key] = _make(system, directory)
-    kernel = cache[key]
-    return kernel if isinstance(kernel, CKernel) else None
+    full = (label, *key)
+    if full not in cache:
+        cache[full] = _make(system, what, make)
+    return cache[full]
 
 
-def _key() -> tuple[str, str, str] | None:
-    """What the kernel directory is made of (read at every trial: no Path built)."""
-    given = os.environ.get(ENV, "")
-    return None if given == "0" else ("c-kernel", given, os.environ.get("XDG_CACHE_HOME", ""))
-
-
-def _make(system, directory: Path) -> CKernel | str:  # noqa: ANN001
+def _make(system: Any, what: str, make: Callable[[Any], tuple[str, Callable[[Path], Any]]]) -> Any:
     cc = _compiler()
-    if cc is None:
+    directory = kernel_directory()
+    if cc is None or directory is None:
         return "no C compiler found ($CC, cc or gcc)"
     try:
-        text, lanes, params = source(system)
+        text, load_kernel = make(system)
     except Unsupported as why:
         return f"not translatable to C ({why})"
-    except Exception as why:  # noqa: BLE001 - a translator bug must not stop a trial XLA can run
+    except Exception as why:  # noqa: BLE001 - a translator bug must not stop what XLA can run
         warnings.warn(
-            f"philc: translating {system.name}'s trial to C raised {type(why).__name__}: {why}; "
+            f"philc: translating {system.name}'s {what} to C raised {type(why).__name__}: {why}; "
             f"it runs in XLA (please report this with the model)",
             PhilcWarning,
-            stacklevel=3,
+            stacklevel=4,
         )
         return f"translation failed ({type(why).__name__}: {why})"
     try:
-        path = _build(text, cc, directory)
-        return CKernel(path, system.n_states, system.n_inputs, lanes, params)
+        return load_kernel(_build(text, cc, directory))
     except (Unsupported, OSError, subprocess.SubprocessError) as why:
         warnings.warn(
-            f"philc: compiling {system.name}'s trial in C failed, so it runs in XLA: {why}",
+            f"philc: compiling {system.name}'s {what} in C failed, so it runs in XLA: {why}",
             PhilcWarning,
-            stacklevel=3,
+            stacklevel=4,
         )
         return f"compilation failed ({why})"
 
@@ -329,4 +347,4 @@ def status(system) -> str:  # noqa: ANN001
     key = _key()
     if key is None:
         return f"XLA: {ENV}=0"
-    return f"XLA: {system._cache[key]}"
+    return f"XLA: {system._cache[('c-kernel', *key)]}"

@@ -24,17 +24,14 @@ another order); ``tests/test_ckernel.py`` compares them.
 from __future__ import annotations
 
 import ctypes
-import subprocess
-import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from . import _ckernel
-from ._jaxpr_c import PRELUDE, Unsupported, translate
+from ._jaxpr_c import PRELUDE, translate
 from ._structural import enabled
-from .errors import PhilcWarning
 
 __all__ = ["JacobianKernel", "jacobian_kernel_for", "jacobian_source"]
 
@@ -155,42 +152,10 @@ class JacobianKernel:
 def jacobian_kernel_for(system: Any) -> JacobianKernel | None:
     """The compiled step-Jacobian kernel of ``system`` (built on first use, cached on the
     system), or None when the C path is off or unavailable for it (XLA computes them then)."""
-    found = _ckernel._key()
-    if found is None:
-        return None
-    key = ("step-jacobians", *found)
-    cache = system._cache
-    if key not in cache:
-        cache[key] = _make(system)
-    kernel = cache[key]
+
+    def make(s: Any) -> tuple[str, Any]:
+        text, params = jacobian_source(s)
+        return text, lambda path: JacobianKernel(path, s.n_states, s.n_inputs, params)
+
+    kernel = _ckernel.cached_kernel(system, "step-jacobians", "step Jacobians", make)
     return kernel if isinstance(kernel, JacobianKernel) else None
-
-
-def _make(system: Any) -> JacobianKernel | str:
-    cc = _ckernel._compiler()
-    directory = _ckernel.kernel_directory()
-    if cc is None or directory is None:
-        return "no C compiler found ($CC, cc or gcc)"
-    try:
-        text, params = jacobian_source(system)
-    except Unsupported as why:
-        return f"not translatable to C ({why})"
-    except Exception as why:  # noqa: BLE001 - a translator bug must not stop what XLA can do
-        warnings.warn(
-            f"philc: translating {system.name}'s step Jacobians to C raised "
-            f"{type(why).__name__}: {why}; they are computed in XLA (please report this)",
-            PhilcWarning,
-            stacklevel=3,
-        )
-        return f"translation failed ({type(why).__name__}: {why})"
-    try:
-        path = _ckernel._build(text, cc, directory)
-        return JacobianKernel(path, system.n_states, system.n_inputs, params)
-    except (Unsupported, OSError, subprocess.SubprocessError) as why:
-        warnings.warn(
-            f"philc: compiling {system.name}'s step Jacobians in C failed, so XLA computes "
-            f"them: {why}",
-            PhilcWarning,
-            stacklevel=3,
-        )
-        return f"compilation failed ({why})"

@@ -108,7 +108,8 @@ def enable_compilation_cache(directory: str | Path | None = None) -> Path | None
         )
         return None
     if "jax" not in sys.modules:  # JAX reads its own variables when it loads
-        os.environ.update({**worker_environment(path), **os.environ})
+        for name, value in worker_environment(path).items():
+            os.environ.setdefault(name, value)  # a variable the user set is kept
         return path
     import jax
 

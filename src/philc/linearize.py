@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import _validate as v
+from ._ckernel_jacobians import jacobian_kernel_for
 from .signals import TimeGrid
 from .simulation import rk4_step, rollout
 from .systems.porthamiltonian import PortHamiltonianSystem
@@ -73,8 +74,8 @@ def vjp(
 ) -> np.ndarray:
     r""":math:`G^\top w` (Euclidean): the pull-back of the output-space vector ``w``.
 
-    By ``jax.vjp`` of the rollout in XLA: one backward pass, cheaper than forming the step
-    Jacobians (measured 0.8 ms against 1.0 ms in C on the arm, 401 nodes)."""
+    By ``jax.vjp`` of the rollout in XLA: one backward pass, where the C path would first form
+    every step's Jacobians (:func:`step_jacobians`)."""
     xa, ua = _prep(system, grid, x0, u)
     wa = grid.check("w", w, system.n_inputs)
     h = grid.dt
@@ -194,8 +195,6 @@ def step_jacobians(
     """
     xa = grid.check("x", x, system.n_states)
     ua = grid.check("u", u, system.n_inputs)
-    from ._ckernel_jacobians import jacobian_kernel_for
-
     kernel = jacobian_kernel_for(system)
     if kernel is not None:
         return StepJacobians(*kernel.step_jacobians(xa, ua, grid.dt))

@@ -6,6 +6,8 @@ JAX.
 
 from __future__ import annotations
 
+from .._lazy import exports
+
 _EXPORTS = {
     "Problem": ".paper",
     "tracking_problem": ".paper",
@@ -22,16 +24,4 @@ __all__ = [
     "TRACKING_VARIANTS",
 ]
 
-
-def __getattr__(name: str):  # noqa: ANN202 - PEP 562
-    import importlib
-
-    if name in _EXPORTS:
-        value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'philc.experiments' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = exports(__name__, _EXPORTS)

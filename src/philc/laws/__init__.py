@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from .._lazy import exports
+
 if TYPE_CHECKING:
     from .base import GainSchedule, Law, Outcome, Request, as_gain
     from .fixed import FixedInputLaw
@@ -20,19 +22,19 @@ if TYPE_CHECKING:
     from .state import LawState
 
 _EXPORTS = {
-    "Law": "base",
-    "LawState": "state",
-    "Request": "base",
-    "Outcome": "base",
-    "GainSchedule": "base",
-    "as_gain": "base",
-    "VariationalSymmetryLaw": "gradient",
-    "PTypeLaw": "ptype",
-    "ModelGradientLaw": "model_gradient",
-    "NormOptimalLaw": "norm_optimal",
-    "HuoModelFreeLaw": "huo",
-    "LBFGSLaw": "lbfgs",
-    "FixedInputLaw": "fixed",
+    "Law": ".base",
+    "LawState": ".state",
+    "Request": ".base",
+    "Outcome": ".base",
+    "GainSchedule": ".base",
+    "as_gain": ".base",
+    "VariationalSymmetryLaw": ".gradient",
+    "PTypeLaw": ".ptype",
+    "ModelGradientLaw": ".model_gradient",
+    "NormOptimalLaw": ".norm_optimal",
+    "HuoModelFreeLaw": ".huo",
+    "LBFGSLaw": ".lbfgs",
+    "FixedInputLaw": ".fixed",
 }
 
 __all__ = [
@@ -51,16 +53,4 @@ __all__ = [
     "FixedInputLaw",
 ]
 
-
-def __getattr__(name: str):  # noqa: ANN202 - PEP 562
-    import importlib
-
-    if name in _EXPORTS:
-        value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = exports(__name__, _EXPORTS)

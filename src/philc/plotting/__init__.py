@@ -6,20 +6,22 @@ The functions load on first use (``philc.plotting.sweep`` can be imported for
 
 from __future__ import annotations
 
+from .._lazy import exports
+
 _EXPORTS = {
-    "animate_arm": "animation",
-    "arm_points": "animation",
-    "plot_arm_snapshots": "animation",
-    "draw_run": "run",
-    "plot_against_reference": "figures",
-    "plot_cost": "figures",
-    "plot_delta_t": "figures",
-    "plot_end_state": "figures",
-    "plot_input": "figures",
-    "plot_joint_periods": "figures",
-    "plot_periods": "figures",
-    "plot_reference": "figures",
-    "plot_via_points": "figures",
+    "animate_arm": ".animation",
+    "arm_points": ".animation",
+    "plot_arm_snapshots": ".animation",
+    "draw_run": ".run",
+    "plot_against_reference": ".figures",
+    "plot_cost": ".figures",
+    "plot_delta_t": ".figures",
+    "plot_end_state": ".figures",
+    "plot_input": ".figures",
+    "plot_joint_periods": ".figures",
+    "plot_periods": ".figures",
+    "plot_reference": ".figures",
+    "plot_via_points": ".figures",
 }
 
 __all__ = [
@@ -38,16 +40,4 @@ __all__ = [
     "plot_via_points",
 ]
 
-
-def __getattr__(name: str):  # noqa: ANN202 - PEP 562
-    import importlib
-
-    if name in _EXPORTS:
-        value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'philc.plotting' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = exports(__name__, _EXPORTS)

@@ -7,6 +7,7 @@
 
 from typing import TYPE_CHECKING
 
+from .._lazy import exports
 from . import device_kind  # noqa: F401 - registers [plant] model = "device"
 from .kinds import COSTS, LAWS, PLANTS, REFERENCES, SCHEDULERS, LawContext, register_law
 from .run import RunSpec, Section, load_spec
@@ -33,12 +34,5 @@ __all__ = [
     "register_law",
 ]
 
-
-def __getattr__(name: str):  # noqa: ANN202 - PEP 562: the builder (JAX) loads on first use
-    if name in ("Setup", "build"):
-        from . import builder as module
-
-        value = getattr(module, name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+# the builder (JAX) loads on first use
+__getattr__, __dir__ = exports(__name__, {"Setup": ".builder", "build": ".builder"})

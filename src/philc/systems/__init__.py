@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from .._lazy import exports
+
 if TYPE_CHECKING:
     from .arm import TwoLinkArm
     from .equilibria import equilibrium
@@ -16,15 +18,15 @@ if TYPE_CHECKING:
     from .porthamiltonian import STRUCTURE_RTOL, PortHamiltonianSystem
 
 _EXPORTS = {
-    "PortHamiltonianSystem": "porthamiltonian",
-    "STRUCTURE_RTOL": "porthamiltonian",
-    "pd_feedback": "feedback",
-    "TwoLinkArm": "arm",
-    "PlanarArm": "planar_arm",
-    "equilibrium": "equilibria",
-    "linear_port_hamiltonian": "linear",
-    "mass_spring_damper": "linear",
-    "mass_spring_damper_chain": "linear",
+    "PortHamiltonianSystem": ".porthamiltonian",
+    "STRUCTURE_RTOL": ".porthamiltonian",
+    "pd_feedback": ".feedback",
+    "TwoLinkArm": ".arm",
+    "PlanarArm": ".planar_arm",
+    "equilibrium": ".equilibria",
+    "linear_port_hamiltonian": ".linear",
+    "mass_spring_damper": ".linear",
+    "mass_spring_damper_chain": ".linear",
 }
 
 __all__ = [
@@ -39,16 +41,4 @@ __all__ = [
     "mass_spring_damper_chain",
 ]
 
-
-def __getattr__(name: str):  # noqa: ANN202 - PEP 562
-    import importlib
-
-    if name in _EXPORTS:
-        value = getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = exports(__name__, _EXPORTS)
