@@ -289,14 +289,43 @@ def run_sweep(
     RunLockedError
         If another live process is running a sweep into ``out`` (``sweep.lock``).
     """
-    import xarray as xr
-
     sweep = sweep if isinstance(sweep, SweepSpec) else SweepSpec.from_toml(sweep)
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InvalidArgumentError(f"`{out}` is a file, not a directory; choose another --out")
     with DirectoryLock(out, "sweep.lock"):  # one writer per sweep directory
-        return _run_sweep(sweep, out, address, workers, progress, on_point, figures, xr)
+        return _run_sweep(sweep, out, address, workers, progress, on_point, figures)
+
+
+class _Preload(threading.Thread):
+    """What the end of a sweep needs, loaded in a thread of this process while the workers
+    start and run points: xarray (whose first dataset imports ``dask.array`` to check for its
+    arrays) and, when figures are drawn, matplotlib with its fonts. A failure is left to the
+    same import in the main thread, which reports it."""
+
+    def __init__(self, figures: bool) -> None:
+        super().__init__(name="philc-sweep-preload", daemon=True)
+        self.figures = figures
+        self.start()
+
+    def run(self) -> None:
+        import io
+
+        try:
+            import xarray as xr
+
+            xr.DataArray(np.zeros(2), dims="i").median()  # a first reduction imports its engine
+            if self.figures:
+                from matplotlib.figure import Figure
+
+                from ..plotting import figures, sweep  # noqa: F401
+
+                fig = Figure(figsize=(1, 1))
+                fig.add_subplot().set_title("0")  # loads the fonts the figures' text uses
+                for ext in ("png", "pdf"):
+                    fig.savefig(io.BytesIO(), format=ext)
+        except Exception:  # noqa: BLE001, S110 - reported by the main thread's own import
+            pass
 
 
 class _Drawing(threading.Thread):
@@ -329,7 +358,7 @@ class _Drawing(threading.Thread):
             raise self.error
 
 
-def _run_sweep(sweep, out, address, workers, progress, on_point, figures, xr):  # noqa: ANN001, ANN202, PLR0913
+def _run_sweep(sweep, out, address, workers, progress, on_point, figures):  # noqa: ANN001, ANN202, PLR0913
     from distributed import as_completed
     from tqdm import tqdm
 
@@ -362,14 +391,15 @@ def _run_sweep(sweep, out, address, workers, progress, on_point, figures, xr):  
     ]
     results: dict[str, tuple[dict, str | None]] = {}
     cache = worker_cache(out / ".jax-cache")
+    preload = _Preload(figures is not None)
     with dask_client(address, workers or os.cpu_count() or 1, cache) as client:
         batches = [jobs[i : i + sweep.batch] for i in range(0, len(jobs), sweep.batch)]
         futures = [client.submit(_run_points, b, pure=False) for b in batches]
         on = sys.stderr.isatty() if progress is None else progress
         failed = 0
         with tqdm(total=len(jobs), unit="point", disable=not on, file=sys.stderr) as bar:
-            for fut in as_completed(futures):
-                for key, metrics, error in fut.result():
+            for _, done in as_completed(futures, with_results=True):
+                for key, metrics, error in done:
                     results[key] = (metrics, error)
                     failed += error is not None
                     if on_point is not None:
@@ -382,12 +412,13 @@ def _run_sweep(sweep, out, address, workers, progress, on_point, figures, xr):  
                     )
         for key, twin in same_as.items():
             results[key] = results[twin]
-        ds = _dataset(sweep, results, xr)
+        preload.join()
+        ds = _dataset(sweep, results)
         drawing = None if figures is None else _Drawing(ds, figures, on)
         path = out / "results.nc"
-        tmp = out / "results.nc.tmp"
-        ds.to_netcdf(tmp)
-        tmp.replace(path)
+        # to bytes, then one atomic write: xarray locks a named file through the active Dask
+        # client (a round trip to the scheduler per variable, ~1.5 s for this dataset)
+        atomic_write_bytes(path, bytes(ds.to_netcdf(engine="scipy")))
     if drawing is not None:
         drawing.result()
     return SweepResult(path, ds)
@@ -422,7 +453,9 @@ def _jsonable(v: Any) -> Any:
     return v.tolist() if isinstance(v, np.ndarray) else v
 
 
-def _dataset(sweep: SweepSpec, results: dict, xr):  # noqa: ANN001, ANN202
+def _dataset(sweep: SweepSpec, results: dict) -> Any:
+    import xarray as xr
+
     shape = sweep.shape
     data = {k: np.full(shape, np.nan) for k in _METRICS}
     errors = np.full(shape, "", dtype=object)
