@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 import philc
-from philc import _ckernel
+from philc import _ckernel, _ctext
 from philc._jaxpr_c import PRELUDE, translate
 from philc.errors import PhilcWarning, SimulationError
 from philc.simulation import _compiled
@@ -406,11 +406,55 @@ def test_a_structures_shared_jaxprs_give_the_plants_own_trial_bit_for_bit(monkey
         np.testing.assert_array_equal(trial.y, alone.y)
 
 
+@pytest.mark.parametrize("n", [2, 3])
+def test_a_known_structure_gives_a_plant_its_own_translation_without_translating(monkeypatch, n):
+    """The C text and parameter vector a plant gets from the translations kept for its
+    structure (trials and step Jacobians) are those of translating its own jaxprs, for plants
+    of one pattern and of another (a damping of 0 is a literal); only a new pattern, or a
+    new structure, is translated."""
+    from philc._ckernel_jacobians import jacobian_source
+
+    def arm(m, KD, friction=(0.5, 0.5, 0.5)):  # noqa: ANN001, ANN202
+        a = philc.PlanarArm(
+            (1.0, 0.8, 0.5)[:n], m[:n], (0.3, 0.2, 0.1)[:n], friction=friction[:n], gravity=9.81
+        )
+        return a.closed_loop([20.0, 10.0, 5.0][:n], KD[:n], [0.1, 0.2, 0.3][:n])
+
+    def plants() -> list:  # new objects each time: nothing cached on a system
+        return [
+            arm((2.0, 1.5, 1.1), (12.0, 3.5, 2.0)),
+            arm((2.13, 1.47, 1.09), (10.0, 4.0, 1.0), (0.3, 0.7, 0.2)),
+            arm((1.7, 1.3, 0.9), (0.0, 4.0, 1.0), (0.0, 0.7, 0.2)),  # d1 + KD1 = 0
+            arm((2.2, 0.9, 1.2), (0.0, 2.0, 3.0), (0.0, 0.4, 0.1)),  # the same pattern
+            philc.TwoLinkArm(b1=2.5, KD=(9.0, 3.0)).closed_loop(),  # another structure
+        ]
+
+    def both(s):  # noqa: ANN001, ANN202
+        return _ckernel.source(s), jacobian_source(s)
+
+    alone = []
+    for s in plants():
+        monkeypatch.setattr(_ctext, "_KEPT", {})
+        alone.append(both(s))
+    monkeypatch.setattr(_ctext, "_KEPT", {})
+    calls = []
+    real = _ctext.translate
+    monkeypatch.setattr(_ctext, "translate", lambda *a: calls.append(a[0]) or real(*a))
+    kept = [both(s) for s in plants()]
+    assert calls.count("philc_g") == 3 and calls.count("philc_gj") == 3  # 3 patterns
+    for (trial, jac), (trial_0, jac_0) in zip(kept, alone, strict=True):
+        assert trial[:2] == trial_0[:2] and jac[0] == jac_0[0]  # text (and lanes)
+        np.testing.assert_array_equal(trial[2], trial_0[2])
+        np.testing.assert_array_equal(jac[1], jac_0[1])
+    assert not np.array_equal(kept[0][0][2], kept[1][0][2])  # each plant its own numbers
+
+
 def test_a_translator_failure_leaves_the_trial_to_xla(monkeypatch, rng) -> None:
     def broken(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
         raise KeyError("padding_config")
 
-    monkeypatch.setattr(_ckernel, "translate", broken)
+    monkeypatch.setattr(_ctext, "translate", broken)
+    monkeypatch.setattr(_ctext, "_KEPT", {})  # no translation kept from another test
     system = _nonlinear_port()
     with pytest.warns(PhilcWarning, match="raised KeyError.*runs in XLA"):
         assert philc.trial_backend(system).startswith("XLA: translation failed (KeyError")

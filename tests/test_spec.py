@@ -25,6 +25,7 @@ LAYERS = [
         "_jaxpr_c",
         "_ckernel",
         "_ckernel_jacobians",
+        "_ctext",
         "_structural",
         "_program_cache",
         "_interrupt",

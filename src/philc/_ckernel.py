@@ -30,7 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from ._jaxpr_c import PRELUDE, Unsupported, translate
+from ._ctext import Translate, translated
+from ._jaxpr_c import PRELUDE, Unsupported
 from ._structural import enabled
 from .errors import PhilcWarning
 
@@ -130,33 +131,41 @@ def source(system) -> tuple[str, int, np.ndarray]:  # noqa: ANN001
     vector, passed at every call (:func:`philc._jaxpr_c.translate`). Plants that differ only
     in those numbers share one text, so one compiled kernel (its hash names the file).
     """
+
+    def build(translate: Translate) -> tuple[str, int]:
+        jf, jg = _jaxprs(system)
+        f = translate("philc_f", jf, system.n_states)
+        g = translate("philc_g", jg, system.n_inputs)
+        w = lanes_for(len(f.statements))
+        text = "".join(
+            [
+                PRELUDE,
+                f"#define NX {system.n_states}\n#define NU {system.n_inputs}\n",
+                f.source(),
+                f.source(lanes=w) if w > 1 else "",
+                g.source(),
+                _TRIALS.format(w=1, fw=""),
+                _TRIALS.format(w=w, fw=w) if w > 1 else "",
+                _ROLLOUT.format(w=w),
+            ]
+        )
+        return text, w
+
+    (text, w), params = translated(system, "trial", build)
+    return text, w, params
+
+
+def _jaxprs(system: Any) -> tuple[Any, Any]:
+    """The closed jaxprs of ``system``'s vector field and output: its structure's, traced once,
+    when it shares one (with parameters on), else its own."""
+    shared = getattr(system, "_trial_jaxprs", None)
+    if shared is not None and enabled():
+        return shared()
     import jax
     import jax.numpy as jnp
 
-    x = jnp.zeros(system.n_states)
-    u = jnp.zeros(system.n_inputs)
-    params: list[float] | None = [] if enabled() else None  # None: literals (v0.2's text)
-    shared = getattr(system, "_trial_jaxprs", None)  # a structure's jaxprs, traced once
-    if shared is not None and params is not None:
-        jf, jg = shared()
-    else:
-        jf, jg = jax.make_jaxpr(system.dynamics)(x, u), jax.make_jaxpr(system.output)(x, u)
-    f = translate("philc_f", jf, system.n_states, params)
-    g = translate("philc_g", jg, system.n_inputs, params)
-    w = lanes_for(len(f.statements))
-    text = "".join(
-        [
-            PRELUDE,
-            f"#define NX {system.n_states}\n#define NU {system.n_inputs}\n",
-            f.source(),
-            f.source(lanes=w) if w > 1 else "",
-            g.source(),
-            _TRIALS.format(w=1, fw=""),
-            _TRIALS.format(w=w, fw=w) if w > 1 else "",
-            _ROLLOUT.format(w=w),
-        ]
-    )
-    return text, w, np.array((params or []) + [0.0], dtype=np.float64)  # never empty
+    x, u = jnp.zeros(system.n_states), jnp.zeros(system.n_inputs)
+    return jax.make_jaxpr(system.dynamics)(x, u), jax.make_jaxpr(system.output)(x, u)
 
 
 @functools.cache

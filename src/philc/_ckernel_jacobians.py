@@ -30,8 +30,8 @@ from typing import Any
 import numpy as np
 
 from . import _ckernel
-from ._jaxpr_c import PRELUDE, translate
-from ._structural import enabled
+from ._ctext import Translate, translated
+from ._jaxpr_c import PRELUDE
 
 __all__ = ["JacobianKernel", "jacobian_kernel_for", "jacobian_source"]
 
@@ -102,18 +102,20 @@ def jacobian_source(system: Any) -> tuple[str, np.ndarray]:
     run time (raises :class:`~philc._jaxpr_c.Unsupported`); one text per model structure, as
     :func:`philc._ckernel.source`."""
     n, m = system.n_states, system.n_inputs
-    params: list[float] | None = [] if enabled() else None
-    f, _ = system._trial_jaxprs()
-    jf, jg = system._jacobian_jaxprs()
-    parts = [
-        translate("philc_f", f, n, params),
-        translate("philc_fj", jf, n * n + n * m, params),
-        translate("philc_gj", jg, m * n + m * m, params),
-    ]
-    text = "".join(
-        [PRELUDE, f"#define NX {n}\n#define NU {m}\n", *(p.source() for p in parts), _STEPS]
-    )
-    return text, np.array((params or []) + [0.0], dtype=np.float64)  # never empty
+
+    def build(translate: Translate) -> str:
+        f, _ = system._trial_jaxprs()
+        jf, jg = system._jacobian_jaxprs()
+        parts = [
+            translate("philc_f", f, n),
+            translate("philc_fj", jf, n * n + n * m),
+            translate("philc_gj", jg, m * n + m * m),
+        ]
+        return "".join(
+            [PRELUDE, f"#define NX {n}\n#define NU {m}\n", *(p.source() for p in parts), _STEPS]
+        )
+
+    return translated(system, "step-jacobians", build)
 
 
 class JacobianKernel:

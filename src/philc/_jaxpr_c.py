@@ -114,6 +114,30 @@ def _literal_array(value: object, kind: str) -> np.ndarray:
     return out
 
 
+def _is_parameter(value: float) -> bool:
+    """Whether a float constant is read from ``p`` (:class:`_Writer`): all but 0, 1 (whose
+    simplifications shape the code) and non-finite values."""
+    return value not in (0.0, 1.0) and math.isfinite(value)
+
+
+def constant_parameters(values: list) -> tuple[list[float], tuple]:
+    """What :func:`translate` with ``params`` makes of constant arrays met in this order: the
+    values it appends to ``params``, and the *pattern* that, with the jaxpr, fixes the text
+    (for each element, None where it is read from ``p``, else the literal written)."""
+    found: list[float] = []
+    pattern: list[str | None] = []
+    for value in values:
+        arr = np.asarray(value)
+        kind = _kind(arr.dtype)
+        for x in arr.flat:
+            if kind == "f" and _is_parameter(float(x)):
+                found.append(float(x))
+                pattern.append(None)
+            else:
+                pattern.append(_literal(x, kind))
+    return found, tuple(pattern)
+
+
 class _Writer:
     """Collects the statements of one C function; names temporaries t0, t1, …
 
@@ -134,11 +158,11 @@ class _Writer:
         out = np.empty(arr.shape, dtype=object)
         for idx, x in np.ndenumerate(arr):
             fx = float(x)
-            if fx in (0.0, 1.0) or not math.isfinite(fx):
-                out[idx] = _literal(fx, "f")
-            else:
+            if _is_parameter(fx):
                 out[idx] = f"p[{len(self.params)}]"
                 self.params.append(fx)
+            else:
+                out[idx] = _literal(fx, "f")
         return out
 
     def let(self, kind: str, expr: str) -> str:

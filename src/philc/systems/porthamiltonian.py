@@ -226,7 +226,7 @@ class PortHamiltonianSystem:
         if shared is not None:
             key, theta, evaluate = shared
             n, m = self.n_states, self.n_inputs
-            leaves = [np.asarray(a) for a in jax.tree_util.tree_leaves(theta)]
+            leaves = self._numbers()
 
             def traced(name: str, fn: Callable[..., Any]) -> Any:
                 def run(th: tuple, x_: jax.Array, u_: jax.Array) -> Any:
@@ -241,6 +241,15 @@ class PortHamiltonianSystem:
         return tuple(
             jax.make_jaxpr(lambda x_, u_, f=fn: f(self, x_, u_))(x, u) for fn in maps.values()
         )
+
+    def _numbers(self) -> list[np.ndarray]:
+        """The numbers of the shared structure (:meth:`_template`'s theta as arrays, in the
+        order :meth:`_map_jaxprs` binds them as the jaxprs' last constants); [] without one."""
+        if "numbers" not in self._cache:
+            shared = self._template()
+            theta = () if shared is None else shared[1]
+            self._cache["numbers"] = [np.asarray(a) for a in jax.tree_util.tree_leaves(theta)]
+        return self._cache["numbers"]
 
     def _template(self) -> tuple | None:
         """(key, theta, evaluate) of the Hamiltonian's structure, or None (not splittable,
