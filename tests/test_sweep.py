@@ -326,6 +326,25 @@ def test_identical_points_run_once_and_link_to_their_twin(tmp_path, shared_clust
     np.testing.assert_array_equal(again.dataset["final_cost"].values, final)
 
 
+def test_points_batched_per_task_equal_the_runs_one_by_one_and_keep_finished_ones(
+    tmp_path, shared_cluster
+):
+    """`batch = 3`: the four points run as two tasks (three runs and one), with the numbers of
+    the runs one by one; a point already complete in its directory is read, not run again."""
+    sweep = SweepSpec.from_toml(
+        _files(tmp_path, SWEEP.replace('combine = "cross"', 'combine = "cross"\nbatch = 3'))
+    )
+    assert sweep.batch == 3
+    out = tmp_path / "out"
+    done = sweep.points[1]
+    run_spec(done.spec, out / "points" / done.key, progress=False)
+    trials = out / "points" / done.key / "trials"
+    before = trials.stat().st_mtime_ns, sorted(f.name for f in trials.iterdir())
+    result = run_sweep(sweep, out, address=shared_cluster, progress=False)
+    np.testing.assert_array_equal(result.dataset["final_cost"].values.ravel(), _one_by_one(sweep))
+    assert (trials.stat().st_mtime_ns, sorted(f.name for f in trials.iterdir())) == before
+
+
 def test_the_figures_drawn_on_the_workers_are_those_drawn_here(tmp_path, shared_cluster):
     """`run_sweep(figures=)` draws each figure on a worker while the dataset is written: the
     PNG files are byte for byte what `sweep_figures` draws in this process (Agg is
