@@ -126,6 +126,40 @@ def test_pd_feedback_full_matrix_gains_and_potential(arm, rng):
     )
 
 
+def test_the_arms_closed_loops_are_pd_feedback_of_their_open_loops_bit_for_bit(rng):
+    """The arms close their loops from their own Hamiltonian, J and R without building and
+    checking the open loop (a plant then traces one Hamiltonian, not two): the system is
+    `pd_feedback`'s of `open_loop()`, its vector field, output and Hessian bit for bit."""
+    two = philc.TwoLinkArm(b1=2.7, b2=0.55, b3=0.8, friction=(0.3, 0.6), KP=(25, 9), KD=(11, 4))
+    planar = philc.PlanarArm(
+        (1.0, 0.8, 0.5), (2.0, 1.5, 1.1), (0.3, 0.2, 0.1), friction=(0.5,) * 3, gravity=9.81
+    )
+    gains = dict(KP=[30.0, 20.0, 10.0], KD=[8.0, 5.0, 2.0], setpoint=[0.1, -0.2, 0.3])
+    potential = planar.potential
+    pairs = [
+        (two.closed_loop(), pd_feedback(two.open_loop(), two.KP, two.KD)),
+        (planar.closed_loop(**gains), pd_feedback(planar.open_loop(), **gains)),
+        (
+            planar.closed_loop(**gains, gravity_compensation=True),
+            pd_feedback(planar.open_loop(), **gains, potential=potential),
+        ),
+    ]
+    for fast, checked in pairs:
+        assert fast.name == checked.name and (fast.n_states, fast.n_inputs) == (
+            checked.n_states,
+            checked.n_inputs,
+        )
+        np.testing.assert_array_equal(fast.J, checked.J)
+        np.testing.assert_array_equal(fast.R, checked.R)
+        for _ in range(3):
+            x = rng.normal(size=fast.n_states)
+            u = rng.normal(size=fast.n_inputs)
+            for what in ("dynamics_at", "output_at", "hessian_at", "energy_at"):
+                np.testing.assert_array_equal(
+                    getattr(fast, what)(x, u), getattr(checked, what)(x, u)
+                )
+
+
 def test_pd_feedback_rejects_bad_gains_and_structure(arm):
     with pytest.raises(InvalidArgumentError, match="`KP` must be non-negative"):
         pd_feedback(arm.open_loop(), [-1.0, 1.0], [1.0, 1.0])

@@ -25,7 +25,7 @@ import numpy as np
 from .. import _validate as v
 from ..errors import InvalidArgumentError
 from .arm_parameters import DEFAULT_FRICTION, DEFAULT_KD, DEFAULT_KP, PAPER_B
-from .feedback import gain_matrix, pd_feedback
+from .feedback import _closed_loop, gain_matrix
 from .porthamiltonian import PortHamiltonianSystem
 
 __all__ = ["TwoLinkArm", "PAPER_B", "DEFAULT_FRICTION", "DEFAULT_KP", "DEFAULT_KD"]
@@ -97,15 +97,19 @@ class TwoLinkArm:
         det = m11 * m22 - m12 * m12
         return 0.5 * (m22 * p[0] ** 2 - 2.0 * m12 * p[0] * p[1] + m11 * p[1] ** 2) / det
 
+    def _open_parts(self) -> tuple:
+        """H(x, u), J and R of the arm itself."""
+
+        def hamiltonian(x: jax.Array, u: jax.Array) -> jax.Array:
+            return self._kinetic(x[:2], x[2:]) - (x[0] * u[0] + x[1] * u[1])
+
+        J = np.block([[np.zeros((2, 2)), np.eye(2)], [-np.eye(2), np.zeros((2, 2))]])
+        return hamiltonian, J, np.diag([0.0, 0.0, *self.friction])
+
     def open_loop(self) -> PortHamiltonianSystem:
         r"""The arm itself: :math:`H = \tfrac12 p^\top M^{-1} p - q^\top u`, R = diag(0, 0, d1, d2)."""
         if "open" not in self._systems:
-
-            def hamiltonian(x: jax.Array, u: jax.Array) -> jax.Array:
-                return self._kinetic(x[:2], x[2:]) - (x[0] * u[0] + x[1] * u[1])
-
-            J = np.block([[np.zeros((2, 2)), np.eye(2)], [-np.eye(2), np.zeros((2, 2))]])
-            R = np.diag([0.0, 0.0, *self.friction])
+            hamiltonian, J, R = self._open_parts()
             self._systems["open"] = PortHamiltonianSystem(
                 hamiltonian, J, R, 4, 2, name="two-link arm"
             )
@@ -113,9 +117,13 @@ class TwoLinkArm:
 
     def closed_loop(self) -> PortHamiltonianSystem:
         r"""The arm under PD pre-feedback: :math:`H_{cl} = H + \tfrac12 q^\top K_P q`,
-        :math:`R_{cl} = \operatorname{diag}(0, 0, d_1 + K_{D1}, d_2 + K_{D2})`."""
+        :math:`R_{cl} = \operatorname{diag}(0, 0, d_1 + K_{D1}, d_2 + K_{D2})`
+        (:func:`~philc.systems.pd_feedback` of :meth:`open_loop`)."""
         if "closed" not in self._systems:
-            self._systems["closed"] = pd_feedback(self.open_loop(), self.KP, self.KD)
+            hamiltonian, J, R = self._open_parts()
+            self._systems["closed"] = _closed_loop(
+                hamiltonian, J, R, "two-link arm", self.KP, self.KD
+            )
         return self._systems["closed"]
 
     def state(self, q: object, qdot: object) -> np.ndarray:

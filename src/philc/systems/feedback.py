@@ -121,10 +121,29 @@ def pd_feedback(
     >>> bool(np.allclose(closed.dynamics(x, np.zeros(2)), arm.closed_loop().dynamics(x, np.zeros(2))))
     True
     """
-    m = _check_mechanical(system)
+    _check_mechanical(system)
+    return _closed_loop(
+        system.hamiltonian, system.J, system.R, system.name, KP, KD, potential, setpoint
+    )
+
+
+def _closed_loop(  # noqa: PLR0913
+    base: Callable[[jax.Array, jax.Array], jax.Array],
+    J: np.ndarray,
+    R: np.ndarray,
+    name: str,
+    KP: object,
+    KD: object,
+    potential: Callable[[jax.Array], jax.Array] | None = None,
+    setpoint: object | None = None,
+) -> PortHamiltonianSystem:
+    """:func:`pd_feedback` of the mechanical system (``base`` = H(x, u), J, R) without
+    building and checking it: for a model whose structure is known (philc's arms), so that a
+    new plant traces only its closed loop's Hamiltonian. The closed loop is the same system,
+    its numbers the same bit for bit."""
+    m = J.shape[0] // 2
     kp = gain_matrix("KP", KP, m)
     kd = gain_matrix("KD", KD, m)
-    base = system.hamiltonian
     diagonal = bool(np.all(kp == np.diag(np.diag(kp))))
     kp_diag = np.diag(kp).copy()
     qr = np.zeros(m) if setpoint is None else v.finite_array("setpoint", setpoint, (m,))
@@ -139,7 +158,5 @@ def pd_feedback(
         h = base(x, u) + stiffness(q - qr if shifted else q)
         return h - potential(q) if potential is not None else h
 
-    R = system.R + np.block([[np.zeros((m, m)), np.zeros((m, m))], [np.zeros((m, m)), kd]])
-    return PortHamiltonianSystem(
-        hamiltonian, system.J, R, system.n_states, m, name=f"{system.name} + PD"
-    )
+    R_cl = R + np.block([[np.zeros((m, m)), np.zeros((m, m))], [np.zeros((m, m)), kd]])
+    return PortHamiltonianSystem(hamiltonian, J, R_cl, 2 * m, m, name=f"{name} + PD")

@@ -35,7 +35,7 @@ import numpy as np
 
 from .. import _validate as v
 from ..errors import InvalidArgumentError
-from .feedback import pd_feedback
+from .feedback import _closed_loop
 from .porthamiltonian import PortHamiltonianSystem
 
 __all__ = ["PlanarArm"]
@@ -218,6 +218,16 @@ class PlanarArm:
     def open_loop(self) -> PortHamiltonianSystem:
         r"""The arm: :math:`H = \tfrac12 p^\top M^{-1} p + V(q) - q^\top u`, R = diag(0, D)."""
         n = self.n_joints
+        hamiltonian, J, R = self._open_parts()
+        return PortHamiltonianSystem(hamiltonian, J, R, 2 * n, n, name=self._name)
+
+    @property
+    def _name(self) -> str:
+        return f"planar {self.n_joints}-link arm"
+
+    def _open_parts(self) -> tuple:
+        """H(x, u), J and R of the arm itself."""
+        n = self.n_joints
         has_gravity = self.gravity != 0.0
 
         def hamiltonian(x: jax.Array, u: jax.Array) -> jax.Array:
@@ -229,7 +239,7 @@ class PlanarArm:
         J = np.block([[np.zeros((n, n)), np.eye(n)], [-np.eye(n), np.zeros((n, n))]])
         assert self.friction is not None  # set by __post_init__
         R = np.diag(np.concatenate([np.zeros(n), np.asarray(self.friction, dtype=float)]))
-        return PortHamiltonianSystem(hamiltonian, J, R, 2 * n, n, name=f"planar {n}-link arm")
+        return hamiltonian, J, R
 
     def closed_loop(
         self,
@@ -239,9 +249,10 @@ class PlanarArm:
         gravity_compensation: bool = False,
     ) -> PortHamiltonianSystem:
         r"""The arm under :math:`u = \bar u - K_P(q - q_r) - K_D\dot q\,[+\,\partial V/\partial q^\top]`
-        (see :func:`~philc.systems.pd_feedback`)."""
+        (:func:`~philc.systems.pd_feedback` of :meth:`open_loop`)."""
         potential = self.potential if gravity_compensation and self.gravity != 0.0 else None
-        return pd_feedback(self.open_loop(), KP, KD, potential=potential, setpoint=setpoint)
+        hamiltonian, J, R = self._open_parts()
+        return _closed_loop(hamiltonian, J, R, self._name, KP, KD, potential, setpoint)
 
     def state(self, q: object, qdot: object) -> np.ndarray:
         """The state x = (q, M(q) q̇) from joint angles and velocities, shape (2 n,)."""
