@@ -44,7 +44,7 @@ def test_plants_of_one_structure_share_one_program_and_agree_with_jit(n, rng, fr
     ≤ 4e-15 relative; XLA folds the constants jax.jit bakes in, the shared program receives
     them at run time)."""
     plants = [_arm(n), _arm(n, 1.3, 25.0, 0.2), _arm(n, 0.7, 15.0, -0.3)]
-    assert _structural.programs() == 1  # the three open-loop arms' Hessian checks: one program
+    assert _structural.programs() == 0  # building them compiles nothing (no open-loop check)
     x, u = rng.normal(size=2 * n), rng.normal(size=n)
     for i, system in enumerate(plants):
         for name, fn in _maps(system, u).items():
@@ -54,7 +54,7 @@ def test_plants_of_one_structure_share_one_program_and_agree_with_jit(n, rng, fr
                 want = np.asarray(jax.jit(fn)(*args))
                 scale = max(1.0, float(np.max(np.abs(want))))
                 np.testing.assert_allclose(got, want, rtol=0, atol=1e-13 * scale, err_msg=name)
-    assert _structural.programs() == 1 + 5
+    assert _structural.programs() == 5
 
 
 @pytest.mark.parametrize("n", [2, 3])
