@@ -138,6 +138,10 @@ def test_the_arms_closed_loops_are_pd_feedback_of_their_open_loops_bit_for_bit(r
     potential = planar.potential
     pairs = [
         (two.closed_loop(), pd_feedback(two.open_loop(), two.KP, two.KD)),
+        (
+            two.closed_loop(setpoint=[0.3, -0.4]),
+            pd_feedback(two.open_loop(), two.KP, two.KD, setpoint=[0.3, -0.4]),
+        ),
         (planar.closed_loop(**gains), pd_feedback(planar.open_loop(), **gains)),
         (
             planar.closed_loop(**gains, gravity_compensation=True),

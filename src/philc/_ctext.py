@@ -48,13 +48,11 @@ def translated(system: Any, what: str, build: Callable[[Translate], Any]) -> tup
     what the translations appended, plus a trailing 0 (never empty); a system of a known
     structure and pattern skips ``build``. Without parameters the numbers are literals.
     """
-    if not enabled():
-        return build(lambda name, closed, n_out: translate(name, closed, n_out)), _vector([])
-    numbers = _numbers(system)
-    if numbers is None:
-        params: list[float] = []
-        payload = build(lambda name, closed, n_out: translate(name, closed, n_out, params))
-        return payload, _vector(params)
+    numbers = _numbers(system) if enabled() else None
+    if numbers is None:  # literals without parameters; else parameters, nothing kept
+        plain: list[float] | None = [] if enabled() else None
+        payload = build(lambda name, closed, n_out: translate(name, closed, n_out, plain))
+        return payload, _vector(plain or [])
     key, leaves = numbers
     mine, pattern = constant_parameters(leaves)
     entry = (key, what, pattern)
@@ -63,7 +61,7 @@ def translated(system: Any, what: str, build: Callable[[Translate], Any]) -> tup
     if kept is not None:
         payload, parts = kept
         return payload, _vector([v for before, after in parts for v in (*before, *mine, *after)])
-    params = []
+    params: list[float] = []
     layout: list[tuple[list[float], list[float]]] = []
     fits = True
 
@@ -85,7 +83,7 @@ def translated(system: Any, what: str, build: Callable[[Translate], Any]) -> tup
         return fn
 
     payload = build(translate_one)
-    if fits and len(params) == sum(len(b) + len(mine) + len(a) for b, a in layout):
+    if fits:
         with _lock:
             if len(_KEPT) >= _MAX_KEPT:
                 _KEPT.pop(next(iter(_KEPT)))

@@ -114,24 +114,21 @@ def _literal_array(value: object, kind: str) -> np.ndarray:
     return out
 
 
-def _is_parameter(value: float) -> bool:
-    """Whether a float constant is read from ``p`` (:class:`_Writer`): all but 0, 1 (whose
-    simplifications shape the code) and non-finite values."""
-    return value not in (0.0, 1.0) and math.isfinite(value)
-
-
 def constant_parameters(values: list) -> tuple[list[float], tuple]:
     """What :func:`translate` with ``params`` makes of constant arrays met in this order: the
     values it appends to ``params``, and the *pattern* that, with the jaxpr, fixes the text
-    (for each element, None where it is read from ``p``, else the literal written)."""
+    (for each element, None where it is read from ``p``, else the literal written). Every
+    float but 0, 1 (whose simplifications shape the code) and non-finite ones is read from
+    ``p``."""
     found: list[float] = []
     pattern: list[str | None] = []
     for value in values:
         arr = np.asarray(value)
         kind = _kind(arr.dtype)
         for x in arr.flat:
-            if kind == "f" and _is_parameter(float(x)):
-                found.append(float(x))
+            fx = float(x) if kind == "f" else 0.0
+            if kind == "f" and fx not in (0.0, 1.0) and math.isfinite(fx):
+                found.append(fx)
                 pattern.append(None)
             else:
                 pattern.append(_literal(x, kind))
@@ -155,15 +152,12 @@ class _Writer:
         if kind != "f" or self.params is None:
             return _literal_array(value, kind)
         arr = np.asarray(value, dtype=np.float64)
-        out = np.empty(arr.shape, dtype=object)
-        for idx, x in np.ndenumerate(arr):
-            fx = float(x)
-            if _is_parameter(fx):
-                out[idx] = f"p[{len(self.params)}]"
-                self.params.append(fx)
-            else:
-                out[idx] = _literal(fx, "f")
-        return out
+        found, pattern = constant_parameters([arr])
+        k = iter(range(len(self.params), len(self.params) + len(found)))
+        self.params.extend(found)
+        out = np.empty(len(pattern), dtype=object)
+        out[:] = [f"p[{next(k)}]" if text is None else text for text in pattern]
+        return out.reshape(arr.shape)
 
     def let(self, kind: str, expr: str) -> str:
         if len(self.lines) >= MAX_STATEMENTS:

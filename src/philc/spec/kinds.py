@@ -127,10 +127,7 @@ def _arm(params: dict, fb: dict) -> TwoLinkArm:
 
 
 def _arm_system(params: dict, fb: dict) -> PortHamiltonianSystem:
-    arm = _arm(params, fb)
-    if fb.get("setpoint") is None:
-        return arm.closed_loop()
-    return systems.pd_feedback(arm.open_loop(), fb["KP"], fb["KD"], setpoint=fb["setpoint"])
+    return _arm(params, fb).closed_loop(setpoint=fb.get("setpoint"))
 
 
 def _check_arm(params: dict) -> None:

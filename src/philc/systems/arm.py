@@ -115,15 +115,19 @@ class TwoLinkArm:
             )
         return self._systems["open"]
 
-    def closed_loop(self) -> PortHamiltonianSystem:
-        r"""The arm under PD pre-feedback: :math:`H_{cl} = H + \tfrac12 q^\top K_P q`,
-        :math:`R_{cl} = \operatorname{diag}(0, 0, d_1 + K_{D1}, d_2 + K_{D2})`
-        (:func:`~philc.systems.pd_feedback` of :meth:`open_loop`)."""
-        if "closed" not in self._systems:
+    def closed_loop(self, setpoint: object | None = None) -> PortHamiltonianSystem:
+        r"""The arm under PD pre-feedback: :math:`H_{cl} = H + \tfrac12 (q - q_r)^\top K_P
+        (q - q_r)`, :math:`R_{cl} = \operatorname{diag}(0, 0, d_1 + K_{D1}, d_2 + K_{D2})`
+        (:func:`~philc.systems.pd_feedback` of :meth:`open_loop`), with the PD setpoint
+        :math:`q_r` (zero when None)."""
+        if setpoint is not None or "closed" not in self._systems:
             hamiltonian, J, R = self._open_parts()
-            self._systems["closed"] = _closed_loop(
-                hamiltonian, J, R, "two-link arm", self.KP, self.KD
+            closed = _closed_loop(
+                hamiltonian, J, R, "two-link arm", self.KP, self.KD, None, setpoint
             )
+            if setpoint is None:
+                self._systems["closed"] = closed
+            return closed
         return self._systems["closed"]
 
     def state(self, q: object, qdot: object) -> np.ndarray:
