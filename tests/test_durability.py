@@ -315,7 +315,7 @@ def read_final(out: Path) -> np.ndarray:
 def test_a_failed_write_of_period_k_leaves_the_store_consistent(tmp_path, reference, monkeypatch):
     """The trial file of period 3 cannot be written (disk full): summary.json lists periods 1-2
     only, states/ holds nothing for period 3, and resume gives the uninterrupted run."""
-    import philc.store as store_mod
+    import philc.store.rundir as store_mod
     from philc.store import StoreWriteError
 
     real = store_mod._atomic_write_file
@@ -347,17 +347,17 @@ def test_sync_modes_write_the_same_run_and_differ_in_when_it_reaches_the_disk(
     """``sync = "period"`` syncs each period's trial file (and folder) before it counts;
     ``"end"`` (sweeps) syncs none of them and flushes the file system once, before the status
     "complete" is written. The run is the same either way, and resume keeps the mode."""
-    import philc.store as store_mod
+    import philc.store.rundir as store_mod
 
     fsyncs, flushes = [], []
-    real_fsync, real_flush = os.fsync, store_mod._sync_filesystem
+    real_fsync, real_flush = os.fsync, store_mod.sync_filesystem
     monkeypatch.setattr(os, "fsync", lambda fd: (fsyncs.append(fd), real_fsync(fd))[1])
 
     def flush(path):
         flushes.append(RunStore(path).read_meta()["status"])
         real_flush(path)
 
-    monkeypatch.setattr(store_mod, "_sync_filesystem", flush)
+    monkeypatch.setattr(store_mod, "sync_filesystem", flush)
     counts = {}
     for periods in (3, 6):
         fsyncs.clear()

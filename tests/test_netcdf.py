@@ -9,7 +9,8 @@ import xarray as xr
 from philc._netcdf import read_netcdf, write_netcdf
 from philc.experiments.runner import resume_run, run_spec
 from philc.spec import RunSpec
-from philc.store import RunStore, _file_state, _read_file, open_run
+from philc.store import RunStore, open_run
+from philc.store.records import _file_state, _read_file
 
 CONFIG = """
 name = "nc"
@@ -120,7 +121,7 @@ def test_the_writer_gives_scipys_bytes(tmp_path, case):
     """philc encodes the file itself; its bytes are scipy's, byte for byte: a run's own trial
     and state files, text with non-ASCII and empty values, int and float attributes, no
     attributes, variables of equal shapes (scipy's order: by shape, largest first, stable)."""
-    from philc.store import _record_file, _state_file
+    from philc.store.records import _record_file, _state_file
 
     rng = np.random.default_rng(3)
     if case in ("trial", "state"):

@@ -202,7 +202,7 @@ def test_law_states_are_stored_at_most_once_an_interval_and_with_the_last_period
 ):
     """With ``STATE_INTERVAL`` 0 every period stores its state (the newest two kept); with an
     interval no run reaches, the first period's and the last's only."""
-    import philc.store as store_mod
+    import philc.store.rundir as store_mod
 
     monkeypatch.setattr(store_mod, "STATE_INTERVAL", interval)
     out = tmp_path / "states"
@@ -214,7 +214,7 @@ def test_law_states_are_stored_at_most_once_an_interval_and_with_the_last_period
 def test_an_interrupted_run_stores_the_state_of_its_last_period(tmp_path, monkeypatch):
     """Ctrl-C after period 3 (between two stored states): the state after period 3 is written
     on the way out, so resume need not replay."""
-    import philc.store as store_mod
+    import philc.store.rundir as store_mod
 
     monkeypatch.setattr(store_mod, "STATE_INTERVAL", float("inf"))
     out = tmp_path / "ctrl-c"
@@ -262,7 +262,7 @@ def test_resume_replays_the_updates_after_the_newest_stored_state(tmp_path, monk
     each update what the run showed it: the noise estimated from the periods before (L-BFGS
     judges costs against it: without it the replay is refused at period 2; sensor noise and
     repeats with the paper's law), under the safety envelope's trust region (``lbfgs-step``)."""
-    import philc.store as store_mod
+    import philc.store.rundir as store_mod
 
     monkeypatch.setattr(store_mod, "STATE_INTERVAL", float("inf"))
     if kind == "lbfgs-step":

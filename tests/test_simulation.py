@@ -18,12 +18,34 @@ def _smooth_input(t):
     )
 
 
+def _piecewise_reference(f, u_of, kinks, x0, t_eval, rtol):  # noqa: ANN001, ANN202
+    """DOP853 restarted at every kink of a piecewise-linear input (smooth on each piece, so the
+    error control holds), evaluated at ``t_eval`` directly (no dense-output interpolant)."""
+    out, x = [x0], np.asarray(x0, float)
+    for a, b in zip(kinks[:-1], kinks[1:], strict=True):
+        inside = t_eval[(t_eval > a + 1e-12) & (t_eval <= b + 1e-12)]
+        sol = solve_ivp(
+            lambda t, x: np.asarray(f(x, u_of(t))), (a, b), x, method="DOP853",
+            t_eval=inside, rtol=rtol, atol=rtol * 1e-2,
+        )  # fmt: skip
+        assert sol.success, sol.message
+        out.extend(sol.y.T)
+        x = sol.y[:, -1]
+    return np.array(out)
+
+
 def test_rk4_is_fourth_order_on_the_arm(arm_system):
-    """The integrator's own error, against DOP853 (rtol 1e-12) with the same input: a piecewise-
-    linear input with its kinks on the 8 ms grid, which every step size here resolves exactly
-    (so the input's interpolation adds nothing). Halving the step divides the error by 2^p with
-    p = 4 for RK4: measured p = 4.06, 4.01 and 1.8e-10 at 1 ms; bound 3.7 ≤ p ≤ 4.3 and ≤ 1e-9
-    (Heun's second-order method measured p = 2.06, 2.03 and 5.4e-6: it fails both)."""
+    """The integrator's own error, against DOP853 with the same input: a piecewise-linear input
+    with its kinks on the 8 ms grid, which every step size here resolves exactly (so the input's
+    interpolation adds nothing). Halving the step divides the error by 2^p with p = 4 for RK4:
+    measured p = 4.06, 4.03 and 1.7e-10 at 1 ms; bound 3.7 <= p <= 4.3 and <= 1e-9 (Heun's
+    second-order method measured p = 2.06, 2.03 and 5.4e-6: it fails both).
+
+    The reference is DOP853 restarted at each kink (rtol 1e-12). Its own error, bounded by its
+    distance to the same at rtol 1e-10 (measured 3.5e-13; against rtol 1e-14, 1.1e-13), is
+    asserted below 1e-2 of the error at 1 ms, so it moves a measured order by at most 0.03.
+    One DOP853 run through the kinks, read through its dense output, has a floor near 1.5e-10
+    on some machines, which made the order at 1 ms come out as 3.1."""
     L, coarse = 1.0, 0.008
     tc = np.linspace(0.0, L, round(L / coarse) + 1)
     uc = _smooth_input(tc)
@@ -33,16 +55,16 @@ def test_rk4_is_fourth_order_on_the_arm(arm_system):
 
     f = jax.jit(arm_system.dynamics)
     x0 = np.array([0.1, -0.2, 0.0, 0.0])
-    ref = solve_ivp(
-        lambda t, x: np.asarray(f(x, u_of(t))), (0, L), x0, method="DOP853",
-        rtol=1e-12, atol=1e-14, dense_output=True,
-    )  # fmt: skip
-    assert ref.success
+    fine = philc.TimeGrid(L, 0.001)
+    ref = _piecewise_reference(f, u_of, tc, x0, fine.t, rtol=1e-12)
+    looser = _piecewise_reference(f, u_of, tc, x0, fine.t, rtol=1e-10)
+    ref_error = np.max(np.abs(ref - looser))  # an upper estimate of the reference's own error
     errors = []
     for dt in (0.004, 0.002, 0.001):
         g = philc.TimeGrid(L, dt)
         traj = philc.simulate(arm_system, g, u_of(g.t), x0)
-        errors.append(np.max(np.abs(traj.x - ref.sol(g.t).T)))
+        errors.append(np.max(np.abs(traj.x - ref[:: round(dt / 0.001)])))
+    assert ref_error <= 1e-2 * errors[-1], (ref_error, errors)
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert np.all((orders >= 3.7) & (orders <= 4.3)), (errors, orders)
     assert errors[-1] <= 1e-9, errors

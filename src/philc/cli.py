@@ -475,11 +475,17 @@ def _dispatch_work(args: argparse.Namespace) -> int:
         spec = RunSpec.from_toml(args.config)
         out = args.out or Path("results") / spec.name
         history = runner.run_spec(
-            spec, out, periods=args.periods, force=args.force, confirm=args.confirm
+            spec,
+            out,
+            periods=args.periods,
+            force=args.force,
+            confirm=args.confirm,
+            report=True,
+            figures=figures,
+            gifs=gifs,
         )
         if history.stopped:
             print(f"philc: {history.stopped}", file=sys.stderr)
-        runner.finish(out, gifs=gifs, figures=figures)
         print(f"{out}/report.md")
     elif args.command == "compare":
         from .experiments.compare import compare
@@ -514,11 +520,16 @@ def _dispatch_work(args: argparse.Namespace) -> int:
         print(f"\n{args.out}/theorem3.json")
     elif args.command == "resume":
         _check_confirm(args)
-        hist = runner.resume_run(args.run_dir, periods=args.periods, confirm=args.confirm)
+        hist = runner.resume_run(
+            args.run_dir,
+            periods=args.periods,
+            confirm=args.confirm,
+            report=True,
+            figures=figures,
+            gifs=gifs,
+        )
         for note in hist.notes:
             print(f"philc: {note}", file=sys.stderr)
-        if not any("nothing to do" in n for n in hist.notes):
-            runner.finish(args.run_dir, gifs=gifs, figures=figures)
         print(f"{args.run_dir}/report.md")
     elif args.command == "init":
         from .experiments.init_robot import write_init

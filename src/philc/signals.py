@@ -191,7 +191,7 @@ def norm(grid: TimeGrid, a: np.ndarray) -> float:
     Examples
     --------
     >>> grid = TimeGrid(L=4.0, dt=0.01)
-    >>> norm(grid, np.ones((grid.n_nodes, 1)))    # sqrt(4)
+    >>> round(norm(grid, np.ones((grid.n_nodes, 1))), 12)    # sqrt(4), to rounding
     2.0
     """
     return float(np.sqrt(inner(grid, a, a)))

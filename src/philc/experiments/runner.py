@@ -221,6 +221,9 @@ def run_spec(
     on_record: Callable[[TrialRecord], None] | None = None,
     confirm: bool = False,
     sync: str = "period",
+    report: bool = False,
+    figures: bool = True,
+    gifs: bool = True,
 ) -> History:
     """Run a spec (or a configuration dict or TOML path), into the run directory ``out`` if given.
 
@@ -228,7 +231,10 @@ def run_spec(
     each period's record once it is complete (and stored). ``confirm`` asks on the terminal
     before every trial (:class:`philc.plants.confirm.ConfirmPlant`). ``sync`` is how periods
     reach the disk (:class:`philc.store.RunStore`): "period" (each synced before it counts)
-    or "end" (the run synced when it ends; sweeps of simulated plants).
+    or "end" (the run synced when it ends; sweeps of simulated plants). With ``report``,
+    report.md (and, with ``figures``, the figures; ``gifs``, the animations) are written by
+    :func:`finish` before the directory's lock is released, so that no second writer can
+    replace the run while its report reads it back.
     """
     spec = load_spec(spec)
     if periods is not None:
@@ -249,7 +255,10 @@ def run_spec(
         store.create(
             spec, spec.periods, __version__, force=force, trials=setup.trials, rest_point=rest
         )
-        return _execute(store, setup, history, None, spec.periods, progress, on_record, confirm)
+        history = _execute(store, setup, history, None, spec.periods, progress, on_record, confirm)
+        if report:
+            finish(store.path, gifs=gifs, figures=figures)
+        return history
     finally:
         store.release()
 
@@ -378,8 +387,14 @@ def resume_run(
     periods: int | None = None,
     progress: bool | None = None,
     confirm: bool = False,
+    report: bool = False,
+    figures: bool = True,
+    gifs: bool = True,
 ) -> ResumeResult:
     """Continue an interrupted run to its planned number of periods (or to ``periods``).
+
+    ``report``, ``figures``, ``gifs``: as :func:`run_spec` (a run with nothing to do keeps the
+    report it has).
 
     The law continues from the state stored with the last period (checked against its
     digest, and by recomputing the last input from the state before it); the plant from the
@@ -430,6 +445,8 @@ def resume_run(
                     f"all {done} periods were stored but the run was not finalized (stopped "
                     f"after its last trial); wrote final_input.nc, summary.json and the status"
                 )
+                if report:
+                    finish(store.path, gifs=gifs, figures=figures)
                 return history
             _rebuild_summary(store, history, spec, notes)
             notes.append(f"the run is complete ({done} of {planned} periods){why}; nothing to do")
@@ -443,7 +460,10 @@ def resume_run(
             store.set_status("running", planned_periods=planned)
         else:
             store.set_status("running")
-        return _execute(store, setup, history, state, planned, progress, confirm=confirm)
+        resumed = _execute(store, setup, history, state, planned, progress, confirm=confirm)
+        if report:
+            finish(store.path, gifs=gifs, figures=figures)
+        return resumed
     finally:
         store.release()
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import PhilcError
-from ..store import DirectoryLock, RunStore
+from ..store import RunStore
 
 __all__ = ["status", "status_text"]
 
@@ -38,7 +38,7 @@ def status(run_dir: str | Path) -> dict:
     except PhilcError as exc:
         out.update(done=len(store.trial_files()), integrity=f"damaged: {exc}", last_cost=None)
     if out["lock"] is not None:
-        out["lock_alive"] = DirectoryLock._alive(out["lock"])
+        out["lock_alive"] = store.lock_held()
     return out
 
 

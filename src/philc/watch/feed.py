@@ -20,7 +20,7 @@ import numpy as np
 
 from ..errors import InvalidArgumentError, PhilcError
 from ..schedulers import History
-from ..store import CorruptRunError, DirectoryLock, RunStore, summary_dict
+from ..store import CorruptRunError, RunStore, summary_dict
 
 __all__ = ["RunFeed", "SweepFeed", "open_feed", "NotWatchableError"]
 
@@ -39,8 +39,7 @@ def _live_status(store: RunStore, meta: dict) -> str:
     """run.json's status, with "running" checked against its lock (a killed run is "stopped")."""
     status = str(meta.get("status", "unknown"))
     if status == "running":
-        holder = store.lock_holder()
-        if holder is None or not DirectoryLock._alive(holder):
+        if not store.lock_held():
             return "stopped"
     return status
 
