@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: run test test-slow bench lint docs wheel-check clean
+.PHONY: run test test-lowest test-slow bench lint docs wheel-check clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -35,6 +35,23 @@ $(VENV)/.stamp-browser: | $(BIN)/python
 
 test: $(VENV)/.stamp-test $(VENV)/.stamp-browser
 	$(BIN)/python -m pytest -q -n 2 --dist worksteal -m "not slow"
+
+# CI's second job: the same tests with every direct dependency at the lowest release
+# pyproject.toml allows (uv's lowest-direct resolution; what those pull in at its newest).
+LOWEST := .venv-lowest
+$(LOWEST)/.stamp: pyproject.toml .ci/lowest_requirements.py
+	rm -rf $(LOWEST)
+	$(PYTHON) -m venv $(LOWEST)
+	$(LOWEST)/bin/python -m pip install -q 'uv>=0.4'
+	$(LOWEST)/bin/python .ci/lowest_requirements.py test > $(LOWEST)/requirements.txt
+	$(LOWEST)/bin/uv pip install -q --python $(LOWEST)/bin/python --resolution lowest-direct \
+	  -r $(LOWEST)/requirements.txt
+	$(LOWEST)/bin/uv pip install -q --python $(LOWEST)/bin/python --no-deps -e .
+	touch $@
+
+test-lowest: $(LOWEST)/.stamp $(VENV)/.stamp-browser
+	$(LOWEST)/bin/python -m pip list 2>/dev/null | grep -iE '^(numpy|scipy|jax|jaxlib|mujoco|casadi|dask|xarray|matplotlib) '
+	$(LOWEST)/bin/python -m pytest -q -n 2 --dist worksteal -m "not slow"
 
 # The long multi-process tests (marked slow: SIGKILL and resume of every law, killed sweeps,
 # live views in a browser, the 200-period reacher); CI runs them after `make test`.
@@ -87,4 +104,4 @@ wheel-check: | $(BIN)/python
 	  print(len(SweepSpec.from_toml('ex/robustness_quick.toml').points), 'sweep points')"
 
 clean:
-	rm -rf $(VENV) .pytest_cache .hypothesis
+	rm -rf $(VENV) $(LOWEST) .pytest_cache .hypothesis

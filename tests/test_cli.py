@@ -118,10 +118,22 @@ def test_reproduce_all_in_parallel_equals_the_sequential_runs(tmp_path, capsys):
         assert all(f"figures/{g}" in report for g in gifs)
 
 
-def test_reproduce_optimal_draws_its_figures(tmp_path):
+def test_reproduce_optimal_draws_its_figures(tmp_path, capsys):
     assert (
         main(["reproduce", "optimal", "--out", str(tmp_path), "--periods", "4", "--no-gifs"]) == 0
     )
+    # it ends with the newcomer's table: first and learned cost, from summary.json, beside
+    # the paper's figures
+    import json
+
+    summary = json.loads((tmp_path / "optimal" / "summary.json").read_text())
+    first, learned = summary["periods"][0]["cost"], summary["final_cost"]
+    printed = capsys.readouterr().out.splitlines()
+    head = next(i for i, t in enumerate(printed) if t.startswith("problem "))
+    assert "first cost" in printed[head] and "learned cost" in printed[head]
+    row = printed[head + 1].split()
+    assert row[:4] == ["optimal", "4", f"{first:.3g}", f"{learned:.3g}"], row
+    assert f"{first / learned:.2g}" == row[4] and "Fig. 10, 11" in printed[head + 1]
     figs = tmp_path / "optimal" / "figures"
     for stem in (
         "fig09_joint1",

@@ -64,7 +64,7 @@ _BINARY_I = {
     "and": "{0} & {1}", "or": "{0} | {1}", "xor": "{0} ^ {1}",
 }  # fmt: skip
 _COMPARE = {"eq": "==", "ne": "!=", "lt": "<", "le": "<=", "gt": ">", "ge": ">="}
-_IDENTITY = {"stop_gradient", "copy", "copy_p", "optimization_barrier", "pvary"}
+_IDENTITY = {"stop_gradient", "copy", "copy_p", "optimization_barrier", "pvary", "device_put"}
 _CALLS = {"jit", "pjit", "closed_call", "core_call", "custom_jvp_call", "custom_vjp_call",
           "custom_vjp_call_jaxpr", "checkpoint", "remat", "remat2", "named_call"}  # fmt: skip
 _REDUCE = {"reduce_sum": "add", "reduce_prod": "mul", "reduce_max": "max", "reduce_min": "min",

@@ -465,8 +465,11 @@ def _dispatch_work(args: argparse.Namespace) -> int:
             figures=figures,
             workers=args.workers,
         )
+        from .report import results_table
+
         for r in done:
             print(f"{r.name}: {r.path}/report.md")
+        print(f"\n{results_table([r.path for r in done])}\n")
         print(_timings(done))
     elif args.command == "run":
         from .spec import RunSpec

@@ -11,12 +11,74 @@ from .spec import RunSpec, build
 from .spec.run import TOP_KEYS
 from .store import RunStore
 
-__all__ = ["write_report", "run_metrics", "is_paper_problem"]
+__all__ = ["write_report", "run_metrics", "is_paper_problem", "results_table"]
 
 _PAPER_CLAIMS = {
     "tracking": "cost decreasing monotonically (Fig. 7) and L + Δt(i) converging to 4 s after period 58 (Fig. 8)",
     "via_points": "cost decreasing monotonically (Fig. 10) and Δt(i) becoming quite small (Fig. 11)",
 }
+
+#: What the paper shows for each shipped problem: (its figures, what they show).
+_PAPER_FIGURES = {
+    "tracking": ("Fig. 7, 8", "cost monotone; L + Δt(i) → 4 s after period 58"),
+    "tracking-mujoco": ("Fig. 7, 8", "cost monotone; L + Δt(i) → 4 s after period 58"),
+    "optimal": ("Fig. 10, 11", "cost monotone; Δt(i) quite small"),
+    "optimal-mujoco": ("Fig. 10, 11", "cost monotone; Δt(i) quite small"),
+    "rest-to-rest": ("-", "not in the paper: Theorem 3's fair test (docs/paper.md)"),
+}
+
+
+def results_table(run_dirs: list[str | Path]) -> str:
+    """Each run's first and learned cost, monotonicity and waits beside what the paper's
+    figure shows: the table ``philc reproduce`` ends with, read from each summary.json.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> run = Path(tempfile.mkdtemp()) / "tracking"
+    >>> run.mkdir()
+    >>> periods = [{"cost": 1.35, "delta_t": 3.0}, {"cost": 0.5, "delta_t": 2.9}]
+    >>> summary = {"periods": periods, "final_cost": 0.5, "monotone": True,
+    ...            "parameters": {"name": "tracking"}}
+    >>> _ = (run / "summary.json").write_text(json.dumps(summary))
+    >>> print(results_table([run]))  # doctest: +NORMALIZE_WHITESPACE
+    problem   periods  first cost  learned cost  reduction  monotone  last Δt(i) [s]  paper      the paper shows
+    tracking        2        1.35           0.5        2.7  yes                   2.9  Fig. 7, 8  cost monotone; L + Δt(i) → 4 s after period 58
+    """
+    import json
+
+    rows = []
+    for d in run_dirs:
+        summary = json.loads((Path(d) / "summary.json").read_text())
+        periods = summary["periods"]
+        name = str(summary.get("parameters", {}).get("name", Path(d).name))
+        first, learned = float(periods[0]["cost"]), summary.get("final_cost")
+        figure, shows = _PAPER_FIGURES.get(name, ("-", "-"))
+        rows.append(
+            [
+                name,
+                str(len(periods)),
+                f"{first:.3g}",
+                "-" if learned is None else f"{learned:.3g}",
+                "-" if not learned else f"{first / learned:.2g}",
+                "yes" if summary.get("monotone") else "NO",
+                f"{periods[-1]['delta_t']:.3g}",
+                figure,
+                shows,
+            ]
+        )
+    head = ["problem", "periods", "first cost", "learned cost", "reduction", "monotone"]
+    head += ["last Δt(i) [s]", "paper", "the paper shows"]
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
+    right = {1, 2, 3, 4, 6}
+
+    def line(cells: list[str]) -> str:
+        return "  ".join(
+            c.rjust(w) if i in right else c.ljust(w)
+            for i, (c, w) in enumerate(zip(cells, widths, strict=True))
+        ).rstrip()
+
+    return "\n".join(line(r) for r in [head, *rows])
 
 
 def _safety_lines(history: History, spec: RunSpec) -> list[str]:
