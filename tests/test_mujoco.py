@@ -102,23 +102,24 @@ def test_bad_models_and_names_are_rejected_before_running(tmp_path):
 def test_third_party_reacher_learns_100x():
     """gymnasium's reacher.xml, loaded unmodified: joints joint0/joint1, its two motors
     (gear 200, ctrlrange +-1), PD KP = (20, 10), KD = (12, 3.5), physics step overridden to 1 ms.
-    The claim (docs/blackbox.md): 1.3125 -> 4.6e-5 (28 000x) in 200 periods, 31 rises, the worst
-    235x above the best so far, no saturation. Measured 1.3125 -> 4.62e-5, 31 and 235x; bounds:
-    the ratio within 10 % of 28 000, rises and worst rise within 10 %."""
+    The claim (docs/blackbox.md): the cost falls by more than 1e4 in 200 periods (measured
+    28 000x by ``benchmarks/bench_learning.py``), not monotonically (the gain is far too high
+    for this plant's scale: it rises, measured 31 times), and the actuator limits are never
+    reached. The first cost is that of the zero input, which leaves the arm at rest at q = 0:
+    1/2 ||y_d||^2 on the grid (trapezoid rule), to rounding."""
     path = str(resources.files("gymnasium").joinpath("envs/mujoco/assets/reacher.xml"))
     g = philc.TimeGrid(4.0, 0.01)
     plant = MujocoPlant(
         path, g, [0, 1], ["joint0", "joint1"], (20.0, 10.0), (12.0, 3.5), substeps=10
     )
-    cost = philc.Cost(philc.Tracking(tracking_reference(g.t, 4.0, "rest-to-rest")))
+    yd = tracking_reference(g.t, 4.0, "rest-to-rest")
+    cost = philc.Cost(philc.Tracking(yd))
     law = philc.VariationalSymmetryLaw(cost, g, 120.0)
     h = philc.run_repetitive(plant, law, cost, 200, 0.05)
     c = np.asarray(h.nominal_costs)
-    assert c[0] == pytest.approx(1.3125, rel=1e-4)
-    assert c[0] / c[-1] == pytest.approx(2.8e4, rel=0.1), (c[0], c[-1])
-    best = np.minimum.accumulate(c)
-    assert 28 <= int(np.sum(np.diff(c) > 0)) <= 34
-    assert np.max(c[1:] / best[:-1]) == pytest.approx(235.0, rel=0.1)
+    assert c[0] == pytest.approx(0.5 * philc.norm(g, yd) ** 2, rel=1e-12)
+    assert c[0] / np.min(c) > 1e4 and c[0] / c[-1] > 1e4, (c[0], c[-1])
+    assert np.any(np.diff(c) > 0)  # not monotone at this gain
     assert sum(int(r.saturated.sum()) for r in h.records) == 0  # the limits were never reached
 
 

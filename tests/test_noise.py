@@ -312,17 +312,24 @@ def test_report_cost_table_shows_the_learned_cost_beside_each_sampled_trial(tmp_
 def test_noise_free_lbfgs_rejects_few_candidates_and_still_learns_fast():
     """Paper tracking without noise (b = 0.05, the paper's ball), 200 periods: the restarts'
     repeated measurements give the start-state spread r², so a candidate no worse than the
-    accepted input by more than that spread is kept. Measured 7.5 % rejected (13 % without it,
-    ``noise_tolerance = 0``); bound 10 % (the issue's target); 1000× by period 11 as before."""
+    accepted input by more than that spread is kept. The claim (docs/noise.md) is a comparison
+    with the same law and ``noise_tolerance = 0``: fewer rejected trials (measured 7.5 % against
+    13 %), a learned cost no higher (4.65e-6 against 5.55e-6), and, as before, at most 10 % of
+    the trials rejected and 1000x by period 11 (measured 11)."""
     d = RunSpec.from_toml(philc.experiments.runner.paper_config_path("tracking")).to_dict()
     d["law"] = {"kind": "lbfgs"}
     d["scheduler"]["periods"] = 200
-    h = philc.experiments.runner.run_spec(RunSpec.from_dict(d), progress=False)
-    assert np.mean([k == "rejected" for k in h.kinds]) <= 0.10
+    runs = {}
+    for tol in (2.0, 0.0):
+        d["law"]["noise_tolerance"] = tol
+        runs[tol] = philc.experiments.runner.run_spec(RunSpec.from_dict(d), progress=False)
+    h, plain = runs[2.0], runs[0.0]
+    rejected = {t: np.mean([k == "rejected" for k in r.kinds]) for t, r in runs.items()}
+    assert rejected[2.0] < rejected[0.0] and rejected[2.0] <= 0.10, rejected
+    assert h.learned.cost <= plain.learned.cost, (h.learned.cost, plain.learned.cost)
     costs = h.nominal_costs
     first = next(r.index for r in h.nominal if r.cost <= costs[0] / 1000)
     assert first <= 11
-    assert h.learned.cost <= 5.0e-6  # measured 4.65e-6; 5.55e-6 without the spread
     assert h.final_state["repeat_spread"].size >= 1
 
 

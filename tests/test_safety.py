@@ -1,5 +1,7 @@
 """The safety envelope: input limits and rate before sending, the trust region, unsafe trials."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -111,13 +113,19 @@ def test_unsafe_trials_shrink_the_next_step_and_learning_goes_on(free_run):
     )
     kinds = held.kinds
     assert kinds.count("unsafe") >= 2, kinds
-    caps = [r.info["step_cap"] for r in held.records if "step_cap" in r.info]
-    assert caps, "an unsafe candidate or nominal tightens the trust region"
+    # independent of what the law records: the change that led to an unsafe candidate is the
+    # candidate sent against the accepted input before it, and every update from that input on
+    # is at most half of it
+    checked = 0
     for i, r in enumerate(held.records):
-        if r.kind != "unsafe" or "step_cap" not in r.info:
+        if r.kind != "unsafe" or r.requested != "candidate":
             continue
-        later = _updates(philc.History(held.grid, held.records[i:]))
-        assert np.all(later <= r.info["step_cap"] * (1 + 1e-12)), (r.index, later)
+        j = max(k for k in range(i) if held.records[k].kind == "nominal")
+        change = float(np.max(np.abs(r.u - held.records[j].u)))
+        later = _updates(philc.History(held.grid, held.records[j:]))
+        assert np.all(later <= 0.5 * change * (1 + 1e-12)), (r.index, change, later)
+        checked += 1
+    assert checked, "an unsafe candidate tightens the trust region"
     assert held.nominal_costs[0] / held.final_cost >= 1e3
     learned = held.learned.y
     assert (
@@ -180,7 +188,8 @@ def test_default_envelope_is_the_joint_ranges_less_a_margin():
     pytest.importorskip("mujoco")
     from philc.spec import RunSpec, build
 
-    spec = RunSpec.from_toml("examples/robots/reacher.toml").with_(safety={"y_margin": 0.1})
+    reacher = Path(philc.__file__).parent / "examples" / "robots" / "reacher.toml"
+    spec = RunSpec.from_toml(reacher).with_(safety={"y_margin": 0.1})
     setup = build(spec)
     plant = setup.plant()
     ranges = plant.plant.joint_limits

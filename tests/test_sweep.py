@@ -56,8 +56,8 @@ def _files(tmp_path: Path, sweep: str = SWEEP) -> Path:
     return path
 
 
-def _cli(*args: str, delay: float = 0.0, wait: bool = True, **kw):  # noqa: ANN003, ANN202
-    env = {**os.environ, "PHILC_TEST_DELAY": str(delay)}
+def _cli(*args: str, delay: float = 0.0, wait: bool = True, gate: Path | None = None, **kw):  # noqa: ANN003, ANN202
+    env = {**os.environ, "PHILC_TEST_DELAY": str(delay), "PHILC_TEST_GATE": str(gate or "")}
     cmd = [sys.executable, "-m", "philc.cli", *args]
     if wait:
         return subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
@@ -71,12 +71,13 @@ def _cli(*args: str, delay: float = 0.0, wait: bool = True, **kw):  # noqa: ANN0
     )
 
 
-def _slow_sweep(path: Path, out: Path) -> subprocess.Popen:
+def _slow_sweep(path: Path, out: Path, gate: Path | None = None) -> subprocess.Popen:
     """`philc sweep` on one local worker in the background, 0.25 s per simulated period (a
     point takes 1.5 s: time to land a kill inside one; each worker process costs seconds of
-    imports, and one is enough for what these tests kill)."""
+    imports, and one is enough for what these tests kill). With ``gate``, no period starts
+    before that file exists (tests/plugins/slow_plant.py)."""
     args = ("sweep", str(path), "--out", str(out), "--workers", "1", "--no-figures")
-    return _cli(*args, delay=0.25, wait=False)
+    return _cli(*args, delay=0.25, wait=False, gate=gate)
 
 
 def _one_by_one(sweep: SweepSpec) -> np.ndarray:
@@ -103,14 +104,16 @@ def test_a_sweep_whose_client_is_killed_finishes_on_rerun_without_redoing_points
     lock), and the rerun after the kill takes the dead client's lock over and finishes."""
     path = _files(tmp_path)
     out = tmp_path / "out"
-    proc = _slow_sweep(path, out)
+    gate = tmp_path / "gate"
+    proc = _slow_sweep(path, out, gate)
     deadline = time.time() + 300
     while not (out / "sweep.lock").exists() and time.time() < deadline:
         time.sleep(0.02)
     # one writer per sweep directory: a second sweep into it, started while the first holds its
-    # lock (before its cluster is up, so the first cannot finish before the second checks), is
-    # refused naming the first
+    # lock (held at the gate: no period of the first runs until the second has been refused),
+    # is refused naming the first
     second = _cli("sweep", str(path), "--out", str(out), "--workers", "1", "--no-figures")
+    gate.touch()
     assert second.returncode == 2 and f"being written by process {proc.pid}" in second.stderr
     done: list[Path] = []
     while time.time() < deadline:

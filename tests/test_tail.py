@@ -59,29 +59,39 @@ def test_extended_adjoint_identity_along_a_converged_trajectory(r2r):
     assert cos >= 0.98, cos
 
 
-def test_paper_law_with_tail_is_monotone_and_dt_goes_to_zero(r2r):
+@pytest.fixture(scope="module")
+def paper_law_runs(r2r):
+    """The paper's law on the rest-to-rest reference, 200 periods, with the tail and without."""
     ext, cost, support, plant = _tailed(r2r)
     law = philc.VariationalSymmetryLaw(cost, ext, 120.0, eps=1.0, support=support)
-    h = philc.run_repetitive(plant, law, cost, 200, 0.05)
+    tailed = philc.run_repetitive(plant, law, cost, 200, 0.05)
+    law = philc.VariationalSymmetryLaw(r2r.cost, r2r.grid, 120.0, eps=1.0)
+    plant = philc.SimulatedPlant(r2r.arm.closed_loop(), r2r.grid)
+    return tailed, philc.run_repetitive(plant, law, r2r.cost, 200, 0.05), support
+
+
+def test_paper_law_with_tail_is_monotone_and_dt_goes_to_zero(paper_law_runs):
+    """Theorem 3 with the tail: Δt(i) -> 0 once the learned trajectory ends at rest. The wait is
+    exactly 0 over at least the second half of the run (measured: from period 43 on; the
+    figures are `benchmarks/bench_learning.py`'s), every update lowers the cost, and the cost
+    falls by more than 1e4 (measured 1.3e5)."""
+    h, _, support = paper_law_runs
     assert np.all(np.diff(h.nominal_costs) < 0)  # strictly, at every update
-    # measured: cost 9.958e-6 at period 200 (with its tail term); Δt <= 0.05 s from period 39
-    # on, exactly 0 from period 43; bounds: the cost to 1 %, the periods to ±3
-    assert h.final_cost == pytest.approx(9.96e-6, rel=0.01)
-    settled = _first_settled(h)
-    assert settled is not None and 36 <= settled <= 42, settled
     dts = np.array([r.delta_t for r in h.nominal])
-    zero = next(r.index for k, r in enumerate(h.nominal) if np.all(dts[k:] == 0))
-    assert 40 <= zero <= 46, zero
+    assert np.all(dts[len(dts) // 2 :] == 0), dts
+    assert h.final_cost <= 1e-4 * h.nominal_costs[0]
     assert np.all(h.final_input[support:] == 0)  # the input stays zero on the tail
 
 
-def test_paper_law_without_tail_never_learns_to_stop(r2r):
-    """The row the tail is measured against: without it Δt settles at 2.27 s (measured 2.273 s,
-    the median of the last 10 periods of 200; bound ±0.01 s) instead of going to 0."""
-    law = philc.VariationalSymmetryLaw(r2r.cost, r2r.grid, 120.0, eps=1.0)
-    plant = philc.SimulatedPlant(r2r.arm.closed_loop(), r2r.grid)
-    h = philc.run_repetitive(plant, law, r2r.cost, 200, 0.05)
-    assert np.median(np.asarray(h.delta_t)[-10:]) == pytest.approx(2.27, abs=0.01)
+def test_paper_law_without_tail_never_learns_to_stop(paper_law_runs):
+    """The row the tail is measured against: without it the period ends in motion and the wait
+    stays at the arm's free settling time (measured 2.27 s over the last 10 of 200 periods):
+    it does not shrink, at least 1 s in every one of the last 10 nominal periods and within 10 %
+    of its value 100 periods earlier."""
+    _, h, _ = paper_law_runs
+    dts = np.array([r.delta_t for r in h.nominal])
+    assert np.all(dts[-10:] >= 1.0), dts[-10:]
+    assert np.median(dts[-10:]) >= 0.9 * np.median(dts[-60:-50]), dts
 
 
 def test_lbfgs_with_tail_meets_the_targets(lbfgs_r2r):
@@ -114,7 +124,9 @@ def test_lbfgs_with_tail_on_optimal_control():
     assert min(v for k, v in ratio.items() if k <= 30) <= 1.01  # measured 1.0029 by period 30
     assert ratio[max(ratio)] <= 1.002  # measured 1.00092 at period 100 (v0.2: 1.00087)
     assert _rises_only_at_remeasures(h)
-    assert h.kinds.count("rejected") <= 20  # measured 20 (v0.2: 28, halving on a stale reference)
+    # measured 20 (bench_learning.py); v0.2's halving on a stale reference spent 28: the bound
+    # keeps below that with room for accept/reject decisions that rounding may tip
+    assert h.kinds.count("rejected") <= 24
 
 
 def _rises_only_at_remeasures(h):

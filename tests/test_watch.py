@@ -148,8 +148,11 @@ def test_the_server_is_read_only_and_keeps_to_the_directory(tmp_path, finished_r
         for bad in ("a", "../../etc", "/etc/passwd", "zz"):
             code, body = _status(base + "api/summary?point=" + bad)
             assert code == 404 and b"Traceback" not in body and "error" in json.loads(body)
-        assert _status(base + "api/summary", "POST")[0] == 405
-        assert _status(base + "api/summary", "DELETE")[0] == 405
+            assert len(body.strip().splitlines()) == 1, body  # one line of JSON
+        for method in ("POST", "DELETE"):
+            code, body = _status(base + "api/summary", method)
+            assert code == 405 and b"Traceback" not in body, body
+            assert len(body.strip().splitlines()) == 1 and "error" in json.loads(body), body
         for path in ("../run.json", "points/b/run.json", "static/../../sweep.json"):
             code, body = _status(base + path)
             assert code in (403, 404) and b"run.json" not in body.replace(path.encode(), b"")
@@ -271,11 +274,11 @@ def _philc(*args: str, delay: float) -> subprocess.Popen:
 @pytest.mark.slow
 def test_a_running_run_in_the_browser(page, tmp_path):
     """`philc run --watch`: while the run is in progress, "period N of M" grows and the cost
-    plot holds one point per committed period (periods 1..k, each once), within a second of the
-    store; Ctrl-C stops the
-    run and the view with it. The run is planned long (400 periods of 0.25 s, longer than the
-    90 s the view may take to come up at nice +10 on a loaded machine) so that a slow start of
-    the view still leaves periods to watch; it is interrupted as soon as four have been seen."""
+    plot holds one point per committed period (periods 1..k, each once), never ahead of the
+    store, and catches up with it; Ctrl-C stops the run and the view with it. The run is
+    planned long (400 periods of 0.25 s) so that a slow start of the view still leaves periods
+    to watch; it is interrupted as soon as four have been seen. No wall-clock bound is asserted
+    (a loaded machine may be slow); the deadlines are guards against a hang."""
     (tmp_path / "base.toml").write_text(BASE)
     port = free_port()
     proc = _philc(
@@ -291,27 +294,33 @@ def test_a_running_run_in_the_browser(page, tmp_path):
         delay=0.25,
     )
     url = f"http://127.0.0.1:{port}/"
+    store = RunStore(tmp_path / "run")
+
+    def points() -> list[int]:
+        return (page.execute_script(_PROGRESS_AND_POINTS) or (None, []))[1]
+
     try:
         _until(lambda: _up(url) or proc.poll() is not None, 90)
         page.get(url)
         seen = []
-        deadline = time.monotonic() + 40
-        while time.monotonic() < deadline and proc.poll() is None:
-            text, periods = page.execute_script(_PROGRESS_AND_POINTS) or (None, [])
+        deadline = time.monotonic() + 300  # a guard: 400 periods take 100 s
+        while len({s[0] for s in seen}) < 4 and proc.poll() is None:
+            assert time.monotonic() < deadline, seen
+            text, shown = page.execute_script(_PROGRESS_AND_POINTS) or (None, [])
+            committed = len(store.trial_files())  # read after the page: the store only grows
             if text:
                 n = int(re.search(r"period (\d+) of 400", text).group(1))
-                committed = len(RunStore(tmp_path / "run").trial_files())
                 # one point per committed period: the points are periods 1..k, each once
-                assert periods == list(range(1, len(periods) + 1)), periods
-                seen.append((n, len(periods), committed))
-                if len({s[0] for s in seen}) >= 4:
-                    break
+                assert shown == list(range(1, len(shown) + 1)), shown
+                seen.append((n, len(shown), committed))
             time.sleep(0.2)
         assert len({s[0] for s in seen}) >= 4, seen  # "period N of M" rose while it ran
-        # the new points and the new text reach the page as separate messages (points first):
-        # for a moment the points may be ahead of the text, by the periods of one refresh
-        assert all(0 <= points - n <= 4 for n, points, _ in seen), seen
-        assert all(0 <= c - p <= 4 for _, p, c in seen), seen  # ≤ 1 s behind (0.25 s periods)
+        # the new points reach the page before the new text, and never before the store has them
+        assert all(n <= shown <= c for n, shown, c in seen), seen
+        # the view catches up: it shows every period the store held a moment ago
+        held = len(store.trial_files())
+        _until(lambda: len(points()) >= held or proc.poll() is not None, 60)
+        assert len(points()) >= held, (held, points())
         assert _severe(page) == []
         _shot(page, tmp_path, "watch-run.png")
     finally:
@@ -351,7 +360,9 @@ def test_a_running_sweep_in_the_browser(page, tmp_path):
         _until(lambda: _up(url) or proc.poll() is not None, 90)
         page.get(url)
         done = []
+        deadline = time.monotonic() + 300  # a guard: three points of 1.5 s and a cluster
         while proc.poll() is None:
+            assert time.monotonic() < deadline, done
             text = _model(page, "sweep_counts")
             if text:
                 done.append(int(re.match(r"(\d+) of 3 points done", text).group(1)))

@@ -27,6 +27,7 @@ class FaultyDevice:
         self.calls = 0
         self.faults = 0
         self.delay = 0.01  # of a "slow" call [s]
+        self.hung_at = self.stopped_at = None  # time.monotonic() of a hang and of stop()
         self.rest_point = inner.rest_point
 
     def exchange(self, u):
@@ -43,6 +44,7 @@ class FaultyDevice:
         if self.mode == "raise":
             raise RuntimeError("bus error (injected)")
         if self.mode == "hang":
+            self.hung_at = time.monotonic()
             time.sleep(3600)
         if self.mode == "nan":
             y = y.copy()
@@ -56,6 +58,7 @@ class FaultyDevice:
         raise AssertionError(self.mode)
 
     def stop(self):
+        self.stopped_at = time.monotonic()
         self.inner.stop()
 
     def close(self):
