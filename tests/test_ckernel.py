@@ -155,6 +155,26 @@ def _compiled_c(fn, n_in: int, tmp_path, lanes: int = 1, params: bool = True):  
     return call, n_out
 
 
+def _primitives(jaxpr, found: set[str]) -> set[str]:  # noqa: ANN001
+    """The names of the primitives in ``jaxpr`` and in every jaxpr inside its equations."""
+    for eqn in jaxpr.eqns:
+        found.add(eqn.primitive.name)
+        for value in eqn.params.values():
+            for sub in value if isinstance(value, (list, tuple)) else [value]:
+                inner = getattr(sub, "jaxpr", sub)
+                if hasattr(inner, "eqns"):
+                    _primitives(inner, found)
+    return found
+
+
+def test_the_primitive_test_covers_the_count_the_claims_state() -> None:
+    """docs/claims.md: the translation is tested on 87 distinct primitives in one function on
+    JAX 0.10 (86 on 0.6, the lowest JAX allowed: one fewer primitive in its jaxpr), each of
+    which it translates (the next test compiles them all)."""
+    names = _primitives(jax.make_jaxpr(_many_ops)(jnp.zeros(12)).jaxpr, set())
+    assert len(names) >= 86, sorted(names)
+
+
 @pytest.mark.parametrize("params", [True, False], ids=["constants as parameters", "literals"])
 def test_every_translated_primitive_matches_jax(tmp_path, rng, params) -> None:
     call, n_out = _compiled_c(_many_ops, 12, tmp_path, params=params)

@@ -53,15 +53,15 @@ def test_resampled_output_equals_the_simulated_trial(standin):
     rt = RealtimeDevice(standin, GRID, 2, max_late=LOOSE)
     sim = MujocoPlant(paper_arm_mjcf(), GRID, ["tau1", "tau2"], ["theta1", "theta2"], KP, KD)
     ref = sim.run(_u())
-    # the claim is for a loop that kept its ticks within a step (jitter <= 2 ms): up to three
+    # the claim is for a loop that kept its ticks within a step (jitter <= 2 ms): up to five
     # trials, the first that did is judged; a machine that did in none cannot check it
-    for _ in range(3):
+    for _ in range(5):
         _settle(rt)
         trial = rt.run(_u())
         if trial.timing["max_jitter"] <= GRID.dt:
             break
     else:
-        pytest.skip(f"the loop did not keep its ticks within 2 ms in 3 trials: {trial.timing}")
+        pytest.skip(f"the loop did not keep its ticks within 2 ms in 5 trials: {trial.timing}")
     # the device holds each command over its tick where the simulation interpolates: half a
     # step of delay; a late tick holds one longer by its jitter (at most a step, above).
     # Allowed: the output's largest motion in 1.5 steps + 1 ms (or the jitter, when larger)
