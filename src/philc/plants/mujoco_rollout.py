@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .mujoco_actuators import as_motors, force_limits
+
 __all__ = ["RolloutEngine"]
 
 
@@ -35,12 +37,10 @@ class RolloutEngine:
         kp, kd = np.diag(plant.KP), np.diag(plant.KD)
         lo = np.full(len(act), -np.inf)
         hi = np.full(len(act), np.inf)
-        from .mujoco_plant import _as_motors, force_limits
-
         for i, a in enumerate(act):
             lo[i], hi[i] = force_limits(mj, m, a)
             g = float(gear[i])
-            _as_motors(mj, m, [a])  # then the PD as the motor's affine bias
+            as_motors(mj, m, [a])  # then the PD as the motor's affine bias
             m.actuator_biastype[a] = mj.mjtBias.mjBIAS_AFFINE
             m.actuator_biasprm[a, 0] = kp[i] * plant.setpoint[i] / g
             m.actuator_biasprm[a, 1] = -kp[i] / g**2
