@@ -43,11 +43,11 @@ def _toml(tmp_path: Path, periods: int = 6) -> Path:
 
 # A file-size limit stands in for a full disk (writes fail with EFBIG instead of ENOSPC); the
 # child sets it itself, so no code runs between fork and exec of this (threaded) process. It
-# stores the law's state every period (STATE_INTERVAL 0), so that the growing state of L-BFGS
+# stores the law's state every period (RunStore.state_interval 0), so that the growing state of L-BFGS
 # is the file that meets the limit, in the middle of the run.
 SMALL_DISK = (
     "import resource, runpy, signal, sys; signal.signal(signal.SIGXFSZ, signal.SIG_IGN); "
-    "import philc.store; philc.store.STATE_INTERVAL = 0.0; "
+    "import philc.store; philc.store.RunStore.state_interval = 0.0; "
     "n = int(sys.argv.pop(1)); resource.setrlimit(resource.RLIMIT_FSIZE, (n, n)); "
     "sys.argv[0] = 'philc'; runpy.run_module('philc.cli', run_name='__main__')"
 )

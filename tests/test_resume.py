@@ -200,11 +200,11 @@ def test_a_run_killed_while_it_was_created_resumes(tmp_path):
 def test_law_states_are_stored_at_most_once_an_interval_and_with_the_last_period(
     tmp_path, monkeypatch, interval
 ):
-    """With ``STATE_INTERVAL`` 0 every period stores its state (the newest two kept); with an
+    """With ``RunStore.state_interval`` 0 every period stores its state (the newest two kept); with an
     interval no run reaches, the first period's and the last's only."""
     import philc.store.rundir as store_mod
 
-    monkeypatch.setattr(store_mod, "STATE_INTERVAL", interval)
+    monkeypatch.setattr(store_mod.RunStore, "state_interval", interval)
     out = tmp_path / "states"
     run_spec(_toml(tmp_path, "lbfgs"), out, periods=5, progress=False)
     names = [f.name for f in RunStore(out).state_files()]
@@ -216,7 +216,7 @@ def test_an_interrupted_run_stores_the_state_of_its_last_period(tmp_path, monkey
     on the way out, so resume need not replay."""
     import philc.store.rundir as store_mod
 
-    monkeypatch.setattr(store_mod, "STATE_INTERVAL", float("inf"))
+    monkeypatch.setattr(store_mod.RunStore, "state_interval", float("inf"))
     out = tmp_path / "ctrl-c"
 
     def stop(rec):
@@ -264,7 +264,7 @@ def test_resume_replays_the_updates_after_the_newest_stored_state(tmp_path, monk
     repeats with the paper's law), under the safety envelope's trust region (``lbfgs-step``)."""
     import philc.store.rundir as store_mod
 
-    monkeypatch.setattr(store_mod, "STATE_INTERVAL", float("inf"))
+    monkeypatch.setattr(store_mod.RunStore, "state_interval", float("inf"))
     if kind == "lbfgs-step":
         cfg = tmp_path / "step.toml"
         cfg.write_text(BASE.format(name=kind) + LAWS["lbfgs"] + "[safety]\nstep = 0.0002\n")

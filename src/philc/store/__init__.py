@@ -19,7 +19,7 @@ power cut or OS crash loses at most the period being written (with ``RunStore(sy
 the trial files are not synced either, only the whole run when it ends). The law's state is a
 cache of what replaying the stored trials gives, checked against the digest in each trial
 file: it is written (renamed into place, not synced) with the first period, then when
-:data:`STATE_INTERVAL` seconds have passed since the last one, and when the run ends or stops
+:attr:`RunStore.state_interval` seconds (:data:`STATE_INTERVAL` = 1 by default) have passed since the last one, and when the run ends or stops
 (:meth:`RunStore.save_state`). Resume continues from the newest state that matches its digest
 and replays the law's updates on the trials after it (at most about a second of updates after
 a kill; every period's when none survived). Every trial file carries a SHA-256 checksum of its arrays and

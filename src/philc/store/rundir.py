@@ -48,6 +48,10 @@ class RunStore:
     path : str or Path
     """
 
+    #: Seconds between two stored law states while a run goes on (module docstring); a class
+    #: attribute, so that a test or a user can change it for every store.
+    state_interval: float = STATE_INTERVAL
+
     def __init__(self, path: str | Path, sync: str = "period") -> None:
         self.path = Path(path)
         if sync not in SYNC_MODES:
@@ -267,7 +271,10 @@ class RunStore:
             self.trials_dir.mkdir(exist_ok=True)
             self.states_dir.mkdir(exist_ok=True)
             self._dirs_ready = True
-        due = record.law_state is not None and time.monotonic() - self._state_time >= STATE_INTERVAL
+        due = (
+            record.law_state is not None
+            and time.monotonic() - self._state_time >= self.state_interval
+        )
         if due:
             self._write_state(record)
         try:
