@@ -86,9 +86,19 @@ def _parser() -> argparse.ArgumentParser:
         "TOML that `philc run` learns with as it is: the actuated joints, KP/KD from the "
         "model's servos (else a stated rule), a setpoint inside every range, a waypoint "
         "reference, a grid the model is stable on, L-BFGS and a safety envelope; every number "
-        "is commented with where it came from.",
+        "is commented with where it came from. Before writing, the file is checked on the "
+        "model: the actuators' force for the reference, and the first three periods with their "
+        "waits. `philc init --check FILE` checks an edited file the same way.",
     )
-    ini.add_argument("model", help="the MJCF: a path, package:<pkg>/<path>, or paper-arm")
+    ini.add_argument(
+        "model",
+        help="the MJCF: a path, package:<pkg>/<path>, or paper-arm (with --check: a run's TOML)",
+    )
+    ini.add_argument(
+        "--check",
+        action="store_true",
+        help="check the run configuration MODEL (a TOML) on its MuJoCo model instead of writing one",
+    )
     ini.add_argument("-o", "--output", type=Path, help="the TOML to write (default: <model>.toml)")
     ini.add_argument("--joints", help="comma-separated joint names (default: every actuated one)")
     ini.add_argument("--name", help="the run's name (default: the model file's stem)")
@@ -534,6 +544,15 @@ def _dispatch_work(args: argparse.Namespace) -> int:
         for note in hist.notes:
             print(f"philc: {note}", file=sys.stderr)
         print(f"{args.run_dir}/report.md")
+    elif args.command == "init" and args.check:
+        from .errors import InvalidArgumentError
+        from .experiments.init_check import check_spec
+        from .spec import RunSpec
+
+        check = check_spec(RunSpec.from_toml(args.model))
+        if check.problems:
+            raise InvalidArgumentError(f"{args.model}: {check.problems[0]}")
+        print(f"philc: {args.model}: {check.summary()}", file=sys.stderr)
     elif args.command == "init":
         from .experiments.init_robot import write_init
 

@@ -80,6 +80,13 @@ class RobotInit:
     substeps: int
     amplitude: np.ndarray
     skipped: list[str] = field(default_factory=list)
+    #: M_ii at the setpoint and the joint's damping d_i (the rule's inputs)
+    inertia: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    damping: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: each joint's dry friction (MuJoCo's frictionloss)
+    friction: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: What the check of the file changed, one line each (written into the file)
+    changes: list[str] = field(default_factory=list)
 
 
 def _mujoco():  # noqa: ANN202
@@ -204,21 +211,20 @@ def inspect_model(model: str, joints: list[str] | None = None) -> RobotInit:
                 KD[i] = max(2 * DAMPING_RATIO * np.sqrt(KP[i] * mii) - m.dof_damping[dof], 0.0)
                 gains_from[-1] += f"; KD = 2ζ√(KP·M_ii) − d (the servo has no kv), M_ii = {mii:.4g}"
         else:
-            KP[i] = mii * BANDWIDTH**2
-            KD[i] = max(2 * DAMPING_RATIO * BANDWIDTH * mii - m.dof_damping[dof], 0.0)
+            KP[i], KD[i], why = rule_gains(mii, float(m.dof_damping[dof]))
             gains_from.append(
                 f"rule ω = 2π·1 Hz, ζ = 0.7: M_ii = {mii:.4g} at the setpoint, damping "
-                f"{m.dof_damping[dof]:g}"
+                f"{m.dof_damping[dof]:g}{why}"
             )
     rule = np.array([g.startswith("rule") for g in gains_from])
     if rule.any():  # keep the rule's gains within SPREAD of each other (module docstring)
         floor = KP[rule].max() / SPREAD
         for i in np.flatnonzero(rule & (KP < floor)).tolist():
             dof = int(m.jnt_dofadr[order[i]])
-            mii = float(M[dof, dof])
-            KP[i] = floor
-            KD[i] = max(2 * DAMPING_RATIO * np.sqrt(KP[i] * mii) - m.dof_damping[dof], 0.0)
-            gains_from[i] += f"; KP raised to 1/{SPREAD:g} of the largest, KD = 2ζ√(KP·M_ii) − d"
+            KP[i], KD[i], why = rule_gains(float(M[dof, dof]), float(m.dof_damping[dof]), floor)
+            gains_from[i] += (
+                f"; KP raised to 1/{SPREAD:g} of the largest, KD = 2ζ√(KP·M_ii) − d{why}"
+            )
     gravity = bool(np.linalg.norm(m.opt.gravity) > 0)
     # reference amplitude: 10 % of the range towards the roomier side
     room_up = ranges[:, 1] - setpoint
@@ -255,9 +261,47 @@ def inspect_model(model: str, joints: list[str] | None = None) -> RobotInit:
         base,
         amplitude,
         skipped,
+        np.array([float(M[m.jnt_dofadr[j], m.jnt_dofadr[j]]) for j in order]),
+        np.array([float(m.dof_damping[m.jnt_dofadr[j]]) for j in order]),
+        np.array([float(m.dof_frictionloss[m.jnt_dofadr[j]]) for j in order]),
     )
     init.substeps = stable_substeps(init)
     return init
+
+
+def rule_gains(
+    mii: float, damping: float, kp_floor: float = 0.0, omega: float = BANDWIDTH
+) -> tuple[float, float, str]:
+    r"""KP, KD of one joint by the rule, and a note when its own damping set them.
+
+    The closed loop of a joint, :math:`M_{ii}\ddot q + (d + K_D)\dot q + K_P q = 0`, should
+    settle with the rate :math:`r = \zeta\omega` of the rule's second-order loop (time constant
+    1/r = 0.23 s): :math:`K_P = \max(M_{ii}\omega^2, K_{P,\min})`,
+    :math:`K_D = \max(2\zeta\sqrt{K_P M_{ii}} - d, 0)`. Where the joint's own damping d alone
+    exceeds what that needs (K_D = 0) the loop is overdamped and its slow pole
+    :math:`(-c + \sqrt{c^2 - 4 M_{ii} K_P}) / 2M_{ii}`, c = d, tends to :math:`-K_P/d`: a light
+    joint with heavy damping would then relax for seconds (d/K_P), and every wait with it.
+    There K_P is raised to put the slow pole at -r exactly: :math:`K_P = d\,r - M_{ii} r^2`.
+    """
+    r = DAMPING_RATIO * omega
+    kp = max(mii * omega**2, kp_floor)
+    kd = max(2 * DAMPING_RATIO * np.sqrt(kp * mii) - damping, 0.0)
+    if kd > 0 or mii <= 0:
+        return kp, kd, ""
+    c = damping
+    disc = c * c - 4 * mii * kp
+    slow = c / (2 * mii) if disc <= 0 else (c - np.sqrt(disc)) / (2 * mii)
+    if slow >= r:
+        return kp, kd, ""
+    kp = damping * r - mii * r * r
+    return (
+        kp,
+        0.0,
+        (
+            f"; the joint's own damping dominates (KD = 0): KP = d·r − M_ii·r² with r = ζω puts "
+            f"its slow pole at −r (it was {slow:.3g}/s, a {1 / slow:.3g} s time constant)"
+        ),
+    )
 
 
 def stable_substeps(init: RobotInit, most: int = 16) -> int:
@@ -421,10 +465,9 @@ def write_init(
     path = Path(output) if output is not None else Path(f"{stem}.toml")
     if path.exists() and not force:
         raise InvalidArgumentError(f"`{path}` exists; pass --force to overwrite it, or -o another")
+    check = prove(init, name, path)
     text = init_config(init, name, standin)
-    from ..spec import RunSpec
-
-    RunSpec.from_dict(__import__("tomllib").loads(text), str(path), text, path.parent.resolve())
+    _spec(text, path)
     path.write_text(text)
     servo = sum(g.startswith("position servo") for g in init.gains_from)
     parts = [
@@ -434,4 +477,61 @@ def write_init(
     ]
     if init.skipped:
         parts.append(f"skipped {len(init.skipped)}: {'; '.join(init.skipped)}")
+    parts += init.changes
+    parts.append(check.summary())
     return path, "; ".join(parts) + f". Run it: philc run {path}"
+
+
+def _spec(text: str, path: Path):  # noqa: ANN202 - a RunSpec of the text as if read from path
+    import tomllib
+
+    from ..spec import RunSpec
+
+    return RunSpec.from_dict(tomllib.loads(text), str(path), text, path.parent.resolve())
+
+
+#: How many times the check may soften gains or shrink waypoints before it refuses.
+ATTEMPTS = 12
+#: The smallest waypoint the check shrinks to, as a share of the one chosen first.
+SMALLEST_REACH = 0.1
+
+
+def prove(init: RobotInit, name: str | None, path: Path):  # noqa: ANN201 - an InitCheck
+    """Check the file ``init`` describes on the model (:mod:`philc.experiments.init_check`)
+    and fix what fails, changing ``init`` and saying so in ``init.changes``: a joint whose
+    reference takes more force than :data:`~philc.experiments.init_check.FORCE_SHARE` of its
+    actuator's range gets a smaller waypoint, in proportion to the excess (the inverse dynamics
+    of a reference scaled by s scale nearly by s: velocities and accelerations by s, the
+    centripetal terms by s²), at most down to :data:`SMALLEST_REACH` of the first choice. What
+    is still wrong (a reference no waypoint makes feasible, a wait that does not settle, a
+    trial outside the envelope) is refused in one line naming the joint and the number.
+    """
+    from .init_check import FORCE_SHARE, check_spec
+
+    first = init.amplitude.copy()
+    needed: dict[int, tuple[float, float]] = {}  # the joints shrunk: their first need, range
+    for _ in range(ATTEMPTS):
+        check = check_spec(_spec(init_config(init, name), path))
+        over = np.flatnonzero(check.over > 1.0)
+        if not over.size:
+            break
+        for i in over.tolist():
+            joint, need, force = init.joints[i], check.peak_force[i], check.force_range[i]
+            scale = 0.9 * FORCE_SHARE * force / need
+            if abs(init.amplitude[i]) * scale < SMALLEST_REACH * abs(first[i]):
+                raise InvalidArgumentError(
+                    f"philc init: joint {joint!r} cannot follow even a waypoint "
+                    f"{SMALLEST_REACH:.0%} of {abs(first[i]):.3g}: following it takes "
+                    f"{need:.4g} of force, the actuator gives ±{force:.4g}; raise its force "
+                    f"range or drive fewer joints (--joints)"
+                )
+            needed.setdefault(i, (need, force))
+            init.amplitude[i] *= scale
+    for i, (need, force) in needed.items():
+        init.changes.append(
+            f"{init.joints[i]}: waypoint {first[i]:.3g} -> {init.amplitude[i]:.3g} (following "
+            f"the first took {need:.4g} of force, the actuator gives ±{force:.4g})"
+        )
+    if check.problems:
+        raise InvalidArgumentError(f"philc init: {check.problems[0]}")
+    return check
