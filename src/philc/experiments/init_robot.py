@@ -15,7 +15,11 @@ What is read from the model, and the rules for what is not there:
   ω = :data:`BANDWIDTH` (1 Hz), ζ = :data:`DAMPING_RATIO` (0.7); a KP below 1/:data:`SPREAD`
   (1/10) of the largest is raised to it, with :math:`K_D = 2\zeta\sqrt{K_P M_{ii}} - d_i`: a
   light wrist would otherwise answer an input a thousand times more than the shoulder, and the
-  measured gradient would be that badly scaled.
+  measured gradient would be that badly scaled. Where the joint's damping alone overdamps it
+  (K_D = 0), K_P puts its slow pole at the rule's rate (:func:`rule_gains`).
+* **The check**: the file is run on the model before it is written (:func:`prove`,
+  :mod:`philc.experiments.init_check`): the reference's force within half of each actuator's
+  range (else a smaller waypoint), the first periods' waits within a quarter of ``max_wait``.
 * **Gravity**: ``gravity_compensation = true`` when the model has gravity.
 * **Grid**: L = 3 s, dt = the multiple of the model's timestep nearest 2 ms, with substeps
   so that the closed loop (PD, no input) released from 5 % of each range decays without
