@@ -160,3 +160,30 @@ def test_check_refuses_an_edited_file_whose_wait_does_not_settle(tmp_path):
     line = res.stderr.strip()
     assert "\n" not in line and "Traceback" not in line, line
     assert "the wait after period" in line and "joint '" in line, line
+
+
+def test_waits_that_stall_in_dry_friction_get_a_ball_around_its_dead_band(tmp_path, monkeypatch):
+    """A PD loop with dry friction f stops anywhere within f/KP of its setpoint. When the
+    check's waits do not settle (here: reported so for b = 0.002, as a stalled wait is; the
+    first three periods of a real arm rarely move it far enough to stall), init sets
+    b = 2 ‖f/KP‖, says so, and checks the file again with it (the real check, which passes)."""
+    import philc.experiments.init_check as check_module
+
+    xml = tmp_path / "sticky.xml"
+    xml.write_text(DAMPED.replace('damping="5"', 'damping="0.5" frictionloss="0.3"'))
+    real = check_module.check_spec
+
+    def stalled_at_the_default(spec):  # noqa: ANN001, ANN202
+        check = real(spec)
+        if spec.scheduler["b"] == 0.002:
+            check.problems.append("the wait after period 2 (probe) took 19 s of max_wait = 20 s")
+        return check
+
+    monkeypatch.setattr(check_module, "check_spec", stalled_at_the_default)
+    path, summary = write_init(str(xml), tmp_path / "sticky.toml")
+    spec = RunSpec.from_toml(path)
+    init = inspect_model(str(xml))
+    band = float(np.linalg.norm(init.friction / init.KP))
+    assert "b 0.002 ->" in summary and "dry friction" in summary, summary
+    assert spec.scheduler["b"] == pytest.approx(2 * band, rel=5e-3)  # written to 3 figures
+    assert real(spec).ok

@@ -16,8 +16,9 @@ Two checks, each with its reason:
 * **The first periods run.** The first three periods of the run (the nominal trial of the
   zero input, the law's first probe, its first candidate), each with its wait: every wait must
   reach the ball within :data:`WAIT_SHARE` of ``max_wait`` (a wait that needs most of
-  ``max_wait`` on the first periods will exceed it on a later one), and no trial may leave the
-  safety envelope.
+  ``max_wait`` on the first periods will exceed it on a later one), and neither the first trial
+  nor the probe may leave the safety envelope (an unsafe candidate is a failed step the law
+  recovers from: it steps back and halves its trust region).
 """
 
 from __future__ import annotations
@@ -156,7 +157,7 @@ def check_spec(spec) -> InitCheck:  # noqa: ANN001 - a RunSpec
                 + ("" if r.reached else " and did not reach the ball")
                 + slowest
             )
-        if r.kind == "unsafe":
+        if r.kind == "unsafe" and r.index < CHECK_PERIODS:  # (a candidate's is the law's)
             check.problems.append(f"period {r.index} left the safety envelope: {r.unsafe}")
     return check
 

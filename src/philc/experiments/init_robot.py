@@ -89,6 +89,9 @@ class RobotInit:
     damping: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: each joint's dry friction (MuJoCo's frictionloss)
     friction: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: The wait's ball b, and why
+    ball: float = 0.002
+    ball_from: str = "the default"
     #: What the check of the file changed, one line each (written into the file)
     changes: list[str] = field(default_factory=list)
 
@@ -273,6 +276,31 @@ def inspect_model(model: str, joints: list[str] | None = None) -> RobotInit:
     return init
 
 
+#: The wait's ball where dry friction does not set it.
+BALL = 0.002
+
+
+def wait_ball(init: RobotInit) -> tuple[float, str]:
+    r"""The ball b of the wait for a file whose waits do not settle: twice the dead band of dry
+    friction, when that is larger than :data:`BALL` (else :data:`BALL`).
+
+    A PD loop with dry friction :math:`f_i` stops wherever the spring is weaker than the
+    friction, :math:`|q_i - q_{r,i}| \le f_i / K_{P,i}`: every point of that band is a rest
+    state of the arm, and a wait aimed at a ball that does not contain it ends only by chance
+    (or at ``max_wait``). So :math:`b \ge 2 \|f / K_P\|_2`, the band with a margin of 2. It is
+    applied only when the check's waits fail (:func:`prove`): a larger ball is a larger spread
+    of start states, which limits what learning reaches, and arms whose waits end at
+    :data:`BALL` keep it.
+    """
+    band = float(np.linalg.norm(init.friction / np.maximum(init.KP, 1e-300)))
+    if 2 * band <= BALL:
+        return BALL, "the default"
+    return 2 * band, (
+        f"twice the band where dry friction holds the PD loop, ‖f/KP‖ = {band:.3g} (a wait to a "
+        f"smaller ball ends only by chance)"
+    )
+
+
 def rule_gains(
     mii: float, damping: float, kp_floor: float = 0.0, omega: float = BANDWIDTH
 ) -> tuple[float, float, str]:
@@ -439,7 +467,8 @@ def init_config(init: RobotInit, name: str | None = None, standin: bool = False)
         "",
         "[scheduler]",
         'kind = "repetitive"',
-        "b = 0.002                   # the ball of the wait: every trial starts within it",
+        f"b = {init.ball:.3g}                   # the ball of the wait: every trial starts "
+        f"within it; {init.ball_from}",
         "periods = 150               # ≥ 1000× lower cost on every robot measured (docs/hardware.md)",
         "",
         "[safety]                    # the envelope: joint ranges less 5 % of their width",
@@ -536,6 +565,12 @@ def prove(init: RobotInit, name: str | None, path: Path):  # noqa: ANN201 - an I
             f"{init.joints[i]}: waypoint {first[i]:.3g} -> {init.amplitude[i]:.3g} (following "
             f"the first took {need:.4g} of force, the actuator gives ±{force:.4g})"
         )
+    if check.problems and "the wait after period" in check.problems[0]:
+        ball, why = wait_ball(init)
+        if ball > init.ball:  # the waits stalled in dry friction's dead band: a ball around it
+            init.ball, init.ball_from = ball, why
+            init.changes.append(f"b {BALL:g} -> {ball:.3g} ({why})")
+            check = check_spec(_spec(init_config(init, name), path))
     if check.problems:
         raise InvalidArgumentError(f"philc init: {check.problems[0]}")
     return check
