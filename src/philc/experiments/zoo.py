@@ -75,7 +75,8 @@ def zoo_arm(seed: int) -> ZooArm:
     factor = rng.uniform(2.0, 3.0, n) if tight else rng.uniform(20.0, 50.0, n)
     force = factor * need
 
-    body, close = [], []
+    body: list[str] = []
+    close: list[str] = []
     for j in range(n):
         pad = "  " * (j + 2)
         pos = "0 0 0.1" if j == 0 else f"{length[j - 1]:.6g} 0 0"
