@@ -16,7 +16,7 @@ printed here side by side so that a change shows as a changed row:
 * the paper's tracking problem, L-BFGS without noise, 200 periods, with ``noise_tolerance``
   2 (default) and 0: rejected share, learned cost, the first period 1000x below the first.
 
-Run: ``python benchmarks/bench_learning.py`` (about 2 minutes on 2 cores).
+Run: ``python benchmarks/bench_learning.py`` (about 30 s on 2 cores).
 """
 
 from __future__ import annotations
