@@ -31,9 +31,9 @@ from _timing import median_ms
 
 from philc import _ckernel
 from philc.compile_cache import enable_compilation_cache
+from philc.config import build
 from philc.experiments.runner import run_spec
 from philc.experiments.sweep import SweepSpec
-from philc.spec import build
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = ROOT / "examples" / "robustness_quick.toml"

@@ -27,10 +27,10 @@ from importlib import resources
 import numpy as np
 
 import philc
+from philc.config import RunSpec
 from philc.experiments import optimal_problem, tracking_problem, tracking_reference
 from philc.experiments.runner import paper_config_path, run_spec
 from philc.laws import LBFGSLaw
-from philc.spec import RunSpec
 from philc.tail import ObservationTail, extend
 
 TAIL = ObservationTail(duration=2.0, weight=1.0)

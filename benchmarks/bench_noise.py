@@ -30,8 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from philc.config import RunSpec
 from philc.experiments.runner import paper_config_path, run_spec
-from philc.spec import RunSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 LAWS = {

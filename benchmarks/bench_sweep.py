@@ -68,7 +68,7 @@ from philc.experiments.sweep_run import _distinct
 from philc.experiments.runner import preflight, _execute
 from philc.schedulers.history import History
 from philc.errors import PhilcError
-from philc.spec import build
+from philc.config import build
 sweep = SweepSpec.from_toml(sys.argv[1])
 runs, _ = _distinct(sweep, Path(sys.argv[2]))
 out = []

@@ -30,8 +30,8 @@ import psutil
 from selenium import webdriver
 from selenium.webdriver.chrome.service import Service
 
+from philc.config import RunSpec
 from philc.experiments.runner import paper_config_path, run_spec
-from philc.spec import RunSpec
 from philc.watch.server import free_port
 
 ROOT = Path(__file__).resolve().parents[1]

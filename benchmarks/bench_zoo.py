@@ -22,11 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
+from philc.config import RunSpec
 from philc.errors import PhilcError
 from philc.experiments.init_robot import write_init
 from philc.experiments.runner import run_spec
 from philc.experiments.zoo import zoo
-from philc.spec import RunSpec
 
 
 def _trials_to(history, factor: float) -> int | None:  # noqa: ANN001

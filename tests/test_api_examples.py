@@ -5,7 +5,7 @@ The names are those of the reference's autosummary tables (``docs/api.md``): ``p
 and the subpackages' public names. An example runs with ``np`` (numpy), ``philc``, every name
 of ``philc.__all__`` and every name of its own module's ``__all__`` in scope, as the API page
 says; outputs are compared with ``NORMALIZE_WHITESPACE`` only (no ellipsis: an example shows
-what it prints). Constants and registries (``philc.spec.LAWS``, ...) are documented by value.
+what it prints). Constants and registries (``philc.config.LAWS``, ...) are documented by value.
 """
 
 from __future__ import annotations

@@ -13,8 +13,8 @@ import pytest
 import xarray as xr
 
 from philc.cli import main
+from philc.config import ConfigError, RunSpec
 from philc.experiments.runner import paper_config_path, run_config
-from philc.spec import ConfigError, RunSpec
 from philc.store import RunStore, open_run
 
 load = RunSpec.from_toml

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 import philc
+from philc.config import RunSpec
 from philc.errors import InvalidArgumentError
 from philc.experiments import tracking_problem
 from philc.experiments.compare import apply_mismatch, compare, default_laws, parse_mismatch
 from philc.laws import PTypeLaw
-from philc.spec import RunSpec
 
 COARSE = """name = "tracking"
 [grid]

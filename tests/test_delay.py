@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 import philc
+from philc.config import ConfigError
 from philc.errors import InvalidArgumentError
 from philc.experiments.runner import build, paper_config_path, paper_spec
 from philc.plants import DelayedPlant, SimulatedPlant
 from philc.plants.delay import delay_signal
-from philc.spec import ConfigError
 
 
 def test_delay_signal_shifts_and_interpolates() -> None:

@@ -302,7 +302,7 @@ def test_a_device_run_from_toml_stops_on_a_fault_and_resumes(tmp_path, monkeypat
 
 
 def test_device_keys_are_checked():
-    from philc.spec import ConfigError, RunSpec
+    from philc.config import ConfigError, RunSpec
 
     example = RunSpec.from_toml(Path(__file__).parents[1] / "examples" / "standin_rig.toml")
     assert example.device is not None and example.safety["u_rate"] == 3000.0

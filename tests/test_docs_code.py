@@ -26,7 +26,7 @@ import pytest
 
 import philc
 from philc.cli import main
-from philc.spec import LAWS
+from philc.config import LAWS
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from philc.cli import main
+from philc.config import RunSpec
 from philc.experiments.runner import resume_run, run_spec
-from philc.spec import RunSpec
 from philc.store import CorruptRunError, RunStore, open_run
 
 PLUGIN = Path(__file__).resolve().parent / "plugins" / "slow_plant.py"

@@ -12,6 +12,7 @@ import pytest
 
 pytest.importorskip("mujoco")
 
+from philc.config import RunSpec, build  # noqa: E402
 from philc.experiments.init_check import (  # noqa: E402
     FORCE_SHARE,
     WAIT_SHARE,
@@ -25,7 +26,6 @@ from philc.experiments.init_robot import (  # noqa: E402
     rule_gains,
     write_init,
 )
-from philc.spec import RunSpec, build  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_rig import SERVO_ARM  # noqa: E402

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import philc
+from philc.config import RunSpec, build
 from philc.errors import InvalidArgumentError
 from philc.experiments import tracking_reference
 from philc.experiments.runner import resume_run, run_config
 from philc.plants import CallbackPlant, MujocoPlant, NoisyPlant, paper_arm_mjcf
-from philc.spec import RunSpec, build
 
 ARM = philc.TwoLinkArm()
 

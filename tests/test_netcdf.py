@@ -7,8 +7,8 @@ import pytest
 import xarray as xr
 
 from philc._netcdf import read_netcdf, write_netcdf
+from philc.config import RunSpec
 from philc.experiments.runner import resume_run, run_spec
-from philc.spec import RunSpec
 from philc.store import RunStore, open_run
 from philc.store.records import _file_state, _read_file
 

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 import philc
+from philc.config import ConfigError, RunSpec
 from philc.costs import Cost, InputEnergy, TimeSymmetry, Tracking, ViaPoints
 from philc.laws import LBFGSLaw
 from philc.noise_level import NoiseAccumulator, residual_stats
 from philc.plants import NoisyPlant
 from philc.signals import TimeGrid, window
-from philc.spec import ConfigError, RunSpec
 from philc.systems import mass_spring_damper_chain
 
 GRID = TimeGrid(2.0, 2e-3)
@@ -168,7 +168,7 @@ def test_learning_to_the_floor_stops_there_and_says_so(noisy_run):
     # a measured cost is the true cost plus about the floor: the learned input is near it
     assert h.learned.true_cost <= 1.5 * est.floor
     # the true cost is that of a noise-free replay of the trial from its own start state
-    setup = philc.spec.build(_arm_spec(std=1e-3))
+    setup = philc.config.build(_arm_spec(std=1e-3))
     for r in (h.nominal[0], h.learned):
         replay = philc.simulate(setup.system, setup.run_grid, r.u, r.x_start)
         assert r.true_cost == setup.run_cost.value(setup.run_grid, r.u, replay.y).total

@@ -8,7 +8,7 @@ import pytest
 from scipy.optimize import brentq
 
 import philc
-from philc.spec import ConfigError
+from philc.config import ConfigError
 from philc.systems import PlanarArm, TwoLinkArm
 
 ARM3 = dict(
@@ -131,7 +131,7 @@ def _planar_config(**feedback: object) -> dict:
 
 
 def test_planar_arm_from_a_configuration_rests_at_its_equilibrium() -> None:
-    from philc.spec import build
+    from philc.config import build
 
     spec = philc.RunSpec.from_dict(_planar_config())
     setup = build(spec)

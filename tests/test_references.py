@@ -5,10 +5,10 @@ import pytest
 import xarray as xr
 
 import philc
+from philc.config import ConfigError, RunSpec, build
 from philc.experiments.runner import resume_run, run_spec
 from philc.reference_files import waypoint_reference
 from philc.references import tracking_reference
-from philc.spec import ConfigError, RunSpec, build
 
 BASE = '[grid]\ndt = 0.001\n[cost.tracking]\nreference = "{ref}"\n[scheduler]\nperiods = 2\n'
 

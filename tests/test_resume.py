@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from philc import __version__
+from philc.config import ConfigError, RunSpec
 from philc.experiments.runner import resume_run, run_spec
-from philc.spec import ConfigError, RunSpec
 from philc.store import RunStore, open_run
 
 PLUGIN = Path(__file__).resolve().parent / "plugins" / "slow_plant.py"

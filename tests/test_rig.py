@@ -244,7 +244,7 @@ def test_python_dash_m_philc_is_the_cli():
 def test_init_stand_in_writes_the_same_robot_as_a_real_time_device(tmp_path, servo_arm):
     """`philc init --stand-in`: the same gains, setpoint and physics step behind the device
     loop; the stand-in's rest point is the simulated plant's."""
-    from philc.spec import RunSpec, build
+    from philc.config import RunSpec, build
 
     sim, _ = write_init(str(servo_arm), tmp_path / "sim.toml")
     rig, _ = write_init(str(servo_arm), tmp_path / "rig.toml", standin=True)

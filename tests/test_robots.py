@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import philc
+from philc.config import ConfigError, RunSpec, build
 from philc.errors import DivergenceError, PhilcWarning, RestNotReachedError
 from philc.experiments.runner import run_spec
-from philc.spec import ConfigError, RunSpec, build
 
 ROBOTS = Path(__file__).parents[1] / "examples" / "robots"
 
@@ -139,7 +139,7 @@ def test_mujoco_joint_limits_come_from_the_model() -> None:
     spec = RunSpec.from_toml(ROBOTS / "pusher.toml")
     limits = build(spec).joint_limits
     assert limits.shape == (7, 2) and limits[3, 1] == 0.0  # the elbow's range ends at 0
-    from philc.spec.preflight import preflight
+    from philc.config.preflight import preflight
 
     with pytest.warns(PhilcWarning, match="rest point puts joint 'r_elbow_flex_joint' at 0"):
         preflight(build(spec.with_({"feedback.setpoint": None})))

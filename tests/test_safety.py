@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import philc
+from philc.config import ConfigError
 from philc.experiments.runner import paper_spec, resume_run, run_spec
-from philc.spec import ConfigError
 from philc.store import open_run
 
 GRID = philc.TimeGrid(L=1.0, dt=0.01)
@@ -169,7 +169,7 @@ def test_safety_from_toml_is_stored_and_resumes_bit_for_bit(tmp_path, free_run):
 
 def test_a_safe_plant_holds_a_python_law_to_its_step():
     """From Python: Safety(step=) on a SafePlant holds a law built without a trust region."""
-    from philc.spec import build
+    from philc.config import build
 
     setup = build(_spec(6))
     plant = philc.SafePlant(setup.plant(), philc.Safety(step=0.25))
@@ -186,7 +186,7 @@ def test_a_safe_plant_holds_a_python_law_to_its_step():
 
 def test_default_envelope_is_the_joint_ranges_less_a_margin():
     pytest.importorskip("mujoco")
-    from philc.spec import RunSpec, build
+    from philc.config import RunSpec, build
 
     reacher = Path(philc.__file__).parent / "examples" / "robots" / "reacher.toml"
     spec = RunSpec.from_toml(reacher).with_(safety={"y_margin": 0.1})

@@ -18,10 +18,10 @@ pytest.importorskip("distributed")
 import xarray as xr  # noqa: E402
 
 from philc.cli import main  # noqa: E402
+from philc.config import ConfigError  # noqa: E402
 from philc.experiments.runner import run_spec  # noqa: E402
 from philc.experiments.sweep import SweepSpec  # noqa: E402
 from philc.experiments.sweep_run import run_sweep  # noqa: E402
-from philc.spec import ConfigError  # noqa: E402
 from philc.store import RunStore  # noqa: E402
 
 PLUGIN = Path(__file__).resolve().parent / "plugins" / "slow_plant.py"
@@ -381,9 +381,9 @@ def test_the_figures_drawn_on_the_workers_are_those_drawn_here(tmp_path, shared_
 
 
 def test_compare_and_theorem3_in_parallel_give_the_sequential_results(tmp_path, shared_cluster):
+    from philc.config import RunSpec
     from philc.experiments.compare import LawEntry, compare
     from philc.experiments.theorem3 import theorem3_study
-    from philc.spec import RunSpec
 
     base = RunSpec.from_toml(_files(tmp_path).parent / "base.toml")
     laws = [

@@ -14,7 +14,7 @@ import numpy as np
 
 import philc
 from philc.experiments.runner import paper_config_path, run_spec
-from philc.spec import RunSpec
+from philc.config import RunSpec
 
 spec = RunSpec.from_toml(paper_config_path("tracking")).with_(
     {"law": {"kind": "lbfgs"}, "grid.dt": 1e-2, "scheduler.periods": 150}

@@ -99,8 +99,8 @@ _EXPORTS = {
     "mass_spring_damper": "systems",
     "mass_spring_damper_chain": "systems",
     "pd_feedback": "systems",
-    "RunSpec": "spec",
-    "register_law": "spec",
+    "RunSpec": "config",
+    "register_law": "config",
     "Safety": "safety",
     "SafePlant": "safety",
     "UnsafeTrialError": "safety",
@@ -110,7 +110,7 @@ _EXPORTS = {
 __version__ = "0.3.0"
 
 _LAZY: tuple[str, ...] = (
-    "spec",
+    "config",
     "store",
     "report",
     "plotting",

@@ -19,7 +19,7 @@ def exports(
     kept as an attribute; each of ``submodules`` is imported when asked for.
 
     A module must not share its name with one of ``names`` (importing the module would bind
-    it over the name: ``tests/test_spec.py`` checks the packages).
+    it over the name: ``tests/test_config.py`` checks the packages).
     """
     lazy_modules = frozenset(submodules)
 

@@ -434,7 +434,7 @@ def _work_dir(args: argparse.Namespace) -> Path:
     if args.command == "resume":
         return args.run_dir
     if args.command == "run":
-        from .spec import RunSpec
+        from .config import RunSpec
 
         return args.out or Path("results") / RunSpec.from_toml(args.config).name
     return args.out or Path("results") / f"sweep-{args.sweep_file.stem}"
@@ -482,7 +482,7 @@ def _dispatch_work(args: argparse.Namespace) -> int:
         print(f"\n{results_table([r.path for r in done])}\n")
         print(_timings(done))
     elif args.command == "run":
-        from .spec import RunSpec
+        from .config import RunSpec
 
         _check_confirm(args)
         spec = RunSpec.from_toml(args.config)
@@ -545,9 +545,9 @@ def _dispatch_work(args: argparse.Namespace) -> int:
             print(f"philc: {note}", file=sys.stderr)
         print(f"{args.run_dir}/report.md")
     elif args.command == "init" and args.check:
+        from .config import RunSpec
         from .errors import InvalidArgumentError
         from .experiments.init_check import check_spec
-        from .spec import RunSpec
 
         check = check_spec(RunSpec.from_toml(args.model))
         if check.problems:

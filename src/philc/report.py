@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .config import RunSpec, build
+from .config.run import TOP_KEYS
 from .schedulers.history import History
-from .spec import RunSpec, build
-from .spec.run import TOP_KEYS
 from .store import RunStore
 
 __all__ = ["write_report", "run_metrics", "is_paper_problem", "results_table"]

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 import philc
-from philc.spec import RunSpec, build
+from philc.config import RunSpec, build
 from philc.store import RunStore
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else "runs/by-hand")

@@ -1,6 +1,6 @@
 """`philc compare`: every law on the same plant and schedule, against the true optimum.
 
-A comparison is data: a base :class:`~philc.spec.RunSpec` (a shipped problem or any
+A comparison is data: a base :class:`~philc.config.RunSpec` (a shipped problem or any
 configuration) and a list of :class:`LawEntry` (a ``[law]`` table and an optional ``[tail]``
 table each). The plant can be given a parameter mismatch against the nominal model that the
 model-based laws keep (:func:`parse_mismatch`).
@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from ..config import LAWS, RunSpec, build, load_spec
 from ..errors import DivergenceError, InvalidArgumentError, SimulationError
 from ..schedulers import History
 from ..simulation import simulate
-from ..spec import LAWS, RunSpec, build, load_spec
 from .runner import paper_spec, run_spec
 from .study import StudyResult
 

@@ -109,7 +109,7 @@ def _mujoco():  # noqa: ANN202
 def _resolve(model: str) -> tuple[str, Path]:
     """(what the TOML names, the file): a path is made absolute; 'paper-arm' and
     'package:...' stay as written."""
-    from ..spec.kinds import mjcf_path
+    from ..config.kinds import mjcf_path
 
     try:
         path = mjcf_path(model)
@@ -518,7 +518,7 @@ def write_init(
 def _spec(text: str, path: Path):  # noqa: ANN202 - a RunSpec of the text as if read from path
     import tomllib
 
-    from ..spec import RunSpec
+    from ..config import RunSpec
 
     return RunSpec.from_dict(tomllib.loads(text), str(path), text, path.parent.resolve())
 

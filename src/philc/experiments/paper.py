@@ -13,13 +13,13 @@ from typing import Any
 
 import numpy as np
 
+from ..config import RunSpec, Setup, build
 from ..costs import Cost
 from ..errors import InvalidArgumentError
 from ..laws.base import Law
 from ..schedulers import History
 from ..schedulers._drive import OnRecord
 from ..signals import TimeGrid
-from ..spec import RunSpec, Setup, build
 from ..systems.arm import TwoLinkArm
 from .runner import paper_spec, run_spec
 
@@ -39,7 +39,7 @@ _SHORT = {
 
 @dataclass(frozen=True, eq=False)
 class Problem:
-    """A learning problem: a :class:`~philc.spec.RunSpec` with handy views of what it builds.
+    """A learning problem: a :class:`~philc.config.RunSpec` with handy views of what it builds.
 
     Examples
     --------

@@ -13,14 +13,14 @@ from typing import Any, TypeVar
 import numpy as np
 
 from .. import __version__, _interrupt
+from ..config import ConfigError, RunSpec, Setup, build, load_spec
+from ..config.preflight import preflight
 from ..errors import InvalidArgumentError, PhilcError
 from ..laws.base import Law
 from ..laws.state import LawState
 from ..plants.base import Trial
 from ..schedulers import History, TrialRecord
 from ..schedulers._drive import drive
-from ..spec import ConfigError, RunSpec, Setup, build, load_spec
-from ..spec.preflight import preflight
 from ..store import CorruptRunError, RunStore
 
 __all__ = [

@@ -40,8 +40,8 @@ from typing import Any
 
 import numpy as np
 
-from ..spec import ConfigError, RunSpec
-from ..spec.run import read_toml
+from ..config import ConfigError, RunSpec
+from ..config.run import read_toml
 from ..store import SYNC_MODES
 
 __all__ = ["SweepSpec", "SweepPoint", "MISMATCH_AXIS"]
@@ -125,7 +125,7 @@ class SweepSpec:
         if not isinstance(base_ref, str):
             raise err("base", f"must be the path of a run configuration; got {base_ref!r}")
         if base_ref.startswith("package:"):  # a configuration shipped inside a package
-            from ..spec.kinds import package_file
+            from ..config.kinds import package_file
 
             try:
                 bpath = package_file(base_ref)

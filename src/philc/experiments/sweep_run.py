@@ -24,8 +24,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..compile_cache import worker_cache, worker_environment
+from ..config import ConfigError
 from ..errors import InvalidArgumentError, PhilcError
-from ..spec import ConfigError
 from ..store import DirectoryLock, atomic_write_bytes
 from .sweep import SweepSpec
 
@@ -108,7 +108,7 @@ def _run_points(
 def _run_points_here(
     jobs: list[tuple[str, dict, str | None, str, str]],
 ) -> list[tuple[str, dict, str | None]]:
-    from ..spec import RunSpec, build
+    from ..config import RunSpec, build
     from ..store import CorruptRunError, RunStore
     from .runner import resume_run, run_spec
 

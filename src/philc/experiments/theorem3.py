@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..spec import RunSpec, load_spec
+from ..config import RunSpec, load_spec
 from .runner import paper_spec, run_spec
 from .study import StudyResult
 

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..config import RunSpec
 from ..report import is_paper_problem
-from ..spec import RunSpec
 from ..store import RunStore
 from .animation import animate_arm, plot_arm_snapshots
 from .figures import (

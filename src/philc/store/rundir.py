@@ -240,7 +240,7 @@ class RunStore:
     def read_spec(self):  # noqa: ANN201 - a RunSpec
         """The stored configuration (config.toml) as a RunSpec; a missing config.toml is
         restored from the copy in run.json."""
-        from ..spec import RunSpec
+        from ..config import RunSpec
 
         self._check_dir()
         cfg = self.path / "config.toml"
@@ -257,9 +257,9 @@ class RunStore:
             self.notes.append("config.toml was missing; restored it from run.json")
         return RunSpec.from_toml(cfg)
 
-    def setup(self):  # noqa: ANN201 - a philc.spec.Setup
-        """The run's :class:`~philc.spec.Setup`, with the rest point stored at its start."""
-        from ..spec import build
+    def setup(self):  # noqa: ANN201 - a philc.config.Setup
+        """The run's :class:`~philc.config.Setup`, with the rest point stored at its start."""
+        from ..config import build
 
         return build(self.read_spec(), rest_point=self.read_meta().get("rest_point"))
 

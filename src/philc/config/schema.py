@@ -1,4 +1,4 @@
-"""Parameters, checks and registries of the run description (private machinery of philc.spec).
+"""Parameters, checks and registries of the run description (private machinery of philc.config).
 
 A *kind* (a plant model, a law, a cost term, a scheduler ...) declares its TOML keys as
 :class:`Param` values: a default (or :data:`REQUIRED`), one line of documentation and a check

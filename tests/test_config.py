@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import philc
+from philc.config import LAWS, ConfigError, RunSpec, build
+from philc.config.docs import config_reference
 from philc.experiments.runner import paper_config_path, run_spec
-from philc.spec import LAWS, ConfigError, RunSpec, build
-from philc.spec.docs import config_reference
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "philc"
@@ -40,7 +40,7 @@ LAYERS = [
     {"plants", "tail", "safety"},
     {"laws"},
     {"schedulers", "plotting.figures", "plotting.animation"},  # results hand off to figures
-    {"spec"},
+    {"config"},
     {"store", "optimum", "optimum_casadi"},
     {"report", "plotting"},
     {"experiments"},
@@ -98,7 +98,13 @@ def test_no_module_imports_an_upper_layer():
     assert not bad, "\n".join(bad)
 
 
-LAZY_PACKAGES = ("philc.laws", "philc.systems", "philc.plotting", "philc.experiments", "philc.spec")
+LAZY_PACKAGES = (
+    "philc.laws",
+    "philc.systems",
+    "philc.plotting",
+    "philc.experiments",
+    "philc.config",
+)
 _SCRIPT = """
 import importlib, pkgutil, sys, types
 QUICK = sys.argv[1]
@@ -124,7 +130,7 @@ print(len(specs), heavy, shadowed)
 def test_a_sweep_is_validated_without_jax_and_lazy_names_are_never_modules():
     """The lazy packages load their names on first use, so `philc sweep`'s own process (which
     only validates, schedules and combines) starts without JAX's import; a submodule named
-    like an export (``spec.build``, ``systems.equilibrium``) would shadow it after import."""
+    like an export (``config.build``, ``systems.equilibrium``) would shadow it after import."""
     quick = Path(__file__).parents[1] / "examples" / "robustness_quick.toml"
     res = subprocess.run(
         [sys.executable, "-c", _SCRIPT, str(quick), *LAZY_PACKAGES],
@@ -138,7 +144,7 @@ def test_a_sweep_is_validated_without_jax_and_lazy_names_are_never_modules():
 
 def test_docs_config_md_is_generated_from_the_registries():
     shipped = (ROOT / "docs" / "config.md").read_text()
-    assert shipped == config_reference(), "run `python -m philc.spec.docs > docs/config.md`"
+    assert shipped == config_reference(), "run `python -m philc.config.docs > docs/config.md`"
     for kind in LAWS.names():
         assert f'kind = "{kind}"' in shipped
         for key in LAWS[kind].params:
