@@ -100,7 +100,7 @@ wheel-check: | $(BIN)/python
 	cd build/wheel-run && ../wheel-venv/bin/python -m philc status arm
 	cd build/wheel-run && ../wheel-venv/bin/philc examples ex
 	cd build/wheel-run && ../wheel-venv/bin/philc run ex/robots/paper_arm.toml --periods 4 --out robot --no-figures
-	cd build/wheel-run && ../wheel-venv/bin/python -c "from philc.experiments.sweep import SweepSpec; \
+	cd build/wheel-run && ../wheel-venv/bin/python -c "from philc.engine.sweep import SweepSpec; \
 	  print(len(SweepSpec.from_toml('ex/robustness_quick.toml').points), 'sweep points')"
 
 clean:

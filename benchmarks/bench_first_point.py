@@ -28,9 +28,9 @@ import sys, time
 from pathlib import Path
 from philc.compile_cache import enable_compilation_cache
 enable_compilation_cache()
-from philc.experiments.sweep import SweepSpec
-from philc.experiments.sweep_run import _distinct
-from philc.experiments.runner import run_spec
+from philc.engine.sweep import SweepSpec
+from philc.engine.sweep_run import _distinct
+from philc.engine.runner import run_spec
 sweep = SweepSpec.from_toml(sys.argv[1])
 runs, _ = _distinct(sweep, Path(sys.argv[2]))
 spec = next(p.spec for p in runs if p.spec.law.kind == sys.argv[3])

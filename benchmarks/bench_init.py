@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from philc.engine.runner import run_spec
 from philc.experiments.init_robot import init_config, inspect_model
-from philc.experiments.runner import run_spec
 
 DEFAULT = [
     "paper-arm",

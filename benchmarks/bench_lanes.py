@@ -32,8 +32,8 @@ from _timing import median_ms
 from philc import _ckernel
 from philc.compile_cache import enable_compilation_cache
 from philc.config import build
-from philc.experiments.runner import run_spec
-from philc.experiments.sweep import SweepSpec
+from philc.engine.runner import run_spec
+from philc.engine.sweep import SweepSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = ROOT / "examples" / "robustness_quick.toml"

@@ -28,8 +28,9 @@ import numpy as np
 
 import philc
 from philc.config import RunSpec
+from philc.engine.runner import run_spec
 from philc.experiments import optimal_problem, tracking_problem, tracking_reference
-from philc.experiments.runner import paper_config_path, run_spec
+from philc.experiments.reproduce import paper_config_path
 from philc.laws import LBFGSLaw
 from philc.tail import ObservationTail, extend
 

@@ -104,7 +104,7 @@ def _jacobians(repeats: int) -> None:
 
 def _update(name: str, dt: float, repeats: int) -> tuple[float, float, int, float]:
     from philc.config import RunSpec, build
-    from philc.experiments.runner import paper_spec
+    from philc.experiments.reproduce import paper_spec
 
     spec = paper_spec(name)
     raw = spec.to_dict()

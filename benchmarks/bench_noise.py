@@ -31,7 +31,8 @@ from pathlib import Path
 import numpy as np
 
 from philc.config import RunSpec
-from philc.experiments.runner import paper_config_path, run_spec
+from philc.engine.runner import run_spec
+from philc.experiments.reproduce import paper_config_path
 
 ROOT = Path(__file__).resolve().parents[1]
 LAWS = {

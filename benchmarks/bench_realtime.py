@@ -19,7 +19,8 @@ import time
 import numpy as np
 
 import philc
-from philc.experiments.runner import paper_spec, run_spec
+from philc.engine.runner import run_spec
+from philc.experiments.reproduce import paper_spec
 from philc.plants.mujoco_plant import paper_arm_mjcf
 
 

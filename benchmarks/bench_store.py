@@ -20,7 +20,8 @@ from scipy.io import netcdf_file
 
 import philc.store as store_mod
 from philc._netcdf import _attribute, write_netcdf
-from philc.experiments.runner import paper_spec, run_spec
+from philc.engine.runner import run_spec
+from philc.experiments.reproduce import paper_spec
 from philc.store import RunStore
 from philc.store.records import _record_file
 

@@ -63,9 +63,9 @@ SETUP = r"""
 import json, sys, time
 import numpy as np
 from pathlib import Path
-from philc.experiments.sweep import SweepSpec
-from philc.experiments.sweep_run import _distinct
-from philc.experiments.runner import preflight, _execute
+from philc.engine.sweep import SweepSpec
+from philc.engine.sweep_run import _distinct
+from philc.engine.runner import preflight, _execute
 from philc.schedulers.history import History
 from philc.errors import PhilcError
 from philc.config import build

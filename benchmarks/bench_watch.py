@@ -31,7 +31,8 @@ from selenium import webdriver
 from selenium.webdriver.chrome.service import Service
 
 from philc.config import RunSpec
-from philc.experiments.runner import paper_config_path, run_spec
+from philc.engine.runner import run_spec
+from philc.experiments.reproduce import paper_config_path
 from philc.watch.server import free_port
 
 ROOT = Path(__file__).resolve().parents[1]

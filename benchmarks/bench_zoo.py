@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from philc.config import RunSpec
+from philc.engine.runner import run_spec
 from philc.errors import PhilcError
 from philc.experiments.init_robot import write_init
-from philc.experiments.runner import run_spec
 from philc.experiments.zoo import zoo
 
 

@@ -314,7 +314,7 @@ periods = 6
 
 
 def test_a_run_records_its_backend_and_resume_notes_a_change(tmp_path, monkeypatch) -> None:
-    from philc.experiments.runner import resume_run, run_spec
+    from philc.engine.runner import resume_run, run_spec
     from philc.store import RunStore
 
     config = tmp_path / "run.toml"

@@ -14,7 +14,8 @@ import xarray as xr
 
 from philc.cli import main
 from philc.config import ConfigError, RunSpec
-from philc.experiments.runner import paper_config_path, run_config
+from philc.engine.runner import run_config
+from philc.experiments.reproduce import paper_config_path
 from philc.store import RunStore, open_run
 
 load = RunSpec.from_toml

@@ -11,7 +11,8 @@ import pytest
 import philc
 from philc.config import LAWS, ConfigError, RunSpec, build
 from philc.config.docs import config_reference
-from philc.experiments.runner import paper_config_path, run_spec
+from philc.engine.runner import run_spec
+from philc.experiments.reproduce import paper_config_path
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "philc"
@@ -43,6 +44,7 @@ LAYERS = [
     {"config"},
     {"store", "optimum", "optimum_casadi"},
     {"report", "plotting"},
+    {"engine"},  # runs a configuration: below the studies that use it
     {"experiments"},
     {"watch"},  # a top-floor tool: reads the store, imported only by the CLI
     {"cli", "__main__"},
@@ -111,8 +113,8 @@ QUICK = sys.argv[1]
 # a sweep's client: validating a sweep and enabling the cache load no JAX, SciPy or matplotlib
 from philc.compile_cache import enable_compilation_cache
 enable_compilation_cache()
-from philc.experiments.sweep import SweepSpec
-from philc.experiments.sweep_run import run_sweep
+from philc.engine.sweep import SweepSpec
+from philc.engine.sweep_run import run_sweep
 sweep = SweepSpec.from_toml(QUICK)
 specs = [p.spec.to_dict() for p in sweep.points]
 heavy = sorted(m for m in ("jax", "scipy", "matplotlib") if m in sys.modules)

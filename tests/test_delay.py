@@ -6,8 +6,9 @@ import pytest
 
 import philc
 from philc.config import ConfigError
+from philc.engine.runner import build
 from philc.errors import InvalidArgumentError
-from philc.experiments.runner import build, paper_config_path, paper_spec
+from philc.experiments.reproduce import paper_config_path, paper_spec
 from philc.plants import DelayedPlant, SimulatedPlant
 from philc.plants.delay import delay_signal
 
@@ -56,7 +57,7 @@ def test_configuration_key_builds_the_delayed_plant_and_refuses_bad_values() -> 
 
 
 def test_sweep_scaled_keys_grow_with_the_mismatch_size(tmp_path) -> None:
-    from philc.experiments.sweep import SweepSpec
+    from philc.engine.sweep import SweepSpec
 
     text = """
 [sweep]

@@ -271,7 +271,7 @@ max_late = 1000   # the suite shares 2 cores: no repeats for late ticks here
 
 @pytest.mark.slow
 def test_a_device_run_from_toml_stops_on_a_fault_and_resumes(tmp_path, monkeypatch):
-    from philc.experiments.runner import resume_run, run_spec
+    from philc.engine.runner import resume_run, run_spec
     from philc.store import RunStore
 
     monkeypatch.setenv("PHILC_TEST_FAULT", "raise:400")
@@ -292,7 +292,7 @@ def test_a_device_run_from_toml_stops_on_a_fault_and_resumes(tmp_path, monkeypat
     assert done.nominal_costs[-1] < done.nominal_costs[0]
     # reading the run back (status, report) does not connect to the device: its rest point
     # was stored at the start
-    from philc.experiments.runner import finish
+    from philc.engine.runner import finish
     from philc.experiments.status import status_text
 
     monkeypatch.setenv("PHILC_TEST_FAULT", "no-connection")

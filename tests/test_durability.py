@@ -14,7 +14,7 @@ import pytest
 
 from philc.cli import main
 from philc.config import RunSpec
-from philc.experiments.runner import resume_run, run_spec
+from philc.engine.runner import resume_run, run_spec
 from philc.store import CorruptRunError, RunStore, open_run
 
 PLUGIN = Path(__file__).resolve().parent / "plugins" / "slow_plant.py"

@@ -30,8 +30,8 @@ def test_philc_examples_copies_what_the_guides_run(tmp_path):
     """The examples ship inside the package (a wheel has them) and `philc examples DIR` copies
     them out: every file of the repository's examples/ arrives, and the sweep files' base
     (package:philc/...) still resolves from the copy."""
+    from philc.engine.sweep import SweepSpec
     from philc.experiments.examples import copy_examples, examples_directory
-    from philc.experiments.sweep import SweepSpec
 
     shipped = sorted(
         p.relative_to(examples_directory())

@@ -7,9 +7,9 @@ import pytest
 
 import philc
 from philc.config import RunSpec, build
+from philc.engine.runner import resume_run, run_config
 from philc.errors import InvalidArgumentError
 from philc.experiments import tracking_reference
-from philc.experiments.runner import resume_run, run_config
 from philc.plants import CallbackPlant, MujocoPlant, NoisyPlant, paper_arm_mjcf
 
 ARM = philc.TwoLinkArm()
@@ -186,7 +186,7 @@ def test_callback_plant_drives_the_repetitive_scheme():
 def test_paper_problems_on_mujoco_match_the_jax_model(problem):
     """The shipped configuration with plant = mujoco, on a 10 ms grid for speed: monotone, and the
     final cost within 10 % of the JAX model's (full runs: README, 0.07 % apart)."""
-    from philc.experiments.runner import paper_spec
+    from philc.experiments.reproduce import paper_spec
 
     base = paper_spec(problem)
     mj = paper_spec(f"{problem}-mujoco")

@@ -8,7 +8,7 @@ import xarray as xr
 
 from philc._netcdf import read_netcdf, write_netcdf
 from philc.config import RunSpec
-from philc.experiments.runner import resume_run, run_spec
+from philc.engine.runner import resume_run, run_spec
 from philc.store import RunStore, open_run
 from philc.store.records import _file_state, _read_file
 

@@ -142,7 +142,7 @@ def test_true_output_equals_a_noise_free_replay_also_with_actuator_noise():
 
 
 def _arm_spec(**noise):
-    d = RunSpec.from_toml(philc.experiments.runner.paper_config_path("tracking")).to_dict()
+    d = RunSpec.from_toml(philc.experiments.reproduce.paper_config_path("tracking")).to_dict()
     d["law"] = {"kind": "lbfgs"}
     d["grid"]["dt"] = 2e-3
     d["scheduler"]["periods"] = 200
@@ -154,7 +154,7 @@ def _arm_spec(**noise):
 def noisy_run():
     """The paper's arm at σ = 1 mrad, lbfgs with no gain, stopped at 2.5 × the floor."""
     spec = _arm_spec(std=1e-3).with_({"scheduler.stop_at_floor": 2.5})
-    return philc.experiments.runner.run_spec(spec, progress=False)
+    return philc.engine.runner.run_spec(spec, progress=False)
 
 
 def test_learning_to_the_floor_stops_there_and_says_so(noisy_run):
@@ -232,7 +232,7 @@ def test_bad_noise_keys_are_refused_by_name(key, value, words):
 def test_a_plant_too_noisy_to_learn_is_warned_about():
     spec = _arm_spec(std=0.8).with_({"scheduler.periods": 3})  # floor 2.6, first cost 1.35 + 2.6
     with pytest.warns(philc.errors.PhilcWarning, match="floor"):
-        philc.experiments.runner.run_spec(spec, progress=False)
+        philc.engine.runner.run_spec(spec, progress=False)
 
 
 def test_sigma_of_a_mujoco_plant_from_its_trials():
@@ -245,14 +245,14 @@ def test_sigma_of_a_mujoco_plant_from_its_trials():
     d = RunSpec.from_toml(path).to_dict()
     d["scheduler"]["periods"] = 2
     d["noise"] = {"std": [1e-3, 2e-3], "seed": 5}
-    h = philc.experiments.runner.run_spec(RunSpec.from_dict(d), progress=False)
+    h = philc.engine.runner.run_spec(RunSpec.from_dict(d), progress=False)
     est = h.noise
     assert est.source == "trials"
     assert np.all(np.abs(est.std / np.array([1e-3, 2e-3]) - 1) < 0.05)
     # the first trial (u = 0 from rest) without noise is the noise-free run's first trial
     d.pop("noise")
     d["scheduler"]["periods"] = 1
-    clean = philc.experiments.runner.run_spec(RunSpec.from_dict(d), progress=False)
+    clean = philc.engine.runner.run_spec(RunSpec.from_dict(d), progress=False)
     assert h.records[0].true_cost == pytest.approx(clean.records[0].cost, rel=1e-12)
     assert all(r.true_cost is not None for r in h.records)
 
@@ -277,7 +277,7 @@ def test_status_shows_the_learned_cost_beside_the_last_trial(tmp_path):
     from philc.experiments.status import status, status_text
 
     out = tmp_path / "run"
-    h = philc.experiments.runner.run_spec(
+    h = philc.engine.runner.run_spec(
         _arm_spec(std=1e-3).with_({"scheduler.periods": 6}), out, progress=False
     )
     s = status(out)
@@ -298,7 +298,7 @@ def test_report_cost_table_shows_the_learned_cost_beside_each_sampled_trial(tmp_
     from philc.report import write_report
 
     out = tmp_path / "run"
-    h = philc.experiments.runner.run_spec(
+    h = philc.engine.runner.run_spec(
         _arm_spec(std=1e-3).with_({"scheduler.periods": 10}), out, progress=False
     )
     text = write_report(out).read_text()
@@ -316,13 +316,13 @@ def test_noise_free_lbfgs_rejects_few_candidates_and_still_learns_fast():
     with the same law and ``noise_tolerance = 0``: fewer rejected trials (measured 7.5 % against
     13 %), a learned cost no higher (4.65e-6 against 5.55e-6), and, as before, at most 10 % of
     the trials rejected and 1000x by period 11 (measured 11)."""
-    d = RunSpec.from_toml(philc.experiments.runner.paper_config_path("tracking")).to_dict()
+    d = RunSpec.from_toml(philc.experiments.reproduce.paper_config_path("tracking")).to_dict()
     d["law"] = {"kind": "lbfgs"}
     d["scheduler"]["periods"] = 200
     runs = {}
     for tol in (2.0, 0.0):
         d["law"]["noise_tolerance"] = tol
-        runs[tol] = philc.experiments.runner.run_spec(RunSpec.from_dict(d), progress=False)
+        runs[tol] = philc.engine.runner.run_spec(RunSpec.from_dict(d), progress=False)
     h, plain = runs[2.0], runs[0.0]
     rejected = {t: np.mean([k == "rejected" for k in r.kinds]) for t, r in runs.items()}
     assert rejected[2.0] < rejected[0.0] and rejected[2.0] <= 0.10, rejected
@@ -334,7 +334,7 @@ def test_noise_free_lbfgs_rejects_few_candidates_and_still_learns_fast():
 
 
 def _paper_law_spec(std, anneal):
-    d = RunSpec.from_toml(philc.experiments.runner.paper_config_path("tracking")).to_dict()
+    d = RunSpec.from_toml(philc.experiments.reproduce.paper_config_path("tracking")).to_dict()
     d["law"] = {"kind": "variational-symmetry", "gain": 120.0, "anneal": anneal}
     d["scheduler"]["periods"] = 200
     if std:
@@ -346,7 +346,7 @@ def test_annealed_paper_law_learns_below_its_fixed_gain_floor():
     """σ = 10 mrad: the fixed gain K = 120 stalls at 0.8–0.9 × the floor (0.92 at period 200);
     annealed (K/(1 + (i − i0)/5) from the stall) it keeps improving: measured 0.52 ×. Bound:
     annealed ≤ 0.7 × the fixed gain's noise-free cost, well outside their seed-to-seed spread."""
-    run = philc.experiments.runner.run_spec
+    run = philc.engine.runner.run_spec
     fixed = run(_paper_law_spec(1e-2, False), progress=False)
     annealed = run(_paper_law_spec(1e-2, True), progress=False)
     assert annealed.final_state["anneal_from"] is not None
@@ -357,7 +357,7 @@ def test_annealed_paper_law_learns_below_its_fixed_gain_floor():
 
 def test_anneal_without_noise_is_the_papers_law():
     """No noise, no floor: the gain never anneals and the run is the paper's, bit for bit."""
-    run = philc.experiments.runner.run_spec
+    run = philc.engine.runner.run_spec
     a = run(_paper_law_spec(0, True).with_({"scheduler.periods": 40}), progress=False)
     b = run(_paper_law_spec(0, False).with_({"scheduler.periods": 40}), progress=False)
     assert a.final_state["anneal_from"] is None

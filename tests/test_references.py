@@ -6,7 +6,7 @@ import xarray as xr
 
 import philc
 from philc.config import ConfigError, RunSpec, build
-from philc.experiments.runner import resume_run, run_spec
+from philc.engine.runner import resume_run, run_spec
 from philc.reference_files import waypoint_reference
 from philc.references import tracking_reference
 

@@ -13,7 +13,7 @@ import pytest
 
 from philc import __version__
 from philc.config import ConfigError, RunSpec
-from philc.experiments.runner import resume_run, run_spec
+from philc.engine.runner import resume_run, run_spec
 from philc.store import RunStore, open_run
 
 PLUGIN = Path(__file__).resolve().parent / "plugins" / "slow_plant.py"

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from philc.engine.runner import run_spec
 from philc.experiments.init_robot import BANDWIDTH, DAMPING_RATIO, inspect_model, write_init
-from philc.experiments.runner import run_spec
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -150,7 +150,7 @@ def test_init_cli_errors_are_one_line(tmp_path, capsys):
 
 
 def _config(tmp_path: Path) -> Path:
-    from philc.experiments.runner import paper_spec
+    from philc.experiments.reproduce import paper_spec
 
     spec = paper_spec("tracking").with_(
         {

@@ -11,8 +11,8 @@ import pytest
 
 import philc
 from philc.config import ConfigError, RunSpec, build
+from philc.engine.runner import run_spec
 from philc.errors import DivergenceError, PhilcWarning, RestNotReachedError
-from philc.experiments.runner import run_spec
 
 ROBOTS = Path(__file__).parents[1] / "examples" / "robots"
 

@@ -7,7 +7,8 @@ import pytest
 
 import philc
 from philc.config import ConfigError
-from philc.experiments.runner import paper_spec, resume_run, run_spec
+from philc.engine.runner import resume_run, run_spec
+from philc.experiments.reproduce import paper_spec
 from philc.store import open_run
 
 GRID = philc.TimeGrid(L=1.0, dt=0.01)

@@ -135,7 +135,7 @@ def test_an_error_that_is_not_a_simulation_error_keeps_the_periods():
 
 
 def _spec(**changes):
-    from philc.experiments.runner import paper_spec
+    from philc.experiments.reproduce import paper_spec
 
     return paper_spec("tracking").with_({"grid.dt": 0.01, **changes})
 
@@ -143,7 +143,7 @@ def _spec(**changes):
 def test_after_an_error_every_completed_period_is_on_disk(tmp_path):
     """The refusal table's row: a diverging run and a Ctrl-C leave every completed period in
     the run directory, the exception carries them (.history) and names where it stopped."""
-    from philc.experiments.runner import run_spec
+    from philc.engine.runner import run_spec
     from philc.store import RunStore, open_run
 
     out = tmp_path / "diverged"

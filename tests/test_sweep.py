@@ -19,9 +19,9 @@ import xarray as xr  # noqa: E402
 
 from philc.cli import main  # noqa: E402
 from philc.config import ConfigError  # noqa: E402
-from philc.experiments.runner import run_spec  # noqa: E402
-from philc.experiments.sweep import SweepSpec  # noqa: E402
-from philc.experiments.sweep_run import run_sweep  # noqa: E402
+from philc.engine.runner import run_spec  # noqa: E402
+from philc.engine.sweep import SweepSpec  # noqa: E402
+from philc.engine.sweep_run import run_sweep  # noqa: E402
 from philc.store import RunStore  # noqa: E402
 
 PLUGIN = Path(__file__).resolve().parent / "plugins" / "slow_plant.py"
@@ -294,7 +294,7 @@ def test_random_plants_are_common_across_the_other_axes(tmp_path):
 def shared_cluster():
     """One LocalCluster for the tests that only need somewhere to run (each cluster costs
     seconds of start-up: spawned workers importing JAX); its scheduler's address."""
-    from philc.experiments.sweep_run import dask_client
+    from philc.engine.sweep_run import dask_client
 
     with dask_client(None, 2) as client:
         yield client.scheduler.address
@@ -407,7 +407,7 @@ def test_a_point_damaged_by_a_crash_before_its_end_sync_runs_again(tmp_path):
     may hold a damaged trial before its last; the sweep sets it aside (``damaged/``) and runs
     it again, giving the undamaged run's numbers; a damaged run of ``sync = "period"`` is an
     error, as before."""
-    from philc.experiments.sweep_run import _run_points_here
+    from philc.engine.sweep_run import _run_points_here
 
     sweep = SweepSpec.from_toml(_files(tmp_path))
     assert sweep.sync == "end"

@@ -22,7 +22,7 @@ import pytest
 pytest.importorskip("bokeh")
 
 from philc.config import RunSpec  # noqa: E402
-from philc.experiments.runner import run_spec  # noqa: E402
+from philc.engine.runner import run_spec  # noqa: E402
 from philc.schedulers import History  # noqa: E402
 from philc.store import RunStore  # noqa: E402
 from philc.watch import NotWatchableError, RunFeed, SweepFeed, open_feed  # noqa: E402

@@ -8,9 +8,9 @@ import pytest
 
 pytest.importorskip("mujoco")
 
+from philc.engine.runner import run_spec  # noqa: E402
 from philc.errors import PhilcError  # noqa: E402
 from philc.experiments.init_robot import write_init  # noqa: E402
-from philc.experiments.runner import run_spec  # noqa: E402
 from philc.experiments.zoo import zoo, zoo_arm  # noqa: E402
 
 

@@ -13,8 +13,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import philc
-from philc.experiments.runner import paper_config_path, run_spec
 from philc.config import RunSpec
+from philc.engine.runner import run_spec
+from philc.experiments.reproduce import paper_config_path
 
 spec = RunSpec.from_toml(paper_config_path("tracking")).with_(
     {"law": {"kind": "lbfgs"}, "grid.dt": 1e-2, "scheduler.periods": 150}

@@ -1,4 +1,4 @@
-"""The ``philc`` command: parses arguments and dispatches to :mod:`philc.experiments.runner`."""
+"""The ``philc`` command: parses arguments and dispatches to :mod:`philc.engine.runner`."""
 
 from __future__ import annotations
 
@@ -443,8 +443,8 @@ def _work_dir(args: argparse.Namespace) -> Path:
 def _sweep(args: argparse.Namespace) -> int:
     """``philc sweep``: this process only validates, schedules and combines (no JAX: the
     workers run the points and draw the figures)."""
-    from .experiments.sweep import SweepSpec
-    from .experiments.sweep_run import run_sweep
+    from .engine.sweep import SweepSpec
+    from .engine.sweep_run import run_sweep
 
     sweep = SweepSpec.from_toml(args.sweep_file)
     out = args.out or Path("results") / f"sweep-{args.sweep_file.stem}"
@@ -461,12 +461,14 @@ def _dispatch_work(args: argparse.Namespace) -> int:
     enable_compilation_cache()  # (before JAX loads: imports no JAX)
     if args.command == "sweep":
         return _sweep(args)
-    from .experiments import runner  # imported here so that --help stays fast
+    from .engine import runner  # imported here so that --help stays fast
 
     gifs = not getattr(args, "no_gifs", False)
     figures = not getattr(args, "no_figures", False)
     if args.command == "reproduce":
-        done = runner.reproduce(
+        from .experiments.reproduce import reproduce
+
+        done = reproduce(
             args.problem,
             args.out,
             periods=args.periods,

@@ -1,7 +1,8 @@
-"""Ready-made problems and studies: the paper's examples (shipped TOML), compare, Theorem 3.
+"""Ready-made problems and studies: the paper's examples (shipped TOML, ``reproduce``), compare,
+Theorem 3, ``philc init`` and its check, the zoo of arms. The engines that run them are
+:mod:`philc.engine`.
 
-The names load on first use, so ``philc.experiments.sweep`` (a sweep's client) does not import
-JAX.
+The names load on first use, so importing this package imports no JAX.
 """
 
 from __future__ import annotations

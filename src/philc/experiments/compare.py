@@ -17,10 +17,11 @@ from typing import Any
 import numpy as np
 
 from ..config import LAWS, RunSpec, build, load_spec
+from ..engine.runner import run_spec
 from ..errors import DivergenceError, InvalidArgumentError, SimulationError
 from ..schedulers import History
 from ..simulation import simulate
-from .runner import paper_spec, run_spec
+from .reproduce import paper_spec
 from .study import StudyResult
 
 __all__ = [
@@ -274,7 +275,7 @@ def _optimum_task(raw: dict, base_dir: str | None):  # noqa: ANN202
 
 
 def _in_parallel(actual: RunSpec, entries: list, periods: int, nominal, workers, address):  # noqa: ANN001, ANN202
-    from .sweep_run import dask_client
+    from ..engine.sweep_run import dask_client
 
     raw, bdir = actual.to_dict(), actual.base_dir
     with dask_client(address, workers or 2) as client:

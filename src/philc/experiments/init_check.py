@@ -128,7 +128,7 @@ def reference_input(setup) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str
 def check_spec(spec) -> InitCheck:  # noqa: ANN001 - a RunSpec
     """Both checks of the module docstring on ``spec`` (a MuJoCo plant with a tracking term)."""
     from ..config import build
-    from .runner import run_spec
+    from ..engine.runner import run_spec
 
     setup = build(spec)
     tau, ubar, limits, names = reference_input(setup)

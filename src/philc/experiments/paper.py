@@ -15,13 +15,14 @@ import numpy as np
 
 from ..config import RunSpec, Setup, build
 from ..costs import Cost
+from ..engine.runner import run_spec
 from ..errors import InvalidArgumentError
 from ..laws.base import Law
 from ..schedulers import History
 from ..schedulers._drive import OnRecord
 from ..signals import TimeGrid
 from ..systems.arm import TwoLinkArm
-from .runner import paper_spec, run_spec
+from .reproduce import paper_spec
 
 __all__ = ["Problem", "tracking_problem", "optimal_problem"]
 

@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 
 from ..config import RunSpec, load_spec
-from .runner import paper_spec, run_spec
+from ..engine.runner import run_spec
+from .reproduce import paper_spec
 from .study import StudyResult
 
 __all__ = ["theorem3_study", "Theorem3Result", "B_VALUES", "table"]
@@ -56,7 +57,7 @@ def theorem3_study(
     if workers is None and address is None:
         done = [_one(spec.to_dict(), spec.base_dir) for _, _, spec in jobs]
     else:
-        from .sweep_run import dask_client
+        from ..engine.sweep_run import dask_client
 
         with dask_client(address, workers or 2) as client:
             futures = [

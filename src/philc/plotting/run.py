@@ -63,7 +63,7 @@ def draw_run(
     >>> import tempfile, pathlib
     >>> out = pathlib.Path(tempfile.mkdtemp()) / "run"
     >>> spec = {"name": "d", "grid": {"dt": 0.01}, "cost": {"tracking": {}}, "scheduler": {"periods": 2}}
-    >>> _ = philc.experiments.runner.run_spec(spec, out, progress=False)
+    >>> _ = philc.engine.runner.run_spec(spec, out, progress=False)
     >>> sorted(p.name for p in draw_run(out, gifs=False) if p.suffix == ".png")[:3]
     ['arm_snapshots.png', 'end_state.png', 'fig04_reference.png']
     """

@@ -72,7 +72,7 @@ class RunFeed:
     >>> import tempfile, pathlib
     >>> out = pathlib.Path(tempfile.mkdtemp()) / "run"
     >>> spec = {"name": "w", "grid": {"dt": 0.01}, "cost": {"tracking": {}}, "scheduler": {"periods": 2}}
-    >>> _ = philc.experiments.runner.run_spec(spec, out, progress=False)
+    >>> _ = philc.engine.runner.run_spec(spec, out, progress=False)
     >>> feed = RunFeed(out)                        # what `philc watch` reads from a run directory
     >>> feed.poll(), feed.status, feed.progress_text()
     (0, 'complete', 'period 2 of 2')
@@ -240,8 +240,8 @@ class SweepFeed:
     >>> _ = (root / "base.toml").write_text(tomli_w.dumps(base))
     >>> sweep = {"sweep": {"base": "base.toml", "axes": {"law.gain": [60.0, 120.0]}}}
     >>> _ = (root / "sweep.toml").write_text(tomli_w.dumps(sweep))
-    >>> from philc.experiments.sweep import SweepSpec
-    >>> from philc.experiments.sweep_run import run_sweep
+    >>> from philc.engine.sweep import SweepSpec
+    >>> from philc.engine.sweep_run import run_sweep
     >>> from distributed import LocalCluster
     >>> with LocalCluster(processes=False, n_workers=1, dashboard_address=None) as cluster:
     ...     spec = SweepSpec.from_toml(root / "sweep.toml")

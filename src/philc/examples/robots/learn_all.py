@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 import philc
-from philc.experiments.runner import run_spec
+from philc.engine.runner import run_spec
 
 HERE = Path(__file__).parent
 ROBOTS = ["paper_arm", "reacher", "three_link_compensated", "three_link_uncompensated", "pusher"]
