@@ -8,8 +8,14 @@
 from typing import TYPE_CHECKING
 
 from .._lazy import exports
-from . import device_kind  # noqa: F401 - registers [plant] model = "device"
-from .kinds import COSTS, LAWS, PLANTS, REFERENCES, SCHEDULERS, LawContext, register_law
+from . import (  # noqa: F401 - register the kinds
+    cost_kinds,
+    device_kind,  # noqa: F401 - [plant] model = "device", after the other plants
+    plant_kinds,
+    scheduler_kinds,
+)
+from .kinds import COSTS, LAWS, PLANTS, REFERENCES, SCHEDULERS, LawContext
+from .law_kinds import register_law
 from .run import RunSpec, Section, load_spec
 from .schema import REQUIRED, ConfigError, Param
 

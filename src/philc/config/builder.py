@@ -22,7 +22,8 @@ from ..signals import TimeGrid
 from ..simulation import trial_backend
 from ..systems.porthamiltonian import PortHamiltonianSystem
 from ..tail import ObservationTail, extend
-from .kinds import COSTS, LAWS, PLANTS, LawContext, simulated_plant
+from .kinds import COSTS, LAWS, PLANTS, LawContext
+from .plant_kinds import simulated_plant
 from .run import FEEDBACK_KEYS, RunSpec
 
 __all__ = ["Setup", "build"]

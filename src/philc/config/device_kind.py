@@ -15,7 +15,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .kinds import PLANTS, _names
+from .kinds import PLANTS
+from .plant_kinds import _names
 from .schema import Context, Param, integer, number, optional
 
 __all__ = ["DEVICE_PARAMS", "load_factory"]
@@ -110,7 +111,7 @@ def _args(x: Any, ctx: Context) -> dict:
             if path.is_file():  # a file next to the TOML: made absolute
                 value = str(path.resolve())
         elif isinstance(value, str):
-            from .kinds import package_file
+            from .plant_kinds import package_file
 
             value = str(package_file(value))
         out[key] = value

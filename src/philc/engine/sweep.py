@@ -125,7 +125,7 @@ class SweepSpec:
         if not isinstance(base_ref, str):
             raise err("base", f"must be the path of a run configuration; got {base_ref!r}")
         if base_ref.startswith("package:"):  # a configuration shipped inside a package
-            from ..config.kinds import package_file
+            from ..config.plant_kinds import package_file
 
             try:
                 bpath = package_file(base_ref)

@@ -109,7 +109,7 @@ def _mujoco():  # noqa: ANN202
 def _resolve(model: str) -> tuple[str, Path]:
     """(what the TOML names, the file): a path is made absolute; 'paper-arm' and
     'package:...' stay as written."""
-    from ..config.kinds import mjcf_path
+    from ..config.plant_kinds import mjcf_path
 
     try:
         path = mjcf_path(model)

@@ -1,0 +1,77 @@
+"""The scheduler kinds of ``[scheduler] kind``: the repetitive scheme and reset-based ILC."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from .schema import (
+    Param,
+    integer,
+    number,
+    optional,
+    vector,
+)
+
+if TYPE_CHECKING:
+    pass
+
+from .kinds import SCHEDULERS
+
+
+# -- schedulers ---------------------------------------------------------------------------
+def _floor_factor(x: Any, ctx: Any) -> float:
+    value = number(nonnegative=True)(x, ctx)
+    if 0 < value < 1:
+        raise ValueError(f"must be 0 (off) or at least 1 (a factor of the noise floor); got {x!r}")
+    return value
+
+
+_PERIODS = Param(200, "number of periods (trials) to run", integer(1), "int")
+_DIVERGE = Param(
+    1e6,
+    "stop when a nominal cost exceeds this multiple of the first one",
+    number(positive=True),
+    "float",
+)
+_RISE = {
+    "rise_factor": Param(
+        10.0,
+        "stop when the last rise_updates nominal costs all exceed this multiple of the best so "
+        "far (0: never)",
+        number(nonnegative=True),
+        "float",
+    ),
+    "rise_updates": Param(3, "consecutive rising updates that stop a run", integer(1), "int"),
+    "stop_at_floor": Param(
+        0.0,
+        "end the run once the last 3 accepted costs are all within this factor of the "
+        "estimated noise floor (≥ 1; 0: off)",
+        _floor_factor,
+        "float",
+    ),
+}
+SCHEDULERS.register(
+    "repetitive",
+    doc="The paper's repetitive scheme: after each period, u = 0 until ‖x − x*‖ ≤ b (7).",
+    params={
+        "b": Param(0.05, "radius b of the ball in (7)", number(positive=True), "float"),
+        "max_wait": Param(20.0, "longest wait after a period [s]", number(positive=True), "float"),
+        "rest_point": Param(
+            None, "centre x* of the ball; the plant's x0 when left out", optional(vector()), "list"
+        ),
+        "periods": _PERIODS,
+        "divergence_factor": _DIVERGE,
+        **_RISE,
+        "stop_unreached": Param(
+            3,
+            "stop after this many waits in a row end at max_wait without reaching the ball (0: never)",
+            integer(0),
+            "int",
+        ),
+    },
+)
+SCHEDULERS.register(
+    "ilc",
+    doc="Reset-based ILC: every trial starts from x0 (Δt = 0).",
+    params={"periods": _PERIODS, "divergence_factor": _DIVERGE, **_RISE},
+)
