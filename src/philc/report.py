@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import RunSpec, build
-from .config.run import TOP_KEYS
+from .config.tables import TOP_KEYS
 from .schedulers.history import History
 from .store import RunStore
 

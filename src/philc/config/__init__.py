@@ -8,16 +8,14 @@
 from typing import TYPE_CHECKING
 
 from .._lazy import exports
-from . import (  # noqa: F401 - register the kinds
-    cost_kinds,
-    device_kind,  # noqa: F401 - [plant] model = "device", after the other plants
-    plant_kinds,
-    scheduler_kinds,
-)
+
+# register the built-in kinds (device_kind imports plant_kinds first: the device comes last)
+from . import cost_kinds, device_kind, plant_kinds, scheduler_kinds  # noqa: F401
 from .kinds import COSTS, LAWS, PLANTS, REFERENCES, SCHEDULERS, LawContext
 from .law_kinds import register_law
-from .run import RunSpec, Section, load_spec
+from .run import RunSpec, load_spec
 from .schema import REQUIRED, ConfigError, Param
+from .tables import Section
 
 if TYPE_CHECKING:
     from .builder import Setup, build

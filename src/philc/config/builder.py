@@ -24,7 +24,8 @@ from ..systems.porthamiltonian import PortHamiltonianSystem
 from ..tail import ObservationTail, extend
 from .kinds import COSTS, LAWS, PLANTS, LawContext
 from .plant_kinds import simulated_plant
-from .run import FEEDBACK_KEYS, RunSpec
+from .run import RunSpec
+from .tables import FEEDBACK_KEYS
 
 __all__ = ["Setup", "build"]
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from .kinds import COSTS, LAWS, PLANTS, REFERENCES, SCHEDULERS
-from .run import GRID_PARAMS, NOISE_PARAMS, SAFETY_PARAMS, TAIL_PARAMS, _feedback_params
 from .schema import REQUIRED, Param, Registry
+from .tables import GRID_PARAMS, NOISE_PARAMS, SAFETY_PARAMS, TAIL_PARAMS, _feedback_params
 
 __all__ = ["config_reference"]
 

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from ..config import ConfigError, RunSpec
-from ..config.run import read_toml
+from ..config.tables import read_toml
 from ..store import SYNC_MODES
 
 __all__ = ["SweepSpec", "SweepPoint", "MISMATCH_AXIS"]
