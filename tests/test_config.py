@@ -1,6 +1,7 @@
 """The run description: registries, generated reference, layering, user kinds, bad input."""
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -351,3 +352,17 @@ def test_shape_errors_are_caught_before_the_first_trial():
     with pytest.raises(philc.errors.InvalidArgumentError, match="`u0`.*shape \\(101, 3\\)"):
         philc.run_repetitive(plant, law, cost, 2, 0.05, state=law.init(g.zeros(3)))
     assert runs == []  # no experiment was spent on either
+
+
+def test_the_layout_page_shows_the_layers_as_they_are():
+    """docs/layout.md's table: row n names exactly the modules of LAYERS[n], and every module
+    and package of philc (but the shipped examples) stands in a row."""
+    page = (ROOT / "docs" / "layout.md").read_text()
+    rows = re.findall(r"^\| (\d+) \| ([^|]+) \|", page, flags=re.M)
+    shown = [{n.rstrip("/") for n in re.findall(r"`([^`]+)`", cells)} for _, cells in rows]
+    assert [int(i) for i, _ in rows] == list(range(len(LAYERS))), rows
+    for i, names in enumerate(LAYERS):
+        assert shown[i] == names - {"__version__"}, (i, shown[i] ^ (names - {"__version__"}))
+    tree = {p.stem for p in SRC.glob("*.py") if p.stem != "__init__"}
+    tree |= {p.name for p in SRC.iterdir() if (p / "__init__.py").exists() and p.name != "examples"}
+    assert tree <= set().union(*shown), sorted(tree - set().union(*shown))
