@@ -110,7 +110,8 @@ def test_submodules_named_in_the_readme_resolve():
     for name in (
         "tail",
         "store",
-        "spec",
+        "config",
+        "engine",
         "laws",
         "plotting",
         "optimum",

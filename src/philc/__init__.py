@@ -118,6 +118,7 @@ _LAZY: tuple[str, ...] = (
     "optimum_casadi",
     "linearize",
     "tail",
+    "engine",
     "experiments",
     "references",
     "compile_cache",
