@@ -5,7 +5,7 @@ Two worker processes are started once (the JAX import and the first build are pa
 each runs ``philc.cli.main`` in-process when told, at an instant of the system-wide monotonic
 clock, so the two writers meet with sub-millisecond control over when. A runs `philc run` into a
 fresh directory; B runs `philc run --force` into the same directory at an instant drawn
-uniformly over A's whole run (from before A takes the lock to after A ends). Each time:
+uniformly from a tenth of A's duration before it starts to three tenths after it ends. Each time:
 
 - exactly one of them is refused with a line naming the lock and its holder; or B started
   after A had finished and replaced A's finished run (both succeed, B's run is the one there);
@@ -120,10 +120,12 @@ def test_force_never_replaces_a_run_a_live_process_writes(tmp_path):
         for w in (a, b):  # warm: compile once in each
             w.send(["run", str(cfg), "--out", str(tmp_path / f"warm{w.pid}"), "--no-figures"], 0)
             assert w.result()["rc"] == 0
-        durations = []
+        durations = []  # A's whole call as in the loop below: its periods, report, lock
         for _ in range(3):
             d = tmp_path / f"time{len(durations)}"
-            a.send(["run", str(cfg), "--out", str(d), "--no-figures"], 0)
+            a.send(
+                ["run", str(cfg), "--out", str(d), "--no-figures", "--periods", str(A_PERIODS)], 0
+            )
             r = a.result()
             durations.append(r["end"] - r["start"])
         span = sorted(durations)[1]
@@ -136,7 +138,7 @@ def test_force_never_replaces_a_run_a_live_process_writes(tmp_path):
         for k in range(200):
             out = tmp_path / f"dir{k}"
             base = time.monotonic() + 0.05
-            at_b = base + rng.uniform(-0.1 * span, 1.1 * span)
+            at_b = base + rng.uniform(-0.1 * span, 1.3 * span)  # before, during, after A
             run = ["run", str(cfg), "--out", str(out), "--no-figures", "--periods"]
             a.send([*run, str(A_PERIODS)], base)
             b.send([*run, str(B_PERIODS), "--force"], at_b)
