@@ -293,3 +293,16 @@ def test_the_cli_reference_is_current():
         'regenerate: python -c "from philc.cli import cli_reference; print(cli_reference())" '
         "> docs/cli.md"
     )
+
+
+def test_the_examples_of_the_store_lock_and_the_results_table_run():
+    """Their docstrings' examples (neither name is in the API reference, whose examples
+    test_api_examples.py runs)."""
+    import doctest
+
+    import philc.report
+    import philc.store.lock
+
+    for module in (philc.report, philc.store.lock):
+        result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE)
+        assert result.attempted >= 2 and result.failed == 0, (module.__name__, result)

@@ -1,8 +1,7 @@
 """Three fixed arms of the zoo (``philc.experiments.zoo``), arms nobody tuned for: what
 `philc init` promises of its file holds on each. Either it refuses in one line, or the file it
 writes runs all its periods with no edit: every wait reaches the ball, and the learned input
-is no worse than the first. (What they learn, and the rest of the zoo, is
-``benchmarks/bench_zoo.py``'s: seeds 0-2 measured 3.4x, 2.3e6x and 1.3x in 60 periods.)"""
+is no worse than the first. (What zoo arms learn is ``benchmarks/bench_zoo.py``'s to measure.)"""
 
 import pytest
 

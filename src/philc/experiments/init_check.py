@@ -95,13 +95,14 @@ def _mujoco_plant(plant):  # noqa: ANN001, ANN202 - unwrap safety, noise, delay,
     return plant
 
 
-def reference_input(setup) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:  # noqa: ANN001
+def reference_input(setup, plant=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]:  # noqa: ANN001
     """(τ_inv and ū_d over the grid, each of shape (N + 1, n); the force range per joint; the
-    joints' names) for a run's Setup (module docstring); the run's tracking reference."""
+    joints' names) for a run's Setup (module docstring); the run's tracking reference.
+    ``plant``: the Setup's MuJoCo plant, when the caller has built it already."""
     terms = {t.name: t for t in setup.cost.terms}
     if "tracking" not in terms:
         raise InvalidArgumentError("the check needs a [cost.tracking] reference")
-    plant = _mujoco_plant(setup.plant())
+    plant = plant if plant is not None else _mujoco_plant(setup.plant())
     mj, m = plant._mj, plant.model
     grid = setup.grid
     q = np.asarray(terms["tracking"].reference, dtype=float)
@@ -131,7 +132,8 @@ def check_spec(spec) -> InitCheck:  # noqa: ANN001 - a RunSpec
     from ..engine.runner import run_spec
 
     setup = build(spec)
-    tau, ubar, limits, names = reference_input(setup)
+    plant = _mujoco_plant(setup.plant())
+    tau, ubar, limits, names = reference_input(setup, plant)
     peak = np.max(np.abs(tau), axis=0)
     check = InitCheck(names, peak, limits, np.max(np.abs(ubar), axis=0))
     for j, p, f in zip(names, peak, limits, strict=True):
@@ -150,7 +152,7 @@ def check_spec(spec) -> InitCheck:  # noqa: ANN001 - a RunSpec
     check.saturated = history.saturated_samples
     for r in history.records:
         if not r.reached or r.delta_t > WAIT_SHARE * check.max_wait:
-            slowest = _slowest_joint(setup, r)
+            slowest = _slowest_joint(setup, plant, r)
             check.problems.append(
                 f"the wait after period {r.index} ({r.kind}) took {r.delta_t:.3g} s of "
                 f"max_wait = {check.max_wait:g} s"
@@ -162,7 +164,7 @@ def check_spec(spec) -> InitCheck:  # noqa: ANN001 - a RunSpec
     return check
 
 
-def _slowest_joint(setup, record) -> str:  # noqa: ANN001
+def _slowest_joint(setup, plant, record) -> str:  # noqa: ANN001
     """Which joint was farthest from rest when the wait ended, for the message."""
     x = record.x_after
     if x is None:
@@ -171,7 +173,6 @@ def _slowest_joint(setup, record) -> str:  # noqa: ANN001
     n = setup.n_channels
     off = np.abs(np.asarray(x)[:n] - rest[:n])
     i = int(np.argmax(off))
-    plant = _mujoco_plant(setup.plant())
     name = plant._mj.mj_id2name(plant.model, plant._mj.mjtObj.mjOBJ_JOINT, plant._jnt[i])
     return (
         f"; joint {name or i!r} ended {off[i]:.3g} from its rest point (KP = "

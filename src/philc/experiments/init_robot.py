@@ -62,6 +62,8 @@ SPREAD = 10.0
 #: Waypoint amplitude as a fraction of each joint's range.
 REACH = 0.10
 L_DEFAULT, DT_DEFAULT = 3.0, 2e-3
+#: The wait's ball where dry friction does not set it.
+BALL = 0.002
 
 
 @dataclass
@@ -90,7 +92,7 @@ class RobotInit:
     #: each joint's dry friction (MuJoCo's frictionloss)
     friction: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: The wait's ball b, and why
-    ball: float = 0.002
+    ball: float = BALL
     ball_from: str = "the default"
     #: What the check of the file changed, one line each (written into the file)
     changes: list[str] = field(default_factory=list)
@@ -274,10 +276,6 @@ def inspect_model(model: str, joints: list[str] | None = None) -> RobotInit:
     )
     init.substeps = stable_substeps(init)
     return init
-
-
-#: The wait's ball where dry friction does not set it.
-BALL = 0.002
 
 
 def wait_ball(init: RobotInit) -> tuple[float, str]:

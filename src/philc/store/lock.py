@@ -17,10 +17,11 @@ Protocol:
 - *held*: ``flock(LOCK_SH | LOCK_NB)`` on a fresh descriptor, dropped at once. A writer that
   meets such a probe retries for :data:`RETRY_SECONDS` before it refuses.
 
-Why not ``filelock`` (a dependency, for JAX's cache): the refusal must name the holder, so the
-record lives in the locked file itself, and the Unix lock of the ``filelock`` releases this
-package allows (>= 3.12) differs in what it does to the file's content and whether it removes
-the file; this protocol is a few dozen lines of the standard library with one behaviour.
+Why not ``filelock`` (a dependency, for JAX's cache): the refusal names the holder, so the
+holder's record lives in the locked file itself, and ``filelock`` opens, truncates or removes
+that file as its own internals choose (its documented contract is acquire and release, not
+the file's content), which has changed between the releases this package allows (>= 3.12).
+This protocol is a few dozen lines of the standard library with one behaviour.
 """
 
 from __future__ import annotations
