@@ -103,6 +103,13 @@ def _parser() -> argparse.ArgumentParser:
     ini.add_argument("--joints", help="comma-separated joint names (default: every actuated one)")
     ini.add_argument("--name", help="the run's name (default: the model file's stem)")
     ini.add_argument(
+        "--model",
+        action="store_true",
+        dest="model_law",
+        help="the MJCF is also a model of the plant: learn with the measured gradient and the "
+        "model's curvature (law model-curvature, [law.model] the MJCF) instead of L-BFGS",
+    )
+    ini.add_argument(
         "--stand-in",
         action="store_true",
         help="write the robot as a real-time device: the model run against the wall clock by "
@@ -565,6 +572,7 @@ def _dispatch_work(args: argparse.Namespace) -> int:
             name=args.name,
             force=args.force,
             standin=args.stand_in,
+            model_law=args.model_law,
         )
         print(f"philc: {summary}", file=sys.stderr)
         print(path)

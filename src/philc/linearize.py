@@ -174,6 +174,43 @@ class StepJacobians:
     C: np.ndarray
     D: np.ndarray
 
+    def jvp(self, du: object | None, dx0: object | None = None) -> np.ndarray:
+        r""":math:`G\,\delta u` by the forward recurrence (shape (N + 1, m)); with ``dx0``,
+        plus the free response :math:`\Phi\,\delta x_0` to a change of the first state (None:
+        zero input or zero start change).
+
+        Examples
+        --------
+        >>> one = np.ones((1, 1, 1))
+        >>> jac = StepJacobians(0.5 * one, one, 0 * one, np.ones((2, 1, 1)), np.zeros((2, 1, 1)))
+        >>> jac.jvp([[1.0], [0.0]]).ravel().tolist()
+        [0.0, 1.0]
+        """
+        nodes, m = self.C.shape[0], self.D.shape[2]
+        d = np.zeros((nodes, m)) if du is None else np.asarray(du, dtype=float)
+        x = np.zeros(self.A.shape[1]) if dx0 is None else np.asarray(dx0, dtype=float).copy()
+        out = np.empty((nodes, self.C.shape[1]))
+        for k in range(self.A.shape[0]):
+            out[k] = self.C[k] @ x + self.D[k] @ d[k]
+            x = self.A[k] @ x + self.B0[k] @ d[k] + self.B1[k] @ d[k + 1]
+        out[-1] = self.C[-1] @ x + self.D[-1] @ d[-1]
+        return out
+
+    def vjp(self, w: object) -> np.ndarray:
+        r""":math:`G^\top w` (Euclidean) by the backward (adjoint) recurrence
+        :math:`\mu_N = C_N^\top w_N`, :math:`\mu_k = A_k^\top\mu_{k+1} + C_k^\top w_k`,
+        :math:`(G^\top w)_k = D_k^\top w_k + B^{0\top}_k\mu_{k+1} + B^{1\top}_{k-1}\mu_k`.
+        """
+        wa = np.asarray(w, dtype=float)
+        steps = self.A.shape[0]
+        out = np.einsum("kam,ka->km", self.D, wa)
+        mu = self.C[-1].T @ wa[-1]
+        for k in range(steps - 1, -1, -1):
+            out[k + 1] += self.B1[k].T @ mu
+            out[k] += self.B0[k].T @ mu
+            mu = self.A[k].T @ mu + self.C[k].T @ wa[k]
+        return out
+
 
 def step_jacobians(
     system: PortHamiltonianSystem, grid: TimeGrid, x: object, u: object

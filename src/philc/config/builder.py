@@ -172,10 +172,16 @@ class Setup:
         return self._system({**p, **self.spec.feedback.values()})
 
     @cached_property
-    def model(self) -> PortHamiltonianSystem | None:
-        """The closed-loop model of a model-based law (``[law.model]``), else None."""
+    def model(self):  # noqa: ANN201 - a PortHamiltonianSystem, a MujocoModel or None
+        """The closed-loop model of a model-based law (``[law.model]``): a JAX system, or the
+        MJCF as a :class:`philc.plants.MujocoModel`; None for a model-free law."""
         table = self.spec.law.get("model")
-        return None if table is None else self._system(table)
+        if table is None:
+            return None
+        make = PLANTS[table["model"]].extra.get("law_model")
+        if make is not None:
+            return make(table, {k: table.get(k) for k in FEEDBACK_KEYS}, self.run_grid)
+        return self._system(table)
 
     @property
     def trials(self) -> str:

@@ -49,8 +49,8 @@ _EPS = Param(
 )
 _MODEL = Param(
     None,
-    "the model of a model-based law: a table with the keys of [plant] (and KP, KD); "
-    "the plant's own parameters when left out",
+    "the model of a model-based law: a table with the keys of [plant] (and KP, KD), each "
+    'the plant\'s own when left out; a JAX plant model, or an MJCF (file = "robot.xml")',
     lambda x, ctx: x,  # validated against the plant registry in philc.config.run
     "table",
 )
@@ -246,6 +246,41 @@ LAWS.register(
         bounds=_bounds(p),
     ),
     tail=False,
+    model_based=True,
+)
+LAWS.register(
+    "model-curvature",
+    doc="The measured gradient with the model's curvature: Levenberg–Marquardt steps "
+    "(G_mᵀPG_m + S + λW)δu = −Wg, λ chosen by the run; a descent direction however wrong the "
+    "model, Gauss–Newton when it is right.",
+    params={
+        "eps": _EPS,
+        "damping": Param(
+            None,
+            "a fixed λ > 0 instead of the Levenberg–Marquardt rule (for studies of the rule)",
+            optional(number(positive=True)),
+            "float",
+        ),
+        "max_rejections": _LBFGS_PARAMS["max_rejections"],
+        "noise_tolerance": _LBFGS_PARAMS["noise_tolerance"],
+        "probe": _LBFGS_PARAMS["probe"],
+        "model": _MODEL,
+        "bounds": _BOUNDS,
+    },
+    build=lambda p, c: laws.ModelCurvatureLaw(
+        c.cost,
+        c.grid,
+        c.model,
+        c.x0,
+        p["eps"],
+        damping=p["damping"],
+        max_rejections=p["max_rejections"],
+        noise_tolerance=p["noise_tolerance"],
+        probe=p["probe"],
+        bounds=_bounds(p),
+        support=c.support,
+    ),
+    tail=True,
     model_based=True,
 )
 LAWS.register(

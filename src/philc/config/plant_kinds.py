@@ -152,6 +152,12 @@ def _mujoco_plant(params: dict, fb: dict, grid: TimeGrid, x0: Any, rest: Any):  
     )
 
 
+def _mujoco_model(plant: Any):  # noqa: ANN202 - a MujocoModel
+    from ..plants.mujoco_model import MujocoModel
+
+    return MujocoModel(plant)
+
+
 def _names(x: Any, ctx: Context) -> list:
     if (
         not isinstance(x, list)
@@ -262,6 +268,7 @@ PLANTS.register(
     ),
     system=None,
     plant=_mujoco_plant,
+    law_model=lambda params, fb, grid: _mujoco_model(_mujoco_plant(params, fb, grid, None, None)),
     validate=_check_mujoco,
     gravity=True,
 )

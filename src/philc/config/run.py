@@ -184,12 +184,15 @@ def _model_table(w: _Where, given: Any, plant: Section, feedback: Section, ctx: 
     merged = {**base, **{k: v for k, v in given.items() if k not in ("model", *FEEDBACK_KEYS)}}
     params = _params(w, "law.model", merged, kind.params, ctx)
     _validate(w, kind, "law.model", params)
-    if kind.extra.get("system") is None:
+    if kind.extra.get("system") is None and kind.extra.get("law_model") is None:
+        usable = [
+            k.name for k in PLANTS.kinds() if k.extra.get("system") or k.extra.get("law_model")
+        ]
         raise w.error(
             "law.model",
             "model",
-            f"a model-based law needs a JAX model (one of "
-            f"{[k.name for k in PLANTS.kinds() if k.extra.get('system')]}); {name!r} has none",
+            f"a model-based law needs a model it can linearise (one of {usable}); "
+            f"{name!r} is not one",
         )
     if kind.extra["channels"](params) != ctx.n_channels:
         raise w.error(

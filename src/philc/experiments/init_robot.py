@@ -379,9 +379,12 @@ def _fmt(values: np.ndarray, digits: int = 6) -> str:
     return "[" + ", ".join(f"{float(v):.{digits}g}" for v in values) + "]"
 
 
-def init_config(init: RobotInit, name: str | None = None, standin: bool = False) -> str:
+def init_config(
+    init: RobotInit, name: str | None = None, standin: bool = False, model: bool = False
+) -> str:
     """The TOML text of the first run, every number commented with where it came from; with
-    ``standin``, the same robot as a real-time device (:class:`philc.MujocoStandIn`)."""
+    ``standin``, the same robot as a real-time device (:class:`philc.MujocoStandIn`); with
+    ``model``, the MJCF is also the law's model (:func:`model_law_lines`)."""
     n = len(init.joints)
     name = name or Path(init.file).stem
     lim = [
@@ -460,8 +463,7 @@ def init_config(init: RobotInit, name: str | None = None, standin: bool = False)
         "T = 2.0                     # [s]",
         "w = 1.0                     # the tail term's weight, as the tracking term's",
         "",
-        "[law]                       # the recommended law for a new robot: no gain to tune",
-        'kind = "lbfgs"',
+        *(model_law_lines(init, standin) if model else LBFGS_LINES),
         "",
         "[scheduler]",
         'kind = "repetitive"',
@@ -473,6 +475,40 @@ def init_config(init: RobotInit, name: str | None = None, standin: bool = False)
         "y_margin = 0.05             # a trial leaving it is unsafe: the law steps back",
     ]
     return "\n".join(out) + "\n"
+
+
+LBFGS_LINES = [
+    "[law]                       # the recommended law for a new robot: no gain to tune",
+    'kind = "lbfgs"',
+]
+
+
+def model_law_lines(init: RobotInit, standin: bool = False) -> list[str]:
+    """``[law]`` when the MJCF is also a model of the plant: measured gradients with the
+    model's curvature (:class:`philc.laws.ModelCurvatureLaw`), ``[law.model]`` the MJCF with
+    the plant's keys (a stand-in's plant is a device: its keys are written out)."""
+    out = [
+        "[law]                       # the MJCF is also a model of the plant: the gradient "
+        "measured, the curvature from the model (no gain to tune)",
+        'kind = "model-curvature"',
+        "",
+        "[law.model]                 # the model: this MJCF"
+        + ("" if standin else ", with [plant]'s other keys")
+        + "; point file at another MJCF to learn with a model of your own",
+        'model = "mujoco"',
+        f'file = "{init.source}"',
+    ]
+    if standin:  # the plant is a device: the model's keys and gains in full
+        out += [
+            f"actuators = {_quoted(init.actuators)}",
+            f"joints = {_quoted(init.joints)}",
+            f"substeps = {init.substeps}",
+            f"KP = {_fmt(init.KP)}",
+            f"KD = {_fmt(init.KD)}",
+            f"setpoint = {_fmt(init.setpoint)}",
+            f"gravity_compensation = {'true' if init.gravity else 'false'}",
+        ]
+    return out
 
 
 def _quoted(names: list) -> str:
@@ -487,17 +523,19 @@ def write_init(
     name: str | None = None,
     force: bool = False,
     standin: bool = False,
+    model_law: bool = False,
 ) -> tuple[Path, str]:
     """Inspect ``model``, write its first run to ``output`` (``<model>.toml`` here by
     default; an existing file only with ``force``; ``standin``: as a real-time device run by
-    :class:`philc.MujocoStandIn`); return the path and a one-line summary."""
+    :class:`philc.MujocoStandIn`; ``model_law``: the MJCF as the law's model too,
+    :func:`model_law_lines`); return the path and a one-line summary."""
     init = inspect_model(model, joints)
     stem = Path(init.file).stem
     path = Path(output) if output is not None else Path(f"{stem}.toml")
     if path.exists() and not force:
         raise InvalidArgumentError(f"`{path}` exists; pass --force to overwrite it, or -o another")
-    check = prove(init, name, path)
-    text = init_config(init, name, standin)
+    check = prove(init, name, path, model_law)
+    text = init_config(init, name, standin, model_law)
     _spec(text, path)
     path.write_text(text)
     servo = sum(g.startswith("position servo") for g in init.gains_from)
@@ -527,7 +565,7 @@ ATTEMPTS = 12
 SMALLEST_REACH = 0.1
 
 
-def prove(init: RobotInit, name: str | None, path: Path):  # noqa: ANN201 - an InitCheck
+def prove(init: RobotInit, name: str | None, path: Path, model_law: bool = False):  # noqa: ANN201 - an InitCheck
     """Check the file ``init`` describes on the model (:mod:`philc.experiments.init_check`)
     and fix what fails, changing ``init`` and saying so in ``init.changes``: a joint whose
     reference takes more force than :data:`~philc.experiments.init_check.FORCE_SHARE` of its
@@ -542,7 +580,7 @@ def prove(init: RobotInit, name: str | None, path: Path):  # noqa: ANN201 - an I
     first = init.amplitude.copy()
     needed: dict[int, tuple[float, float]] = {}  # the joints shrunk: their first need, range
     for _ in range(ATTEMPTS):
-        check = check_spec(_spec(init_config(init, name), path))
+        check = check_spec(_spec(init_config(init, name, model=model_law), path))
         over = np.flatnonzero(check.over > 1.0)
         if not over.size:
             break
@@ -568,7 +606,7 @@ def prove(init: RobotInit, name: str | None, path: Path):  # noqa: ANN201 - an I
         if ball > init.ball:  # the waits stalled in dry friction's dead band: a ball around it
             init.ball, init.ball_from = ball, why
             init.changes.append(f"b {BALL:g} -> {ball:.3g} ({why})")
-            check = check_spec(_spec(init_config(init, name), path))
+            check = check_spec(_spec(init_config(init, name, model=model_law), path))
     if check.problems:
         raise InvalidArgumentError(f"philc init: {check.problems[0]}")
     return check

@@ -16,7 +16,9 @@ if TYPE_CHECKING:
     from .gradient import VariationalSymmetryLaw
     from .huo import HuoModelFreeLaw
     from .lbfgs import LBFGSLaw
+    from .model_curvature import ModelCurvatureLaw
     from .model_gradient import ModelGradientLaw
+    from .models import LawModel, law_model
     from .norm_optimal import NormOptimalLaw
     from .ptype import PTypeLaw
     from .state import LawState
@@ -32,6 +34,9 @@ _EXPORTS = {
     "PTypeLaw": ".ptype",
     "ModelGradientLaw": ".model_gradient",
     "NormOptimalLaw": ".norm_optimal",
+    "ModelCurvatureLaw": ".model_curvature",
+    "LawModel": ".models",
+    "law_model": ".models",
     "HuoModelFreeLaw": ".huo",
     "LBFGSLaw": ".lbfgs",
     "FixedInputLaw": ".fixed",
@@ -48,6 +53,9 @@ __all__ = [
     "PTypeLaw",
     "ModelGradientLaw",
     "NormOptimalLaw",
+    "ModelCurvatureLaw",
+    "LawModel",
+    "law_model",
     "HuoModelFreeLaw",
     "LBFGSLaw",
     "FixedInputLaw",

@@ -12,41 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import _validate as v
 from ..costs import Cost
-from ..errors import InvalidArgumentError
 from ..signals import TimeGrid
 from ..symmetry import model_adjoint
-from ..systems.porthamiltonian import PortHamiltonianSystem
 from .base import GainSchedule, Law, LawState, Outcome, Request, as_gain
 
-__all__ = ["ModelGradientLaw", "initial_state"]
-
-
-def initial_state(trial: object, model: PortHamiltonianSystem, default: np.ndarray) -> np.ndarray:
-    """The trial's measured initial state if it has one of the model's size, else ``default``."""
-    x = getattr(trial, "x", None)
-    if x is not None and np.shape(x)[-1:] == (model.n_states,):
-        return np.asarray(x[0])
-    return default
-
-
-def check_model(model: object, x0: object | None) -> tuple[PortHamiltonianSystem, np.ndarray]:
-    """Validate a law's model; return it and its initial state."""
-    if not isinstance(model, PortHamiltonianSystem):
-        raise InvalidArgumentError(
-            f"`model` must be a PortHamiltonianSystem; got {type(model).__name__}"
-        )
-    start = np.zeros(model.n_states) if x0 is None else v.finite_array("x0", x0, (model.n_states,))
-    return model, start
-
-
-def check_channels(model: PortHamiltonianSystem, u: np.ndarray) -> None:
-    """The model must have one input per channel of the law's input."""
-    if model.n_inputs != u.shape[1]:
-        raise InvalidArgumentError(
-            f"`model` has {model.n_inputs} inputs but `u0` has {u.shape[1]} channels"
-        )
+__all__ = ["ModelGradientLaw"]
 
 
 class ModelGradientLaw(Law):
@@ -56,8 +27,9 @@ class ModelGradientLaw(Law):
     ----------
     cost, grid
         As for every law.
-    model : PortHamiltonianSystem
-        The model whose linearisation gives the adjoint (it need not be the plant).
+    model : PortHamiltonianSystem or MujocoModel
+        The model whose linearisation gives the adjoint (it need not be the plant); for an
+        MJCF the trapezoid adjoint :math:`W^{-1}G^\top W` of MuJoCo's step Jacobians.
     gain : float, array_like (m,), callable or GainSchedule
     x0 : array_like (n,), optional
         The model's initial state when the trial does not report one (zeros by default).
@@ -80,18 +52,21 @@ class ModelGradientLaw(Law):
         self,
         cost: Cost,
         grid: TimeGrid,
-        model: PortHamiltonianSystem,
+        model: object,
         gain: object | GainSchedule,
         x0: object | None = None,
         *,
         bounds: tuple | None = None,
     ) -> None:
         super().__init__(cost, grid, bounds=bounds)
-        self.model, self.x0 = check_model(model, x0)
+        from .models import law_model
+
+        self.law_model = law_model(model, x0)
+        self.model, self.x0 = self.law_model.model, self.law_model.x0
         self.gain = as_gain(gain)
 
     def initial_data(self, u0: np.ndarray) -> dict:
-        check_channels(self.model, u0)
+        self.law_model.check_channels(u0)
         return {}
 
     def request(self, state: LawState) -> Request:
@@ -100,10 +75,15 @@ class ModelGradientLaw(Law):
     def gradient(self, state: LawState, trial: object) -> np.ndarray:
         """The model-based gradient at the current input, from a measured nominal trial."""
         y = self.measured(state, trial)
-        x0 = initial_state(trial, self.model, self.x0)
+        x0 = self.law_model.start(trial)
         u = state.u
         gy = self.cost.grad_y(self.grid, u, y)
-        return self.cost.grad_u(self.grid, u, y) + model_adjoint(self.model, self.grid, x0, u, gy)
+        if self.law_model.is_mujoco:  # W⁻¹ Gᵀ W Γ_y from MuJoCo's step Jacobians
+            W = self.grid.weights[:, None]
+            adjoint = self.law_model.jacobians(self.grid, u, x0).vjp(W * gy) / W
+        else:
+            adjoint = model_adjoint(self.model, self.grid, x0, u, gy)
+        return self.cost.grad_u(self.grid, u, y) + adjoint
 
     def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
         k = self.gain(state.iteration, state.u.shape[1])

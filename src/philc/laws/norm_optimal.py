@@ -39,10 +39,8 @@ from ..costs import Cost
 from ..errors import InvalidArgumentError, SimulationError
 from ..quadratic_step import minimize_linearized, node_blocks
 from ..signals import TimeGrid
-from ..simulation import simulate
-from ..systems.porthamiltonian import PortHamiltonianSystem
 from .base import Law, LawState, Outcome, Request
-from .model_gradient import check_channels, check_model, initial_state
+from .models import law_model
 
 __all__ = ["NormOptimalLaw"]
 
@@ -54,8 +52,9 @@ class NormOptimalLaw(Law):
     ----------
     cost, grid
         As for every law.
-    model : PortHamiltonianSystem
-        The model whose linearisation is used (it need not be the plant).
+    model : PortHamiltonianSystem or MujocoModel
+        The model whose linearisation is used (it need not be the plant); an MJCF
+        (:class:`philc.plants.MujocoModel`) with the direct solver only.
     input_weight : float
         r > 0, the weight of the input change :math:`\\tfrac r2\\|\\Delta u\\|^2`.
     x0 : array_like (n,), optional
@@ -84,7 +83,7 @@ class NormOptimalLaw(Law):
         self,
         cost: Cost,
         grid: TimeGrid,
-        model: PortHamiltonianSystem,
+        model: object,
         input_weight: float,
         x0: object | None = None,
         rtol: float = 1e-8,
@@ -94,12 +93,18 @@ class NormOptimalLaw(Law):
         bounds: tuple | None = None,
     ) -> None:
         super().__init__(cost, grid, bounds=bounds)
-        self.model, self.x0 = check_model(model, x0)
+        self.law_model = law_model(model, x0)
+        self.model, self.x0 = self.law_model.model, self.law_model.x0
         self.r = v.positive("input_weight", input_weight)
         self.rtol = v.positive("rtol", rtol)
         self.maxiter = v.positive_int("maxiter", maxiter)
         if solver not in ("direct", "cg"):
             raise InvalidArgumentError(f'`solver` must be "direct" or "cg"; got {solver!r}')
+        if solver == "cg" and self.law_model.is_mujoco:
+            raise InvalidArgumentError(
+                '`solver = "cg"` needs a JAX model (products with G by JAX); an MJCF model '
+                'takes solver = "direct"'
+            )
         self.solver = solver
         if solver == "direct":  # the quadratic's constant Hessians, W H_y and W H_u + r W
             m = self.model.n_inputs
@@ -109,7 +114,7 @@ class NormOptimalLaw(Law):
             self._blocks = node_blocks(*self._hessians, grid.n_nodes, m)  # split once
 
     def initial_data(self, u0: np.ndarray) -> dict:
-        check_channels(self.model, u0)
+        self.law_model.check_channels(u0)
         return {"cg_iterations": 0, "cg_converged": True}
 
     def request(self, state: LawState) -> Request:
@@ -120,7 +125,7 @@ class NormOptimalLaw(Law):
         the direct solve) and whether the solve met its tolerance (a capped CG solve is a
         valid, shorter step)."""
         y = self.measured(state, trial)
-        x0 = initial_state(trial, self.model, self.x0)
+        x0 = self.law_model.start(trial)
         if self.solver == "direct":
             return self._solve_direct(state.u, y, x0), 0, True
         return self._solve_cg(state.u, y, x0)
@@ -128,8 +133,7 @@ class NormOptimalLaw(Law):
     def _solve_direct(self, u: np.ndarray, y: np.ndarray, x0: np.ndarray) -> np.ndarray:
         g, c = self.grid, self.cost
         P, S = self._hessians
-        x = simulate(self.model, g, u, x0).x
-        jac = linearize.step_jacobians(self.model, g, x, u)
+        jac = self.law_model.jacobians(g, u, x0)  # along the model's own trajectory from x0
         W = g.weights[:, None]
         return minimize_linearized(
             jac, P, S, W * c.grad_y(g, u, y), W * c.grad_u(g, u, y), blocks=self._blocks

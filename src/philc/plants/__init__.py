@@ -17,6 +17,10 @@ def __getattr__(name: str):  # noqa: ANN202 - MuJoCo is optional: import it on f
         from .standin import MujocoStandIn
 
         return MujocoStandIn
+    if name == "MujocoModel":
+        from .mujoco_model import MujocoModel
+
+        return MujocoModel
     raise AttributeError(f"module 'philc.plants' has no attribute {name!r}")
 
 
@@ -32,6 +36,7 @@ __all__ = [
     "DeviceError",
     "MujocoStandIn",
     "MujocoPlant",
+    "MujocoModel",
     "paper_arm_mjcf",
     "planar_arm_mjcf",
 ]

@@ -1,0 +1,352 @@
+r"""The measured gradient, the model's curvature: a Levenberg–Marquardt step on experiments.
+
+The gradient :math:`g` is measured as by the paper's law (a nominal trial, then the
+time-reversed probe), so it is the real plant's, whatever the model. The model gives only the
+curvature: with :math:`G_m` its linearisation along the accepted trial (measured states where
+the plant reports them) and :math:`P = W H_y`, :math:`S = W H_u` the cost's Hessians, the
+candidate is :math:`u + \delta u` with
+
+.. math::
+
+    (G_m^\top P\,G_m + S + \lambda W)\,\delta u = -W g,
+
+solved exactly by one band factorisation (:func:`philc.quadratic_step.minimize_linearized`).
+The matrix is positive definite for every :math:`\lambda > 0`, so
+:math:`\langle g, \delta u\rangle_W < 0`: **a descent direction however wrong the model is**.
+With the model right, :math:`\lambda \to 0` gives the Gauss–Newton step of the plant's own
+cost, which is norm-optimal ILC's (Amann–Owens) with the plant's exact gradient in place of the
+model's. With the model wrong, :math:`\lambda` grows and the step tends to the gradient step
+:math:`-g/\lambda`.
+
+:math:`\lambda` **is chosen by the run**, by the rule of Levenberg–Marquardt (Nielsen 1999;
+Madsen, Nielsen & Tingleff, *Methods for non-linear least squares problems*, 2004, eq. 3.15):
+the model predicts the decrease
+:math:`\Delta_m = -\langle g, \delta u\rangle_W - \tfrac12\delta u^\top(G_m^\top PG_m + S)\delta u
+= \tfrac12(-\langle g, \delta u\rangle_W + \lambda\|\delta u\|_W^2)`, the candidate trial
+measures :math:`\Delta`, and with :math:`\rho = \Delta/\Delta_m`
+
+* accepted (:math:`\Delta` not below what noise explains, as for :class:`~philc.laws.LBFGSLaw`):
+  :math:`\lambda \leftarrow \lambda\max(1/3,\, 1 - (2\rho - 1)^3)`, :math:`\nu \leftarrow 2`
+  (a good prediction, ρ ≈ 1, shrinks λ threefold; a poor one keeps it);
+* rejected: :math:`\lambda \leftarrow \nu\lambda`, :math:`\nu \leftarrow 2\nu`, the direction
+  solved again at the same measured gradient (no new probe); after ``max_rejections`` in a row
+  the accepted input is measured again (a restart, as L-BFGS's).
+
+Under noise, ρ is a ratio of noisy differences: λ changes only when :math:`\Delta_m` exceeds
+the noise tolerance of the acceptance test, so a decrease that noise could explain teaches
+nothing about the model. The first :math:`\lambda_0 = \tau\kappa`, :math:`\tau = 10^{-3}`
+(Madsen et al.'s choice for a start not known to be near the optimum), with :math:`\kappa` the
+cost's curvature the first probe measured along the gradient (the Rayleigh quotient of
+:class:`~philc.laws.LBFGSLaw`'s first step): λ in the units of the plant's own curvature, so the
+rule holds at any scale.
+
+**How far the model is from the plant** is measured at every probe: the model's gradient
+:math:`g_m = \Gamma_u + W^{-1}G_m^\top W\Gamma_y` against the measured one,
+:math:`\|g - g_m\|_W / \|g\|_W` (0 for an exact model, up to the probe's own error), reported in
+each probe's outcome and the run's summary.
+
+Noise, the probe's size, the acceptance test and unsafe trials are L-BFGS's
+(:class:`~philc.laws.LBFGSLaw`), with which this law shares its nominal and probe stages.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from .. import _validate as v
+from ..costs import Cost
+from ..quadratic_step import minimize_linearized, node_blocks
+from ..signals import TimeGrid, reverse
+from .base import LawState, Outcome
+from .lbfgs import LBFGSLaw
+from .models import LawModel, law_model
+
+__all__ = ["ModelCurvatureLaw", "TAU"]
+
+#: λ0 = TAU × the measured curvature (module docstring).
+TAU = 1e-3
+#: The input change off the support (the observation tail) is held at zero by this penalty,
+#: relative to the largest weight of the solve: 1e-8 of it survives, below any tolerance.
+SUPPORT_PENALTY = 1e8
+
+
+class ModelCurvatureLaw(LBFGSLaw):
+    r"""Levenberg–Marquardt steps: the measured gradient, the model's Gauss–Newton curvature.
+
+    Parameters
+    ----------
+    cost, grid
+        As for every law.
+    model : PortHamiltonianSystem, MujocoModel or LawModel
+        The model whose linearisation gives the curvature (it need not be the plant).
+    x0 : array_like (n,), optional
+        The model's start when a trial reports no state.
+    eps : float
+        The first probe's scale (later ones: ``probe``, as for L-BFGS).
+    damping : float, optional
+        A fixed λ > 0 instead of the rule (module docstring); for studies of the rule.
+    max_rejections, noise_tolerance, probe, bounds, support
+        As for :class:`~philc.laws.LBFGSLaw`.
+
+    Notes
+    -----
+    State entries beyond L-BFGS's: ``x`` (the accepted trial's states, or None), ``lam`` and
+    ``nu`` (λ and its growth factor), ``predicted`` (:math:`\Delta_m` of the candidate),
+    ``disagreement`` (:math:`\|g - g_m\|_W/\|g\|_W` at the last probe).
+
+    Examples
+    --------
+    >>> grid = philc.TimeGrid(L=2.0, dt=0.01)
+    >>> cost = philc.Cost(philc.Tracking(0.25 * np.sin(np.pi * grid.t / 2.0)[:, None] ** 2))
+    >>> plant = philc.SimulatedPlant(philc.mass_spring_damper(1.0, 4.0, 3.0), grid)
+    >>> model = philc.mass_spring_damper(1.3, 4.0, 6.0)    # 30 % heavier, twice the damping
+    >>> law = ModelCurvatureLaw(cost, grid, model)
+    >>> history = philc.run_repetitive(plant, law, cost, 12, b=0.01)
+    >>> f"{history.nominal_costs[0]:.3g} -> {history.final_cost:.3g}"
+    '0.0234 -> 6.06e-10'
+    """
+
+    def __init__(
+        self,
+        cost: Cost,
+        grid: TimeGrid,
+        model: object,
+        x0: object | None = None,
+        eps: float = 1.0,
+        *,
+        damping: float | None = None,
+        max_rejections: int = 3,
+        noise_tolerance: float = 2.0,
+        probe: str = "snr",
+        bounds: tuple | None = None,
+        support: int | None = None,
+    ) -> None:
+        super().__init__(
+            cost,
+            grid,
+            None,
+            eps,
+            max_rejections=max_rejections,
+            noise_tolerance=noise_tolerance,
+            probe=probe,  # type: ignore[arg-type]
+            bounds=bounds,
+            support=support,
+        )
+        self.model: LawModel = law_model(model, x0)
+        self.damping = None if damping is None else v.positive("damping", damping)
+        m = self.model.n_inputs
+        hy, hu = cost.hess_matrices(grid.n_nodes, m)
+        self._w = np.repeat(grid.weights, m)
+        w = sp.diags(self._w)
+        P, S = w @ hy, w @ hu
+        if support is not None and support < grid.n_nodes:  # δu = 0 off the support
+            off = np.zeros((grid.n_nodes, m))
+            off[support:] = SUPPORT_PENALTY * float(np.max(grid.weights))
+            S = S + sp.diags(off.ravel())
+        self._hessians = (P, S)
+        self._blocks = node_blocks(P, S, grid.n_nodes, m)
+        self._cache: dict = {}  # the last accepted trial's linearisation (a memo, not state)
+
+    def initial_data(self, u0: np.ndarray) -> dict[str, Any]:
+        self.model.check_channels(u0)
+        return {
+            **super().initial_data(u0),
+            "x": None,
+            "lam": self.damping,
+            "nu": 2.0,
+            "predicted": None,
+            "disagreement": None,
+        }
+
+    # -- the model's part ------------------------------------------------------------------
+    def _jacobians(self, u: np.ndarray, x: np.ndarray | None) -> Any:
+        """The linearisation along the accepted trial (input ``u``, measured states ``x``),
+        kept for the trials that follow it (recomputed, identically, after a resume)."""
+        key = (hash(u.tobytes()), None if x is None else hash(x.tobytes()))
+        cache = self._cache
+        if key not in cache:
+            cache.clear()
+            cache[key] = self.model.jacobians(self.grid, u, None if x is None else x[0], x)
+        return cache[key]
+
+    def _referred(self, y: np.ndarray, trial: object, jac: Any) -> np.ndarray:
+        r"""The output referred to the rest point: :math:`y - \Phi\,(x_0 - x_*)` (module
+        docstring); ``y`` where the trial reports no state."""
+        dx0 = self.model.offset(trial)
+        return y if dx0 is None else y - jac.jvp(None, dx0)
+
+    def _solve(self, jac: Any, g: np.ndarray, lam: float) -> np.ndarray:
+        """δu of the module docstring at λ."""
+        P, S = self._hessians
+        Wg = self.grid.weights[:, None] * g
+        zero = np.zeros_like(g)
+        if self._blocks is not None:
+            Pb, Sb = self._blocks
+            m = g.shape[1]
+            Sl = Sb + lam * self.grid.weights[:, None, None] * np.eye(m)
+            return self.project(minimize_linearized(jac, P, S, zero, Wg, blocks=(Pb, Sl)))
+        S_lam = S + lam * sp.diags(self._w)
+        return self.project(minimize_linearized(jac, P, S_lam, zero, Wg, blocks=None))
+
+    def _predicted(self, g: np.ndarray, du: np.ndarray, lam: float, alpha: float) -> float:
+        r"""The model's decrease at :math:`\alpha\,\delta u`: with
+        :math:`\delta u^\top H\delta u = -\langle g,\delta u\rangle_W - \lambda\|\delta u\|_W^2`
+        from the solve, :math:`-\alpha(1 - \alpha/2)\langle g,\delta u\rangle_W
+        + \tfrac12\alpha^2\lambda\|\delta u\|_W^2`."""
+        gd, dd = self._ip(g, du), self._ip(du, du)
+        return -alpha * (1.0 - 0.5 * alpha) * gd + 0.5 * alpha * alpha * lam * dd
+
+    def _step(self, state: LawState, jac: Any, g: np.ndarray, lam: float) -> dict[str, Any]:
+        """The candidate's entries: direction, its scale in the trust region, the prediction."""
+        du = self._solve(jac, g, lam)
+        alpha, size, limit = 1.0, float(np.max(np.abs(du))), self.step_limit(state)
+        if size > limit:  # the trust region scales the step, not clips it
+            alpha = limit / size
+        return {"d": du, "alpha": alpha, "predicted": self._predicted(g, du, lam, alpha)}
+
+    def _disagreement(self, jac: Any, state: LawState, g: np.ndarray) -> float:
+        r""":math:`\|g - g_m\|_W / \|g\|_W` with the model's gradient :math:`g_m`."""
+        W = self.grid.weights[:, None]
+        y = state["y"]
+        gy = self.cost.grad_y(self.grid, state.u, y)
+        gm = self.project(self.cost.grad_u(self.grid, state.u, y) + jac.vjp(W * gy) / W)
+        norm = np.sqrt(self._ip(g, g))
+        return float(np.sqrt(self._ip(g - gm, g - gm)) / norm) if norm > 0 else 0.0
+
+    def _curvature_gap(self, jac: Any, p: np.ndarray, w: np.ndarray) -> float:
+        r"""How far the model's curvature along the probe p is from the measured one:
+        :math:`|\langle Gp, H_y Gp\rangle - \langle w, H_y w\rangle| / \langle p, p\rangle`,
+        w the plant's answer (the part of the curvature the output carries)."""
+        gp = jac.jvp(p)
+        pp = self._ip(p, p)
+        if not pp > 0:
+            return 0.0
+        hy = self.cost.hess_y
+        return abs(self._ip(gp, hy(gp)) - self._ip(w, hy(w))) / pp
+
+    # -- the stages ----------------------------------------------------------------------------
+    def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
+        if state.stage == "nominal":
+            return self._nominal(state, trial)
+        if state.stage == "probe":
+            return self._probe(state, trial)
+        return self._judge(state, trial)
+
+    def _nominal(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
+        x = self.model.states(trial, self.grid)
+        y = self._referred(self.measured(state, trial), trial, self._jacobians(state.u, x))
+        sigma = self.noise_of(trial, y)
+        value = self.cost.value(self.grid, state.u, y).total
+        data: dict[str, Any] = {"y": y, "x": x, "cost": value, "noise": sigma}
+        if state["cost"] is not None:  # a restart measured the accepted input again
+            data["repeat_spread"] = self._repeat_sample(state, value, y, sigma)
+        if state["probe_size"] is None:
+            gy = self.cost.grad_y(self.grid, state.u, y)
+            data["probe_size"] = self.eps * float(np.sqrt(self._ip(gy, gy)))
+        return self.advance(state, Outcome("nominal"), stage="probe", data=data)
+
+    def _probe(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
+        jac = self._jacobians(state.u, state["x"])
+        y = self._referred(self.measured(state, trial), trial, jac)
+        sigma = self.noise_of(trial, y)
+        gy = self.cost.grad_y(self.grid, state.u, state["y"])
+        eps = self._probe_eps(state, gy)
+        dy = y - state["y"]
+        g = self.project(self.cost.grad_u(self.grid, state.u, state["y"]) + reverse(dy) / eps)
+        lam = state["lam"]
+        if lam is None:  # τκ, raised by what the model gets wrong of the curvature along p
+            p = reverse(gy)
+            lam = TAU / self._first_step(gy, dy, g, state["cost"], eps)
+            lam += self._curvature_gap(jac, p, dy / eps)
+        disagreement = self._disagreement(jac, state, g)
+        dy2 = self._ip(dy, dy) - 2.0 * float(np.sum(sigma**2)) * self.grid.L
+        gain = float(np.sqrt(max(dy2, 0.0)) / (eps * np.sqrt(self._ip(gy, gy)) + 1e-300))
+        return self.advance(
+            state,
+            Outcome("probe", info={"eps": eps, "lam": lam, "disagreement": disagreement}),
+            stage="candidate",
+            data={
+                "g": g,
+                **self._step(state, jac, g, lam),
+                "lam": lam,
+                "eps": eps,
+                "disagreement": disagreement,
+                "probe_gain": gain if gain > 0 else state["probe_gain"],
+                "noise": sigma,
+            },
+        )
+
+    def _judge(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
+        raw = self.measured(state, trial)
+        y = self._referred(raw, trial, self._jacobians(state.u, state["x"]))
+        sigma = self.noise_of(trial, y)
+        candidate = self._candidate(state)
+        value = self.cost.value(self.grid, candidate, y).total
+        tol = self._tolerance(state, candidate, y, value, sigma)
+        if value > state["cost"] + tol:
+            return self._reject(state, value, sigma)
+        lam = state["lam"]
+        predicted = state["predicted"]
+        if self.damping is None and predicted is not None and predicted > tol:
+            rho = (state["cost"] - value) / predicted
+            lam = lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+        x = self.model.states(trial, self.grid)
+        y = self._referred(raw, trial, self._jacobians(candidate, x))  # along its own trial
+        return self.advance(
+            state,
+            Outcome("nominal", updated=True, info={"tolerance": tol} if tol > 0 else {}),
+            u=candidate,
+            iteration=state.iteration + 1,
+            stage="probe",
+            data={
+                "prev_u": state.u,
+                "y": y,
+                "x": x,
+                "cost": self.cost.value(self.grid, candidate, y).total,
+                "rejections": 0,
+                "noise": sigma,
+                "lam": lam,
+                "nu": 2.0,
+            },
+        )
+
+    def _tolerance(
+        self, state: LawState, candidate: np.ndarray, y: np.ndarray, value: float, sigma: np.ndarray
+    ) -> float:
+        """What noise and the spread of repeated measurements explain of a cost difference
+        (L-BFGS's acceptance test)."""
+        if self.noise_tolerance <= 0:
+            return 0.0
+        var = self._pair_var(state.u, state["y"], candidate, y, sigma)
+        r2 = state["repeat_spread"]
+        if r2.size:
+            var += float(np.mean(r2)) * (state["cost"] ** 2 + value**2)
+        return self.noise_tolerance * float(np.sqrt(var))
+
+    def _reject(
+        self, state: LawState, value: float | None, sigma: np.ndarray, cap: float | None = None
+    ) -> tuple[LawState, Outcome]:
+        """A failed candidate: λ ← νλ, ν ← 2ν and the direction solved again at the same
+        measured gradient; a restart (the accepted input measured again) after
+        ``max_rejections`` in a row."""
+        lam = state["lam"] if self.damping is not None else state["lam"] * state["nu"]
+        nu = 2.0 * state["nu"]
+        if state["rejections"] + 1 >= self.max_rejections:
+            new, outcome = super()._reject(state, value, sigma, cap)
+            return new.evolve(data={"lam": lam, "nu": nu}), outcome
+        capped = state if cap is None else state.evolve(data={"step_cap": cap})
+        jac = self._jacobians(state.u, state["x"])
+        data: dict[str, Any] = {
+            "rejected": state["rejected"] + 1,
+            "rejections": state["rejections"] + 1,
+            "noise": sigma,
+            "lam": lam,
+            "nu": nu,
+            **self._step(capped, jac, state["g"], lam),
+        }
+        if cap is not None:
+            data["step_cap"] = cap
+        return self.advance(state, Outcome("rejected"), data=data)
