@@ -86,21 +86,26 @@ def minimize_linearized(
         The quadratic's Hessians in :math:`\delta y` and :math:`\delta u`, on signals
         flattened node-major (entry k m + c is node k, channel c); symmetric, with
         :math:`G^\top P G + S` positive definite.
-    p_y, p_u : ndarray (N + 1, m)
-        The linear terms.
+    p_y, p_u : ndarray (N + 1, m), or (k, N + 1, m) for k right-hand sides
+        The linear terms (a stack of k: k minimisers from one factorisation).
     blocks : (Pb, Sb), optional
         :func:`node_blocks` of P and S, for a caller that solves with the same Hessians many
         times (split here when not given).
 
     Returns
     -------
-    ndarray (N + 1, m)
+    ndarray (N + 1, m), or (k, N + 1, m) for stacked linear terms
 
     Raises
     ------
     SimulationError
         If the KKT matrix is singular (:math:`G^\top P G + S` is not positive definite).
     """
+    p_y, p_u = np.asarray(p_y, dtype=float), np.asarray(p_u, dtype=float)
+    if p_u.ndim == 3 or p_y.ndim == 3:
+        k = max(p_u.shape[0] if p_u.ndim == 3 else 1, p_y.shape[0] if p_y.ndim == 3 else 1)
+        p_y = np.broadcast_to(p_y, (k, *p_y.shape[-2:]))
+        p_u = np.broadcast_to(p_u, (k, *p_u.shape[-2:]))
     if blocks is None:
         blocks = node_blocks(P, S, jac.C.shape[0], jac.C.shape[1])
     if blocks is not None:
@@ -189,10 +194,12 @@ def _minimize_blocks(
     for where, v in zip(idx[:-2], values, strict=True):
         flat[where] = np.ravel(v)
     xu, ui = idx[-2], idx[-1]
-    g = np.einsum("kai,ka->ki", Mk, np.asarray(p_y, dtype=float).reshape(nodes, m))
-    g[:, n:] += np.asarray(p_u, dtype=float).reshape(nodes, m)
-    rhs = np.zeros(nodes * nb)
-    rhs[xu] = -g.ravel()
+    batch = p_u.ndim == 3
+    py, pu = p_y.reshape(-1, nodes, m), p_u.reshape(-1, nodes, m)
+    g = np.einsum("kai,bka->bki", Mk, py)
+    g[:, :, n:] += pu
+    rhs = np.zeros((nodes * nb, g.shape[0]), order="F")
+    rhs[xu] = -g.reshape(g.shape[0], -1).T
     # LAPACK's band LU (gbsv) itself: scipy's solve_banded copies the band into this layout
     # and took 3.0 ms where the call takes 1.1 ms (4010 unknowns, measured)
     _, _, z, info = dgbsv(band, band, ab, rhs, overwrite_ab=True, overwrite_b=True)
@@ -200,7 +207,8 @@ def _minimize_blocks(
         raise SimulationError(
             "the linearised quadratic has no unique minimiser (its KKT matrix is singular)"
         )
-    return z[ui].reshape(nodes, m)
+    out = z[ui].T.reshape(-1, nodes, m)
+    return out if batch else out[0]
 
 
 def _minimize_sparse(
@@ -219,7 +227,9 @@ def _minimize_sparse(
     J = _matrix([_blocks(k * m, k * nb, np.concatenate([C, D], axis=2))], (nodes * m, size))
     pick = sp.csr_matrix((np.ones(nodes * m), (ui, np.arange(nodes * m))), shape=(size, nodes * m))
     Q = J.T @ sp.csr_matrix(P) @ J + pick @ sp.csr_matrix(S) @ pick.T
-    g = J.T @ np.asarray(p_y, dtype=float).ravel() + pick @ np.asarray(p_u, dtype=float).ravel()
+    batch = p_u.ndim == 3
+    py, pu = p_y.reshape(-1, nodes * m).T, p_u.reshape(-1, nodes * m).T
+    g = J.T @ py + pick @ pu  # (size, k)
     # E (rows lambda_k): dx_0 = 0; dx_{k+1} - A_k dx_k - B0_k du_k - B1_k du_{k+1} = 0
     s = np.arange(steps)
     lam = n + m
@@ -237,10 +247,11 @@ def _minimize_sparse(
     ]
     E = _matrix(parts, (size, size))
     K = (Q + E + E.T).tocoo()
-    rhs = np.zeros(size)
+    rhs = np.zeros_like(g)
     rhs[xu] = -g[xu]
     z = _solve(K, rhs)
-    return z[ui].reshape(nodes, m)
+    out = z[ui].T.reshape(-1, nodes, m)
+    return out if batch else out[0]
 
 
 def _solve(K: sp.coo_matrix, rhs: np.ndarray) -> np.ndarray:

@@ -68,6 +68,14 @@ __all__ = ["ModelCurvatureLaw", "TAU"]
 
 #: λ0 = TAU × the measured curvature (module docstring).
 TAU = 1e-3
+#: Draws of the gradient's noise that estimate what noise makes up of a predicted decrease.
+NOISE_SAMPLES = 4
+#: Under noise, λ is chosen among λ_LM × NOISE_FACTOR**k, k < NOISE_GRID (module docstring).
+NOISE_FACTOR = 4.0
+NOISE_GRID = 12
+#: The steps' stationary noise cost may use this share of the cost's excess over the floor.
+NOISE_SHARE = 0.1
+NOISE_SEED = 38
 #: The input change off the support (the observation tail) is held at zero by this penalty,
 #: relative to the largest weight of the solve: 1e-8 of it survives, below any tolerance.
 SUPPORT_PENALTY = 1e8
@@ -158,6 +166,7 @@ class ModelCurvatureLaw(LBFGSLaw):
             "lam": self.damping,
             "nu": 2.0,
             "predicted": None,
+            "lam_used": None,
             "disagreement": None,
         }
 
@@ -172,24 +181,13 @@ class ModelCurvatureLaw(LBFGSLaw):
             cache[key] = self.model.jacobians(self.grid, u, None if x is None else x[0], x)
         return cache[key]
 
-    def _referred(self, y: np.ndarray, trial: object, jac: Any) -> np.ndarray:
-        r"""The output referred to the rest point: :math:`y - \Phi\,(x_0 - x_*)` (module
-        docstring); ``y`` where the trial reports no state."""
-        dx0 = self.model.offset(trial)
+    def _referred(self, y: np.ndarray, trial: object, state: LawState, jac: Any) -> np.ndarray:
+        r"""The output referred to the accepted trial's start :math:`x_{0,acc}`:
+        :math:`y - \Phi\,(x_0 - x_{0,acc})` (module docstring); ``y`` where either trial
+        reports no state."""
+        x = state["x"]
+        dx0 = None if x is None else self.model.offset(trial, x[0])
         return y if dx0 is None else y - jac.jvp(None, dx0)
-
-    def _solve(self, jac: Any, g: np.ndarray, lam: float) -> np.ndarray:
-        """δu of the module docstring at λ."""
-        P, S = self._hessians
-        Wg = self.grid.weights[:, None] * g
-        zero = np.zeros_like(g)
-        if self._blocks is not None:
-            Pb, Sb = self._blocks
-            m = g.shape[1]
-            Sl = Sb + lam * self.grid.weights[:, None, None] * np.eye(m)
-            return self.project(minimize_linearized(jac, P, S, zero, Wg, blocks=(Pb, Sl)))
-        S_lam = S + lam * sp.diags(self._w)
-        return self.project(minimize_linearized(jac, P, S_lam, zero, Wg, blocks=None))
 
     def _predicted(self, g: np.ndarray, du: np.ndarray, lam: float, alpha: float) -> float:
         r"""The model's decrease at :math:`\alpha\,\delta u`: with
@@ -199,13 +197,70 @@ class ModelCurvatureLaw(LBFGSLaw):
         gd, dd = self._ip(g, du), self._ip(du, du)
         return -alpha * (1.0 - 0.5 * alpha) * gd + 0.5 * alpha * alpha * lam * dd
 
-    def _step(self, state: LawState, jac: Any, g: np.ndarray, lam: float) -> dict[str, Any]:
-        """The candidate's entries: direction, its scale in the trust region, the prediction."""
-        du = self._solve(jac, g, lam)
+    def _noise_samples(self, state: LawState, sigma: np.ndarray, eps: float) -> np.ndarray:
+        r""":data:`NOISE_SAMPLES` draws of the measured gradient's noise
+        :math:`\mathcal{R}(n_{probe} - n)/\epsilon`: white, per node and channel of variance
+        :math:`2\sigma_c^2/\epsilon^2` (seeded by the update: a law is a pure function of its
+        state), zero off the support."""
+        rng = np.random.default_rng([NOISE_SEED, state.iteration, state["rejections"]])
+        scale = np.sqrt(2.0) * np.asarray(sigma, dtype=float) / eps
+        z = rng.standard_normal((NOISE_SAMPLES, *state.u.shape)) * scale
+        if self.support is not None:
+            z[:, self.support :] = 0.0
+        return z
+
+    def _solve_many(self, jac: Any, gs: np.ndarray, lam: float) -> np.ndarray:
+        """δu of the module docstring at λ for each gradient of the stack ``gs`` (one
+        factorisation)."""
+        P, S = self._hessians
+        Wg = self.grid.weights[None, :, None] * gs
+        zero = np.zeros_like(gs)
+        if self._blocks is not None:
+            Pb, Sb = self._blocks
+            m = gs.shape[2]
+            Sl = Sb + lam * self.grid.weights[:, None, None] * np.eye(m)
+            out = minimize_linearized(jac, P, S, zero, Wg, blocks=(Pb, Sl))
+        else:
+            out = minimize_linearized(jac, P, S + lam * sp.diags(self._w), zero, Wg, blocks=None)
+        if self.support is not None:
+            out[:, self.support :] = 0.0
+        return out
+
+    def _noise_damping(
+        self, state: LawState, jac: Any, lam: float, sigma: np.ndarray, eps: float
+    ) -> float:
+        r"""The smallest :math:`\lambda_k = \lambda\,4^k` whose stationary noise cost
+        :math:`\tfrac12 E\langle z, (H + 2\lambda_k W)^{-1}W z\rangle_W` is at most half the
+        accepted cost's excess over the noise floor (module docstring); 0 without noise."""
+        if not float(np.sum(np.asarray(sigma, dtype=float) ** 2)) > 0:
+            return 0.0
+        floor = self.cost.noise_moments(self.grid, sigma)[0]
+        budget = NOISE_SHARE * max(state["cost"] - floor, 0.0)
+        z = self._noise_samples(state, sigma, eps)
+        for k in range(NOISE_GRID):
+            lk = lam * NOISE_FACTOR**k
+            d = self._solve_many(jac, z, 2.0 * lk)
+            cost = -0.5 * float(np.mean([self._ip(zi, di) for zi, di in zip(z, d, strict=True)]))
+            if cost <= budget:
+                return lk
+        return lk
+
+    def _step(
+        self, state: LawState, jac: Any, g: np.ndarray, lam: float, sigma: np.ndarray, eps: float
+    ) -> dict[str, Any]:
+        """The candidate's entries: the direction at the λ chosen (module docstring), its scale
+        in the trust region, the prediction."""
+        lam = max(lam, self._noise_damping(state, jac, lam, sigma, eps))
+        du = self._solve_many(jac, g[None], lam)[0]
         alpha, size, limit = 1.0, float(np.max(np.abs(du))), self.step_limit(state)
         if size > limit:  # the trust region scales the step, not clips it
             alpha = limit / size
-        return {"d": du, "alpha": alpha, "predicted": self._predicted(g, du, lam, alpha)}
+        return {
+            "d": du,
+            "alpha": alpha,
+            "predicted": self._predicted(g, du, lam, alpha),
+            "lam_used": lam,
+        }
 
     def _disagreement(self, jac: Any, state: LawState, g: np.ndarray) -> float:
         r""":math:`\|g - g_m\|_W / \|g\|_W` with the model's gradient :math:`g_m`."""
@@ -237,7 +292,7 @@ class ModelCurvatureLaw(LBFGSLaw):
 
     def _nominal(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
         x = self.model.states(trial, self.grid)
-        y = self._referred(self.measured(state, trial), trial, self._jacobians(state.u, x))
+        y = self.measured(state, trial)  # the accepted input: its start is the reference
         sigma = self.noise_of(trial, y)
         value = self.cost.value(self.grid, state.u, y).total
         data: dict[str, Any] = {"y": y, "x": x, "cost": value, "noise": sigma}
@@ -250,7 +305,7 @@ class ModelCurvatureLaw(LBFGSLaw):
 
     def _probe(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
         jac = self._jacobians(state.u, state["x"])
-        y = self._referred(self.measured(state, trial), trial, jac)
+        y = self._referred(self.measured(state, trial), trial, state, jac)
         sigma = self.noise_of(trial, y)
         gy = self.cost.grad_y(self.grid, state.u, state["y"])
         eps = self._probe_eps(state, gy)
@@ -262,15 +317,19 @@ class ModelCurvatureLaw(LBFGSLaw):
             lam = TAU / self._first_step(gy, dy, g, state["cost"], eps)
             lam += self._curvature_gap(jac, p, dy / eps)
         disagreement = self._disagreement(jac, state, g)
+        step = self._step(state, jac, g, lam, sigma, eps)
         dy2 = self._ip(dy, dy) - 2.0 * float(np.sum(sigma**2)) * self.grid.L
         gain = float(np.sqrt(max(dy2, 0.0)) / (eps * np.sqrt(self._ip(gy, gy)) + 1e-300))
         return self.advance(
             state,
-            Outcome("probe", info={"eps": eps, "lam": lam, "disagreement": disagreement}),
+            Outcome(
+                "probe",
+                info={"eps": eps, "lam": step["lam_used"], "disagreement": disagreement},
+            ),
             stage="candidate",
             data={
                 "g": g,
-                **self._step(state, jac, g, lam),
+                **step,
                 "lam": lam,
                 "eps": eps,
                 "disagreement": disagreement,
@@ -281,7 +340,7 @@ class ModelCurvatureLaw(LBFGSLaw):
 
     def _judge(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
         raw = self.measured(state, trial)
-        y = self._referred(raw, trial, self._jacobians(state.u, state["x"]))
+        y = self._referred(raw, trial, state, self._jacobians(state.u, state["x"]))
         sigma = self.noise_of(trial, y)
         candidate = self._candidate(state)
         value = self.cost.value(self.grid, candidate, y).total
@@ -294,7 +353,6 @@ class ModelCurvatureLaw(LBFGSLaw):
             rho = (state["cost"] - value) / predicted
             lam = lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
         x = self.model.states(trial, self.grid)
-        y = self._referred(raw, trial, self._jacobians(candidate, x))  # along its own trial
         return self.advance(
             state,
             Outcome("nominal", updated=True, info={"tolerance": tol} if tol > 0 else {}),
@@ -303,9 +361,9 @@ class ModelCurvatureLaw(LBFGSLaw):
             stage="probe",
             data={
                 "prev_u": state.u,
-                "y": y,
+                "y": raw,  # accepted: its own start is the reference from now on
                 "x": x,
-                "cost": self.cost.value(self.grid, candidate, y).total,
+                "cost": self.cost.value(self.grid, candidate, raw).total,
                 "rejections": 0,
                 "noise": sigma,
                 "lam": lam,
@@ -345,7 +403,7 @@ class ModelCurvatureLaw(LBFGSLaw):
             "noise": sigma,
             "lam": lam,
             "nu": nu,
-            **self._step(capped, jac, state["g"], lam),
+            **self._step(capped, jac, state["g"], lam, sigma, state["eps"]),
         }
         if cap is not None:
             data["step_cap"] = cap
