@@ -226,6 +226,7 @@ def write_report(run_dir: str | Path) -> Path:
         "",
     ]
     lines += _noise_lines(hist, meta)
+    lines += model_lines(hist)
     lines += [
         "## Waiting time Δt(i)",
         "",
@@ -265,6 +266,43 @@ def write_report(run_dir: str | Path) -> Path:
         lines.append(f"![{f.stem}](figures/{f.name})")
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _pct(x: float) -> str:
+    return f"{100.0 * x:.2g} %"
+
+
+def model_lines(hist: History) -> list[str]:
+    r"""What a model-based law measured of its model: at each probe the distance of the
+    model's gradient from the measured one, :math:`\|g - g_m\|_W / \|g\|_W` (0 for an exact
+    model, up to the probe's own error). Below 1 the model's gradient still points downhill
+    (:math:`\langle g, g_m\rangle > 0`); at 1 or more it may point uphill."""
+    values = [
+        (r.index, float(r.info["disagreement"]))
+        for r in hist.records
+        if r.info and r.info.get("disagreement") is not None
+    ]
+    if not values:
+        return []
+    first, last = values[0], values[-1]
+    median = float(np.median([v for _, v in values]))
+    verdict = (
+        "the model's own gradient may point uphill: a law of the model alone (norm-optimal, "
+        "model-gradient) can stall or diverge here; the measured gradient keeps this law descending"
+        if first[1] >= 1.0
+        else "the model's own gradient still points downhill"
+    )
+    return [
+        "## The model against the plant",
+        "",
+        f"- The model's gradient differs from the measured one by {_pct(first[1])} at the first "
+        f"probe (period {first[0]}), {_pct(median)} in the median over {len(values)} probes, "
+        f"{_pct(last[1])} at the last (period {last[0]}); summary.json has every probe's "
+        "(`model_disagreement`).",
+        f"- At the first probe {verdict}. Later probes measure smaller gradients, where the "
+        "probe's own error (noise, the start state) weighs more.",
+        "",
+    ]
 
 
 def _noise_lines(hist: History, meta: dict) -> list[str]:

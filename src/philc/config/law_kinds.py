@@ -244,8 +244,9 @@ LAWS.register(
         p["maxiter"],
         solver=p["solver"],
         bounds=_bounds(p),
+        support=c.support,
     ),
-    tail=False,
+    tail=True,
     model_based=True,
 )
 LAWS.register(

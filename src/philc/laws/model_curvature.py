@@ -62,7 +62,7 @@ from ..quadratic_step import minimize_linearized, node_blocks
 from ..signals import TimeGrid, reverse
 from .base import LawState, Outcome
 from .lbfgs import LBFGSLaw
-from .models import LawModel, law_model
+from .models import LawModel, law_model, support_penalty
 
 __all__ = ["ModelCurvatureLaw", "TAU"]
 
@@ -76,9 +76,6 @@ NOISE_GRID = 12
 #: The steps' stationary noise cost may use this share of the cost's excess over the floor.
 NOISE_SHARE = 0.1
 NOISE_SEED = 38
-#: The input change off the support (the observation tail) is held at zero by this penalty,
-#: relative to the largest weight of the solve: 1e-8 of it survives, below any tolerance.
-SUPPORT_PENALTY = 1e8
 
 
 class ModelCurvatureLaw(LBFGSLaw):
@@ -150,10 +147,9 @@ class ModelCurvatureLaw(LBFGSLaw):
         self._w = np.repeat(grid.weights, m)
         w = sp.diags(self._w)
         P, S = w @ hy, w @ hu
-        if support is not None and support < grid.n_nodes:  # δu = 0 off the support
-            off = np.zeros((grid.n_nodes, m))
-            off[support:] = SUPPORT_PENALTY * float(np.max(grid.weights))
-            S = S + sp.diags(off.ravel())
+        penalty = support_penalty(grid, m, support)  # δu = 0 off the support
+        if penalty is not None:
+            S = S + penalty
         self._hessians = (P, S)
         self._blocks = node_blocks(P, S, grid.n_nodes, m)
         self._cache: dict = {}  # the last accepted trial's linearisation (a memo, not state)
@@ -312,10 +308,9 @@ class ModelCurvatureLaw(LBFGSLaw):
         dy = y - state["y"]
         g = self.project(self.cost.grad_u(self.grid, state.u, state["y"]) + reverse(dy) / eps)
         lam = state["lam"]
+        kappa = 1.0 / self._first_step(gy, dy, g, state["cost"], eps)  # measured along p
         if lam is None:  # τκ, raised by what the model gets wrong of the curvature along p
-            p = reverse(gy)
-            lam = TAU / self._first_step(gy, dy, g, state["cost"], eps)
-            lam += self._curvature_gap(jac, p, dy / eps)
+            lam = TAU * kappa + self._curvature_gap(jac, reverse(gy), dy / eps)
         disagreement = self._disagreement(jac, state, g)
         step = self._step(state, jac, g, lam, sigma, eps)
         dy2 = self._ip(dy, dy) - 2.0 * float(np.sum(sigma**2)) * self.grid.L
@@ -324,7 +319,12 @@ class ModelCurvatureLaw(LBFGSLaw):
             state,
             Outcome(
                 "probe",
-                info={"eps": eps, "lam": step["lam_used"], "disagreement": disagreement},
+                info={
+                    "eps": eps,
+                    "lam": step["lam_used"],
+                    "curvature": kappa,
+                    "disagreement": disagreement,
+                },
             ),
             stage="candidate",
             data={

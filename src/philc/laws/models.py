@@ -10,6 +10,7 @@ from the RK4 step of a :class:`~philc.systems.PortHamiltonianSystem`
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from .. import _validate as v
 from .. import linearize
@@ -19,7 +20,21 @@ from ..signals import TimeGrid
 from ..simulation import simulate
 from ..systems.porthamiltonian import PortHamiltonianSystem
 
-__all__ = ["LawModel", "law_model"]
+__all__ = ["LawModel", "law_model", "support_penalty", "SUPPORT_PENALTY"]
+
+#: The input change off a law's support (the observation tail) is held at zero in a solve by
+#: this penalty relative to the largest trapezoid weight: 1e-8 of it survives, below any
+#: tolerance, and the result is then projected.
+SUPPORT_PENALTY = 1e8
+
+
+def support_penalty(grid: TimeGrid, m: int, support: int | None) -> sp.spmatrix | None:
+    """The diagonal penalty on the input off the first ``support`` nodes (None: no support)."""
+    if support is None or support >= grid.n_nodes:
+        return None
+    off = np.zeros((grid.n_nodes, m))
+    off[support:] = SUPPORT_PENALTY * float(np.max(grid.weights))
+    return sp.diags(off.ravel())
 
 
 class LawModel:

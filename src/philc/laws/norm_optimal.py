@@ -40,7 +40,7 @@ from ..errors import InvalidArgumentError, SimulationError
 from ..quadratic_step import minimize_linearized, node_blocks
 from ..signals import TimeGrid
 from .base import Law, LawState, Outcome, Request
-from .models import law_model
+from .models import law_model, support_penalty
 
 __all__ = ["NormOptimalLaw"]
 
@@ -65,6 +65,11 @@ class NormOptimalLaw(Law):
         CG iterations at most (each costs one JVP and one VJP of the model).
     solver : {"direct", "cg"}
         The exact sparse solve, or conjugate gradients.
+    bounds : (lower, upper), optional
+        Box limits; every update is projected onto the box.
+    support : int, optional
+        Nonzero input only on the first ``support`` nodes (the observation tail): the solve
+        holds the change at zero beyond.
 
     Examples
     --------
@@ -91,8 +96,9 @@ class NormOptimalLaw(Law):
         *,
         solver: str = "direct",
         bounds: tuple | None = None,
+        support: int | None = None,
     ) -> None:
-        super().__init__(cost, grid, bounds=bounds)
+        super().__init__(cost, grid, bounds=bounds, support=support)
         self.law_model = law_model(model, x0)
         self.model, self.x0 = self.law_model.model, self.law_model.x0
         self.r = v.positive("input_weight", input_weight)
@@ -110,7 +116,9 @@ class NormOptimalLaw(Law):
             m = self.model.n_inputs
             hy, hu = cost.hess_matrices(grid.n_nodes, m)
             w = sp.diags(np.repeat(grid.weights, m))
-            self._hessians = (w @ hy, w @ hu + self.r * w)
+            S = w @ hu + self.r * w
+            penalty = support_penalty(grid, m, support)  # δu = 0 off the support
+            self._hessians = (w @ hy, S if penalty is None else S + penalty)
             self._blocks = node_blocks(*self._hessians, grid.n_nodes, m)  # split once
 
     def initial_data(self, u0: np.ndarray) -> dict:
@@ -151,10 +159,12 @@ class NormOptimalLaw(Law):
         def apply(du: np.ndarray) -> np.ndarray:
             return lin.vjp(W * c.hess_y(lin.jvp(du))) + W * (c.hess_u(du) + self.r * du)
 
-        def matvec(flat: np.ndarray) -> np.ndarray:
-            return apply(flat.reshape(shape)).ravel()
+        def matvec(flat: np.ndarray) -> np.ndarray:  # on the support; the identity off it
+            du = flat.reshape(shape)
+            on = self.project(du)
+            return (self.project(apply(on)) + (du - on)).ravel()
 
-        rhs = -(lin.vjp(W * c.grad_y(g, u, y)) + W * c.grad_u(g, u, y))
+        rhs = -self.project(lin.vjp(W * c.grad_y(g, u, y)) + W * c.grad_u(g, u, y))
         count = [0]
 
         def counter(_: np.ndarray) -> None:

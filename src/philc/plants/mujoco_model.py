@@ -38,6 +38,8 @@ the first. ``benchmarks/bench_mjcf_model.py`` measures the cost against MJX.
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from .. import _validate as v
@@ -60,6 +62,8 @@ class MujocoModel:
         The finite-difference step of ``mujoco.mjd_transitionFD``.
     centered : bool
         Centred differences (about 1e-9 relative, twice the cost) instead of forward ones.
+    threads : int, optional
+        Threads of ``mujoco.rollout`` (the CPU count, at most 4, by default).
 
     Examples
     --------
@@ -71,7 +75,14 @@ class MujocoModel:
     ((20, 4, 4), (20, 4, 2), (21, 2, 4))
     """
 
-    def __init__(self, plant: object, *, eps: float = 1e-6, centered: bool = False) -> None:
+    def __init__(
+        self,
+        plant: object,
+        *,
+        eps: float = 1e-6,
+        centered: bool = False,
+        threads: int | None = None,
+    ) -> None:
         from .mujoco_plant import MujocoPlant
 
         if not isinstance(plant, MujocoPlant):
@@ -85,6 +96,9 @@ class MujocoModel:
         m = plant.model
         self._mj, self._m = mj, m
         self.data = mj.MjData(m)
+        # one data per thread of mujoco.rollout: the batches of finite differences in parallel
+        threads = v.positive_int("threads", threads) if threads else min(os.cpu_count() or 1, 4)
+        self._threads = [self.data] + [mj.MjData(m) for _ in range(threads - 1)]
         n = plant.n_inputs
         self.n_inputs = n
         #: The reported state's size (the plant's x), 2 n.
@@ -144,7 +158,7 @@ class MujocoModel:
     def _rollout(self, states: np.ndarray, controls: np.ndarray) -> np.ndarray:
         from mujoco import rollout
 
-        return rollout.rollout(self._m, self.data, states, controls)[0]
+        return rollout.rollout(self._m, self._threads, states, controls)[0]
 
     def _nominal(self, starts: np.ndarray, ua: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The physics steps' start states (N, s, nstate) and controls (N, s, nu): from each

@@ -202,6 +202,11 @@ def summary_dict(history: History, spec: Any) -> dict:
                 **({} if r.clipped is None else {"clipped": int(np.sum(r.clipped))}),
                 **({} if r.unsafe is None else {"unsafe": r.unsafe}),
                 **({} if r.timing is None else {"timing": r.timing}),
+                **(
+                    {"model_disagreement": float(r.info["disagreement"])}
+                    if r.info and r.info.get("disagreement") is not None
+                    else {}
+                ),
             }
             for r in history.records
         ],
