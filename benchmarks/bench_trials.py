@@ -81,20 +81,26 @@ def perturbed(source: str, case: str, joints: list[str], friction: np.ndarray, f
         return source
     path = mjcf_path(source)
     spec = mujoco.MjSpec.from_file(str(path))
+    compiled = spec.compile()  # the inertias as MuJoCo computed them (from geoms, if so)
     mass = {"heavier": 1.2, "wrong": 2.0}.get(case, 1.0)
-    for body in spec.bodies[1:]:
-        body.mass *= mass
-        body.inertia = np.asarray(body.inertia) * mass
-        body.fullinertia = np.asarray(body.fullinertia) * mass
+    for i, body in enumerate(spec.bodies[1:], start=1):
+        body.explicitinertial = True
+        body.mass = float(compiled.body_mass[i]) * mass
+        body.inertia = compiled.body_inertia[i] * mass
+        body.fullinertia = np.full(6, np.nan)
+        body.ipos = compiled.body_ipos[i]
+        body.iquat = compiled.body_iquat[i]
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     for i, name in enumerate(joints):
         j = spec.joint(name)
+        damping = np.atleast_1d(np.asarray(j.damping, dtype=float)).copy()
         if case == "damping":
-            j.damping = np.asarray(j.damping) * 2.0 if np.any(j.damping) else 0.05
-        if case == "friction":
-            j.frictionloss = float(friction[i])
+            damping[0] = 2.0 * damping[0] if damping[0] > 0 else 0.05
         if case == "wrong" and i == 0:
-            j.damping = np.asarray(j.damping) * 10.0 if np.any(j.damping) else 0.5
-    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+            damping[0] = 10.0 * damping[0] if damping[0] > 0 else 0.5
+        j.damping = damping if damping.size > 1 else float(damping[0])
+        if case == "friction":
+            j.frictionloss = float(j.frictionloss) + float(friction[i])
     out = folder / f"{path.stem}-{case}.xml"
     # the copy sits beside the original so that its relative asset paths still resolve
     spec.meshdir = str(path.parent / spec.meshdir) if spec.meshdir else str(path.parent)

@@ -32,13 +32,30 @@ measures :math:`\Delta`, and with :math:`\rho = \Delta/\Delta_m`
   solved again at the same measured gradient (no new probe); after ``max_rejections`` in a row
   the accepted input is measured again (a restart, as L-BFGS's).
 
-Under noise, ρ is a ratio of noisy differences: λ changes only when :math:`\Delta_m` exceeds
-the noise tolerance of the acceptance test, so a decrease that noise could explain teaches
-nothing about the model. The first :math:`\lambda_0 = \tau\kappa`, :math:`\tau = 10^{-3}`
+The first :math:`\lambda_0 = \tau\kappa + |\kappa_m - \kappa|`, :math:`\tau = 10^{-3}`
 (Madsen et al.'s choice for a start not known to be near the optimum), with :math:`\kappa` the
-cost's curvature the first probe measured along the gradient (the Rayleigh quotient of
-:class:`~philc.laws.LBFGSLaw`'s first step): λ in the units of the plant's own curvature, so the
-rule holds at any scale.
+cost's curvature the first probe measured along the gradient p (the Rayleigh quotient of
+:class:`~philc.laws.LBFGSLaw`'s first step) and :math:`\kappa_m` the model's along the same p:
+λ in the units of the plant's own curvature, so the rule holds at any scale, and raised by
+what the model is seen to get wrong before its first step is taken.
+
+**The start state is taken out.** In the repetitive scheme every trial starts elsewhere in
+the ball b. The probe's and the candidate's outputs are referred to the accepted trial's start
+:math:`x_{0,acc}` with the model's free response, :math:`y - \Phi(x_0 - x_{0,acc})`
+(:meth:`philc.linearize.StepJacobians.jvp` with ``dx0``), so the ball enters neither the
+measured gradient nor the acceptance test, to second order in the offset; an accepted trial
+is the reference of the next ones as it was measured.
+
+**Under noise** the measured gradient carries the white noise
+:math:`z = \mathcal{R}(n_{probe} - n)/\epsilon`. A small λ amplifies it in the directions the
+plant barely answers, and repeated steps then keep a noise floor of their own: per mode of
+curvature h a stationary cost :math:`c/(2(h + 2\lambda))`, in all
+:math:`\tfrac12 E\langle z, (H + 2\lambda W)^{-1}W z\rangle_W`. λ is raised by factors of
+:data:`NOISE_FACTOR` until that floor, estimated from :data:`NOISE_SAMPLES` draws of z through
+the same factorisation (a Hutchinson estimate), is at most :data:`NOISE_SHARE` (a tenth) of
+the accepted cost's excess over the sensor's noise floor: each update's own noise an order of
+magnitude below what it is to remove. The gain ratio ρ, a ratio of noisy differences, changes
+λ only when :math:`\Delta_m` exceeds the acceptance test's noise tolerance.
 
 **How far the model is from the plant** is measured at every probe: the model's gradient
 :math:`g_m = \Gamma_u + W^{-1}G_m^\top W\Gamma_y` against the measured one,
@@ -109,9 +126,9 @@ class ModelCurvatureLaw(LBFGSLaw):
     >>> plant = philc.SimulatedPlant(philc.mass_spring_damper(1.0, 4.0, 3.0), grid)
     >>> model = philc.mass_spring_damper(1.3, 4.0, 6.0)    # 30 % heavier, twice the damping
     >>> law = ModelCurvatureLaw(cost, grid, model)
-    >>> history = philc.run_repetitive(plant, law, cost, 12, b=0.01)
-    >>> f"{history.nominal_costs[0]:.3g} -> {history.final_cost:.3g}"
-    '0.0234 -> 6.06e-10'
+    >>> history = philc.run_repetitive(plant, law, cost, 12, b=1e-4)
+    >>> f"{history.nominal_costs[0]:.3g} -> {history.nominal_costs[1]:.3g} -> {history.final_cost:.3g}"
+    '0.0234 -> 0.00206 -> 2.41e-05'
     """
 
     def __init__(

@@ -1,0 +1,186 @@
+"""ModelCurvatureLaw: the measured gradient with the model's curvature (Levenberg–Marquardt),
+from Python and from TOML, with the model exact, wrong, and as an MJCF."""
+
+import numpy as np
+import pytest
+
+import philc
+from philc.config import ConfigError, RunSpec, build
+from philc.engine.runner import run_spec
+from philc.errors import InvalidArgumentError
+from philc.experiments.init_robot import init_config, inspect_model
+from philc.experiments.reproduce import paper_config_path
+from philc.laws import LBFGSLaw, ModelCurvatureLaw, NormOptimalLaw, law_model
+from philc.laws.model_curvature import TAU
+
+GRID = philc.TimeGrid(L=2.0, dt=0.01)
+COST = philc.Cost(philc.Tracking(0.25 * np.sin(np.pi * GRID.t / 2.0)[:, None] ** 2))
+TRUE = philc.mass_spring_damper(1.0, 4.0, 3.0)
+
+
+def _run(law, periods, b=0.01, plant=None):
+    plant = plant or philc.SimulatedPlant(TRUE, GRID)
+    return philc.run_repetitive(plant, law, COST, periods, b=b)
+
+
+def _trials_to(history, factor):
+    c0 = history.nominal_costs[0]
+    return next((r.index for r in history.nominal if r.cost <= c0 / factor), None)
+
+
+def test_the_step_is_the_dense_levenberg_marquardt_solve(rng):
+    """The band solve of (GᵀPG + S + λW) δu = −W g against the same equation built densely
+    from G's columns (unit inputs through the forward recurrence) and solved by numpy:
+    measured 2.6e-13 relative, bound 1e-9 (the two factorisations' rounding at a condition
+    number near 1/λ)."""
+    law = ModelCurvatureLaw(COST, GRID, TRUE)
+    model = law_model(TRUE)
+    u = 0.2 * np.sin(np.outer(GRID.t, [1.0]))
+    jac = model.jacobians(GRID, u, np.zeros(2))
+    g = rng.standard_normal(u.shape)
+    lam = 1e-3
+    du = law._solve_many(jac, g[None], lam)[0]
+    n = u.size
+    G = np.stack([jac.jvp(e.reshape(u.shape)).ravel() for e in np.eye(n)], axis=1)
+    P, S = (m.toarray() for m in law._hessians)
+    W = np.diag(np.repeat(GRID.weights, 1))
+    want = np.linalg.solve(G.T @ P @ G + S + lam * W, -W @ g.ravel())
+    assert np.linalg.norm(du.ravel() - want) <= 1e-9 * np.linalg.norm(want)
+
+
+def test_the_step_descends_however_wrong_the_model(rng):
+    """⟨g, δu⟩_W < 0 for any model: (GᵀPG + S + λW) is positive definite. Models from the
+    plant itself to 5× the mass and 20× the damping, random gradients."""
+    u = 0.2 * np.sin(np.outer(GRID.t, [1.0]))
+    for mass, damping in ((1.0, 3.0), (2.0, 30.0), (5.0, 60.0), (0.3, 0.5)):
+        model = philc.mass_spring_damper(mass, 4.0, damping)
+        law = ModelCurvatureLaw(COST, GRID, model)
+        jac = law_model(model).jacobians(GRID, u, np.zeros(2))
+        for _ in range(5):
+            g = rng.standard_normal(u.shape)
+            du = law._solve_many(jac, g[None], 1e-4)[0]
+            assert philc.signals.inner(GRID, g, du) < 0
+
+
+def test_the_exact_model_learns_in_a_few_trials_and_lambda_follows_the_prediction():
+    """The model exact: 1e3x below the first cost at trial 3 (nominal, probe, the first
+    candidate; L-BFGS needs 20 here), 1e6x at trial 7, no rejection; the model predicted
+    well (ρ ≈ 1), so λ shrank by Madsen–Nielsen's factor 1/3 at the accepted steps. The ball
+    b = 1e-4: with b = 0.01 every trial's own start moves its cost by up to 2e-5, which is the
+    floor a measured cost then meets (1e6x below 0.023 is 2.3e-8)."""
+    h = _run(ModelCurvatureLaw(COST, GRID, TRUE), 12, b=1e-4)
+    assert _trials_to(h, 1e3) == 3
+    assert _trials_to(h, 1e6) <= 7
+    assert h.kinds.count("rejected") == 0
+    lams = [r.info["lam"] for r in h.records if r.kind == "probe"]
+    assert lams[1] == pytest.approx(lams[0] / 3.0, rel=1e-6)
+    lbfgs = _run(LBFGSLaw(COST, GRID), 30)
+    assert _trials_to(lbfgs, 1e3) > 3 * _trials_to(h, 1e3)
+
+
+def test_a_badly_wrong_model_still_converges_and_is_reported():
+    """Twice the mass and ten times the damping: the law still reaches 1e3x (measured at
+    trial 25 of 40), more slowly than with the exact model; its first probe measures the
+    model's gradient 82 % off the plant's, and the report says so."""
+    wrong = philc.mass_spring_damper(2.0, 4.0, 30.0)
+    h = _run(ModelCurvatureLaw(COST, GRID, wrong), 40)
+    assert _trials_to(h, 1e3) is not None
+    assert _trials_to(h, 1e3) > 3
+    first = next(r for r in h.records if r.kind == "probe")
+    assert first.info["disagreement"] > 0.5
+    lines = "\n".join(philc.report.model_lines(h))
+    assert f"{100 * first.info['disagreement']:.2g} %" in lines
+
+
+def test_norm_optimal_with_a_wrong_model_is_biased_where_this_law_is_not():
+    """An optimal-control cost with an input penalty (ViaPoints + InputEnergy): norm-optimal
+    ILC with a wrong model converges to the wrong model's optimum, this law to the plant's.
+    The plant's optimum from an optimiser with the true model (norm-optimal on the plant's own
+    model, run to convergence); bound: this law within 1 % of it, norm-optimal with the wrong
+    model at least 5 % above it (measured 0.08 % and 17 %)."""
+    yd = 0.3 * np.cos(2 * np.pi * GRID.t / GRID.L)[:, None]
+    F = philc.signals.window(GRID, [0.0, GRID.L / 2, GRID.L], 0.1)
+    cost = philc.Cost(philc.ViaPoints(yd, F, 100.0), philc.InputEnergy(1e-2))
+    wrong = philc.mass_spring_damper(1.6, 4.0, 8.0)
+
+    def final(law, periods):
+        plant = philc.SimulatedPlant(TRUE, GRID)
+        h = philc.run_repetitive(plant, law, cost, periods, b=1e-9)
+        return cost.value(
+            GRID, h.learned.u, philc.SimulatedPlant(TRUE, GRID).run(h.learned.u).y
+        ).total
+
+    best = final(NormOptimalLaw(cost, GRID, TRUE, 1e-6), 15)
+    ours = final(ModelCurvatureLaw(cost, GRID, wrong), 40)
+    biased = final(NormOptimalLaw(cost, GRID, wrong, 1e-6), 40)
+    assert ours <= 1.01 * best
+    assert biased >= 1.05 * best
+
+
+def test_noise_learns_to_the_floor_with_few_rejections():
+    """σ = 1 mrad on the paper's arm (tracking, dt = 2 ms, L-BFGS's noise test): the learned
+    input's noise-free cost within 3x the noise floor after 120 periods (measured 1.3x) with
+    at most 10 % of the trials rejected (measured 0)."""
+    d = RunSpec.from_toml(philc.experiments.reproduce.paper_config_path("tracking")).to_dict()
+    d["law"] = {"kind": "model-curvature"}
+    d["grid"]["dt"] = 2e-3
+    d["scheduler"]["periods"] = 120
+    d["noise"] = {"seed": 0, "std": 1e-3}
+    h = run_spec(RunSpec.from_dict(d), progress=False)
+    assert h.learned.true_cost <= 3.0 * h.noise.floor
+    assert np.mean([k == "rejected" for k in h.kinds]) <= 0.10
+
+
+def test_the_mjcf_as_a_model_from_toml_learns_the_paper_arm_in_six_trials(tmp_path):
+    """`philc init paper-arm --model`'s file: the MJCF is the plant and the law's model. 1e3x
+    below the first cost within 6 trials (measured 3), every experiment counted."""
+    init = inspect_model("paper-arm")
+    text = init_config(init, "pa", model=True).replace("periods = 150", "periods = 8")
+    path = tmp_path / "pa.toml"
+    path.write_text(text)
+    spec = RunSpec.from_toml(path)
+    assert spec.law.kind == "model-curvature"
+    assert spec.law.get("model")["file"] == "paper-arm"
+    h = run_spec(spec, progress=False)
+    assert _trials_to(h, 1e3) <= 6
+
+
+def _paper_arm_dict(**law):
+    import tomllib
+
+    d = tomllib.loads(init_config(inspect_model("paper-arm"), "pa", model=True))
+    if law:
+        d["law"] = law
+    return d
+
+
+def test_model_tables_are_checked_by_name(tmp_path):
+    bad = _paper_arm_dict(kind="model-curvature", model={"model": "mujoco", "file": "nowhere.xml"})
+    with pytest.raises(ConfigError, match="nowhere.xml"):
+        RunSpec.from_dict(bad, "pa.toml", None, tmp_path)
+    free = _paper_arm_dict(kind="lbfgs", model={"model": "mujoco", "file": "paper-arm"})
+    with pytest.raises(ConfigError, match="model-free: it takes no"):
+        RunSpec.from_dict(free, "pa.toml", None, tmp_path)
+    cg = _paper_arm_dict(
+        kind="norm-optimal", solver="cg", model={"model": "mujoco", "file": "paper-arm"}
+    )
+    with pytest.raises(InvalidArgumentError, match="needs a JAX model"):
+        build(RunSpec.from_dict(cg, "pa.toml", None, tmp_path)).law()
+
+
+def test_a_law_state_resumes_bit_identically():
+    """The law is a pure function of its state: a second law object fed the stored states
+    asks for the same inputs (the linearisation is a memo, recomputed the same)."""
+    law = ModelCurvatureLaw(COST, GRID, TRUE)
+    h = _run(law, 8)
+    twin = ModelCurvatureLaw(COST, GRID, TRUE)
+    for r in h.records[:-1]:
+        assert np.array_equal(twin.request(r.law_state).u, law.request(r.law_state).u)
+
+
+def test_tau_is_a_small_share_of_the_measured_curvature():
+    """The first λ is τκ plus the model's curvature error along the probe: with the model
+    exact, τκ to the precision of that error (a few % of τκ here)."""
+    h = _run(ModelCurvatureLaw(COST, GRID, TRUE), 2)
+    probe = h.records[1]
+    assert probe.info["lam"] == pytest.approx(TAU * probe.info["curvature"], rel=0.05)
