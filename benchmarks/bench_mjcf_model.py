@@ -121,7 +121,13 @@ def main() -> None:
         fd = finite_differences(ARMS.get(arm, arm), args.repeat)
         mj = mjx_times(fd["plant"], args.repeat, args.batch)
         nv = fd["plant"].model.nv
-        row = [arm, str(nv), str(fd["steps"]), f"{fd['per_step'] * 1e6:.1f} µs", f"{fd['trial']:.3f} s"]
+        row = [
+            arm,
+            str(nv),
+            str(fd["steps"]),
+            f"{fd['per_step'] * 1e6:.1f} µs",
+            f"{fd['trial']:.3f} s",
+        ]
         if mj is None:
             row += ["not installed"] * 4 + ["–"]
         else:

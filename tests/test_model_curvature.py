@@ -121,7 +121,7 @@ def test_noise_learns_to_the_floor_with_few_rejections():
     """σ = 1 mrad on the paper's arm (tracking, dt = 2 ms, L-BFGS's noise test): the learned
     input's noise-free cost within 3x the noise floor after 120 periods (measured 1.3x) with
     at most 10 % of the trials rejected (measured 0)."""
-    d = RunSpec.from_toml(philc.experiments.reproduce.paper_config_path("tracking")).to_dict()
+    d = RunSpec.from_toml(paper_config_path("tracking")).to_dict()
     d["law"] = {"kind": "model-curvature"}
     d["grid"]["dt"] = 2e-3
     d["scheduler"]["periods"] = 120

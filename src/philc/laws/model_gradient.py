@@ -10,11 +10,14 @@ own, so it can differ from the plant (model mismatch).
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from ..costs import Cost
 from ..signals import TimeGrid
 from ..symmetry import model_adjoint
+from ..systems.porthamiltonian import PortHamiltonianSystem
 from .base import GainSchedule, Law, LawState, Outcome, Request, as_gain
 
 __all__ = ["ModelGradientLaw"]
@@ -82,7 +85,7 @@ class ModelGradientLaw(Law):
             W = self.grid.weights[:, None]
             adjoint = self.law_model.jacobians(self.grid, u, x0).vjp(W * gy) / W
         else:
-            adjoint = model_adjoint(self.model, self.grid, x0, u, gy)
+            adjoint = model_adjoint(cast(PortHamiltonianSystem, self.model), self.grid, x0, u, gy)
         return self.cost.grad_u(self.grid, u, y) + adjoint
 
     def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:

@@ -9,6 +9,8 @@ from the RK4 step of a :class:`~philc.systems.PortHamiltonianSystem`
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -131,8 +133,9 @@ class LawModel:
         start = self.x0 if x0 is None else x0
         if self.is_mujoco:
             return self.model.jacobians(grid, u, start, states)  # type: ignore[union-attr]
-        x = states if states is not None else simulate(self.model, grid, u, start).x
-        return linearize.step_jacobians(self.model, grid, x, u)  # type: ignore[arg-type]
+        system = cast(PortHamiltonianSystem, self.model)
+        x = states if states is not None else simulate(system, grid, u, start).x
+        return linearize.step_jacobians(system, grid, x, u)
 
 
 def law_model(model: object, x0: object | None = None) -> LawModel:

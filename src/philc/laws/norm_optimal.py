@@ -29,6 +29,8 @@ Two solvers, both on the model's linearisation along the current input:
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import LinearOperator, cg
@@ -39,6 +41,7 @@ from ..costs import Cost
 from ..errors import InvalidArgumentError, SimulationError
 from ..quadratic_step import minimize_linearized, node_blocks
 from ..signals import TimeGrid
+from ..systems.porthamiltonian import PortHamiltonianSystem
 from .base import Law, LawState, Outcome, Request
 from .models import law_model, support_penalty
 
@@ -154,7 +157,7 @@ class NormOptimalLaw(Law):
         shape = u.shape
         W = g.weights[:, None]
         c = self.cost
-        lin = linearize.linearization(self.model, g, x0, u)
+        lin = linearize.linearization(cast(PortHamiltonianSystem, self.model), g, x0, u)
 
         def apply(du: np.ndarray) -> np.ndarray:
             return lin.vjp(W * c.hess_y(lin.jvp(du))) + W * (c.hess_u(du) + self.r * du)

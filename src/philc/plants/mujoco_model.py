@@ -259,7 +259,7 @@ class MujocoModel:
             xs = grid.check("states", states, self.n_states)
             starts = np.stack([self._state_of(x) for x in xs[:-1]])
         else:
-            first = states[0] if states is not None else x0
+            first = np.asarray(states)[0] if states is not None else x0
             starts = self._state_of(v.finite_array("x0", first, (self.n_states,)))[None]
         before, ctrl = self._nominal(starts, ua)
         Aj, Bj = self._step_derivatives(before.reshape(N * s, -1), ctrl.reshape(N * s, -1))
