@@ -213,9 +213,12 @@ def main() -> None:
         for law in laws:
             t3 = [r[law].get("t3") for _, c, r in rows if c == case and law in r]
             got = [t for t in t3 if t is not None]
-            med = f"{np.median(got):.0f}" if len(got) == len(t3) and got else "–"
+            # an arm that never reached 1e3x counts as infinitely many trials
+            med = float(np.median([np.inf if t is None else t for t in t3])) if t3 else np.inf
+            text = "never" if not np.isfinite(med) else f"{med:.0f}"
             print(
-                f"{case:9s} {law:16s} median trials to 1e3x: {med} ({len(got)} of {len(t3)} reached)"
+                f"{case:9s} {law:16s} median trials to 1e3x: {text} "
+                f"({len(got)} of {len(t3)} arms reached it)"
             )
 
 

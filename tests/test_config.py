@@ -185,9 +185,16 @@ def test_every_law_kind_builds_from_toml_and_validates_its_keys(tmp_path):
     with pytest.raises(ConfigError, match=r"\[law\] bounds: must have lower <= upper"):
         RunSpec.from_dict({**base, "law": {"bounds": [1.0, -1.0]}})
     with pytest.raises(
-        ConfigError, match=r"\[law.model\] model: a model-based law needs a JAX model"
+        ConfigError,
+        match=r"\[law.model\] model: a model-based law needs a model it can linearise \(one of "
+        r"\['mass-spring-damper', 'mujoco', 'planar-arm', 'two-link-arm'\]\); 'device' is not one",
     ):
-        RunSpec.from_dict({**base, "plant": {"model": "mujoco"}, "law": {"kind": "model-gradient"}})
+        RunSpec.from_dict({**base, "law": {"kind": "model-gradient", "model": {"model": "device"}}})
+    # an MJCF is a model: the paper's arm in MuJoCo as model-gradient's model
+    mj = RunSpec.from_dict(
+        {**base, "plant": {"model": "mujoco"}, "law": {"kind": "model-gradient"}}
+    )
+    assert type(build(mj).law().law_model.model).__name__ == "MujocoModel"
 
 
 def test_law_model_may_differ_from_the_plant():

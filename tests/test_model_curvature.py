@@ -31,7 +31,7 @@ def _trials_to(history, factor):
 def test_the_step_is_the_dense_levenberg_marquardt_solve(rng):
     """The band solve of (GᵀPG + S + λW) δu = −W g against the same equation built densely
     from G's columns (unit inputs through the forward recurrence) and solved by numpy:
-    measured 2.6e-13 relative, bound 1e-9 (the two factorisations' rounding at a condition
+    measured 2.3e-15 relative, bound 1e-9 (the two factorisations' rounding at a condition
     number near 1/λ)."""
     law = ModelCurvatureLaw(COST, GRID, TRUE)
     model = law_model(TRUE)
@@ -81,8 +81,12 @@ def test_the_exact_model_learns_in_a_few_trials_and_lambda_follows_the_predictio
 def test_a_badly_wrong_model_still_converges_and_is_reported():
     """Twice the mass and ten times the damping: the law still reaches 1e3x (measured at
     trial 25 of 40), more slowly than with the exact model; its first probe measures the
-    model's gradient 82 % off the plant's, and the report says so."""
+    model's gradient 82 % off the plant's, and the report says so. Norm-optimal ILC with
+    the same model diverges (r from 1e-6 to 1e-4: stopped at period 6 or 7)."""
     wrong = philc.mass_spring_damper(2.0, 4.0, 30.0)
+    for r in (1e-6, 1e-4):
+        with pytest.raises(philc.errors.DivergenceError):
+            _run(NormOptimalLaw(COST, GRID, wrong, r), 40)
     h = _run(ModelCurvatureLaw(COST, GRID, wrong), 40)
     assert _trials_to(h, 1e3) is not None
     assert _trials_to(h, 1e3) > 3
