@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from philc.engine.runner import run_spec
-from philc.experiments.init_robot import init_config, inspect_model
+from philc.experiments.init_file import init_config
+from philc.experiments.init_robot import inspect_model
 
 DEFAULT = [
     "paper-arm",

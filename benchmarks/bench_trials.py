@@ -39,7 +39,8 @@ from philc.config import RunSpec
 from philc.config.plant_kinds import mjcf_path
 from philc.engine.runner import run_spec
 from philc.errors import PhilcError
-from philc.experiments.init_robot import inspect_model, write_init
+from philc.experiments.init_file import write_init
+from philc.experiments.init_robot import inspect_model
 from philc.experiments.zoo import zoo_arm
 from philc.laws.model_curvature import TAU
 from philc.plants.mujoco_plant import planar_arm_mjcf

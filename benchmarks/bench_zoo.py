@@ -25,7 +25,7 @@ import numpy as np
 from philc.config import RunSpec
 from philc.engine.runner import run_spec
 from philc.errors import PhilcError
-from philc.experiments.init_robot import write_init
+from philc.experiments.init_file import write_init
 from philc.experiments.zoo import zoo
 
 

@@ -19,12 +19,12 @@ from philc.experiments.init_check import (  # noqa: E402
     check_spec,
     reference_input,
 )
+from philc.experiments.init_file import write_init  # noqa: E402
 from philc.experiments.init_robot import (  # noqa: E402
     BANDWIDTH,
     DAMPING_RATIO,
     inspect_model,
     rule_gains,
-    write_init,
 )
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

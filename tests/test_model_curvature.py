@@ -8,7 +8,8 @@ import philc
 from philc.config import ConfigError, RunSpec, build
 from philc.engine.runner import run_spec
 from philc.errors import InvalidArgumentError
-from philc.experiments.init_robot import init_config, inspect_model
+from philc.experiments.init_file import init_config
+from philc.experiments.init_robot import inspect_model
 from philc.experiments.reproduce import paper_config_path
 from philc.laws import LBFGSLaw, ModelCurvatureLaw, NormOptimalLaw, law_model
 from philc.laws.model_curvature import TAU

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from philc.engine.runner import run_spec
-from philc.experiments.init_robot import BANDWIDTH, DAMPING_RATIO, inspect_model, write_init
+from philc.experiments.init_file import write_init
+from philc.experiments.init_robot import BANDWIDTH, DAMPING_RATIO, inspect_model
 
 mujoco = pytest.importorskip("mujoco")
 

@@ -9,7 +9,7 @@ pytest.importorskip("mujoco")
 
 from philc.engine.runner import run_spec  # noqa: E402
 from philc.errors import PhilcError  # noqa: E402
-from philc.experiments.init_robot import write_init  # noqa: E402
+from philc.experiments.init_file import write_init  # noqa: E402
 from philc.experiments.zoo import zoo, zoo_arm  # noqa: E402
 
 

@@ -563,7 +563,7 @@ def _dispatch_work(args: argparse.Namespace) -> int:
             raise InvalidArgumentError(f"{args.model}: {check.problems[0]}")
         print(f"philc: {args.model}: {check.summary()}", file=sys.stderr)
     elif args.command == "init":
-        from .experiments.init_robot import write_init
+        from .experiments.init_file import write_init
 
         path, summary = write_init(
             args.model,
