@@ -189,3 +189,25 @@ def test_tau_is_a_small_share_of_the_measured_curvature():
     h = _run(ModelCurvatureLaw(COST, GRID, TRUE), 2)
     probe = h.records[1]
     assert probe.info["lam"] == pytest.approx(TAU * probe.info["curvature"], rel=0.05)
+
+
+def test_a_rejected_step_is_tried_on_the_other_gradient_when_the_two_disagree():
+    """‖g − g_m‖ ≥ ‖g‖: a rejected step on the measured gradient is solved again on the
+    model's at the same λ (the plant decides); below that, λ grows by ν on the same gradient."""
+    from types import SimpleNamespace
+
+    law = ModelCurvatureLaw(COST, GRID, TRUE)
+    state = _run(law, 2, b=1e-9).records[-1].law_state  # after the first probe
+    assert state.stage == "candidate" and state["source"] == "measured"
+    worse = SimpleNamespace(y=np.full(state.u.shape, 10.0))  # a candidate whose cost rose
+    jac = law._jacobians(state.u, state["x"])
+    for disagreement, source, lam in ((2.0, "model", state["lam"]), (0.5, "measured", None)):
+        st = state.evolve(data={"disagreement": disagreement})
+        new, outcome = law.update(st, worse)
+        assert outcome.kind == "rejected" and new["source"] == source
+        if source == "model":
+            assert new["lam"] == lam
+            want = law._solve_many(jac, st["g_model"][None], lam)[0]
+            np.testing.assert_allclose(new["d"], want, rtol=1e-12, atol=0)
+        else:
+            assert new["lam"] == pytest.approx(st["lam"] * st["nu"])

@@ -62,6 +62,14 @@ magnitude below what it is to remove. The gain ratio ρ, a ratio of noisy differ
 :math:`\|g - g_m\|_W / \|g\|_W` (0 for an exact model, up to the probe's own error), reported in
 each probe's outcome and the run's summary.
 
+**When the two gradients disagree** by :data:`DISAGREE` or more (‖g − g_m‖ ≥ ‖g‖: then either
+may point uphill for the other, while below it ⟨g, g_m⟩ > 0), the law cannot tell which is
+wrong: the measured one is wrong where the plant is not the smooth port-Hamiltonian system the
+variational symmetry needs (dry friction, contacts), the model's where the model is. The plant
+decides: a rejected step on one gradient is tried once on the other at the same λ, and the
+gradient whose step was accepted goes first at the next update while they still disagree.
+Every accepted step is still one the plant measured to lower the cost.
+
 Noise, the probe's size, the acceptance test and unsafe trials are L-BFGS's
 (:class:`~philc.laws.LBFGSLaw`), with which this law shares its nominal and probe stages.
 """
@@ -85,6 +93,10 @@ __all__ = ["ModelCurvatureLaw", "TAU"]
 
 #: λ0 = TAU × the measured curvature (module docstring).
 TAU = 1e-3
+#: At this distance of the model's gradient from the measured one, ‖g − g_m‖/‖g‖ ≥ 1, either
+#: may point uphill for the other (⟨g, g_m⟩ > 0 needs less): a rejected step on one is then
+#: tried once on the other, and the plant decides; the one it confirmed goes first next time.
+DISAGREE = 1.0
 #: Draws of the gradient's noise that estimate what noise makes up of a predicted decrease.
 NOISE_SAMPLES = 4
 #: Under noise, λ is chosen among λ_LM × NOISE_FACTOR**k, k < NOISE_GRID (module docstring).
@@ -181,6 +193,10 @@ class ModelCurvatureLaw(LBFGSLaw):
             "predicted": None,
             "lam_used": None,
             "disagreement": None,
+            "g_model": None,
+            "source": "measured",
+            "accepted_source": "measured",
+            "switched": False,
         }
 
     # -- the model's part ------------------------------------------------------------------
@@ -275,12 +291,16 @@ class ModelCurvatureLaw(LBFGSLaw):
             "lam_used": lam,
         }
 
-    def _disagreement(self, jac: Any, state: LawState, g: np.ndarray) -> float:
-        r""":math:`\|g - g_m\|_W / \|g\|_W` with the model's gradient :math:`g_m`."""
+    def _model_gradient(self, jac: Any, state: LawState) -> np.ndarray:
+        r"""The model's gradient at the accepted trial,
+        :math:`g_m = \Gamma_u + W^{-1}G_m^\top W\Gamma_y` (on the support)."""
         W = self.grid.weights[:, None]
         y = state["y"]
         gy = self.cost.grad_y(self.grid, state.u, y)
-        gm = self.project(self.cost.grad_u(self.grid, state.u, y) + jac.vjp(W * gy) / W)
+        return self.project(self.cost.grad_u(self.grid, state.u, y) + jac.vjp(W * gy) / W)
+
+    def _disagreement(self, g: np.ndarray, gm: np.ndarray) -> float:
+        r""":math:`\|g - g_m\|_W / \|g\|_W`."""
         norm = np.sqrt(self._ip(g, g))
         return float(np.sqrt(self._ip(g - gm, g - gm)) / norm) if norm > 0 else 0.0
 
@@ -328,8 +348,11 @@ class ModelCurvatureLaw(LBFGSLaw):
         kappa = 1.0 / self._first_step(gy, dy, g, state["cost"], eps)  # measured along p
         if lam is None:  # τκ, raised by what the model gets wrong of the curvature along p
             lam = TAU * kappa + self._curvature_gap(jac, reverse(gy), dy / eps)
-        disagreement = self._disagreement(jac, state, g)
-        step = self._step(state, jac, g, lam, sigma, eps)
+        g_model = self._model_gradient(jac, state)
+        disagreement = self._disagreement(g, g_model)
+        # while the two disagree, the gradient the plant confirmed last goes first
+        source = state["accepted_source"] if disagreement >= DISAGREE else "measured"
+        step = self._step(state, jac, g_model if source == "model" else g, lam, sigma, eps)
         dy2 = self._ip(dy, dy) - 2.0 * float(np.sum(sigma**2)) * self.grid.L
         gain = float(np.sqrt(max(dy2, 0.0)) / (eps * np.sqrt(self._ip(gy, gy)) + 1e-300))
         return self.advance(
@@ -350,6 +373,9 @@ class ModelCurvatureLaw(LBFGSLaw):
                 "lam": lam,
                 "eps": eps,
                 "disagreement": disagreement,
+                "g_model": g_model,
+                "source": source,
+                "switched": False,
                 "probe_gain": gain if gain > 0 else state["probe_gain"],
                 "noise": sigma,
             },
@@ -372,7 +398,11 @@ class ModelCurvatureLaw(LBFGSLaw):
         x = self.model.states(trial, self.grid)
         return self.advance(
             state,
-            Outcome("nominal", updated=True, info={"tolerance": tol} if tol > 0 else {}),
+            Outcome(
+                "nominal",
+                updated=True,
+                info={**({"tolerance": tol} if tol > 0 else {}), "source": state["source"]},
+            ),
             u=candidate,
             iteration=state.iteration + 1,
             stage="probe",
@@ -385,6 +415,7 @@ class ModelCurvatureLaw(LBFGSLaw):
                 "noise": sigma,
                 "lam": lam,
                 "nu": 2.0,
+                "accepted_source": state["source"],
             },
         )
 
@@ -409,18 +440,32 @@ class ModelCurvatureLaw(LBFGSLaw):
         ``max_rejections`` in a row."""
         lam = state["lam"] if self.damping is not None else state["lam"] * state["nu"]
         nu = 2.0 * state["nu"]
+        switch = (
+            not state["switched"]
+            and state["g_model"] is not None
+            and state["disagreement"] is not None
+            and state["disagreement"] >= DISAGREE
+        )
+        if switch:  # the plant decides which gradient to believe: the other one, at the same λ
+            lam, nu = state["lam"], state["nu"]
         if state["rejections"] + 1 >= self.max_rejections:
             new, outcome = super()._reject(state, value, sigma, cap)
             return new.evolve(data={"lam": lam, "nu": nu}), outcome
         capped = state if cap is None else state.evolve(data={"step_cap": cap})
         jac = self._jacobians(state.u, state["x"])
+        source = state["source"]
+        if switch:
+            source = "model" if source == "measured" else "measured"
+        g = state["g_model"] if source == "model" else state["g"]
         data: dict[str, Any] = {
             "rejected": state["rejected"] + 1,
             "rejections": state["rejections"] + 1,
             "noise": sigma,
             "lam": lam,
             "nu": nu,
-            **self._step(capped, jac, state["g"], lam, sigma, state["eps"]),
+            "source": source,
+            "switched": state["switched"] or switch,
+            **self._step(capped, jac, g, lam, sigma, state["eps"]),
         }
         if cap is not None:
             data["step_cap"] = cap
