@@ -104,10 +104,11 @@ def test_the_free_response_to_a_start_state_change_is_second_order_exact():
         assert 1.7 <= a / b <= 2.3
 
 
-def test_a_model_is_linearised_along_the_measured_trajectory(rng):
-    """With the plant's measured node states each grid step starts where the plant was: on a
-    plant 20 % heavier than the model, the model linearised along the plant's trajectory is
-    nearer the plant's own derivative than along its own simulation."""
+def test_a_wrong_model_linearised_along_the_plants_states_or_its_own(rng):
+    """A plant 20 % heavier than the model (both links' mass and inertia): the model's G du,
+    along the plant's measured node states or along its own trial from the measured start, is
+    2.2 % from the plant's derivative either way (measured 2.23 % and 2.26 %), so the laws take
+    the second, which a stored run can replay (it stores a trial's start, not its states)."""
     heavy = paper_arm_mjcf().read_text()
     for old, new in (
         ('mass="2.0" diaginertia="0.292 0.292 0.292"', 'mass="2.4" diaginertia="0.35 0.35 0.35"'),
@@ -123,7 +124,9 @@ def test_a_model_is_linearised_along_the_measured_trajectory(rng):
     fd = _plant_difference(plant, x0, u, du)
     along = model.jacobians(GRID, u, x0, trial.x).jvp(du)
     own = model.jacobians(GRID, u, x0).jvp(du)
-    assert np.linalg.norm(along - fd) < np.linalg.norm(own - fd)
+    errors = [np.linalg.norm(g - fd) / np.linalg.norm(fd) for g in (along, own)]
+    assert all(0.01 <= e <= 0.03 for e in errors)
+    assert abs(errors[0] - errors[1]) <= 0.05 * errors[1]
 
 
 def test_bad_models_are_refused_by_name():

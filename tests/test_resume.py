@@ -36,6 +36,7 @@ LAWS = {
     "model-gradient": '[law]\nkind = "model-gradient"\ngain = 120.0\n[law.model]\nb1 = 2.5\nKD = [10.0, 3.0]\n',
     "norm-optimal": '[law]\nkind = "norm-optimal"\nmaxiter = 5\nrtol = 1e-6\n',
     "huo": '[law]\nkind = "huo"\ngain = 120.0\n',
+    "model-curvature": '[law]\nkind = "model-curvature"\n[law.model]\nb1 = 2.5\n[tail]\nT = 1.0\n',
 }
 
 
@@ -254,7 +255,9 @@ def test_a_stop_whose_exception_was_dropped_ends_the_run_after_its_period(tmp_pa
     assert len(resume_run(out, progress=False)) == 6  # and it resumes
 
 
-@pytest.mark.parametrize("kind", ["huo", "lbfgs", "bb", "variational-symmetry", "lbfgs-step"])
+@pytest.mark.parametrize(
+    "kind", ["huo", "lbfgs", "bb", "variational-symmetry", "lbfgs-step", "model-curvature"]
+)
 def test_resume_replays_the_updates_after_the_newest_stored_state(tmp_path, monkeypatch, kind):
     """A run killed after period 4 whose newest stored state is period 1's (what a SIGKILL
     between two stored states leaves): resume replays periods 2-4 from it, each update checked

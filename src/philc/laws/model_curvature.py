@@ -2,8 +2,8 @@ r"""The measured gradient, the model's curvature: a Levenberg–Marquardt step o
 
 The gradient :math:`g` is measured as by the paper's law (a nominal trial, then the
 time-reversed probe), so it is the real plant's, whatever the model. The model gives only the
-curvature: with :math:`G_m` its linearisation along the accepted trial (measured states where
-the plant reports them) and :math:`P = W H_y`, :math:`S = W H_u` the cost's Hessians, the
+curvature: with :math:`G_m` its linearisation along the accepted trial (the model run from the
+trial's measured start) and :math:`P = W H_y`, :math:`S = W H_u` the cost's Hessians, the
 candidate is :math:`u + \delta u` with
 
 .. math::
@@ -127,9 +127,12 @@ class ModelCurvatureLaw(LBFGSLaw):
 
     Notes
     -----
-    State entries beyond L-BFGS's: ``x`` (the accepted trial's states, or None), ``lam`` and
-    ``nu`` (λ and its growth factor), ``predicted`` (:math:`\Delta_m` of the candidate),
-    ``disagreement`` (:math:`\|g - g_m\|_W/\|g\|_W` at the last probe).
+    State entries beyond L-BFGS's: ``x`` (the accepted trial's measured start, or None),
+    ``lam`` and ``nu`` (λ and its growth factor), ``lam_used`` (the λ of the last solve, the
+    noise's included), ``predicted`` (:math:`\Delta_m` of the candidate), ``disagreement``
+    (:math:`\|g - g_m\|_W/\|g\|_W` at the last probe), ``g_model`` (:math:`g_m`), ``source``
+    ("measured" or "model": the gradient of the candidate), ``accepted_source`` (of the last
+    accepted step), ``switched`` (whether this update has tried the other gradient).
 
     Examples
     --------
@@ -200,22 +203,31 @@ class ModelCurvatureLaw(LBFGSLaw):
         }
 
     # -- the model's part ------------------------------------------------------------------
-    def _jacobians(self, u: np.ndarray, x: np.ndarray | None) -> Any:
-        """The linearisation along the accepted trial (input ``u``, measured states ``x``),
-        kept for the trials that follow it (recomputed, identically, after a resume)."""
-        key = (hash(u.tobytes()), None if x is None else hash(x.tobytes()))
+    def _jacobians(self, u: np.ndarray, x0: np.ndarray | None) -> Any:
+        """The linearisation along the model's trial from the accepted trial's measured start
+        ``x0`` (the model's own start where the plant reports none) under ``u``, kept for the
+        trials that follow it (recomputed, identically, after a resume: the start is what a
+        run stores of a trial's state)."""
+        key = (hash(u.tobytes()), None if x0 is None else hash(x0.tobytes()))
         cache = self._cache
         if key not in cache:
             cache.clear()
-            cache[key] = self.model.jacobians(self.grid, u, None if x is None else x[0], x)
+            cache[key] = self.model.jacobians(self.grid, u, x0)
         return cache[key]
+
+    def _start(self, trial: object) -> np.ndarray | None:
+        """The trial's measured first state, where it reports one of the model's size."""
+        x = getattr(trial, "x", None)
+        if x is None or np.shape(x)[-1:] != (self.model.n_states,):
+            return None
+        return np.array(x[0], dtype=float)
 
     def _referred(self, y: np.ndarray, trial: object, state: LawState, jac: Any) -> np.ndarray:
         r"""The output referred to the accepted trial's start :math:`x_{0,acc}`:
         :math:`y - \Phi\,(x_0 - x_{0,acc})` (module docstring); ``y`` where either trial
         reports no state."""
-        x = state["x"]
-        dx0 = None if x is None else self.model.offset(trial, x[0])
+        x0 = state["x"]
+        dx0 = None if x0 is None else self.model.offset(trial, x0)
         return y if dx0 is None else y - jac.jvp(None, dx0)
 
     def _predicted(self, g: np.ndarray, du: np.ndarray, lam: float, alpha: float) -> float:
@@ -324,7 +336,7 @@ class ModelCurvatureLaw(LBFGSLaw):
         return self._judge(state, trial)
 
     def _nominal(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
-        x = self.model.states(trial, self.grid)
+        x = self._start(trial)
         y = self.measured(state, trial)  # the accepted input: its start is the reference
         sigma = self.noise_of(trial, y)
         value = self.cost.value(self.grid, state.u, y).total
@@ -395,7 +407,7 @@ class ModelCurvatureLaw(LBFGSLaw):
         if self.damping is None and predicted is not None and predicted > tol:
             rho = (state["cost"] - value) / predicted
             lam = lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
-        x = self.model.states(trial, self.grid)
+        x = self._start(trial)
         return self.advance(
             state,
             Outcome(

@@ -10,8 +10,9 @@ A trial of a :class:`~philc.plants.MujocoPlant` is, physics step by physics step
 with z MuJoCo's state in its tangent coordinates (joint positions, velocities, actuator
 activations: :math:`2 n_v + n_a` numbers), s physics steps of length δ per grid step,
 ū linear between nodes, g the gears. MuJoCo's finite-difference transition derivatives
-give :math:`A_j = \partial F/\partial z` and :math:`B_j = \partial F/\partial c` of each
-physics step, and their products over a grid step
+(every perturbed state and control of a trial in one batched ``mujoco.rollout`` call; MuJoCo's
+``mjd_transitionFD`` does the same step by step but refuses the RK4 integrator) give
+:math:`A_j = \partial F/\partial z` and :math:`B_j = \partial F/\partial c` of each physics step, and their products over a grid step
 give the grid step's Jacobians in the form of :class:`philc.linearize.StepJacobians`,
 
 .. math::
@@ -25,15 +26,16 @@ engine the PD pre-feedback is in the actuators' bias, so in :math:`A_j` already;
 Python engine the PD is added, :math:`A_j + B_j\,\partial c/\partial z`, and a channel clipped at
 its force limit has no derivative (:math:`\partial c/\partial\bar u = 0` there).
 
-The linearisation is taken along the **measured** trajectory where the trial reports the whole
-MuJoCo state (the joints are all of the model's degrees of freedom, no activations): each grid
-step starts from the measured node state, so a wrong model is still linearised where the plant
-went. Otherwise the model is simulated from the measured first state.
+With ``states``, each grid step starts from the measured node state where the trial reports
+MuJoCo's whole state (the driven joints are all of the model's degrees of freedom, no
+activations); otherwise, and by default, the model is run from the trial's first state. (On the
+paper's arm 20 % heavier than its model both are 2.2 % from the plant's own derivative;
+``tests/test_mujoco_model.py``.)
 
-Forward differences with ``eps = 1e-6`` (MuJoCo's own default scale) are accurate to about
-1e-6 relative; centred differences (``centered=True``, twice the cost) to about 1e-9. A model
-used for its curvature, as :class:`philc.laws.ModelCurvatureLaw` uses it, needs no more than
-the first. ``benchmarks/bench_mjcf_model.py`` measures the cost against MJX.
+Forward differences with ``eps = 1e-6`` are accurate to 9.6e-8 relative on the paper's arm
+(against a central difference of the plant's own trials); centred differences
+(``centered=True``, twice the cost) to 2.7e-9. ``benchmarks/bench_mjcf_model.py`` measures
+the cost against MJX.
 """
 
 from __future__ import annotations
