@@ -9,11 +9,12 @@ A trial of a :class:`~philc.plants.MujocoPlant` is, physics step by physics step
 
 with z MuJoCo's state in its tangent coordinates (joint positions, velocities, actuator
 activations: :math:`2 n_v + n_a` numbers), s physics steps of length δ per grid step,
-ū linear between nodes, g the gears. MuJoCo's finite-difference transition derivatives
-(every perturbed state and control of a trial in one batched ``mujoco.rollout`` call; MuJoCo's
+ū linear between nodes, g the gears. Finite differences of MuJoCo's own step (every
+perturbed state and control of a trial in one batched ``mujoco.rollout`` call; MuJoCo's
 ``mjd_transitionFD`` does the same step by step but refuses the RK4 integrator) give
-:math:`A_j = \partial F/\partial z` and :math:`B_j = \partial F/\partial c` of each physics step, and their products over a grid step
-give the grid step's Jacobians in the form of :class:`philc.linearize.StepJacobians`,
+:math:`A_j = \partial F/\partial z` and :math:`B_j = \partial F/\partial c` of each physics
+step, and their products over a grid step give the grid step's Jacobians in the form of
+:class:`philc.linearize.StepJacobians`,
 
 .. math::
 
