@@ -211,3 +211,16 @@ def test_a_rejected_step_is_tried_on_the_other_gradient_when_the_two_disagree():
             np.testing.assert_allclose(new["d"], want, rtol=1e-12, atol=0)
         else:
             assert new["lam"] == pytest.approx(st["lam"] * st["nu"])
+
+
+def test_philc_init_model_writes_the_law_and_its_model(tmp_path, capsys):
+    from philc.cli import main
+
+    path = tmp_path / "arm.toml"
+    assert main(["init", "paper-arm", "--model", "-o", str(path)]) == 0
+    spec = RunSpec.from_toml(path)
+    assert spec.law.kind == "model-curvature"
+    model = spec.law.get("model")
+    assert model["model"] == "mujoco" and model["file"] == "paper-arm"
+    assert model["KP"] == spec.feedback.values()["KP"]  # [plant]'s and [feedback]'s own keys
+    assert "checked on the model" in capsys.readouterr().err
