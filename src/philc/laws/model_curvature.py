@@ -66,8 +66,9 @@ each probe's outcome and the run's summary.
 may point uphill for the other, while below it ⟨g, g_m⟩ > 0), the law cannot tell which is
 wrong: the measured one is wrong where the plant is not the smooth port-Hamiltonian system the
 variational symmetry needs (dry friction, contacts), the model's where the model is. The plant
-decides: a rejected step on one gradient is tried once on the other at the same λ, and the
-gradient whose step was accepted goes first at the next update while they still disagree.
+decides: a step on one gradient whose cost rose is tried once on the other at the same λ (an
+unsafe step is only too long: it is shortened on its own gradient), and the gradient whose
+step was accepted goes first at the next update while they still disagree.
 Every accepted step is still one the plant measured to lower the cost.
 
 Noise, the probe's size, the acceptance test and unsafe trials are L-BFGS's
@@ -452,8 +453,9 @@ class ModelCurvatureLaw(LBFGSLaw):
         ``max_rejections`` in a row."""
         lam = state["lam"] if self.damping is not None else state["lam"] * state["nu"]
         nu = 2.0 * state["nu"]
-        switch = (
-            not state["switched"]
+        switch = (  # a rise in cost, not an unsafe trial (that is a step too long)
+            value is not None
+            and not state["switched"]
             and state["g_model"] is not None
             and state["disagreement"] is not None
             and state["disagreement"] >= DISAGREE
