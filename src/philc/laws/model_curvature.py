@@ -337,17 +337,9 @@ class ModelCurvatureLaw(LBFGSLaw):
         return self._judge(state, trial)
 
     def _nominal(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
-        x = self._start(trial)
-        y = self.measured(state, trial)  # the accepted input: its start is the reference
-        sigma = self.noise_of(trial, y)
-        value = self.cost.value(self.grid, state.u, y).total
-        data: dict[str, Any] = {"y": y, "x": x, "cost": value, "noise": sigma}
-        if state["cost"] is not None:  # a restart measured the accepted input again
-            data["repeat_spread"] = self._repeat_sample(state, value, y, sigma)
-        if state["probe_size"] is None:
-            gy = self.cost.grad_y(self.grid, state.u, y)
-            data["probe_size"] = self.eps * float(np.sqrt(self._ip(gy, gy)))
-        return self.advance(state, Outcome("nominal"), stage="probe", data=data)
+        # L-BFGS's nominal stage; the accepted input's own start is the reference from now on
+        new, outcome = super().update(state, trial)
+        return new.evolve(data={"x": self._start(trial)}), outcome
 
     def _probe(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
         jac = self._jacobians(state.u, state["x"])
