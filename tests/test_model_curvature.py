@@ -146,8 +146,19 @@ def test_the_mjcf_as_a_model_from_toml_learns_the_paper_arm_in_six_trials(tmp_pa
     spec = RunSpec.from_toml(path)
     assert spec.law.kind == "model-curvature"
     assert spec.law.get("model")["file"] == "paper-arm"
-    h = run_spec(spec, progress=False)
+    run = tmp_path / "run"
+    h = run_spec(spec, run, progress=False, report=True, figures=False, gifs=False)
     assert _trials_to(h, 1e3) <= 6
+    # the run says how far its model is from the plant: report, summary, status
+    from philc.experiments.status import status_text
+
+    first = next(r for r in h.records if r.kind == "probe").info["disagreement"]
+    assert "## The model against the plant" in (run / "report.md").read_text()
+    import json
+
+    periods = json.loads((run / "summary.json").read_text())["periods"]
+    assert periods[1]["model_disagreement"] == pytest.approx(first)
+    assert f"{100 * first:.2g} % off at the first probe" in status_text(run)
 
 
 def _paper_arm_dict(**law):

@@ -35,6 +35,11 @@ def status(run_dir: str | Path) -> dict:
         out["learned_period"] = None if learned is None else learned.index
         out["final_cost"] = h.final_cost if h.nominal else None
         out["unsafe"] = [r.index for r in h.records if r.kind == "unsafe"]
+        out["model_disagreement"] = [
+            (r.index, float(r.info["disagreement"]))
+            for r in h.records
+            if r.info and r.info.get("disagreement") is not None
+        ]
     except PhilcError as exc:
         out.update(done=len(store.trial_files()), integrity=f"damaged: {exc}", last_cost=None)
     if out["lock"] is not None:
@@ -65,6 +70,12 @@ def status_text(run_dir: str | Path) -> str:
         lines.append(
             f"unsafe trials (left the envelope): {len(s['unsafe'])}, in periods "
             f"{', '.join(map(str, first))}{' ...' if len(s['unsafe']) > 5 else ''}"
+        )
+    if s.get("model_disagreement"):
+        (i0, d0), (i1, d1) = s["model_disagreement"][0], s["model_disagreement"][-1]
+        lines.append(
+            f"the model's gradient against the measured one: {100 * d0:.2g} % off at the first "
+            f"probe (period {i0}), {100 * d1:.2g} % at the last (period {i1})"
         )
     lock = s["lock"]
     if lock is None:
