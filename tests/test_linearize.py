@@ -49,3 +49,26 @@ def test_linearization_products_equal_one_shot_products(arm_system, coarse, rng)
 def test_linearization_refuses_bad_shapes(arm_system, coarse) -> None:
     with pytest.raises(InvalidArgumentError, match="`u`"):
         linearize.linearization(arm_system, coarse, np.zeros(4), np.zeros((3, 2)))
+
+
+def test_step_jacobian_recurrences_equal_the_jax_products(arm_system, coarse, rng) -> None:
+    """StepJacobians.jvp / .vjp (the forward and adjoint recurrences through every step's
+    Jacobians) against JAX's JVP and VJP of the rollout: the same chain rule in another order,
+    so rounding only (measured 7.7e-16 and 6.8e-16 relative; bound 1e-12). With dx0, the free
+    response against the rollout from a start 2e-4 away: second order in the change (measured
+    5.9e-6 relative; bound 1e-3)."""
+    x0 = np.array([0.1, -0.2, 0.0, 0.3])
+    u = 0.5 * smooth_signal(coarse, rng, 2)
+    du, w = smooth_signal(coarse, rng, 2), smooth_signal(coarse, rng, 2)
+    x = philc.simulate(arm_system, coarse, u, x0).x
+    jac = linearize.step_jacobians(arm_system, coarse, x, u)
+    want = linearize.jvp(arm_system, coarse, x0, u, du)
+    assert np.max(np.abs(jac.jvp(du) - want)) <= 1e-12 * np.max(np.abs(want))
+    want = linearize.vjp(arm_system, coarse, x0, u, w)
+    assert np.max(np.abs(jac.vjp(w) - want)) <= 1e-12 * np.max(np.abs(want))
+    dx = np.array([1e-4, -2e-4, 1e-4, 0.0])
+    moved = linearize.output(arm_system, coarse, x0 + dx, u) - linearize.output(
+        arm_system, coarse, x0, u
+    )
+    free = jac.jvp(None, dx)
+    assert np.max(np.abs(moved - free)) <= 1e-3 * np.max(np.abs(moved))
