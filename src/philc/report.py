@@ -227,6 +227,7 @@ def write_report(run_dir: str | Path) -> Path:
     ]
     lines += _noise_lines(hist, meta)
     lines += model_lines(hist)
+    lines += floor_lines(hist, b)
     lines += [
         "## Waiting time Δt(i)",
         "",
@@ -266,6 +267,29 @@ def write_report(run_dir: str | Path) -> Path:
         lines.append(f"![{f.stem}](figures/{f.name})")
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def floor_lines(hist: History, b: float | None) -> list[str]:
+    """What limits learning (:mod:`philc.schedulers.floors`): every floor estimated, the one
+    that binds."""
+    from .schedulers.floors import binding_floor, floors
+
+    found = floors(hist, b)
+    if not found:
+        return []
+    learned = hist.learned
+    out = ["## What limits learning", ""]
+    for f in found:
+        size = "" if f.value is None else f" (floor {f.value:.3g})"
+        out.append(f"- {f.name}{size}: {f.detail}.")
+    bound = binding_floor(hist, b)
+    if bound is not None:
+        out.append(f"- **The learned cost {learned.cost:.3g} is {bound.sentence()}.**")
+    elif learned is not None:
+        out.append(
+            f"- No floor binds: the learned cost {learned.cost:.3g} is more than 3x above each."
+        )
+    return out + [""]
 
 
 def _pct(x: float) -> str:

@@ -26,8 +26,10 @@ def status(run_dir: str | Path) -> dict:
         "lock": store.lock_holder(),
     }
     try:
-        loaded = store.load_history(store.setup().run_grid)
+        setup = store.setup()
+        loaded = store.load_history(setup.run_grid)
         h = loaded.history
+        h.cost = setup.run_cost  # the noise floor is the cost's
         out.update(done=len(h), integrity="ok", last_cost=h.records[-1].cost if len(h) else None)
         out["last_kind"] = h.records[-1].kind if len(h) else None
         learned = h.learned
@@ -35,6 +37,10 @@ def status(run_dir: str | Path) -> dict:
         out["learned_period"] = None if learned is None else learned.index
         out["final_cost"] = h.final_cost if h.nominal else None
         out["unsafe"] = [r.index for r in h.records if r.kind == "unsafe"]
+        from ..schedulers.floors import binding_floor
+
+        bound = binding_floor(h, spec.scheduler.get("b"))
+        out["binding_floor"] = None if bound is None else bound.sentence()
         out["model_disagreement"] = [
             (r.index, float(r.info["disagreement"]))
             for r in h.records
@@ -71,6 +77,8 @@ def status_text(run_dir: str | Path) -> str:
             f"unsafe trials (left the envelope): {len(s['unsafe'])}, in periods "
             f"{', '.join(map(str, first))}{' ...' if len(s['unsafe']) > 5 else ''}"
         )
+    if s.get("binding_floor"):
+        lines.append(s["binding_floor"])
     if s.get("model_disagreement"):
         (i0, d0), (i1, d1) = s["model_disagreement"][0], s["model_disagreement"][-1]
         lines.append(

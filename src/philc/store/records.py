@@ -220,5 +220,19 @@ def summary_dict(history: History, spec: Any) -> dict:
         "clipped_samples": int(
             sum(int(np.sum(r.clipped)) for r in history.records if r.clipped is not None)
         ),
+        **_floors(history, spec),
         "parameters": spec.to_dict(),
+    }
+
+
+def _floors(history: History, spec: Any) -> dict:
+    """``floors`` and ``binding_floor`` (:mod:`philc.schedulers.floors`)."""
+    from ..schedulers.floors import binding_floor, floors
+
+    b = spec.scheduler.get("b") if getattr(spec, "scheduler", None) is not None else None
+    found = floors(history, b)
+    bound = binding_floor(history, b)
+    return {
+        "floors": [f.to_dict() for f in found],
+        "binding_floor": None if bound is None else bound.to_dict(),
     }
