@@ -36,7 +36,7 @@ def test_the_start_state_ball_is_measured_from_repeats_and_binds_when_reached():
         np.median([abs(a - c) for a, c in pairs]), rel=1e-9
     )
     bound = binding_floor(h, 0.01)
-    assert bound is ball and h.learned.cost <= FACTOR * ball.value
+    assert bound == ball and h.learned.cost <= FACTOR * ball.value
     assert bound.sentence().startswith("limited by the start-state ball b = 0.01: the same input")
 
 
