@@ -283,9 +283,11 @@ def floor_lines(hist: History, b: float | None) -> list[str]:
         size = "" if f.value is None else f" (floor {f.value:.3g})"
         out.append(f"- {f.name}{size}: {f.detail}.")
     bound = binding_floor(hist, b)
+    if learned is None:
+        return out + [""]
     if bound is not None:
         out.append(f"- **The learned cost {learned.cost:.3g} is {bound.sentence()}.**")
-    elif learned is not None:
+    else:
         out.append(
             f"- No floor binds: the learned cost {learned.cost:.3g} is more than 3x above each."
         )

@@ -104,20 +104,29 @@ def floors(history: History, b: float | None = None) -> list[Floor]:
                 "each period)",
             )
         )
-    recent = [r for r in history.records[-RECENT:] if r.saturated is not None]
-    clipped = [r for r in recent if int(np.sum(r.saturated)) > 0]
+    recent = _clipped_samples(history)
+    clipped = [n for n in recent if n > 0]
     if clipped:
         out.append(
             Floor(
                 "actuator limits",
                 None,
                 f"{len(clipped)} of the last {len(recent)} trials were clipped at the actuators "
-                f"({int(np.sum([np.sum(r.saturated) for r in clipped]))} samples)",
+                f"({sum(clipped)} samples)",
                 "a smaller reference (waypoints), softer PD gains, or [law] bounds inside the "
                 "force range",
             )
         )
     return out
+
+
+def _clipped_samples(history: History) -> list[int]:
+    """Clipped input samples of each of the last :data:`RECENT` trials that report them."""
+    return [
+        int(np.sum(np.asarray(r.saturated)))
+        for r in history.records[-RECENT:]
+        if r.saturated is not None
+    ]
 
 
 def binding_floor(history: History, b: float | None = None) -> Floor | None:
@@ -126,14 +135,15 @@ def binding_floor(history: History, b: float | None = None) -> Floor | None:
     if learned is None:
         return None
     found = floors(history, b)
-    costs = [f for f in found if f.value is not None and f.value > 0]
-    near = [f for f in costs if learned.cost <= FACTOR * f.value]
+    near = [
+        (f.value, f)
+        for f in found
+        if f.value is not None and f.value > 0 and learned.cost <= FACTOR * f.value
+    ]
     if near:
-        return max(near, key=lambda f: f.value)
+        return max(near, key=lambda pair: pair[0])[1]
     limits = [f for f in found if f.value is None]
-    recent = [r for r in history.records[-RECENT:] if r.saturated is not None]
-    if limits and recent:
-        clipped = sum(int(np.sum(r.saturated)) > 0 for r in recent)
-        if clipped > len(recent) / 2:
-            return limits[0]
+    recent = _clipped_samples(history)
+    if limits and recent and sum(n > 0 for n in recent) > len(recent) / 2:
+        return limits[0]
     return None
