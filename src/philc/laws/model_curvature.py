@@ -392,6 +392,8 @@ class ModelCurvatureLaw(LBFGSLaw):
         sigma = self.noise_of(trial, y)
         candidate = self._candidate(state)
         value = self.cost.value(self.grid, candidate, y).total
+        # how much the trial's own start moved its cost (the referral's size)
+        start_effect = abs(self.cost.value(self.grid, candidate, raw).total - value)
         tol = self._tolerance(state, candidate, y, value, sigma)
         if value > state["cost"] + tol:
             return self._reject(state, value, sigma)
@@ -406,7 +408,11 @@ class ModelCurvatureLaw(LBFGSLaw):
             Outcome(
                 "nominal",
                 updated=True,
-                info={**({"tolerance": tol} if tol > 0 else {}), "source": state["source"]},
+                info={
+                    **({"tolerance": tol} if tol > 0 else {}),
+                    "source": state["source"],
+                    "start_effect": start_effect,
+                },
             ),
             u=candidate,
             iteration=state.iteration + 1,

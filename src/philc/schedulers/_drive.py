@@ -154,9 +154,11 @@ def drive(
 
     Stops early (raising, with the history attached) when a nominal cost is not finite or
     exceeds ``divergence_factor`` × the first (:class:`DivergenceError`); when the last
-    ``rise_updates`` nominal costs all exceed ``rise_factor`` × the best so far
-    (:class:`DivergenceError`; 0, the default here, never: a run from a configuration uses
-    ``[scheduler] rise_factor = 10``); and when ``stop_unreached`` waits in a row end at
+    ``rise_updates`` nominal costs all exceed ``rise_factor`` × the best so far, or × the
+    largest change of a cost that the law reports the trial's own start explains (``info``
+    entry ``start_effect``, :class:`philc.laws.ModelCurvatureLaw`), whichever is larger: a cost
+    measured from another start is not a diverging one (:class:`DivergenceError`; 0, the
+    default here, never: a run from a configuration uses ``[scheduler] rise_factor = 10``); and when ``stop_unreached`` waits in a row end at
     ``max_wait`` (:class:`RestNotReachedError`; 0 never). With ``stop_at_floor`` = f ≥ 1 the
     run ends normally (``history.stopped`` says why) once the last 3 nominal costs are all
     within f × the estimated noise floor (:attr:`History.noise`): below that a single trial
@@ -185,6 +187,8 @@ def drive(
     first_nominal: float | None = float(done[0]) if done.size else None
     best = float(np.min(done)) if done.size else math.inf
     rising = 0
+    # what measuring from another start explains of a cost, as the law reports it
+    explained = max((float(r.info.get("start_effect", 0.0)) for r in history.records), default=0.0)
     unreached = 0
     warned_floor = len(history) > 4
     for r in reversed(history.records):
@@ -231,7 +235,9 @@ def drive(
                     f"{factor:g}); reduce the gain K",
                     trial=record.index,
                 )
-            rising = rising + 1 if rise_factor > 0 and record.cost > rise_factor * best else 0
+            explained = max(explained, float(record.info.get("start_effect", 0.0)))
+            above = record.cost > rise_factor * max(best, explained)
+            rising = rising + 1 if rise_factor > 0 and above else 0
             best = min(best, record.cost)
             if rising >= rise_updates:
                 raise DivergenceError(
