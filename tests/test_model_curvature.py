@@ -235,3 +235,23 @@ def test_philc_init_model_writes_the_law_and_its_model(tmp_path, capsys):
     assert model["model"] == "mujoco" and model["file"] == "paper-arm"
     assert model["KP"] == spec.feedback.values()["KP"]  # [plant]'s and [feedback]'s own keys
     assert "checked on the model" in capsys.readouterr().err
+
+
+def test_a_cost_moved_by_the_trials_own_start_is_not_divergence():
+    """At its floor the law's accepted costs are measured from starts anywhere in the ball:
+    with b = 0.05 they vary more than 10x (the rise check as it was, 3 nominal costs above 10x
+    the best, fires at period 55). Each accepted candidate reports how much its own start
+    moved its cost (``start_effect``, its cost less its cost referred to the accepted start),
+    and the check allows 10x that: the 60 periods run."""
+    plant = philc.SimulatedPlant(TRUE, GRID)
+    law = ModelCurvatureLaw(COST, GRID, TRUE)
+    h = philc.run_repetitive(plant, law, COST, 60, b=0.05, rise_factor=10.0)
+    assert len(h) == 60
+    best, rising, fired = np.inf, 0, False
+    for r in h.nominal:  # the check without the start effect
+        rising = rising + 1 if r.cost > 10.0 * best else 0
+        best = min(best, r.cost)
+        fired = fired or rising >= 3
+    assert fired
+    effects = [r.info["start_effect"] for r in h.nominal if "start_effect" in r.info]
+    assert effects and max(effects) > 0
