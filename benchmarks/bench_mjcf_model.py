@@ -5,8 +5,8 @@ A model-based law needs, once per update, the Jacobians of every physics step al
 the same states and controls:
 
 * ``philc.plants.MujocoModel`` (what philc uses): finite differences of MuJoCo's own step,
-  2 nv + na + nu + 1 perturbed one-step rollouts per physics step, all of a trial in one
-  batched ``mujoco.rollout`` call (threads: the CPU count, at most 4);
+  2 nv + na + m + 1 perturbed one-step rollouts per physics step, all of a trial in one
+  batched ``mujoco.rollout`` call (threads: the CPU count, at most 4; also timed on one);
 * MJX (``mujoco-mjx``, MuJoCo in JAX): ``jax.jacfwd`` of a jitted ``mjx.step``, one state
   at a time and vmapped over a batch of states (the compile time reported apart).
 
@@ -54,17 +54,26 @@ def _plant(source: str) -> tuple[MujocoPlant, TimeGrid]:
 
 def finite_differences(source: str, repeat: int) -> dict:
     plant, grid = _plant(source)
-    model = MujocoModel(plant)
     u = 0.1 * np.sin(np.outer(grid.t, np.arange(1, plant.n_inputs + 1)))
     trial = plant.run(u)
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        model.jacobians(grid, u, trial.x[0], trial.x)
-        times.append(time.perf_counter() - t)
+    medians = {}
+    for threads in (1, None):  # one thread, and the default (the CPU count, at most 4)
+        model = MujocoModel(plant, threads=threads)
+        times = []
+        for _ in range(repeat):
+            t = time.perf_counter()
+            model.jacobians(grid, u, trial.x[0])
+            times.append(time.perf_counter() - t)
+        medians[threads] = float(np.median(times))
     steps = grid.n_steps * plant.substeps
-    trial_s = float(np.median(times))
-    return {"steps": steps, "trial": trial_s, "per_step": trial_s / steps, "plant": plant}
+    trial_s = medians[None]
+    return {
+        "steps": steps,
+        "trial": trial_s,
+        "one_thread": medians[1],
+        "per_step": trial_s / steps,
+        "plant": plant,
+    }
 
 
 def mjx_times(plant: MujocoPlant, repeat: int, batch: int) -> dict | None:
@@ -114,9 +123,9 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=256)
     args = ap.parse_args()
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPUs")
-    print("| arm | nv | physics steps / trial | FD per step | FD per trial | MJX step | "
-          "MJX jacfwd per state | vmapped per state | MJX per trial | MJX / FD |")  # fmt: skip
-    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    print("| arm | nv | physics steps / trial | FD per step | FD per trial | FD, 1 thread | "
+          "MJX step | MJX jacfwd per state | vmapped per state | MJX per trial | MJX / FD |")  # fmt: skip
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for arm in args.arms:
         fd = finite_differences(ARMS.get(arm, arm), args.repeat)
         mj = mjx_times(fd["plant"], args.repeat, args.batch)
@@ -127,6 +136,7 @@ def main() -> None:
             str(fd["steps"]),
             f"{fd['per_step'] * 1e6:.1f} µs",
             f"{fd['trial']:.3f} s",
+            f"{fd['one_thread']:.3f} s",
         ]
         if mj is None:
             row += ["not installed"] * 4 + ["–"]

@@ -3,6 +3,7 @@ finite differences of the plant's own trials and against the JAX model of the sa
 
 import numpy as np
 import pytest
+from test_mujoco_rollout import _plant as arm_plant
 
 import philc
 from philc import linearize
@@ -14,16 +15,8 @@ ARM = philc.TwoLinkArm()
 GRID = philc.TimeGrid(2.0, 1e-3)
 
 
-def _plant(engine="auto", grid=GRID):
-    return MujocoPlant(
-        paper_arm_mjcf(),
-        grid,
-        ["tau1", "tau2"],
-        ["theta1", "theta2"],
-        ARM.KP,
-        ARM.KD,
-        engine=engine,
-    )
+def _plant(engine="auto"):
+    return arm_plant(engine, GRID)
 
 
 def _signals(rng):

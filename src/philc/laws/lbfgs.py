@@ -301,6 +301,27 @@ class LBFGSLaw(Law):
             + cost_sd(self.cost, self.grid, u2, y2, sigma) ** 2
         )
 
+    def _probe_gain(self, dy: np.ndarray, gy: np.ndarray, eps: float, sigma: np.ndarray) -> float:
+        r"""The plant's gain along the probe, its noise removed (for ``probe = "snr"``):
+        :math:`\gamma = \sqrt{\max(\|y_{probe} - y\|^2 - 2\sum_c\sigma_c^2 L, 0)}/\|\epsilon\Gamma_y\|`."""
+        dy2 = self._ip(dy, dy) - 2.0 * float(np.sum(sigma**2)) * self.grid.L
+        return float(np.sqrt(max(dy2, 0.0)) / (eps * np.sqrt(self._ip(gy, gy)) + 1e-300))
+
+    def _tolerance(
+        self, state: LawState, candidate: np.ndarray, y: np.ndarray, value: float, sigma: np.ndarray
+    ) -> float:
+        """How much a candidate's cost may exceed the accepted one before it is rejected:
+        ``noise_tolerance`` standard deviations of what the noise and the spread of repeated
+        measurements explain of the difference (module docstring); 0 with
+        ``noise_tolerance = 0``."""
+        if self.noise_tolerance <= 0:
+            return 0.0
+        var = self._pair_var(state.u, state["y"], candidate, y, sigma)
+        r2 = state["repeat_spread"]
+        if r2.size:
+            var += float(np.mean(r2)) * (state["cost"] ** 2 + value**2)
+        return self.noise_tolerance * float(np.sqrt(var))
+
     def _memory(self, state: LawState, sigma: np.ndarray) -> int:
         """Pairs kept: ``memory``, or ``floor_memory`` once the measured cost is within
         :data:`NEAR_FLOOR` of the noise floor that ``sigma`` implies (module docstring)."""
@@ -399,9 +420,7 @@ class LBFGSLaw(Law):
                     S = np.concatenate([S, s[None]])[-keep:]
                     Y = np.concatenate([Y, yy[None]])[-keep:]
             k0 = self._first_step(gy, dy, g, state["cost"], eps)
-            # the plant's gain along the probe, its noise removed (for probe = "snr")
-            dy2 = self._ip(dy, dy) - 2.0 * float(np.sum(sigma**2)) * self.grid.L
-            gain = float(np.sqrt(max(dy2, 0.0)) / (eps * np.sqrt(self._ip(gy, gy)) + 1e-300))
+            gain = self._probe_gain(dy, gy, eps, sigma)
             d = self._direction(g, S, Y, k0)
             alpha = state["alpha0"]
             size = float(np.max(np.abs(d))) * alpha
@@ -425,13 +444,7 @@ class LBFGSLaw(Law):
             )
         candidate = self._candidate(state)
         value = self.cost.value(self.grid, candidate, y).total
-        tol = 0.0
-        if self.noise_tolerance > 0:
-            var = self._pair_var(state.u, state["y"], candidate, y, sigma)
-            r2 = state["repeat_spread"]
-            if r2.size:
-                var += float(np.mean(r2)) * (state["cost"] ** 2 + value**2)
-            tol = self.noise_tolerance * float(np.sqrt(var))
+        tol = self._tolerance(state, candidate, y, value, sigma)
         if value > state["cost"] + tol:  # rejected: shorten the step, restart after a run of them
             return self._reject(state, value, sigma)
         return self.advance(

@@ -216,13 +216,6 @@ class ModelCurvatureLaw(LBFGSLaw):
             cache[key] = self.model.jacobians(self.grid, u, x0)
         return cache[key]
 
-    def _start(self, trial: object) -> np.ndarray | None:
-        """The trial's measured first state, where it reports one of the model's size."""
-        x = getattr(trial, "x", None)
-        if x is None or np.shape(x)[-1:] != (self.model.n_states,):
-            return None
-        return np.array(x[0], dtype=float)
-
     def _referred(self, y: np.ndarray, trial: object, state: LawState, jac: Any) -> np.ndarray:
         r"""The output referred to the accepted trial's start :math:`x_{0,acc}`:
         :math:`y - \Phi\,(x_0 - x_{0,acc})` (module docstring); ``y`` where either trial
@@ -272,8 +265,9 @@ class ModelCurvatureLaw(LBFGSLaw):
         self, state: LawState, jac: Any, lam: float, sigma: np.ndarray, eps: float
     ) -> float:
         r"""The smallest :math:`\lambda_k = \lambda\,4^k` whose stationary noise cost
-        :math:`\tfrac12 E\langle z, (H + 2\lambda_k W)^{-1}W z\rangle_W` is at most half the
-        accepted cost's excess over the noise floor (module docstring); 0 without noise."""
+        :math:`\tfrac12 E\langle z, (H + 2\lambda_k W)^{-1}W z\rangle_W` is at most
+        :data:`NOISE_SHARE` of the accepted cost's excess over the noise floor (module
+        docstring); 0 without noise."""
         if not float(np.sum(np.asarray(sigma, dtype=float) ** 2)) > 0:
             return 0.0
         floor = self.cost.noise_moments(self.grid, sigma)[0]
@@ -339,7 +333,7 @@ class ModelCurvatureLaw(LBFGSLaw):
     def _nominal(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
         # L-BFGS's nominal stage; the accepted input's own start is the reference from now on
         new, outcome = super().update(state, trial)
-        return new.evolve(data={"x": self._start(trial)}), outcome
+        return new.evolve(data={"x": self.model.measured_start(trial)}), outcome
 
     def _probe(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:
         jac = self._jacobians(state.u, state["x"])
@@ -358,8 +352,7 @@ class ModelCurvatureLaw(LBFGSLaw):
         # while the two disagree, the gradient the plant confirmed last goes first
         source = state["accepted_source"] if disagreement >= DISAGREE else "measured"
         step = self._step(state, jac, g_model if source == "model" else g, lam, sigma, eps)
-        dy2 = self._ip(dy, dy) - 2.0 * float(np.sum(sigma**2)) * self.grid.L
-        gain = float(np.sqrt(max(dy2, 0.0)) / (eps * np.sqrt(self._ip(gy, gy)) + 1e-300))
+        gain = self._probe_gain(dy, gy, eps, sigma)
         return self.advance(
             state,
             Outcome(
@@ -402,7 +395,7 @@ class ModelCurvatureLaw(LBFGSLaw):
         if self.damping is None and predicted is not None and predicted > tol:
             rho = (state["cost"] - value) / predicted
             lam = lam * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
-        x = self._start(trial)
+        x = self.model.measured_start(trial)
         return self.advance(
             state,
             Outcome(
@@ -429,19 +422,6 @@ class ModelCurvatureLaw(LBFGSLaw):
                 "accepted_source": state["source"],
             },
         )
-
-    def _tolerance(
-        self, state: LawState, candidate: np.ndarray, y: np.ndarray, value: float, sigma: np.ndarray
-    ) -> float:
-        """What noise and the spread of repeated measurements explain of a cost difference
-        (L-BFGS's acceptance test)."""
-        if self.noise_tolerance <= 0:
-            return 0.0
-        var = self._pair_var(state.u, state["y"], candidate, y, sigma)
-        r2 = state["repeat_spread"]
-        if r2.size:
-            var += float(np.mean(r2)) * (state["cost"] ** 2 + value**2)
-        return self.noise_tolerance * float(np.sqrt(var))
 
     def _reject(
         self, state: LawState, value: float | None, sigma: np.ndarray, cap: float | None = None

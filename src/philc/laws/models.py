@@ -94,32 +94,29 @@ class LawModel:
                 f"`model` has {self.n_inputs} inputs but `u0` has {u.shape[1]} channels"
             )
 
-    def start(self, trial: object) -> np.ndarray:
-        """The trial's measured first state if it reports one of the model's size, else
-        :attr:`x0`."""
+    def measured_start(self, trial: object) -> np.ndarray | None:
+        """The trial's measured first state if it reports one of the model's size, else None."""
         x = getattr(trial, "x", None)
-        if x is not None and np.shape(x)[-1:] == (self.n_states,):
-            return np.asarray(x[0], dtype=float)
-        return self.x0
+        if x is None or np.shape(x)[-1:] != (self.n_states,):
+            return None
+        return np.array(x[0], dtype=float)
 
-    def states(self, trial: object, grid: TimeGrid) -> np.ndarray | None:
-        """The trial's measured node states if it reports them at the model's size, else None."""
-        x = getattr(trial, "x", None)
-        if x is not None and np.shape(x) == (grid.n_nodes, self.n_states):
-            return np.asarray(x, dtype=float)
-        return None
+    def start(self, trial: object) -> np.ndarray:
+        """The trial's measured first state (:meth:`measured_start`), else :attr:`x0`."""
+        x = self.measured_start(trial)
+        return self.x0 if x is None else x
 
     def offset(self, trial: object, reference: np.ndarray | None = None) -> np.ndarray | None:
         r"""The trial's first state less ``reference`` (:attr:`x0` if None), as a change of the
         linearisation's first state (:meth:`StepJacobians.jvp`'s ``dx0``); None when the trial
         reports no state."""
-        x = getattr(trial, "x", None)
-        if x is None or np.shape(x)[-1:] != (self.n_states,):
+        x = self.measured_start(trial)
+        if x is None:
             return None
         ref = self.x0 if reference is None else reference
         if self.is_mujoco:
-            return self.model.offset(np.asarray(x[0]), ref)  # type: ignore[union-attr]
-        return np.asarray(x[0], dtype=float) - ref
+            return self.model.offset(x, ref)  # type: ignore[union-attr]
+        return x - ref
 
     def jacobians(
         self,

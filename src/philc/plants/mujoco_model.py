@@ -62,9 +62,10 @@ class MujocoModel:
         The model as a plant (its MJCF, actuators, joints, PD and substeps). Its own data is
         never touched: the model keeps a data of its own.
     eps : float
-        The finite-difference step of ``mujoco.mjd_transitionFD``.
+        The finite-difference step, on states and controls.
     centered : bool
-        Centred differences (about 1e-9 relative, twice the cost) instead of forward ones.
+        Centred differences (2.7e-9 relative on the paper's arm, twice the cost) instead of
+        forward ones (9.6e-8).
     threads : int, optional
         Threads of ``mujoco.rollout`` (the CPU count, at most 4, by default).
 
@@ -100,7 +101,9 @@ class MujocoModel:
         self._mj, self._m = mj, m
         self.data = mj.MjData(m)
         # one data per thread of mujoco.rollout: the batches of finite differences in parallel
-        threads = v.positive_int("threads", threads) if threads else min(os.cpu_count() or 1, 4)
+        threads = (
+            min(os.cpu_count() or 1, 4) if threads is None else v.positive_int("threads", threads)
+        )
         self._threads = [self.data] + [mj.MjData(m) for _ in range(threads - 1)]
         n = plant.n_inputs
         self.n_inputs = n
@@ -132,23 +135,11 @@ class MujocoModel:
 
     def _state_of(self, x: np.ndarray) -> np.ndarray:
         """MuJoCo's full physics state for the reported state x = (q, p or q̇) of the joints
-        (every other degree of freedom at ``qpos0`` and rest)."""
-        p, d, mj, m = self.plant, self.data, self._mj, self._m
-        n = self.n_inputs
-        mj.mj_resetData(m, d)
-        d.qpos[p._qadr] = x[:n]
-        mj.mj_forward(m, d)
-        if p.state_kind == "qp":
-            M = np.zeros((m.nv, m.nv))
-            if hasattr(d, "qM"):  # MuJoCo < 4
-                mj.mj_fullM(m, M, d.qM)
-            else:
-                mj.mj_fullM(m, d, M)
-            d.qvel[p._dadr] = np.linalg.solve(M[np.ix_(p._dadr, p._dadr)], x[n:])
-        else:
-            d.qvel[p._dadr] = x[n:]
+        (every other degree of freedom at ``qpos0`` and rest; the plant's own conversion)."""
+        self._mj.mj_resetData(self._m, self.data)
+        self.plant._set_state(x, self.data)
         out = np.empty(self._nstate)
-        mj.mj_getState(m, d, out, self._spec)
+        self._mj.mj_getState(self._m, self.data, out, self._spec)
         return out
 
     def offset(self, x: object, reference: object) -> np.ndarray:

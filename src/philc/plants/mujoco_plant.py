@@ -394,11 +394,12 @@ class MujocoPlant:
     def time(self) -> float:
         return self._time
 
-    def _mass(self) -> np.ndarray:
-        if hasattr(self.data, "qM"):  # MuJoCo < 4: mj_fullM(m, dst, qM)
-            self._mj.mj_fullM(self.model, self._M, self.data.qM)
+    def _mass(self, data=None) -> np.ndarray:  # noqa: ANN001 - an MjData (the plant's by default)
+        d = self.data if data is None else data
+        if hasattr(d, "qM"):  # MuJoCo < 4: mj_fullM(m, dst, qM)
+            self._mj.mj_fullM(self.model, self._M, d.qM)
         else:  # MuJoCo >= 4: mj_fullM(m, d, dst)
-            self._mj.mj_fullM(self.model, self.data, self._M)
+            self._mj.mj_fullM(self.model, d, self._M)
         return self._M[np.ix_(self._dadr, self._dadr)]
 
     def mass_matrix(self, q: object) -> np.ndarray:
@@ -418,15 +419,17 @@ class MujocoPlant:
         second = self._mass() @ qd if self.state_kind == "qp" else qd
         return np.concatenate([q, second])
 
-    def _set_state(self, x: np.ndarray) -> None:
+    def _set_state(self, x: np.ndarray, data=None) -> None:  # noqa: ANN001 - an MjData
+        """Put the reported state x = (q, p or q̇) of the joints into ``data`` (the plant's by
+        default); every other degree of freedom at ``qpos0`` and rest."""
         n = self.n_inputs
-        d = self.data
+        d = self.data if data is None else data
         d.qpos[:] = self.model.qpos0
         d.qvel[:] = 0.0
         d.qpos[self._qadr] = x[:n]
         self._mj.mj_forward(self.model, d)
         d.qvel[self._dadr] = (
-            np.linalg.solve(self._mass(), x[n:]) if self.state_kind == "qp" else x[n:]
+            np.linalg.solve(self._mass(d), x[n:]) if self.state_kind == "qp" else x[n:]
         )
         self._mj.mj_forward(self.model, d)
 

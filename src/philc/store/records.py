@@ -227,7 +227,7 @@ def summary_dict(history: History, spec: Any) -> dict:
 
 def _floors(history: History, spec: Any) -> dict:
     """``floors`` and ``binding_floor`` (:mod:`philc.schedulers.floors`)."""
-    from ..schedulers.floors import binding_floor, floors
+    from ..schedulers.floors import binding_floor, floors  # (loaded with the first summary)
 
     b = spec.scheduler.get("b") if getattr(spec, "scheduler", None) is not None else None
     found = floors(history, b)
