@@ -41,10 +41,10 @@ LAYERS = [
     {"symmetry", "costs", "references", "reference_files", "noise_level"},
     {"plants", "tail", "safety"},
     {"laws"},
-    {"schedulers", "plotting.figures", "plotting.animation"},  # results hand off to figures
+    {"schedulers", "plotting"},  # a History draws itself; plotting knows no files
     {"config"},
     {"store", "optimum", "optimum_casadi"},
-    {"report", "plotting"},
+    {"report"},
     {"engine"},  # runs a configuration: below the studies that use it
     {"experiments"},
     {"watch"},  # a top-floor tool: reads the store, imported only by the CLI

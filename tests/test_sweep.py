@@ -352,7 +352,8 @@ def test_the_figures_drawn_on_the_workers_are_those_drawn_here(tmp_path, shared_
     """`run_sweep(figures=)` draws each figure on a worker while the dataset is written: the
     PNG files are byte for byte what `sweep_figures` draws in this process (Agg is
     deterministic; the PDF files carry their creation time, so only their form is checked)."""
-    from philc.plotting.sweep import figure_stems, render_figure, sweep_figures
+    from philc.engine.figures import sweep_figures
+    from philc.plotting.sweep import figure_stems, render_figure
 
     sweep_text = (
         SWEEP.split("[sweep.axes]")[0].replace('"scheduler.periods" = 6', '"scheduler.periods" = 3')

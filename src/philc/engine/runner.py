@@ -467,7 +467,7 @@ def finish(
 
     files = []
     if figures:  # matplotlib only when drawing
-        from ..plotting.run import draw_run
+        from .figures import draw_run
 
         files = draw_run(run_dir, gifs=gifs, seconds=seconds)
     t = time.perf_counter()

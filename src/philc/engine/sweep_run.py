@@ -281,7 +281,7 @@ def run_sweep(
     on_point : callable, optional
         Called as ``on_point(key, metrics, error)`` as each point finishes.
     figures : path, optional
-        Draw the dataset's figures (:func:`philc.plotting.sweep.sweep_figures`) into this
+        Draw the dataset's figures (:func:`philc.engine.figures.sweep_figures`) into this
         folder (in this process, while the local cluster closes).
 
     Raises
@@ -341,7 +341,8 @@ class _Drawing(threading.Thread):
     def run(self) -> None:
         from tqdm import tqdm
 
-        from ..plotting.sweep import figure_stems, render_figure, write_figure
+        from ..plotting.sweep import figure_stems, render_figure
+        from .figures import write_figure
 
         try:
             stems = figure_stems(self.ds)

@@ -87,7 +87,7 @@ def _draw(target: str, part: str, cache: str | None) -> dict[str, float]:
     if part == "report":
         finish(target, figures=False, seconds=seconds)
         return seconds
-    from ..plotting.run import draw_run
+    from ..engine.figures import draw_run
 
     draw_run(target, figures=part == "figures", gifs=part == "GIFs", seconds=seconds)
     return {part: seconds[part]}

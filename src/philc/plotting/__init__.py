@@ -1,4 +1,5 @@
-"""Figures from learning runs and stored run directories (matplotlib, no pyplot state).
+"""Figures of learning runs and sweeps (matplotlib, no pyplot state, no files: a stored
+run's figures are written by :func:`philc.engine.figures.draw_run`).
 
 The functions load on first use (``philc.plotting.sweep`` can be imported for
 ``figure_stems`` without matplotlib's import cost).
@@ -12,7 +13,6 @@ _EXPORTS = {
     "animate_arm": ".animation",
     "arm_points": ".animation",
     "plot_arm_snapshots": ".animation",
-    "draw_run": ".run",
     "plot_against_reference": ".figures",
     "plot_cost": ".figures",
     "plot_delta_t": ".figures",
@@ -28,7 +28,6 @@ __all__ = [
     "animate_arm",
     "arm_points",
     "plot_arm_snapshots",
-    "draw_run",
     "plot_against_reference",
     "plot_cost",
     "plot_delta_t",

@@ -10,16 +10,13 @@ refer to the paper (Figs. 4–11).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Literal
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..signals import TimeGrid
-
-if TYPE_CHECKING:  # the results objects hand off to these functions (python-control style)
-    from ..schedulers.history import History
 
 __all__ = [
     "new_figure",
@@ -35,6 +32,29 @@ __all__ = [
     "plot_compare",
     "plot_theorem3",
 ]
+
+
+class HistoryLike(Protocol):
+    """What these figures read of a learning run; :class:`philc.History` is one.
+
+    A protocol rather than the class itself, so that ``History.plot`` can hand off to this
+    module without the two importing each other.
+    """
+
+    @property
+    def grid(self) -> TimeGrid: ...  # noqa: D102
+    @property
+    def records(self) -> Sequence[Any]: ...  # noqa: D102
+    @property
+    def channels(self) -> Sequence[str] | None: ...  # noqa: D102
+    @property
+    def costs(self) -> np.ndarray: ...  # noqa: D102
+    @property
+    def kinds(self) -> list[str]: ...  # noqa: D102
+    @property
+    def delta_t(self) -> np.ndarray: ...  # noqa: D102
+    @property
+    def nominal(self) -> Sequence[Any]: ...  # noqa: D102
 
 
 def new_figure(  # noqa: ANN201
@@ -63,12 +83,12 @@ def channel_labels(m: int, channels: Sequence[str] | None = None) -> list[str]:
     return [f"$y_{{{i + 1}}}$" for i in range(m)]
 
 
-def _names(history: History, channels: Sequence[str] | None) -> list[str]:
+def _names(history: HistoryLike, channels: Sequence[str] | None) -> list[str]:
     m = history.records[0].y.shape[1]
     return channel_labels(m, channels if channels is not None else history.channels)
 
 
-def _nominal_at(history: History, period: int):  # noqa: ANN202
+def _nominal_at(history: HistoryLike, period: int):  # noqa: ANN202
     """The last nominal trial at or before ``period`` (the input the law stood at)."""
     recs = [r for r in history.records[:period] if r.kind == "nominal"]
     return recs[-1] if recs else history.records[period - 1]
@@ -102,7 +122,11 @@ def plot_reference(
 
 
 def plot_periods(
-    history: History, periods: Sequence[int], title: str, *, channels: Sequence[str] | None = None
+    history: HistoryLike,
+    periods: Sequence[int],
+    title: str,
+    *,
+    channels: Sequence[str] | None = None,
 ) -> Figure:
     """Each output channel in the given periods (1-based), one panel per channel (Fig. 5).
 
@@ -122,7 +146,7 @@ def plot_periods(
     fig, axes = new_figure(m, 1, (6.4, 2.2 * m + 0.8))
     axes = np.atleast_1d(axes)
     t = history.grid.t
-    chosen = [p for p in periods if 1 <= p <= len(history)]
+    chosen = [p for p in periods if 1 <= p <= len(history.records)]
     from matplotlib import colormaps
 
     cmap = colormaps["viridis"]
@@ -146,7 +170,7 @@ def plot_periods(
 
 
 def plot_against_reference(
-    history: History,
+    history: HistoryLike,
     period: int,
     yd: np.ndarray,
     title: str,
@@ -181,7 +205,7 @@ def plot_against_reference(
 
 
 def plot_cost(
-    history: History,
+    history: HistoryLike,
     title: str,
     optimum: float | None = None,
     *,
@@ -217,7 +241,7 @@ def plot_cost(
     return fig
 
 
-def plot_delta_t(history: History, title: str) -> Figure:
+def plot_delta_t(history: HistoryLike, title: str) -> Figure:
     r"""The excess time :math:`\Delta t(i)` and the full period :math:`L + \Delta t(i)` (Figs. 8, 11).
 
     Examples
@@ -244,7 +268,7 @@ def plot_delta_t(history: History, title: str) -> Figure:
 
 
 def plot_joint_periods(
-    history: History,
+    history: HistoryLike,
     joint: int,
     periods: Sequence[int],
     title: str,
@@ -269,7 +293,7 @@ def plot_joint_periods(
     t = history.grid.t
     names = _names(history, channels)
     for p in periods:
-        if 1 <= p <= len(history):
+        if 1 <= p <= len(history.records):
             rec = _nominal_at(history, p)
             ax.plot(t, rec.y[:, joint], label=f"period {rec.index}")
     ax.set(xlabel="time within the period [s]", ylabel=names[joint], title=title)
@@ -279,7 +303,7 @@ def plot_joint_periods(
 
 
 def plot_via_points(
-    history: History,
+    history: HistoryLike,
     window: np.ndarray,
     reference: np.ndarray,
     title: str,
@@ -368,7 +392,7 @@ def plot_input(
     return fig
 
 
-def plot_end_state(history: History, b: float, title: str) -> Figure:
+def plot_end_state(history: HistoryLike, b: float, title: str) -> Figure:
     r"""The state at the end of each period, :math:`\|x(t_L)\|`, against the ball radius b.
 
     Examples

@@ -12,10 +12,8 @@ if TYPE_CHECKING:
 __all__ = [
     "plot_sweep",
     "plot_robustness",
-    "sweep_figures",
     "figure_stems",
     "render_figure",
-    "write_figure",
 ]
 
 _LOG = {"final_cost", "best_cost", "first_cost", "ratio"}
@@ -99,7 +97,7 @@ def plot_robustness(
 
 
 def figure_stems(ds) -> list[str]:  # noqa: ANN001
-    """The figures :func:`sweep_figures` draws for ``ds``: final cost and Δt∞ against the
+    """The figures of a sweep dataset ``ds`` (:func:`philc.engine.figures.sweep_figures` writes them): final cost and Δt∞ against the
     axes, and robustness curves when the sweep has a mismatch axis, samples and one more axis."""
     stems = [f"sweep_{v}" for v in _SWEEP_VARS]
     axes = [d for d in ds.dims if d != "sample"]
@@ -125,27 +123,3 @@ def render_figure(ds, stem: str) -> dict[str, bytes]:  # noqa: ANN001
         fig.savefig(buf, format=ext, dpi=150)
         out[ext] = buf.getvalue()
     return out
-
-
-def write_figure(folder, stem: str, images: dict[str, bytes]) -> list:  # noqa: ANN001
-    """Write what :func:`render_figure` returned as ``folder/<stem>.<ext>`` (each atomically)."""
-    from pathlib import Path
-
-    from ..store import atomic_write_bytes
-
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for ext, data in images.items():
-        path = folder / f"{stem}.{ext}"
-        atomic_write_bytes(path, data)
-        paths.append(path)
-    return paths
-
-
-def sweep_figures(ds, folder) -> list:  # noqa: ANN001
-    """Draw every figure of :func:`figure_stems` into ``folder`` as PNG and PDF. Returns the
-    files written."""
-    return [
-        p for stem in figure_stems(ds) for p in write_figure(folder, stem, render_figure(ds, stem))
-    ]

@@ -1,4 +1,9 @@
-"""Draw every figure of a stored run into ``<run>/figures`` (PNG and PDF) and the arm GIFs."""
+"""Figures written into run and sweep directories: every figure of a stored run into
+``<run>/figures`` (PNG and PDF) and the arm GIFs; a sweep's figures into its folder.
+
+:mod:`philc.plotting` draws (it returns Figures and image bytes and knows no directory);
+this module reads the store and writes the files.
+"""
 
 from __future__ import annotations
 
@@ -9,10 +14,8 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ..config import RunSpec
-from ..report import is_paper_problem
-from ..store import RunStore
-from .animation import animate_arm, plot_arm_snapshots
-from .figures import (
+from ..plotting.animation import animate_arm, plot_arm_snapshots
+from ..plotting.figures import (
     plot_against_reference,
     plot_cost,
     plot_delta_t,
@@ -23,8 +26,10 @@ from .figures import (
     plot_reference,
     plot_via_points,
 )
+from ..report import is_paper_problem
+from ..store import RunStore, atomic_write_bytes
 
-__all__ = ["draw_run"]
+__all__ = ["draw_run", "sweep_figures", "write_figure"]
 
 
 def _save(fig: Figure, folder: Path, stem: str, written: list[Path]) -> None:
@@ -214,3 +219,26 @@ def _static_figures(spec: RunSpec, setup, hist, folder: Path, out: list[Path]) -
             "arm_snapshots",
             out,
         )
+
+
+def write_figure(folder: str | Path, stem: str, images: dict[str, bytes]) -> list[Path]:
+    """Write what :func:`philc.plotting.sweep.render_figure` returned as
+    ``folder/<stem>.<ext>`` (each atomically)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for ext, data in images.items():
+        path = folder / f"{stem}.{ext}"
+        atomic_write_bytes(path, data)
+        paths.append(path)
+    return paths
+
+
+def sweep_figures(ds, folder: str | Path) -> list[Path]:  # noqa: ANN001
+    """Draw every figure of :func:`philc.plotting.sweep.figure_stems` for the sweep dataset
+    ``ds`` into ``folder`` as PNG and PDF. Returns the files written."""
+    from ..plotting.sweep import figure_stems, render_figure
+
+    return [
+        p for stem in figure_stems(ds) for p in write_figure(folder, stem, render_figure(ds, stem))
+    ]
