@@ -60,7 +60,7 @@ def test_hessian_matrices_apply_as_hess_y_and_hess_u(rng):
         np.testing.assert_allclose((hu @ v.ravel()).reshape(v.shape), cost.hess_u(v), atol=1e-12)
     for term in _terms(g):  # each term's own matrix is the one probing its action gives
         own = Cost(term).hess_matrices(g.n_nodes, 2)
-        probed = philc.costs._probe_matrix(term.hess_y, g.n_nodes, 2)
+        probed = philc.costs.cost._probe_matrix(term.hess_y, g.n_nodes, 2)
         np.testing.assert_array_equal(own[0].toarray(), probed.toarray())
     with pytest.raises(InvalidArgumentError, match="`n_nodes` must be a positive integer"):
         cost.hess_matrices(0, 2)

@@ -223,7 +223,14 @@ def _static_figures(spec: RunSpec, setup, hist, folder: Path, out: list[Path]) -
 
 def write_figure(folder: str | Path, stem: str, images: dict[str, bytes]) -> list[Path]:
     """Write what :func:`philc.plotting.sweep.render_figure` returned as
-    ``folder/<stem>.<ext>`` (each atomically)."""
+    ``folder/<stem>.<ext>`` (each atomically).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> [p.name for p in write_figure(tempfile.mkdtemp(), "demo", {"png": b"x", "pdf": b"y"})]
+    ['demo.png', 'demo.pdf']
+    """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -236,7 +243,18 @@ def write_figure(folder: str | Path, stem: str, images: dict[str, bytes]) -> lis
 
 def sweep_figures(ds, folder: str | Path) -> list[Path]:  # noqa: ANN001
     """Draw every figure of :func:`philc.plotting.sweep.figure_stems` for the sweep dataset
-    ``ds`` into ``folder`` as PNG and PDF. Returns the files written."""
+    ``ds`` into ``folder`` as PNG and PDF. Returns the files written.
+
+    Examples
+    --------
+    >>> import tempfile, xarray as xr
+    >>> ds = xr.Dataset(
+    ...     {"final_cost": ("gain", [1.0, 0.1, 0.01]), "delta_t_final": ("gain", [0.3, 0.1, 0.0])},
+    ...     coords={"gain": [1.0, 2.0, 4.0]},
+    ... )
+    >>> sorted(p.name for p in sweep_figures(ds, tempfile.mkdtemp()))
+    ['sweep_delta_t_final.pdf', 'sweep_delta_t_final.png', 'sweep_final_cost.pdf', 'sweep_final_cost.png']
+    """
     from ..plotting.sweep import figure_stems, render_figure
 
     return [
