@@ -21,7 +21,7 @@ import numpy as np
 import philc
 from philc.engine.runner import run_spec
 from philc.experiments.reproduce import paper_spec
-from philc.plants.mujoco_plant import paper_arm_mjcf
+from philc.plants.mjcf import paper_arm_mjcf
 
 
 def device_timing(seconds: float, rate: float) -> dict:

@@ -43,7 +43,7 @@ from philc.experiments.init_file import write_init
 from philc.experiments.init_robot import inspect_model
 from philc.experiments.zoo import zoo_arm
 from philc.laws.model_curvature import TAU
-from philc.plants.mujoco_plant import planar_arm_mjcf
+from philc.plants.mjcf import planar_arm_mjcf
 
 CASES = ("exact", "heavier", "damping", "friction", "wrong")
 LAWS = ("lbfgs", "model-curvature", "norm-optimal", "noilc-exact")

@@ -48,7 +48,8 @@ def test_resampled_output_equals_the_simulated_trial(standin):
     over each physics step as the device receives it); philc's 500 Hz loop resampled onto the
     grid agrees with MujocoPlant's offline trial (input interpolated between nodes) to the
     output's largest motion in 1.5 grid steps + 1 ms (measured: 2e-4 rad of 0.05, idle)."""
-    from philc.plants.mujoco_plant import MujocoPlant, paper_arm_mjcf
+    from philc.plants.mjcf import paper_arm_mjcf
+    from philc.plants.mujoco_plant import MujocoPlant
 
     rt = RealtimeDevice(standin, GRID, 2, max_late=LOOSE)
     sim = MujocoPlant(paper_arm_mjcf(), GRID, ["tau1", "tau2"], ["theta1", "theta2"], KP, KD)

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from philc.plants.mujoco_plant import paper_arm_mjcf
+from philc.plants.mjcf import paper_arm_mjcf
 from philc.plants.standin import MujocoStandIn
 
 #: Stiffer than the paper's PD, so that the stand-in settles in a fraction of a second (tests).

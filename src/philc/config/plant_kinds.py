@@ -189,7 +189,7 @@ def mjcf_path(source: str) -> Path:
     """The file an MJCF source names: 'paper-arm' (the shipped arm), 'package:<pkg>/<path>'
     (:func:`package_file`) or a path (ValueError when there is no such file)."""
     if source == "paper-arm":
-        from ..plants.mujoco_plant import paper_arm_mjcf
+        from ..plants.mjcf import paper_arm_mjcf
 
         return paper_arm_mjcf()
     if source.startswith("package:"):

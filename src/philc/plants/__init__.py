@@ -9,10 +9,14 @@ from .simulated import SimulatedPlant
 
 
 def __getattr__(name: str):  # noqa: ANN202 - MuJoCo is optional: import it on first use
-    if name in ("MujocoPlant", "paper_arm_mjcf", "planar_arm_mjcf"):
-        from . import mujoco_plant
+    if name == "MujocoPlant":
+        from .mujoco_plant import MujocoPlant
 
-        return getattr(mujoco_plant, name)
+        return MujocoPlant
+    if name in ("paper_arm_mjcf", "planar_arm_mjcf"):
+        from . import mjcf
+
+        return getattr(mjcf, name)
     if name == "MujocoStandIn":
         from .standin import MujocoStandIn
 

@@ -169,7 +169,7 @@ class MujocoStandIn:
         from pathlib import Path
 
         if str(model) == "paper-arm":
-            from .mujoco_plant import paper_arm_mjcf
+            from .mjcf import paper_arm_mjcf
 
             model = paper_arm_mjcf()
         path = Path(str(model))
