@@ -18,11 +18,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import importlib
-import importlib.util
 import json
-import re
-import sys
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,18 +27,22 @@ from typing import Any
 import numpy as np
 
 from .kinds import COSTS, LAWS, PLANTS, SCHEDULERS
+from .reading import (
+    Where,
+    check_time_scale,
+    load_plugins,
+    model_table,
+    pick_kind,
+    read_params,
+    validate_kind,
+)
 from .schema import (
-    REQUIRED,
     ConfigError,
     Context,
-    Kind,
-    Param,
 )
 from .tables import (
-    FEEDBACK_KEYS,
     GRID_PARAMS,
     LATER_KEYS,
-    MAX_STEPS,
     NOISE_PARAMS,
     NOT_FINGERPRINTED,
     SAFETY_PARAMS,
@@ -63,165 +63,6 @@ __all__ = [
     "NOISE_PARAMS",
     "GRID_PARAMS",
 ]
-
-
-class _Where:
-    """Where a value came from, for error messages: file, table, key, line."""
-
-    def __init__(self, source: str, text: str | None) -> None:
-        self.source, self.text = source, text
-
-    def line(self, table: str, key: str | None) -> int | None:
-        if self.text is None:
-            return None
-        lines = self.text.splitlines()
-        start = 0
-        if table:
-            header = re.compile(r"^\s*\[\s*" + re.escape(table) + r"\s*\]\s*(#.*)?$")
-            found = [i for i, ln in enumerate(lines) if header.match(ln)]
-            if not found:
-                return None
-            start = found[0]
-            if key is None:
-                return start + 1
-        pat = re.compile(r"^\s*\"?" + re.escape(key or "") + r"\"?\s*=")
-        for i in range(start, len(lines)):
-            if i > start and table and lines[i].lstrip().startswith("["):
-                break
-            if pat.match(lines[i]):
-                return i + 1
-        return None
-
-    def error(self, table: str, key: str | None, msg: str) -> ConfigError:
-        where = f"[{table}]" if table else "top level"
-        what = f"{where} {key}" if key else where
-        line = self.line(table, key)
-        at = f" (line {line})" if line else ""
-        return ConfigError(f"{self.source}: {what}{at}: {msg}")
-
-
-def _params(
-    w: _Where, table: str, given: Any, params: Mapping[str, Param], ctx: Context, skip: tuple = ()
-) -> dict[str, Any]:
-    if given is None:
-        given = {}
-    if not isinstance(given, dict):
-        raise w.error("", table, f"must be a table; got {given!r}")
-    known = sorted([*params, *skip])
-    for key in given:
-        if key not in params and key not in skip:
-            raise w.error(table, key, f"unknown key; expected one of {known}")
-    out: dict[str, Any] = {}
-    for key, p in params.items():
-        value = given.get(key, copy.deepcopy(p.default))
-        if value is REQUIRED:
-            raise w.error(table, None, f"missing required key `{key}` ({p.doc})")
-        try:
-            out[key] = p.check(value, ctx)
-        except ValueError as exc:
-            raise w.error(table, key, str(exc)) from None
-    return out
-
-
-def _kind(w: _Where, registry: Any, table: str, given: dict, default: str) -> Kind:
-    name = given.get(registry.key, default)
-    if name not in registry:
-        raise w.error(table, registry.key, f"must be one of {registry.names()}; got {name!r}")
-    return registry[name]
-
-
-def _validate(w: _Where, kind: Kind, table: str, params: dict) -> None:
-    check = kind.extra.get("validate")
-    if check is not None:
-        try:
-            check(params)
-        except ValueError as exc:
-            raise w.error(table, None, str(exc)) from None
-
-
-def _load_plugins(w: _Where, plugins: Any, base_dir: Path | None) -> list[str]:
-    if plugins is None:
-        return []
-    if not isinstance(plugins, list) or not all(isinstance(p, str) for p in plugins):
-        raise w.error(
-            "", "plugins", f"must be a list of module names or .py paths; got {plugins!r}"
-        )
-    resolved = []
-    for item in plugins:
-        try:
-            if item.endswith(".py"):
-                path = Context(base_dir=base_dir).resolve(item)
-                if not path.is_file():
-                    raise FileNotFoundError(f"no such file: {path}")
-                item = str(path.resolve())
-                name = f"philc_plugin_{hashlib.sha1(str(path.resolve()).encode()).hexdigest()[:12]}"
-                if name not in sys.modules:
-                    spec = importlib.util.spec_from_file_location(name, path)
-                    module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
-                    sys.modules[name] = module
-                    spec.loader.exec_module(module)  # type: ignore[union-attr]
-            else:
-                importlib.import_module(item)
-        except Exception as exc:  # noqa: BLE001 - the user's plugin: report what it raised
-            raise w.error(
-                "", "plugins", f"importing {item!r} failed: {type(exc).__name__}: {exc}"
-            ) from None
-        resolved.append(item)
-    return resolved
-
-
-def _model_table(w: _Where, given: Any, plant: Section, feedback: Section, ctx: Context) -> dict:
-    """``[law.model]``: the keys of [plant] (and KP, KD), defaulting to the plant's own."""
-    given = {} if given is None else given
-    if not isinstance(given, dict):
-        raise w.error("law", "model", f"must be a table with the keys of [plant]; got {given!r}")
-    name = given.get("model", plant.kind)
-    if name not in PLANTS:
-        raise w.error("law.model", "model", f"must be one of {PLANTS.names()}; got {name!r}")
-    kind = PLANTS[name]
-    base = plant.to_dict() if name == plant.kind else {}
-    base.pop("model", None)
-    merged = {**base, **{k: v for k, v in given.items() if k not in ("model", *FEEDBACK_KEYS)}}
-    params = _params(w, "law.model", merged, kind.params, ctx)
-    _validate(w, kind, "law.model", params)
-    if kind.extra.get("system") is None and kind.extra.get("law_model") is None:
-        usable = [
-            k.name for k in PLANTS.kinds() if k.extra.get("system") or k.extra.get("law_model")
-        ]
-        raise w.error(
-            "law.model",
-            "model",
-            f"a model-based law needs a model it can linearise (one of {usable}); "
-            f"{name!r} is not one",
-        )
-    if kind.extra["channels"](params) != ctx.n_channels:
-        raise w.error(
-            "law.model", None, f"the model must have {ctx.n_channels} inputs like the plant"
-        )
-    fb = {k: given.get(k, feedback[k]) for k in FEEDBACK_KEYS}
-    fb = _params(w, "law.model", fb, _feedback_params(None), ctx)
-    return {"model": name, **params, **fb}
-
-
-def _check_time_scale(w: _Where, grid: dict, sched: dict) -> None:
-    """max_wait and the whole run, counted in grid steps, must stay below MAX_STEPS."""
-    dt = grid["dt"]
-    wait = sched.get("max_wait")
-    if wait is not None and wait / dt > MAX_STEPS:
-        raise w.error(
-            "scheduler",
-            "max_wait",
-            f"is {wait / dt:.3g} grid steps of dt = {dt:g} s; at most {MAX_STEPS:.0e} "
-            f"(a wait of {MAX_STEPS * dt:.3g} s); got {wait!r}",
-        )
-    total = sched.get("periods", 1) * (grid["L"] + (wait or 0.0))
-    if total / dt > MAX_STEPS:
-        raise w.error(
-            "scheduler",
-            "periods",
-            f"× (L + max_wait) is {total:.3g} s = {total / dt:.3g} grid steps; at most "
-            f"{MAX_STEPS:.0e}; got {sched.get('periods')!r}",
-        )
 
 
 @dataclass(frozen=True)
@@ -269,7 +110,7 @@ class RunSpec:
         base_dir: str | Path | None = None,
     ) -> RunSpec:
         """Validate a configuration dict (as ``tomllib`` gives it) and resolve every default."""
-        w = _Where(source, text)
+        w = Where(source, text)
         if not isinstance(raw, Mapping):
             raise ConfigError(
                 f"{source}: the configuration must be a table; got {type(raw).__name__}"
@@ -279,7 +120,7 @@ class RunSpec:
             if key not in TOP_KEYS:
                 raise w.error("", key, f"unknown key; expected one of {sorted(TOP_KEYS)}")
         bdir = Path(base_dir) if base_dir is not None else None
-        plugins = _load_plugins(w, raw.get("plugins"), bdir)
+        plugins = load_plugins(w, raw.get("plugins"), bdir)
         name = raw.get("name", "run")
         if not isinstance(name, str) or not name or "/" in name:
             raise w.error("", "name", f"must be a non-empty string without '/'; got {name!r}")
@@ -288,9 +129,9 @@ class RunSpec:
         given = raw.get("plant", {})
         if not isinstance(given, dict):
             raise w.error("", "plant", "must be a table")
-        pk = _kind(w, PLANTS, "plant", given, "two-link-arm")
-        pp = _params(w, "plant", given, pk.params, ctx, skip=("model",))
-        _validate(w, pk, "plant", pp)
+        pk = pick_kind(w, PLANTS, "plant", given, "two-link-arm")
+        pp = read_params(w, "plant", given, pk.params, ctx, skip=("model",))
+        validate_kind(w, pk, "plant", pp)
         m = int(pk.extra["channels"](pp))
         ctx.n_channels = m
         if pp.get("x0") is not None and len(pp["x0"]) != 2 * m:
@@ -303,7 +144,7 @@ class RunSpec:
         # feedback
         fdef = pk.extra.get("feedback_defaults", lambda p: None)(pp)
         feedback = Section(
-            None, _params(w, "feedback", raw.get("feedback"), _feedback_params(fdef), ctx)
+            None, read_params(w, "feedback", raw.get("feedback"), _feedback_params(fdef), ctx)
         )
         if feedback["gravity_compensation"] and not pk.extra.get("gravity", False):
             raise w.error(
@@ -313,7 +154,7 @@ class RunSpec:
                 f"{[k.name for k in PLANTS.kinds() if k.extra.get('gravity')]}",
             )
         # grid
-        g = _params(w, "grid", raw.get("grid"), GRID_PARAMS, ctx)
+        g = read_params(w, "grid", raw.get("grid"), GRID_PARAMS, ctx)
         steps = g["L"] / g["dt"]
         if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
             raise w.error("grid", "dt", f"must divide L = {g['L']} into whole steps; got {g['dt']}")
@@ -338,24 +179,24 @@ class RunSpec:
             if not isinstance(tgiven, dict):
                 raise w.error("cost", term, "must be a table")
             tk = COSTS[term]
-            tp = _params(w, f"cost.{term}", tgiven, tk.params, ctx)
-            _validate(w, tk, f"cost.{term}", tp)
+            tp = read_params(w, f"cost.{term}", tgiven, tk.params, ctx)
+            validate_kind(w, tk, f"cost.{term}", tp)
             terms.append(Section(term, tp))
         # tail, noise
         tail = (
             None
             if raw.get("tail") is None
-            else Section(None, _params(w, "tail", raw["tail"], TAIL_PARAMS, ctx))
+            else Section(None, read_params(w, "tail", raw["tail"], TAIL_PARAMS, ctx))
         )
         noise = (
             None
             if raw.get("noise") is None
-            else Section(None, _params(w, "noise", raw["noise"], NOISE_PARAMS, ctx))
+            else Section(None, read_params(w, "noise", raw["noise"], NOISE_PARAMS, ctx))
         )
         safety = (
             None
             if raw.get("safety") is None
-            else Section(None, _params(w, "safety", raw["safety"], SAFETY_PARAMS, ctx))
+            else Section(None, read_params(w, "safety", raw["safety"], SAFETY_PARAMS, ctx))
         )
         if safety is not None:
             lo, hi = safety.get("y_lower"), safety.get("y_upper")
@@ -367,7 +208,7 @@ class RunSpec:
         if raw.get("device") is not None and not is_device:
             raise w.error("device", None, 'is for [plant] model = "device" only')
         device = (
-            Section(None, _params(w, "device", raw.get("device") or {}, DEVICE_PARAMS, ctx))
+            Section(None, read_params(w, "device", raw.get("device") or {}, DEVICE_PARAMS, ctx))
             if is_device
             else None
         )
@@ -379,8 +220,8 @@ class RunSpec:
         lgiven = raw.get("law", {})
         if not isinstance(lgiven, dict):
             raise w.error("", "law", "must be a table")
-        lk = _kind(w, LAWS, "law", lgiven, "variational-symmetry")
-        lp = _params(
+        lk = pick_kind(w, LAWS, "law", lgiven, "variational-symmetry")
+        lp = read_params(
             w,
             "law",
             {k: v for k, v in lgiven.items() if k != "model"},
@@ -389,7 +230,7 @@ class RunSpec:
             skip=("kind", "model"),
         )
         if "model" in lk.params:
-            lp["model"] = _model_table(w, lgiven.get("model"), plant, feedback, ctx)
+            lp["model"] = model_table(w, lgiven.get("model"), plant, feedback, ctx)
         elif "model" in lgiven:
             raise w.error("law", "model", f"law {lk.name!r} is model-free: it takes no [law.model]")
         if tail is not None and not lk.extra.get("tail", False):
@@ -404,15 +245,15 @@ class RunSpec:
         sgiven = raw.get("scheduler", {})
         if not isinstance(sgiven, dict):
             raise w.error("", "scheduler", "must be a table")
-        sk = _kind(w, SCHEDULERS, "scheduler", sgiven, "repetitive")
-        sp = _params(w, "scheduler", sgiven, sk.params, ctx, skip=("kind",))
+        sk = pick_kind(w, SCHEDULERS, "scheduler", sgiven, "repetitive")
+        sp = read_params(w, "scheduler", sgiven, sk.params, ctx, skip=("kind",))
         if sp.get("rest_point") is not None and len(sp["rest_point"]) != 2 * m:
             raise w.error(
                 "scheduler",
                 "rest_point",
                 f"must have {2 * m} entries (the state); got {len(sp['rest_point'])}",
             )
-        _check_time_scale(w, g, sp)
+        check_time_scale(w, g, sp)
         scheduler = Section(sk.name, {"kind": sk.name, **sp})
         return cls(
             name,
