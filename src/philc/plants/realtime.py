@@ -39,8 +39,7 @@ import asyncio
 import inspect
 import threading
 import time as _time
-from collections.abc import Awaitable, Callable
-from dataclasses import dataclass, field
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -49,6 +48,7 @@ from .. import _validate as v
 from ..errors import InvalidArgumentError, SimulationError
 from ..signals import TimeGrid
 from .base import RestResult, Trial
+from .ticks import DeviceFault, Ticks, async_exchange, awaited, device_sender, parse_reading
 
 __all__ = ["RealtimeDevice", "DeviceError", "LATE_REPEATS"]
 
@@ -66,47 +66,6 @@ class DeviceError(SimulationError):
     >>> err.trial, isinstance(err, philc.errors.PhilcError)
     (3, True)
     """
-
-
-class _Fault(Exception):
-    """A device fault inside one trial or wait (retried by the caller)."""
-
-    def __init__(self, message: str, sample: int) -> None:
-        super().__init__(message)
-        self.sample = sample
-
-
-class _Hang(Exception):
-    pass
-
-
-async def _awaited(out: Awaitable[Any]) -> Any:
-    return await out
-
-
-@dataclass
-class _Loop:
-    """The readings of one stretch of ticks and how the ticks went."""
-
-    t: list = field(default_factory=list)
-    y: list = field(default_factory=list)
-    x: list = field(default_factory=list)
-    jitter: list = field(default_factory=list)
-    late: int = 0
-    missed: int = 0
-    ticks: int = 0
-    k: int = 0  # the tick under way (the period's sample index)
-    unsafe: str | None = None
-
-    def timing(self) -> dict:
-        j = np.asarray(self.jitter) if self.jitter else np.zeros(1)
-        return {
-            "ticks": self.ticks,
-            "late": self.late,
-            "missed": self.missed,
-            "max_jitter": float(np.max(j)),
-            "median_jitter": float(np.median(j)),
-        }
 
 
 class RealtimeDevice:
@@ -170,16 +129,7 @@ class RealtimeDevice:
     ) -> None:
         if not isinstance(grid, TimeGrid):
             raise InvalidArgumentError(f"`grid` must be a TimeGrid; got {type(grid).__name__}")
-        has = {a: callable(getattr(device, a, None)) for a in ("exchange", "command", "read")}
-        if not (has["exchange"] or (has["command"] and has["read"])):
-            raise InvalidArgumentError(
-                f"`device` must have exchange(u) or command(u) and read(); "
-                f"{type(device).__name__} has neither"
-            )
-        if not callable(getattr(device, "stop", None)):
-            raise InvalidArgumentError(
-                f"`device` must have stop() (the emergency stop); {type(device).__name__} has none"
-            )
+        self._send = device_sender(device)
         self.device: Any = device  # duck-typed: exchange(u), or command(u) and read(); stop()
         self.grid = grid
         self.n_inputs = v.positive_int("n_inputs", n_inputs)
@@ -203,7 +153,6 @@ class RealtimeDevice:
         self._trials = 0
         self._state: np.ndarray | None = None
         self._y: np.ndarray | None = None
-        self._send = device.exchange if has["exchange"] else self._command_read
         names = ("exchange", "command", "read", "stop")
         self._async = any(inspect.iscoroutinefunction(getattr(device, a, None)) for a in names)
         self._ball: tuple | None = None
@@ -231,7 +180,7 @@ class RealtimeDevice:
             t0 = self._time
             try:
                 loop = self._ticks(lambda k: ua[k], self.grid.n_nodes, None, safety)
-            except _Fault as exc:
+            except DeviceFault as exc:
                 faults = self._recover(exc, faults, "trial")
                 continue
             if loop.late + loop.missed > self.max_late and loop.unsafe is None:
@@ -248,7 +197,7 @@ class RealtimeDevice:
                 self._wait_quietly()
                 continue
             break
-        y, x = self._resample(loop, self.grid.n_nodes)
+        y, x = loop.on_grid(self.grid.n_nodes, self.grid.dt)
         timing = {**loop.timing(), "repeated": len(discarded), "faults": faults}
         if discarded:
             timing["discarded_late"] = [d["late"] + d["missed"] for d in discarded]
@@ -264,7 +213,7 @@ class RealtimeDevice:
         while True:
             try:
                 return self._rest(b, max_wait, c)
-            except _Fault as exc:
+            except DeviceFault as exc:
                 faults = self._recover(exc, faults, "wait")
 
     def reset(self, x0: object | None = None) -> None:
@@ -285,57 +234,16 @@ class RealtimeDevice:
             close()
 
     # -- the loop -------------------------------------------------------------------------
-    def _command_read(self, u: np.ndarray) -> object:
-        self.device.command(u)
-        return self.device.read()
-
-    async def _async_send(self, u: np.ndarray) -> object:
-        """One exchange with an asyncio device (any of its methods may be coroutines)."""
-
-        async def call(fn, *args):  # noqa: ANN001, ANN202
-            out = fn(*args)
-            return await out if inspect.isawaitable(out) else out
-
-        if callable(getattr(self.device, "exchange", None)):
-            return await call(self.device.exchange, u)
-        await call(self.device.command, u)
-        return await call(self.device.read)
-
-    def _reading(self, out: object, k: int, stamp: float) -> tuple[float, np.ndarray, object]:
-        t, y, x = stamp, out, None
-        if isinstance(out, tuple):
-            if len(out) == 2:
-                t, y = out
-            elif len(out) == 3:
-                t, y, x = out
-            else:
-                raise _Fault(f"a reading must be y, (t, y) or (t, y, x); got {len(out)} items", k)
-        try:
-            ya = np.asarray(y, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            raise _Fault(f"the reading is not numeric: {y!r}", k) from None
-        if ya.shape != (self.n_inputs,):
-            raise _Fault(
-                f"the reading has {ya.size} values, expected {self.n_inputs} (one per channel)", k
-            )
-        bad = np.flatnonzero(~np.isfinite(ya))
-        if bad.size:
-            raise _Fault(f"channel {int(bad[0])} read {ya[bad[0]]}", k)
-        xa = None if x is None else np.asarray(x, dtype=float).reshape(-1)
-        if xa is not None and not np.all(np.isfinite(xa)):
-            raise _Fault(f"state entry {int(np.flatnonzero(~np.isfinite(xa))[0])} is not finite", k)
-        return float(t), ya, xa
-
     def _ticks(
         self,
         command: Callable[[int], np.ndarray],
         n: int | None,
-        done: Callable[[_Loop, np.ndarray, object], bool] | None,
+        done: Callable[[Ticks, np.ndarray, object], bool] | None,
         safety: object | None,
         limit: int | None = None,
-    ) -> _Loop:
+    ) -> Ticks:
         """Run ticks (``n``, or until ``done`` or ``limit``) in a worker thread watched for hangs."""
-        loop = _Loop()
+        loop = Ticks()
         box: dict = {}
         progress = [self._clock()]
         cancel = threading.Event()
@@ -345,7 +253,7 @@ class RealtimeDevice:
             send = (
                 self._send
                 if aloop is None
-                else (lambda u: aloop.run_until_complete(self._async_send(u)))
+                else (lambda u: aloop.run_until_complete(async_exchange(self.device, u)))
             )
             try:
                 self._tick_loop(loop, command, n, done, safety, limit, progress, cancel, send)
@@ -368,12 +276,12 @@ class RealtimeDevice:
             raise
         if "error" in box:
             err = box["error"]
-            if isinstance(err, _Fault):
+            if isinstance(err, DeviceFault):
                 raise err
-            raise _Fault(f"{type(err).__name__}: {err}", loop.k) from err
+            raise DeviceFault(f"{type(err).__name__}: {err}", loop.k) from err
         return loop
 
-    def _watch(self, worker: threading.Thread, loop: _Loop, progress: list, cancel) -> None:  # noqa: ANN001
+    def _watch(self, worker: threading.Thread, loop: Ticks, progress: list, cancel) -> None:  # noqa: ANN001
         """Wait for the tick thread; a device call pending for ``timeout`` s is a hang."""
         while worker.is_alive():
             worker.join(0.05)
@@ -409,7 +317,7 @@ class RealtimeDevice:
             if cancel.is_set():
                 return
             progress[0] = stamp
-            t, y, x = self._reading(out, k, stamp)
+            t, y, x = parse_reading(out, k, stamp, self.n_inputs)
             lag = sent - due
             loop.jitter.append(lag)
             loop.late += lag > self.late_after
@@ -433,18 +341,6 @@ class RealtimeDevice:
         if loop.x and loop.x[-1] is not None:
             self._state = loop.x[-1]
 
-    def _resample(self, loop: _Loop, nodes: int) -> tuple[np.ndarray, np.ndarray | None]:
-        t = np.asarray(loop.t)
-        order = np.argsort(t, kind="stable")
-        t = t[order]
-        grid_t = np.arange(nodes) * self.grid.dt
-
-        def on_grid(rows: list) -> np.ndarray:
-            a = np.asarray(rows)[order]
-            return np.column_stack([np.interp(grid_t, t, a[:, c]) for c in range(a.shape[1])])
-
-        return on_grid(loop.y), None if any(x is None for x in loop.x) else on_grid(loop.x)
-
     def _rest(self, b: float, max_wait: float, c: np.ndarray | None) -> RestResult:
         dt = self.grid.dt
         hold = max(1, int(round(self.hold / dt)))
@@ -456,7 +352,7 @@ class RealtimeDevice:
         last = [dist]
         m = self.n_inputs
 
-        def done(loop: _Loop, y: np.ndarray, x: object) -> bool:
+        def done(loop: Ticks, y: np.ndarray, x: object) -> bool:
             last[0] = self._distance(x, y, c)
             inside[0] = inside[0] + 1 if last[0] <= b else 0
             return inside[0] >= (1 if x is not None else hold)
@@ -483,11 +379,11 @@ class RealtimeDevice:
         try:
             out = self.device.stop()
             if inspect.isawaitable(out):  # an asyncio device: run it here, on a loop of its own
-                asyncio.run(_awaited(out))
+                asyncio.run(awaited(out))
         except Exception:  # noqa: BLE001 - the stop is best effort; the fault is reported
             pass
 
-    def _recover(self, exc: _Fault, faults: int, where: str) -> int:
+    def _recover(self, exc: DeviceFault, faults: int, where: str) -> int:
         """After a fault: stop, and either give up (retries spent) or wait and go on."""
         self._safe_stop()
         what = (
@@ -510,7 +406,7 @@ class RealtimeDevice:
         if where == "trial":
             try:
                 self._wait_quietly()
-            except _Fault as again:
+            except DeviceFault as again:
                 self._safe_stop()
                 raise DeviceError(
                     f"{what}; stop() was called, and the wait before the retry failed too (at "
