@@ -29,7 +29,7 @@ from ..plotting.figures import (
 from ..report import is_paper_problem
 from ..store import RunStore, atomic_write_bytes
 
-__all__ = ["draw_run", "sweep_figures", "write_figure"]
+__all__ = ["draw_run", "finish", "sweep_figures", "write_figure"]
 
 
 def _save(fig: Figure, folder: Path, stem: str, written: list[Path]) -> None:
@@ -260,3 +260,35 @@ def sweep_figures(ds, folder: str | Path) -> list[Path]:  # noqa: ANN001
     return [
         p for stem in figure_stems(ds) for p in write_figure(folder, stem, render_figure(ds, stem))
     ]
+
+
+def finish(
+    run_dir: str | Path,
+    *,
+    gifs: bool = True,
+    figures: bool = True,
+    seconds: dict[str, float] | None = None,
+) -> list[Path]:
+    """Draw the figures (unless ``figures`` is False) and write ``report.md``; return the files.
+
+    ``seconds``, if given, receives the wall time of the figures, the GIFs and the report.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "run"
+    >>> spec = {"name": "f", "grid": {"dt": 0.01}, "cost": {"tracking": {}}, "scheduler": {"periods": 2}}
+    >>> _ = philc.engine.runner.run_spec(spec, out, progress=False)
+    >>> [p.name for p in finish(out, figures=False)]
+    ['report.md']
+    """
+    from ..report import write_report
+
+    files = []
+    if figures:  # matplotlib only when drawing
+        files = draw_run(run_dir, gifs=gifs, seconds=seconds)
+    t = time.perf_counter()
+    report = write_report(run_dir)
+    if seconds is not None:
+        seconds["report"] = time.perf_counter() - t
+    return [*files, report]
