@@ -294,7 +294,7 @@ def test_random_plants_are_common_across_the_other_axes(tmp_path):
 def shared_cluster():
     """One LocalCluster for the tests that only need somewhere to run (each cluster costs
     seconds of start-up: spawned workers importing JAX); its scheduler's address."""
-    from philc.engine.sweep_run import dask_client
+    from philc.engine.cluster import dask_client
 
     with dask_client(None, 2) as client:
         yield client.scheduler.address

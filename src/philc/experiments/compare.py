@@ -275,7 +275,7 @@ def _optimum_task(raw: dict, base_dir: str | None):  # noqa: ANN202
 
 
 def _in_parallel(actual: RunSpec, entries: list, periods: int, nominal, workers, address):  # noqa: ANN001, ANN202
-    from ..engine.sweep_run import dask_client
+    from ..engine.cluster import dask_client
 
     raw, bdir = actual.to_dict(), actual.base_dir
     with dask_client(address, workers or 2) as client:

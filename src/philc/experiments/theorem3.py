@@ -57,7 +57,7 @@ def theorem3_study(
     if workers is None and address is None:
         done = [_one(spec.to_dict(), spec.base_dir) for _, _, spec in jobs]
     else:
-        from ..engine.sweep_run import dask_client
+        from ..engine.cluster import dask_client
 
         with dask_client(address, workers or 2) as client:
             futures = [
