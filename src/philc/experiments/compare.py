@@ -297,7 +297,7 @@ class CompareResult(StudyResult):
 
     def plot(self, ax=None):  # noqa: ANN001, ANN201
         """Cost of the nominal trials of every law against the period; returns the Figure."""
-        from ..plotting.figures import plot_compare
+        from ..plotting.studies import plot_compare
 
         return plot_compare(self.data, ax=ax)
 

@@ -100,7 +100,7 @@ class Theorem3Result(StudyResult):
 
     def plot(self, ax=None):  # noqa: ANN001, ANN201
         """Δt∞ against b for both laws; returns the Figure."""
-        from ..plotting.figures import plot_theorem3
+        from ..plotting.studies import plot_theorem3
 
         return plot_theorem3(self.data, ax=ax)
 

@@ -28,10 +28,11 @@ extra library; written and read by ``philc._netcdf`` in the layout xarray writes
 :func:`open_run` concatenates them into one ``xarray.Dataset``.
 """
 
+from .dataset import open_run
 from .files import SYNC_MODES, CorruptRunError, RunExistsError, StoreWriteError, atomic_write_bytes
 from .lock import DirectoryLock, RunLockedError
 from .records import StoredRun, summary_dict
-from .rundir import STATE_INTERVAL, RunStore, open_run
+from .rundir import STATE_INTERVAL, RunStore
 
 __all__ = [
     "RunStore",

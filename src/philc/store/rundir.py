@@ -19,7 +19,6 @@ from ..signals import TimeGrid
 from .files import SYNC_MODES, CorruptRunError, RunExistsError, atomic_write_bytes, sync_filesystem
 from .lock import DirectoryLock
 from .records import (
-    _SCALARS,
     StoredRun,
     _atomic_write_file,
     _file_record,
@@ -31,8 +30,6 @@ from .records import (
 )
 
 if TYPE_CHECKING:
-    import xarray as xr
-
     from ..schedulers.history import History, TrialRecord
 
 _KEEP_STATES = 2
@@ -422,34 +419,3 @@ class RunStore:
         summary = summary_dict(history, spec)
         atomic_write_bytes(self.path / "summary.json", json.dumps(summary, indent=1).encode())
         return summary
-
-
-def open_run(path: str | Path) -> xr.Dataset:
-    """Open every stored trial of a run as one ``xarray.Dataset`` with a ``trial`` dimension.
-
-    Variables: ``u``, ``y`` (trial, time, channel), ``x_start``/``x_end``/``x_after``
-    (trial, state) where stored, and per-trial ``index``, ``kind``, ``t0``, ``cost``,
-    ``delta_t``, ``reached``, ``requested``, ``iteration``, ``updated``.
-    """
-    store = RunStore(path)
-    files = store.trial_files()
-    if not files:
-        raise InvalidArgumentError(f"`{path}` holds no stored trials")
-    import xarray as xr
-
-    parts = []
-    for f in files:
-        _file_record(_read_file(f), f)  # verifies the checksum
-        try:
-            with xr.open_dataset(f, engine="scipy") as opened:
-                ds = opened.load()
-        except Exception as exc:  # noqa: BLE001 - as _read_file
-            raise CorruptRunError(f"{f}: unreadable ({type(exc).__name__}: {exc})") from None
-        scalars = {k: ds.attrs[k] for k in _SCALARS}
-        ds = ds.assign({k: ((), v) for k, v in scalars.items()})
-        ds.attrs = {}
-        parts.append(ds)
-    out = xr.concat(parts, dim="trial", join="outer")
-    out["reached"] = out["reached"].astype(bool)
-    out["updated"] = out["updated"].astype(bool)
-    return out.assign_coords(trial=out["index"].values)
