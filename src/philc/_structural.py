@@ -22,7 +22,7 @@ depend on which plant compiled the program (tests compare them bit for bit), so 
 sweep gives what it gives alone. A jaxpr with a primitive whose parameters hold a function or
 a jaxpr this walk does not inline (``scan``, ``while``, ``cond``, callbacks) is compiled by
 ``jax.jit`` as before. ``PHILC_STRUCTURAL=0`` turns the sharing off (here, in the C kernels'
-parameters and in the reuse of identical plant tables: one program per plant, as in v0.2).
+parameters and in the reuse of identical plant tables: one program per plant).
 
 :func:`structural_jit` still traces its function once per plant (tracing a Hessian of an
 arm's energy costs ~0.1 s, more than running it). :func:`template` removes that: it traces

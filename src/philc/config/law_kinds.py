@@ -122,7 +122,7 @@ _LBFGS_PARAMS = {
         "snr",
         '"snr": ε_k = max(ε, the ε that makes the probe\'s answer 3 × the noise of the '
         'difference of two trials), against noise; "fixed": every probe as large as the first '
-        '(ε_k = ε‖Γ_y⁽¹⁾‖/‖Γ_y⁽ᵏ⁾‖); "scaled": ε fixed (the paper, v0.2)',
+        '(ε_k = ε‖Γ_y⁽¹⁾‖/‖Γ_y⁽ᵏ⁾‖); "scaled": ε fixed (as in the paper)',
         text(("snr", "fixed", "scaled")),
         "str",
     ),

@@ -50,7 +50,7 @@ itself when it is given none), and a fourth follows the scheme's own variation:
   this is the paper's fixed :math:`\epsilon`. It also divides the start-state mismatch of the
   repetitive scheme (which enters divided by :math:`\epsilon`). ``probe = "fixed"`` holds every
   probe at the first probe's size, :math:`\epsilon_k = \epsilon\|\Gamma_y^{(1)}\|/\|\Gamma_y^{(k)}\|`;
-  ``probe = "scaled"`` keeps :math:`\epsilon` (v0.2).
+  ``probe = "scaled"`` keeps :math:`\epsilon` fixed, as the paper does.
 
 * *The spread of repeated measurements.* In the repetitive scheme every trial starts elsewhere
   in the b-ball, so even without noise two measurements of one input differ. Each restart
@@ -127,11 +127,11 @@ class LBFGSLaw(Law):
     noise_tolerance : float
         z >= 0: reject a candidate only when its cost rose by more than z standard deviations
         of what the measurement noise and the spread of repeated measurements explain; 0
-        rejects every rise (v0.2).
+        rejects every rise (no allowance for noise or spread).
     probe : {"snr", "fixed", "scaled"}
         How :math:`\epsilon` follows the noise (module docstring): large enough for a
         signal-to-noise ratio of 3 ("snr"), the first probe's size ("fixed"), or fixed
-        ("scaled", v0.2 and the paper).
+        ("scaled", as in the paper).
     bounds : (lower, upper), optional
         Box limits; candidates are projected onto the box.
     support : int, optional
