@@ -65,7 +65,8 @@ import numpy as np
 from pathlib import Path
 from philc.engine.sweep import SweepSpec
 from philc.engine.sweep_run import _distinct
-from philc.engine.runner import preflight, _execute
+from philc.config.preflight import preflight
+from philc.engine.execute import execute
 from philc.schedulers.history import History
 from philc.errors import PhilcError
 from philc.config import build
@@ -85,7 +86,7 @@ for p in runs:
     t1 = time.perf_counter()
     history = History(setup.run_grid, channels=tuple(p.spec.channel_names), cost=setup.run_cost)
     try:
-        _execute(None, setup, history, None, p.spec.periods, False, None, False)
+        execute(None, setup, history, None, p.spec.periods, False, None, False)
     except PhilcError:  # diverged, rising cost: a result of the sweep, not a failure
         pass
     out.append((p.spec.law["kind"], t1 - t0, time.perf_counter() - t1, len(history)))

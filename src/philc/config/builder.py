@@ -71,7 +71,7 @@ class Setup:
         for t in self.spec.cost:
             kind = COSTS[t.kind]
             # terms that may be written relative to the rest point get its output
-            extra = {"y_rest": self.y_rest} if kind.extra.get("relative") else {}
+            extra = {"y_rest": self.y_rest} if kind.relative else {}
             terms.append(kind.make(t.values(), self.grid, m, **extra))
         return Cost(*terms)
 
@@ -116,11 +116,11 @@ class Setup:
     def joint_limits(self) -> np.ndarray | None:
         """Joint ranges (n, 2), ±inf where unlimited; None when the plant declares none."""
         p = self.spec.plant.values()
-        limits = PLANTS[p["model"]].extra.get("limits")
+        limits = PLANTS[p["model"]].limits
         if limits is not None:
             lim = limits(p)
             return None if lim is None else np.asarray(lim, dtype=float)
-        if PLANTS[p["model"]].extra.get("plant") is not None:
+        if PLANTS[p["model"]].plant is not None:
             return getattr(self._probe, "joint_limits", None)
         return None
 
@@ -152,7 +152,7 @@ class Setup:
     # -- models ---------------------------------------------------------------------------
     def _system(self, table: dict) -> PortHamiltonianSystem | None:
         kind = PLANTS[table["model"]]
-        make = kind.extra.get("system")
+        make = kind.system
         if make is None:
             return None
         key = json.dumps(table, sort_keys=True, default=repr)
@@ -178,7 +178,7 @@ class Setup:
         table = self.spec.law.get("model")
         if table is None:
             return None
-        make = PLANTS[table["model"]].extra.get("law_model")
+        make = PLANTS[table["model"]].law_model
         if make is not None:
             return make(table, {k: table.get(k) for k in FEEDBACK_KEYS}, self.run_grid)
         return self._system(table)
@@ -192,7 +192,7 @@ class Setup:
     @property
     def arm(self):  # noqa: ANN201 - the TwoLinkArm of a two-link-arm plant, else None
         p = self.spec.plant.to_dict()
-        make = PLANTS[p["model"]].extra.get("arm")
+        make = PLANTS[p["model"]].arm
         return None if make is None else make(p, self.spec.feedback.values())
 
     # -- fresh objects --------------------------------------------------------------------
@@ -208,9 +208,9 @@ class Setup:
         # grid: the run grid, or (to find a black box's rest point before the tail exists)
         # the period's
         p = self.spec.plant.values()
-        make = PLANTS[p["model"]].extra.get("plant")
+        make = PLANTS[p["model"]].plant
         grid = grid or self.run_grid
-        if PLANTS[p["model"]].extra.get("device"):
+        if PLANTS[p["model"]].device:
             from ..plants.realtime import RealtimeDevice
 
             d = self.spec.device.values()  # type: ignore[union-attr]

@@ -94,7 +94,7 @@ def _reference(x: Any, ctx: Context) -> Any:
                 f"must be one of {REFERENCES.names()}, a file ending in {list(REFERENCE_SUFFIXES)} "
                 f"or a table {{t, values}}; got {x!r}"
             )
-        want = REFERENCES[x].extra.get("channels")
+        want = REFERENCES[x].channels
         if want is not None and ctx.n_channels is not None and want != ctx.n_channels:
             raise ValueError(
                 f"reference {x!r} has {want} channels but the plant has {ctx.n_channels} outputs"
@@ -246,7 +246,7 @@ COSTS.register(
         "weight": _weight("k"),
     },
     build=_tracking,
-    validate=_check_tracking,
+    check=_check_tracking,
     relative=True,
 )
 COSTS.register(
@@ -264,7 +264,7 @@ COSTS.register(
         "weight": _weight("k_d"),
     },
     build=_via_points,
-    validate=_check_via,
+    check=_check_via,
 )
 COSTS.register(
     "time_symmetry",

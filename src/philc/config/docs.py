@@ -101,7 +101,7 @@ def config_reference() -> str:
         "Each learning trial runs on [0, L + T] with the input zero after L and the cost gains",
         "½ w ∫_L^{L+T} |y − y_rest|² dt; the law's updates stay on [0, L]. Only laws that measure",
         "gradients on the extended window take it ("
-        + ", ".join(f"`{k.name}`" for k in LAWS.kinds() if k.extra.get("tail"))
+        + ", ".join(f"`{k.name}`" for k in LAWS.kinds() if k.tail)
         + ").",
         "",
     ]

@@ -91,7 +91,7 @@ PLANTS.register(
     feedback_defaults=lambda p: {"KP": list(DEFAULT_KP), "KD": list(DEFAULT_KD)},
     system=_arm_system,
     arm=_arm,
-    validate=_check_arm,
+    check=_check_arm,
 )
 
 
@@ -127,7 +127,7 @@ PLANTS.register(
     channel_names=lambda p: [f"q{i + 1}" for i in range(len(p["masses"]))],
     feedback_defaults=lambda p: {"KP": [0.0] * len(p["masses"]), "KD": [0.0] * len(p["masses"])},
     system=_chain,
-    validate=_check_chain,
+    check=_check_chain,
 )
 
 
@@ -269,7 +269,7 @@ PLANTS.register(
     system=None,
     plant=_mujoco_plant,
     law_model=lambda params, fb, grid: _mujoco_model(_mujoco_plant(params, fb, grid, None, None)),
-    validate=_check_mujoco,
+    check=_check_mujoco,
     gravity=True,
 )
 
@@ -378,9 +378,8 @@ PLANTS.register(
     channel_names=lambda p: p.get("names") or [f"q{i + 1}" for i in range(len(p["lengths"]))],
     feedback_defaults=lambda p: None,
     system=_planar_system,
-    arm_model=_planar_arm,
     limits=lambda p: p["limits"],
-    validate=_check_planar,
+    check=_check_planar,
     gravity=True,
 )
 

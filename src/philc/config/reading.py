@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from .kinds import PLANTS
-from .schema import REQUIRED, ConfigError, Context, Kind, Param
+from .schema import REQUIRED, ConfigError, Context, K, Kind, Param, Registry
 from .tables import FEEDBACK_KEYS, MAX_STEPS, Section, _feedback_params
 
 __all__ = [
@@ -87,7 +87,7 @@ def read_params(
     return out
 
 
-def pick_kind(w: Where, registry: Any, table: str, given: dict, default: str) -> Kind:
+def pick_kind(w: Where, registry: Registry[K], table: str, given: dict, default: str) -> K:
     name = given.get(registry.key, default)
     if name not in registry:
         raise w.error(table, registry.key, f"must be one of {registry.names()}; got {name!r}")
@@ -95,12 +95,10 @@ def pick_kind(w: Where, registry: Any, table: str, given: dict, default: str) ->
 
 
 def validate_kind(w: Where, kind: Kind, table: str, params: dict) -> None:
-    check = kind.extra.get("validate")
-    if check is not None:
-        try:
-            check(params)
-        except ValueError as exc:
-            raise w.error(table, None, str(exc)) from None
+    try:
+        kind.validate(params)
+    except ValueError as exc:
+        raise w.error(table, None, str(exc)) from None
 
 
 def load_plugins(w: Where, plugins: Any, base_dir: Path | None) -> list[str]:
@@ -148,17 +146,15 @@ def model_table(w: Where, given: Any, plant: Section, feedback: Section, ctx: Co
     merged = {**base, **{k: v for k, v in given.items() if k not in ("model", *FEEDBACK_KEYS)}}
     params = read_params(w, "law.model", merged, kind.params, ctx)
     validate_kind(w, kind, "law.model", params)
-    if kind.extra.get("system") is None and kind.extra.get("law_model") is None:
-        usable = [
-            k.name for k in PLANTS.kinds() if k.extra.get("system") or k.extra.get("law_model")
-        ]
+    if not kind.linearisable:
+        usable = [k.name for k in PLANTS.kinds() if k.linearisable]
         raise w.error(
             "law.model",
             "model",
             f"a model-based law needs a model it can linearise (one of {usable}); "
             f"{name!r} is not one",
         )
-    if kind.extra["channels"](params) != ctx.n_channels:
+    if kind.n_channels(params) != ctx.n_channels:
         raise w.error(
             "law.model", None, f"the model must have {ctx.n_channels} inputs like the plant"
         )

@@ -132,7 +132,7 @@ class RunSpec:
         pk = pick_kind(w, PLANTS, "plant", given, "two-link-arm")
         pp = read_params(w, "plant", given, pk.params, ctx, skip=("model",))
         validate_kind(w, pk, "plant", pp)
-        m = int(pk.extra["channels"](pp))
+        m = pk.n_channels(pp)
         ctx.n_channels = m
         if pp.get("x0") is not None and len(pp["x0"]) != 2 * m:
             raise w.error(
@@ -142,16 +142,16 @@ class RunSpec:
             )
         plant = Section(pk.name, {"model": pk.name, **pp})
         # feedback
-        fdef = pk.extra.get("feedback_defaults", lambda p: None)(pp)
+        fdef = pk.feedback_default(pp)
         feedback = Section(
             None, read_params(w, "feedback", raw.get("feedback"), _feedback_params(fdef), ctx)
         )
-        if feedback["gravity_compensation"] and not pk.extra.get("gravity", False):
+        if feedback["gravity_compensation"] and not pk.gravity:
             raise w.error(
                 "feedback",
                 "gravity_compensation",
                 f"plant model {pk.name!r} has no gravity to compensate; models with gravity: "
-                f"{[k.name for k in PLANTS.kinds() if k.extra.get('gravity')]}",
+                f"{[k.name for k in PLANTS.kinds() if k.gravity]}",
             )
         # grid
         g = read_params(w, "grid", raw.get("grid"), GRID_PARAMS, ctx)
@@ -204,7 +204,7 @@ class RunSpec:
                 raise w.error("safety", "y_upper", f"must be above y_lower {lo}; got {hi}")
         from .device_kind import DEVICE_PARAMS
 
-        is_device = PLANTS[plant.kind].extra.get("device", False)
+        is_device = PLANTS[plant.kind].device
         if raw.get("device") is not None and not is_device:
             raise w.error("device", None, 'is for [plant] model = "device" only')
         device = (
@@ -233,8 +233,8 @@ class RunSpec:
             lp["model"] = model_table(w, lgiven.get("model"), plant, feedback, ctx)
         elif "model" in lgiven:
             raise w.error("law", "model", f"law {lk.name!r} is model-free: it takes no [law.model]")
-        if tail is not None and not lk.extra.get("tail", False):
-            tailed = [k.name for k in LAWS.kinds() if k.extra.get("tail")]
+        if tail is not None and not lk.tail:
+            tailed = [k.name for k in LAWS.kinds() if k.tail]
             raise w.error(
                 "tail",
                 None,
@@ -282,12 +282,12 @@ class RunSpec:
     @property
     def n_channels(self) -> int:
         """Number of input (and output) channels m."""
-        return int(PLANTS[self.plant.kind].extra["channels"](self.plant.to_dict()))
+        return PLANTS[self.plant.kind].n_channels(self.plant.to_dict())
 
     @property
     def channel_names(self) -> list[str]:
         """Names of the output channels (the plant's joints)."""
-        fn = PLANTS[self.plant.kind].extra.get("channel_names")
+        fn = PLANTS[self.plant.kind].channel_names
         names = fn(self.plant.to_dict()) if fn else None
         return list(names) if names else [f"y{i + 1}" for i in range(self.n_channels)]
 

@@ -9,12 +9,13 @@ are accepted.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 from ..errors import InvalidArgumentError
 
@@ -99,13 +100,17 @@ class Param:
 
 @dataclass(frozen=True)
 class Kind:
-    """A registered kind: its name, parameters, documentation and builder."""
+    """A registered kind: its name, parameters, documentation, builder and parameter check.
+
+    Registries of kinds with more to say (a plant's channels, whether a law takes the
+    observation tail) hold a subclass with those fields (:mod:`philc.config.kinds`).
+    """
 
     name: str
     params: Mapping[str, Param]
     doc: str
     build: Callable[..., Any] | None = None
-    extra: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
+    check: Callable[[dict], None] | None = None
 
     def make(self, *args: Any, **kwargs: Any) -> Any:
         """Call the builder (a kind registered for documentation only has none)."""
@@ -113,13 +118,22 @@ class Kind:
             raise InvalidArgumentError(f"{self.name!r} has no builder; it documents keys only")
         return self.build(*args, **kwargs)
 
+    def validate(self, params: dict) -> None:
+        """Check the resolved parameters together (``check``); raises ValueError(message)."""
+        if self.check is not None:
+            self.check(params)
 
-class Registry:
-    """Named kinds of one table (``[plant] model``, ``[law] kind``, ``[cost.<term>]`` ...)."""
 
-    def __init__(self, what: str, table: str, key: str | None) -> None:
-        self.what, self.table, self.key = what, table, key
-        self._kinds: dict[str, Kind] = {}
+K = TypeVar("K", bound=Kind)
+
+
+class Registry(Generic[K]):
+    """Named kinds of one table (``[plant] model``, ``[law] kind``, ``[cost.<term>]`` ...), each
+    an instance of ``kind_type``."""
+
+    def __init__(self, what: str, table: str, key: str | None, kind_type: type[K]) -> None:
+        self.what, self.table, self.key, self.kind_type = what, table, key, kind_type
+        self._kinds: dict[str, K] = {}
 
     def register(
         self,
@@ -129,9 +143,11 @@ class Registry:
         build: Callable[..., Any] | None = None,
         doc: str = "",
         replace: bool = False,
-        **extra: Any,
-    ) -> Kind:
-        """Add kind ``name``; ``replace=True`` overrides an existing one."""
+        **fields: Any,
+    ) -> K:
+        """Add kind ``name``; ``fields`` are those of the registry's kind type (e.g.
+        :class:`~philc.config.kinds.PlantKind`'s ``channels``); ``replace=True`` overrides an
+        existing kind."""
         if not isinstance(name, str) or not name:
             raise InvalidArgumentError(
                 f"a {self.what} name must be a non-empty string; got {name!r}"
@@ -145,7 +161,16 @@ class Registry:
                 raise InvalidArgumentError(
                     f"parameter {key!r} of {self.what} {name!r} must be a philc Param; got {p!r}"
                 )
-        kind = Kind(name, MappingProxyType(dict(params)), doc, build, MappingProxyType(extra))
+        known = {f.name for f in dataclasses.fields(self.kind_type)} - {"name", "params", "doc"}
+        unknown = sorted(set(fields) - known)
+        if unknown:
+            raise InvalidArgumentError(
+                f"{self.what} {name!r}: unknown field(s) {unknown}; a "
+                f"{self.kind_type.__name__} has {sorted(known - {'build'})}"
+            )
+        kind = self.kind_type(
+            name=name, params=MappingProxyType(dict(params)), doc=doc, build=build, **fields
+        )
         self._kinds[name] = kind
         return kind
 
@@ -156,7 +181,7 @@ class Registry:
     def __contains__(self, name: object) -> bool:
         return name in self._kinds
 
-    def __getitem__(self, name: str | None) -> Kind:  # None: a table without a kind
+    def __getitem__(self, name: str | None) -> K:  # None: a table without a kind
         if name is None:
             raise KeyError(f"{self.what}: no kind given")
         return self._kinds[name]
@@ -165,7 +190,7 @@ class Registry:
         """The registered names, sorted."""
         return sorted(self._kinds)
 
-    def kinds(self) -> list[Kind]:
+    def kinds(self) -> list[K]:
         """The registered kinds, in name order."""
         return [self._kinds[n] for n in self.names()]
 

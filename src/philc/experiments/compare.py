@@ -55,7 +55,7 @@ class LawEntry:
 
     @property
     def model_based(self) -> bool:
-        return bool(LAWS[self.law["kind"]].extra.get("model_based", False))
+        return LAWS[self.law["kind"]].model_based
 
 
 def default_laws(problem: str | RunSpec) -> list[LawEntry]:
