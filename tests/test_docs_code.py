@@ -26,7 +26,7 @@ import pytest
 
 import philc
 from philc.cli import main
-from philc.config import LAWS
+from philc.config import COSTS, LAWS, PLANTS
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
@@ -88,7 +88,8 @@ def test_the_pages_have_blocks():
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
 def test_every_block_of_the_page_runs(page, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    laws = dict(LAWS._kinds)  # a page may register a law kind: undone after it
+    registries = (LAWS, PLANTS, COSTS)  # a page may register kinds: undone after it
+    kept = [dict(r._kinds) for r in registries]
     namespace: dict = {"__name__": "__docs__"}
     try:
         for how, what, code, line, prints in _blocks(page):
@@ -112,5 +113,6 @@ def test_every_block_of_the_page_runs(page, tmp_path, monkeypatch, capsys):
                 )
                 assert re.search(pattern, printed), f"{where}: `{claim}` not in {printed!r}"
     finally:
-        LAWS._kinds.clear()
-        LAWS._kinds.update(laws)
+        for registry, kinds in zip(registries, kept, strict=True):
+            registry._kinds.clear()
+            registry._kinds.update(kinds)

@@ -2,7 +2,8 @@
 
 ``RunSpec.from_toml(path)`` or ``RunSpec.from_dict(d)`` validate a configuration;
 :func:`build` turns it into plant, cost, law and schedule. New kinds are one registration:
-:data:`PLANTS`, :data:`LAWS` (:func:`register_law`), :data:`COSTS`, :data:`REFERENCES`.
+:data:`PLANTS`, :data:`LAWS` (:func:`register_law`), :data:`COSTS`, :data:`REFERENCES`, each
+kind a :class:`Param` per TOML key (checked by :func:`number`, :func:`vector` ...).
 """
 
 from typing import TYPE_CHECKING
@@ -11,10 +12,33 @@ from .._lazy import exports
 
 # register the built-in kinds (device_kind imports plant_kinds first: the device comes last)
 from . import cost_kinds, device_kind, plant_kinds, scheduler_kinds  # noqa: F401
-from .kinds import COSTS, LAWS, PLANTS, REFERENCES, SCHEDULERS, LawContext
+from .kinds import (
+    COSTS,
+    LAWS,
+    PLANTS,
+    REFERENCES,
+    SCHEDULERS,
+    CostKind,
+    LawContext,
+    LawKind,
+    PlantKind,
+    ReferenceKind,
+)
 from .law_kinds import register_law
 from .run import RunSpec, load_spec
-from .schema import REQUIRED, ConfigError, Param
+from .schema import (
+    REQUIRED,
+    ConfigError,
+    Context,
+    Kind,
+    Param,
+    boolean,
+    integer,
+    number,
+    optional,
+    text,
+    vector,
+)
 from .tables import Section
 
 if TYPE_CHECKING:
@@ -36,6 +60,18 @@ __all__ = [
     "SCHEDULERS",
     "LawContext",
     "register_law",
+    "Kind",
+    "PlantKind",
+    "LawKind",
+    "CostKind",
+    "ReferenceKind",
+    "Context",
+    "number",
+    "integer",
+    "boolean",
+    "text",
+    "vector",
+    "optional",
 ]
 
 # the builder (JAX) loads on first use

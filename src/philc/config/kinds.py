@@ -67,6 +67,12 @@ class PlantKind(Kind):
         Whether ``[feedback] gravity_compensation`` applies.
     device : bool
         Whether the plant is a real-time device (``[device]`` and ``[safety]`` apply).
+
+    Examples
+    --------
+    >>> kind = PLANTS["planar-arm"]
+    >>> kind.n_channels({"lengths": [0.5, 0.4, 0.3]}), kind.gravity, kind.linearisable
+    (3, True, True)
     """
 
     channels: Callable[[dict], int] | None = None
@@ -106,6 +112,11 @@ class LawKind(Kind):
         Whether it learns with ``[tail]`` (its updates restricted to the period).
     model_based : bool
         Whether it uses ``[law.model]``.
+
+    Examples
+    --------
+    >>> LAWS["lbfgs"].tail, LAWS["norm-optimal"].model_based
+    (True, True)
     """
 
     tail: bool = False
@@ -120,6 +131,11 @@ class ReferenceKind(Kind):
     ----------
     channels : int, optional
         Its number of channels, when fixed (checked against the plant's).
+
+    Examples
+    --------
+    >>> REFERENCES["continuous"].channels
+    2
     """
 
     channels: int | None = None
@@ -134,6 +150,11 @@ class CostKind(Kind):
     relative : bool
         Whether the term may be written relative to the rest point (it is then built with
         ``y_rest``, the output at rest).
+
+    Examples
+    --------
+    >>> COSTS["tracking"].relative, COSTS["input_energy"].relative
+    (True, False)
     """
 
     relative: bool = False

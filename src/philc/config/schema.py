@@ -64,7 +64,14 @@ class ConfigError(InvalidArgumentError):
 
 @dataclass
 class Context:
-    """What a check may need to know besides the value itself."""
+    """What a check may need to know besides the value itself.
+
+    Examples
+    --------
+    >>> ctx = Context(n_channels=2)
+    >>> vector(per_channel=True)([1, 2], ctx)
+    [1.0, 2.0]
+    """
 
     n_channels: int | None = None
     L: float | None = None
@@ -104,6 +111,12 @@ class Kind:
 
     Registries of kinds with more to say (a plant's channels, whether a law takes the
     observation tail) hold a subclass with those fields (:mod:`philc.config.kinds`).
+
+    Examples
+    --------
+    >>> kind = philc.config.SCHEDULERS["repetitive"]
+    >>> kind.name, "b" in kind.params
+    ('repetitive', True)
     """
 
     name: str
@@ -203,7 +216,17 @@ def _is_number(x: Any) -> bool:
 def number(
     *, positive: bool = False, nonnegative: bool = False, below: float | None = None
 ) -> Check:
-    """A finite float (optionally > 0, >= 0, or < ``below``)."""
+    """A finite float (optionally > 0, >= 0, or < ``below``).
+
+    Examples
+    --------
+    >>> check = number(positive=True)
+    >>> check(2, Context())
+    2.0
+    >>> check(-1.0, Context())
+    Traceback (most recent call last):
+    ValueError: must be positive; got -1.0
+    """
 
     def check(x: Any, ctx: Context) -> float:
         if not _is_number(x):
@@ -220,7 +243,13 @@ def number(
 
 
 def integer(minimum: int = 0) -> Check:
-    """A whole number >= ``minimum``."""
+    """A whole number >= ``minimum``.
+
+    Examples
+    --------
+    >>> integer(1)(3, Context())
+    3
+    """
 
     def check(x: Any, ctx: Context) -> int:
         if isinstance(x, bool) or not isinstance(x, int) or x < minimum:
@@ -231,7 +260,13 @@ def integer(minimum: int = 0) -> Check:
 
 
 def boolean() -> Check:
-    """true or false."""
+    """true or false.
+
+    Examples
+    --------
+    >>> boolean()(True, Context())
+    True
+    """
 
     def check(x: Any, ctx: Context) -> bool:
         if not isinstance(x, bool):
@@ -242,7 +277,13 @@ def boolean() -> Check:
 
 
 def text(choices: tuple[str, ...] | None = None) -> Check:
-    """A string (one of ``choices`` if given)."""
+    """A string (one of ``choices`` if given).
+
+    Examples
+    --------
+    >>> text(("snr", "fixed"))("snr", Context())
+    'snr'
+    """
 
     def check(x: Any, ctx: Context) -> str:
         if not isinstance(x, str):
@@ -264,7 +305,13 @@ def vector(
     increasing: bool = False,
 ) -> Check:
     """A list of finite numbers (of ``length``, or one per channel with ``per_channel``;
-    strictly increasing with ``increasing``)."""
+    strictly increasing with ``increasing``).
+
+    Examples
+    --------
+    >>> vector(per_channel=True, nonnegative=True)([0.5, 1], Context(n_channels=2))
+    [0.5, 1.0]
+    """
     item = number(nonnegative=nonnegative, positive=positive)
 
     def check(x: Any, ctx: Context) -> list[float]:
@@ -328,7 +375,14 @@ def gain() -> Check:
 
 
 def optional(inner: Check) -> Check:
-    """None (the key left out) or a value ``inner`` accepts."""
+    """None (the key left out) or a value ``inner`` accepts.
+
+    Examples
+    --------
+    >>> check = optional(number())
+    >>> check(None, Context()), check(1, Context())
+    (None, 1.0)
+    """
 
     def check(x: Any, ctx: Context) -> Any:
         return None if x is None else inner(x, ctx)
