@@ -40,6 +40,20 @@ def test_the_start_state_ball_is_measured_from_repeats_and_binds_when_reached():
     assert bound.sentence().startswith("limited by the start-state ball b = 0.01: the same input")
 
 
+def test_stop_at_floor_ends_the_run_at_the_start_state_ball():
+    """stop_at_floor = 3 ends the b = 0.01 run of the test above once its last 3 accepted
+    costs are within 3x of the start-state ball's floor (period 27 of 40); what it learned by
+    then is no worse than the full run's end (measured 3.4e-5 against 4.7e-5: past the floor
+    the accepted cost only wanders), and `stopped` names the floor."""
+    plant = philc.SimulatedPlant(philc.mass_spring_damper(1.0, 4.0, 3.0), GRID)
+    h = philc.run_repetitive(plant, LBFGSLaw(COST, GRID), COST, 40, b=0.01, stop_at_floor=3.0)
+    assert h.stopped is not None and "floor of the start-state ball reached" in h.stopped
+    assert len(h) < 40
+    ball = next(f for f in floors(h) if f.name.startswith("the start-state ball"))
+    assert all(c <= 3.0 * ball.value for c in h.nominal_costs[-3:])
+    assert h.learned.cost <= _spring(0.01).learned.cost
+
+
 def test_no_floor_binds_while_the_cost_is_far_above_them():
     h = _spring(0.1, periods=12)
     assert all(f.value is None or h.learned.cost > FACTOR * f.value for f in floors(h, 0.1))
@@ -69,6 +83,10 @@ def test_sensor_noise_binds_on_a_noisy_rig(tmp_path):
     assert summary["binding_floor"]["name"] == "sensor noise"
     assert "limited by sensor noise" in (run / "report.md").read_text()
     assert "limited by sensor noise: σ = " in status_text(run)
+    from philc.watch.feed import RunFeed
+    from philc.watch.pages import _header
+
+    assert "limited by sensor noise: σ = " in _header(RunFeed(run))  # philc watch's header
 
 
 def test_actuator_limits_are_a_condition_named_with_their_samples():

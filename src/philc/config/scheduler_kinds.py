@@ -45,7 +45,8 @@ _RISE = {
     "stop_at_floor": Param(
         0.0,
         "end the run once the last 3 accepted costs are all within this factor of the "
-        "estimated noise floor (≥ 1; 0: off)",
+        "largest estimated cost floor: the sensor noise's, or the spread of one input "
+        "measured from two points of the ball b (≥ 1; 0: off)",
         _floor_factor,
         "float",
     ),

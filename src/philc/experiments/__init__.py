@@ -25,4 +25,19 @@ __all__ = [
     "TRACKING_VARIANTS",
 ]
 
-__getattr__, __dir__ = exports(__name__, _EXPORTS)
+#: The modules, loaded when first named (``philc.experiments.reproduce.paper_config_path``).
+_MODULES = (
+    "compare",
+    "examples",
+    "init_check",
+    "init_file",
+    "init_robot",
+    "paper",
+    "reproduce",
+    "status",
+    "study",
+    "theorem3",
+    "zoo",
+)
+
+__getattr__, __dir__ = exports(__name__, _EXPORTS, _MODULES)

@@ -20,6 +20,7 @@ from ..errors import (
 from ..laws.base import Law
 from ..laws.state import LawState
 from ..plants.base import Plant
+from .floors import Floor, floors
 from .history import History, TrialRecord
 from .step import Repetitive, Reset, step
 
@@ -105,12 +106,17 @@ def _unreached_message(k: int, last: TrialRecord, schedule: Repetitive, center: 
     )
 
 
-def _at_floor(history: History, factor: float, last: int = 3) -> bool:
-    est = history.noise
+def _floor_reached(history: History, factor: float, last: int = 3) -> Floor | None:
+    """The largest cost floor (:func:`philc.schedulers.floors.floors`: sensor noise, the
+    start-state ball) that the last ``last`` nominal costs are all within ``factor`` of."""
     costs = history.nominal_costs
-    return (
-        est is not None and costs.size >= last and bool(np.all(costs[-last:] <= factor * est.floor))
-    )
+    if costs.size < last:
+        return None
+    found = [f for f in floors(history) if f.value is not None and f.value > 0]
+    if not found:
+        return None
+    top = max(found, key=lambda f: f.value or 0.0)
+    return top if bool(np.all(costs[-last:] <= factor * (top.value or 0.0))) else None
 
 
 def _warn_if_too_noisy(history: History, first: float) -> bool:
@@ -161,8 +167,9 @@ def drive(
     default here, never: a run from a configuration uses ``[scheduler] rise_factor = 10``); and when ``stop_unreached`` waits in a row end at
     ``max_wait`` (:class:`RestNotReachedError`; 0 never). With ``stop_at_floor`` = f ≥ 1 the
     run ends normally (``history.stopped`` says why) once the last 3 nominal costs are all
-    within f × the estimated noise floor (:attr:`History.noise`): below that a single trial
-    cannot tell an update from the noise.
+    within f × the largest estimated cost floor (:mod:`philc.schedulers.floors`: the sensor
+    noise's, or the spread of one input measured from two points of the start-state ball):
+    below that a single trial cannot tell an update from what the measurement adds.
 
     Any exception (a failed simulation, divergence, Ctrl-C, an error in a user callback)
     leaves with the history of every completed period attached as ``exc.history``.
@@ -219,13 +226,15 @@ def drive(
                 first_nominal = record.cost
             if not warned_floor:
                 warned_floor = _warn_if_too_noisy(history, first_nominal)
-            if stop_at_floor and _at_floor(history, stop_at_floor):
-                est = history.noise
-                assert est is not None  # the floor was reached, so it is known
+            reached = _floor_reached(history, stop_at_floor) if stop_at_floor else None
+            if reached is not None:
+                what = (
+                    "noise floor" if reached.name == "sensor noise" else f"floor of {reached.name}"
+                )
                 history.stopped = (
-                    f"noise floor reached at period {record.index}: the last 3 accepted costs "
+                    f"{what} reached at period {record.index}: the last 3 accepted costs "
                     f"(now {record.cost:.4g}) are within {stop_at_floor:g} × the floor "
-                    f"{est.floor:.4g} of σ = {_fmt_std(est.std)} (estimated from the {est.source})"
+                    f"{reached.value:.4g} ({reached.detail})"
                 )
                 break
             if not math.isfinite(record.cost) or record.cost > factor * max(first_nominal, 1e-300):

@@ -63,6 +63,8 @@ def _repeat_pairs(history: History) -> list[tuple[float, float]]:
     seen: dict[bytes, float] = {}
     pairs = []
     for r in history.nominal:
+        if r.u is None:  # a record read without its signals (philc watch): no evidence
+            continue
         key = np.asarray(r.u).tobytes()
         if key in seen:
             pairs.append((seen[key], float(r.cost)))

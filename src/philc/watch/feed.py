@@ -66,6 +66,9 @@ class RunFeed:
         record keep their signals (``u``, ``y``), so a run of many periods stays small.
     version : int
         Increases with each change (new periods or a new status), for the pages' refresh.
+    binding_floor : str or None
+        What limits learning, in one sentence, as summary.json last said
+        (:func:`philc.schedulers.floors.binding_floor`).
 
     Examples
     --------
@@ -100,6 +103,7 @@ class RunFeed:
         self._seen: tuple | None = None
         self._recheck = 0.0
         self.lock = threading.RLock()  # held while the feed changes; pages hold it to read
+        self.binding_floor: str | None = None
         self._status = _live_status(self.store, self.meta)
         self.poll()
 
@@ -165,8 +169,20 @@ class RunFeed:
             status = _live_status(self.store, self.meta)
             if new or status != self._status:
                 self._status = status
+                self.binding_floor = self._binding_floor()
                 self.version += 1
             return new
+
+    def _binding_floor(self) -> str | None:
+        """summary.json's binding floor as one sentence (``Floor.sentence``), or None. The
+        runner computes it from the full trials; this feed keeps the signals of two only."""
+        try:
+            bound = json.loads((self.path / "summary.json").read_text()).get("binding_floor")
+        except (OSError, ValueError, AttributeError):
+            return self.binding_floor  # between two writes: keep the last one read
+        if not isinstance(bound, dict):
+            return None
+        return f"limited by {bound.get('name')}: {bound.get('detail')}; {bound.get('advice')}"
 
     def _slim(self) -> None:
         """After an append: drop the signals of every record but the last and the latest
@@ -265,6 +281,7 @@ class SweepFeed:
         self.version = 0
         self.rows: dict[str, dict[str, Any]] = {}
         self.lock = threading.RLock()  # held while the feed changes; pages hold it to read
+        self.binding_floor: str | None = None
         self.poll()
 
     def point_dir(self, key: str) -> Path:

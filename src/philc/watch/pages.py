@@ -67,6 +67,8 @@ def _header(feed: RunFeed) -> str:
         if learned.true_cost is not None:
             text += f", noise-free {learned.true_cost:.4g}"
         parts.append(text)
+    if feed.binding_floor:
+        parts.append(html.escape(feed.binding_floor))
     return "<br>".join(parts)
 
 
