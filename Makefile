@@ -80,6 +80,7 @@ $(VENV)/.stamp-docs: pyproject.toml | $(BIN)/python
 	touch $@
 
 docs: $(VENV)/.stamp-docs $(VENV)/.stamp-browser
+	rm -rf docs/generated docs/_build/html/.doctrees  # written afresh: no page or reference left from a moved name
 	$(BIN)/python -m sphinx -W --keep-going -b html docs docs/_build/html
 
 # The wheel as a user gets it: built, installed with its MuJoCo extra into a fresh virtual

@@ -4,7 +4,7 @@ Decision variables are the states :math:`x_k` and inputs :math:`u_k` at every no
 constraints :math:`x_{k+1} = \Phi_{RK4}(x_k, u_k, u_{k+1})` are one RK4 step of the closed-loop
 arm with the input linearly interpolated (philc's convention), written here again in CasADi
 symbols from M(q), D, K_P, K_D — not from philc's JAX Hamiltonian — so that it checks the model
-as well as the optimiser. The cost is the same trapezoid-rule sum as :mod:`philc.costs`.
+as well as the optimiser. The cost is the same trapezoid-rule sum as :mod:`philc.costs.terms`.
 Needs the optional dependency ``casadi`` (``pip install philc[casadi]``).
 """
 

@@ -110,7 +110,7 @@ class Kind:
     """A registered kind: its name, parameters, documentation, builder and parameter check.
 
     Registries of kinds with more to say (a plant's channels, whether a law takes the
-    observation tail) hold a subclass with those fields (:mod:`philc.config.kinds`).
+    observation tail) hold a subclass with those fields (``philc.config.kinds``).
 
     Examples
     --------

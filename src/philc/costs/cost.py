@@ -1,5 +1,5 @@
 """A cost as a sum of terms: its value by part, its gradients, its constant second
-derivatives as operators and sparse matrices, its noise floor (see :mod:`philc.costs`)."""
+derivatives as operators and sparse matrices, its noise floor (the terms: :mod:`philc.costs.terms`)."""
 
 from __future__ import annotations
 

@@ -222,7 +222,7 @@ def _static_figures(spec: RunSpec, setup, hist, folder: Path, out: list[Path]) -
 
 
 def write_figure(folder: str | Path, stem: str, images: dict[str, bytes]) -> list[Path]:
-    """Write what :func:`philc.plotting.sweep.render_figure` returned as
+    """Write what ``philc.plotting.sweep.render_figure`` returned as
     ``folder/<stem>.<ext>`` (each atomically).
 
     Examples
@@ -242,7 +242,7 @@ def write_figure(folder: str | Path, stem: str, images: dict[str, bytes]) -> lis
 
 
 def sweep_figures(ds, folder: str | Path) -> list[Path]:  # noqa: ANN001
-    """Draw every figure of :func:`philc.plotting.sweep.figure_stems` for the sweep dataset
+    """Draw every figure of ``philc.plotting.sweep.figure_stems`` for the sweep dataset
     ``ds`` into ``folder`` as PNG and PDF. Returns the files written.
 
     Examples

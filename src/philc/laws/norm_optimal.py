@@ -7,7 +7,7 @@ Each update solves, with :math:`G` the model's linearisation along the current i
     \Delta u = \arg\min_{\Delta u}\; \Gamma\big(u + \Delta u,\; y + G\Delta u\big)
                + \tfrac{r}{2}\|\Delta u\|^2,
 
-exactly for the quadratic costs of :mod:`philc.costs`:
+exactly for the quadratic costs of :mod:`philc.costs.terms`:
 :math:`(G^\top W H_y G + W H_u + r W)\,\Delta u = -(G^\top W \Gamma_y + W \Gamma_u)`, W the
 trapezoid weights, :math:`H_y, H_u` the cost's (constant) Hessians. For the tracking cost this
 is Amann–Owens NOILC with error weight 1 and input-change weight r:

@@ -68,7 +68,7 @@ class RunFeed:
         Increases with each change (new periods or a new status), for the pages' refresh.
     binding_floor : str or None
         What limits learning, in one sentence, as summary.json last said
-        (:func:`philc.schedulers.floors.binding_floor`).
+        (``philc.schedulers.floors.binding_floor``).
 
     Examples
     --------
