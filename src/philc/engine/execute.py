@@ -101,7 +101,7 @@ def execute(
                 history.discard_last()
                 raise
             # summary.json is derived from the trial files and rewritten whole: at most once a
-            # second while running (every period made a 200-period run's writes O(n^2): 2.3 s)
+            # second while running (every period would make a run's writes O(n^2): 2.3 s for 200)
             if time.monotonic() - last_summary[0] >= SUMMARY_INTERVAL:
                 store.write_summary(history, spec)
                 last_summary[0] = time.monotonic()

@@ -112,8 +112,8 @@ def animate_arm(
         for a in moving:
             ax.draw_artist(a)
         rgb = np.asarray(canvas.buffer_rgba())[..., :3]
-        # a palette per frame by fast octree: a median-cut palette per frame was most of a
-        # GIF's time
+        # a palette per frame by fast octree: a median-cut palette per frame would take most
+        # of a GIF's time
         images.append(Image.fromarray(rgb).quantize(256, method=Image.Quantize.FASTOCTREE))
     out = Path(path)
     images[0].save(out, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
