@@ -35,6 +35,7 @@ LAYERS = [
         "signals",
         "__version__",
         "compile_cache",
+        "params",
     },
     {"systems"},
     {"simulation", "linearize", "quadratic_step"},

@@ -9,6 +9,7 @@ kind a :class:`Param` per TOML key (checked by :func:`number`, :func:`vector` ..
 from typing import TYPE_CHECKING
 
 from .._lazy import exports
+from ..params import REQUIRED, Context, Param, boolean, integer, number, optional, text, vector
 
 # register the built-in kinds (device_kind imports plant_kinds first: the device comes last)
 from . import cost_kinds, device_kind, plant_kinds, scheduler_kinds  # noqa: F401
@@ -26,19 +27,7 @@ from .kinds import (
 )
 from .law_kinds import register_law
 from .run import RunSpec, load_spec
-from .schema import (
-    REQUIRED,
-    ConfigError,
-    Context,
-    Kind,
-    Param,
-    boolean,
-    integer,
-    number,
-    optional,
-    text,
-    vector,
-)
+from .schema import ConfigError, Kind
 from .tables import Section
 
 if TYPE_CHECKING:

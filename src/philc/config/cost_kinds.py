@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import InvalidArgumentError
+from ..params import REQUIRED, Context, Param, boolean, number, optional, rows, text, vector
 from ..reference_files import (
     REFERENCE_SUFFIXES,
     SEGMENT_SHAPES,
@@ -20,17 +21,6 @@ from ..reference_files import (
 )
 from ..references import TRACKING_VARIANTS, tracking_reference
 from ..signals import TimeGrid
-from .schema import (
-    REQUIRED,
-    Context,
-    Param,
-    boolean,
-    number,
-    optional,
-    rows,
-    text,
-    vector,
-)
 
 if TYPE_CHECKING:
     pass

@@ -15,9 +15,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from ..params import Context, Param, integer, number, optional
 from .kinds import PLANTS
 from .plant_kinds import _names
-from .schema import Context, Param, integer, number, optional
 
 __all__ = ["DEVICE_PARAMS", "load_factory"]
 

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+from ..params import REQUIRED, Param
 from .kinds import COSTS, LAWS, PLANTS, REFERENCES, SCHEDULERS
-from .schema import REQUIRED, Param, Registry
+from .schema import Registry
 from .tables import GRID_PARAMS, NOISE_PARAMS, SAFETY_PARAMS, TAIL_PARAMS, _feedback_params
 
 __all__ = ["config_reference"]

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from .. import laws
 from ..errors import InvalidArgumentError
-from .schema import (
+from ..params import (
     REQUIRED,
     Param,
     any_of,
@@ -310,7 +310,7 @@ def _doc_of(cls: type, name: str) -> str:
 
 def _infer_check(default: Any) -> Any:
     if isinstance(default, bool):
-        from .schema import boolean
+        from ..params import boolean
 
         return boolean()
     if isinstance(default, int):

@@ -9,18 +9,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import systems
+from ..params import REQUIRED, Context, Param, integer, number, optional, text, vector
 from ..signals import TimeGrid
 from ..systems.arm_parameters import DEFAULT_FRICTION, DEFAULT_KD, DEFAULT_KP, PAPER_B
-from .schema import (
-    REQUIRED,
-    Context,
-    Param,
-    integer,
-    number,
-    optional,
-    text,
-    vector,
-)
 
 if TYPE_CHECKING:
     from ..systems import PortHamiltonianSystem, TwoLinkArm

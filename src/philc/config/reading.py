@@ -14,8 +14,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from ..params import REQUIRED, Context, Param
 from .kinds import PLANTS
-from .schema import REQUIRED, ConfigError, Context, K, Kind, Param, Registry
+from .schema import ConfigError, K, Kind, Registry
 from .tables import FEEDBACK_KEYS, MAX_STEPS, Section, _feedback_params
 
 __all__ = [

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from ..params import Context
 from .kinds import COSTS, LAWS, PLANTS, SCHEDULERS
 from .reading import (
     Where,
@@ -36,10 +37,7 @@ from .reading import (
     read_params,
     validate_kind,
 )
-from .schema import (
-    ConfigError,
-    Context,
-)
+from .schema import ConfigError
 from .tables import (
     GRID_PARAMS,
     LATER_KEYS,

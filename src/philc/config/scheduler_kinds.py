@@ -4,13 +4,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from .schema import (
-    Param,
-    integer,
-    number,
-    optional,
-    vector,
-)
+from ..params import Param, integer, number, optional, vector
 
 if TYPE_CHECKING:
     pass

@@ -10,17 +10,8 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from .schema import (
-    REQUIRED,
-    ConfigError,
-    Context,
-    Param,
-    boolean,
-    integer,
-    number,
-    optional,
-    vector,
-)
+from ..params import REQUIRED, Context, Param, boolean, integer, number, optional, vector
+from .schema import ConfigError
 
 GRID_PARAMS: dict[str, Param] = {
     "L": Param(4.0, "period L [s]", number(positive=True), "float"),
