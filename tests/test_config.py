@@ -374,3 +374,29 @@ def test_the_layout_page_shows_the_layers_as_they_are():
     tree = {p.stem for p in SRC.glob("*.py") if p.stem != "__init__"}
     tree |= {p.name for p in SRC.iterdir() if (p / "__init__.py").exists() and p.name != "examples"}
     assert tree <= set().union(*shown), sorted(tree - set().union(*shown))
+
+
+def test_every_built_in_law_declares_its_keys_on_its_class():
+    """A law's [law] keys, defaults and one-line docs are declared once, on the law class
+    (config_params, from_config), and philc.config registers every built-in law from them
+    with register_law, as a user's: the registry holds exactly those keys, builds with the
+    class's from_config, and says the law takes [tail] exactly when its constructor takes
+    `support` and [law.model] exactly when it declares `model`."""
+    import inspect
+
+    from philc.laws.base import Law
+
+    def subclasses(cls):
+        for sub in cls.__subclasses__():
+            yield sub
+            yield from subclasses(sub)
+
+    built_in = {c.config_kind: c for c in subclasses(Law) if c.config_kind is not None}
+    assert len(built_in) == 8 and set(built_in) <= set(LAWS.names()), sorted(built_in)
+    for name, cls in built_in.items():
+        kind = LAWS[name]
+        assert dict(kind.params) == dict(cls.config_params), name
+        assert kind.build == cls.from_config, name
+        assert kind.tail == ("support" in inspect.signature(cls.__init__).parameters), name
+        assert kind.model_based == ("model" in cls.config_params), name
+        assert kind.doc == inspect.getdoc(cls).splitlines()[0], name

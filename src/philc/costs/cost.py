@@ -5,14 +5,17 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
 
 from .. import _validate as v
 from ..errors import InvalidArgumentError
 from ..signals import TimeGrid
 from .terms import CostTerm, Tracking, term_noise_moments
+
+if TYPE_CHECKING:  # scipy.sparse loads only where a matrix is asked for
+    import scipy.sparse as sp
 
 __all__ = ["Cost", "CostValue"]
 
@@ -115,6 +118,8 @@ class Cost:
         term of this module); otherwise its ``hess_y`` / ``hess_u`` is applied to each unit
         signal (:math:`(N + 1)m` applications).
         """
+        import scipy.sparse as sp  # loaded when a matrix is asked for
+
         n_nodes = v.positive_int("n_nodes", n_nodes)
         m = v.positive_int("m", m)
         size = n_nodes * m
@@ -169,6 +174,8 @@ class Cost:
 def _term_matrix(term: CostTerm, which: str, n_nodes: int, m: int) -> sp.csr_matrix:
     """A term's ``hess_y`` or ``hess_u`` as a sparse matrix: its own, or probed column by
     column on unit signals."""
+    import scipy.sparse as sp  # loaded when a matrix is asked for
+
     own = getattr(term, f"{which}_matrix", None)
     if own is not None:
         return sp.csr_matrix(own(n_nodes, m))
@@ -177,6 +184,8 @@ def _term_matrix(term: CostTerm, which: str, n_nodes: int, m: int) -> sp.csr_mat
 
 def _probe_matrix(apply: Callable[[np.ndarray], np.ndarray], n_nodes: int, m: int) -> sp.csr_matrix:
     """The matrix of a linear map of signals, from its action on each unit signal."""
+    import scipy.sparse as sp  # loaded when a matrix is asked for
+
     size = n_nodes * m
     rows, cols, vals = [], [], []
     e = np.zeros((n_nodes, m))

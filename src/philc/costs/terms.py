@@ -23,14 +23,16 @@ The time-symmetry gradient uses that :math:`\mathcal{R}` is a self-adjoint invol
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
-import scipy.sparse as sp
 
 from .. import _validate as v
 from ..errors import InvalidArgumentError
 from ..signals import TimeGrid, inner, reverse, window
+
+if TYPE_CHECKING:  # scipy.sparse loads only where a matrix is asked for
+    import scipy.sparse as sp
 
 __all__ = [
     "CostTerm",
@@ -46,6 +48,8 @@ __all__ = [
 def zero_matrix(n_nodes: int, m: int) -> sp.csr_matrix:
     """The zero second derivative of a term that does not depend on u (or on y), as a
     sparse (n_nodes·m)² matrix."""
+    import scipy.sparse as sp  # loaded when a matrix is asked for
+
     return sp.csr_matrix((n_nodes * m, n_nodes * m))
 
 
@@ -166,6 +170,8 @@ class Tracking:
 
     def hess_y_matrix(self, n_nodes: int, m: int) -> sp.csr_matrix:
         """``hess_y`` as a sparse matrix on node-major flattened signals: :math:`kI`."""
+        import scipy.sparse as sp  # loaded when a matrix is asked for
+
         return self.weight * sp.identity(n_nodes * m, format="csr")
 
     def noise_moments(self, grid: TimeGrid, var: np.ndarray) -> tuple[float, float]:
@@ -249,6 +255,8 @@ class ViaPoints:
 
     def hess_y_matrix(self, n_nodes: int, m: int) -> sp.csr_matrix:
         r"""``hess_y`` as a sparse matrix: :math:`k_d\,\mathrm{diag}(F^2) \otimes I_m`."""
+        import scipy.sparse as sp  # loaded when a matrix is asked for
+
         return sp.diags(np.repeat(self.weight * self.window**2, m), format="csr")
 
     def hess_u(self, v: np.ndarray) -> np.ndarray:
@@ -298,6 +306,8 @@ class TimeSymmetry:
     def hess_y_matrix(self, n_nodes: int, m: int) -> sp.csr_matrix:
         r"""``hess_y`` as a sparse matrix: :math:`2k_t(I - \mathcal{R})`, :math:`\mathcal{R}`
         the node reversal (an anti-diagonal) on each channel."""
+        import scipy.sparse as sp  # loaded when a matrix is asked for
+
         flip = sp.kron(sp.identity(n_nodes).tocsr()[::-1], sp.identity(m))
         return (2.0 * self.weight * (sp.identity(n_nodes * m) - flip)).tocsr()
 
@@ -359,6 +369,8 @@ class InputEnergy:
 
     def hess_u_matrix(self, n_nodes: int, m: int) -> sp.csr_matrix:
         """``hess_u`` as a sparse matrix: :math:`k_u I`."""
+        import scipy.sparse as sp  # loaded when a matrix is asked for
+
         return self.weight * sp.identity(n_nodes * m, format="csr")
 
     def noise_moments(self, grid: TimeGrid, var: np.ndarray) -> tuple[float, float]:

@@ -23,7 +23,7 @@ from abc import ABCMeta, abstractmethod
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -207,6 +207,21 @@ class Law(metaclass=_Immutable):
     max_step: float | None = None
     #: Whether the law's probe trials scale by :meth:`probe_scale` (an unsafe probe is halved).
     scales_probe: bool = False
+    #: Its name as ``[law] kind`` in a run description (None: a law registered under the name
+    #: given to :func:`philc.config.register_law`).
+    config_kind: ClassVar[str | None] = None
+    #: Its ``[law]`` keys (:class:`philc.params.Param`), declared once, here: the run
+    #: description's schema, checks and ``docs/config.md`` come from them. Empty: every
+    #: constructor parameter after ``cost, grid`` is a key (:func:`philc.config.register_law`).
+    config_params: ClassVar[Mapping[str, Any]] = MappingProxyType({})
+
+    @classmethod
+    def from_config(cls, params: dict, context: Any) -> Law:
+        """The law of a validated ``[law]`` table ``params`` in ``context`` (a
+        :class:`philc.config.LawContext`: cost, grid, support, model, x0). A law that declares
+        :attr:`config_params` overrides it; this default passes every key as the constructor's
+        keyword of the same name."""
+        return cls(context.cost, context.grid, **params)
 
     def __init__(
         self,

@@ -40,7 +40,9 @@ import numpy as np
 from .. import _validate as v
 from ..costs import Cost
 from ..noise_level import cost_sd
+from ..params import Param, boolean, integer
 from ..signals import TimeGrid, reverse
+from . import keys
 from .base import GainSchedule, Law, LawState, Outcome, Request, as_gain
 
 __all__ = ["VariationalSymmetryLaw", "ANNEAL_WINDOW"]
@@ -113,6 +115,36 @@ class VariationalSymmetryLaw(Law):
         self.eps = v.positive("eps", eps)
 
     scales_probe = True
+    config_kind = "variational-symmetry"
+    config_params = {
+        "gain": keys.gain_key(120.0),
+        "gain_decay": keys.DECAY,
+        "eps": keys.EPS,
+        "repeats": Param(
+            1, "average this many nominal and probe trials (against noise)", integer(1), "int"
+        ),
+        "anneal": Param(
+            False,
+            "once the cost stalls against the measured noise, decrease the gain as "
+            "K / (1 + (i − i0)/5) (Robbins–Monro; docs/noise.md)",
+            boolean(),
+            "bool",
+        ),
+        "bounds": keys.BOUNDS,
+    }
+
+    @classmethod
+    def from_config(cls, params: dict, context: Any) -> VariationalSymmetryLaw:
+        return cls(
+            context.cost,
+            context.grid,
+            keys.schedule(params),
+            params["eps"],
+            repeats=params["repeats"],
+            bounds=keys.box(params),
+            support=context.support,
+            anneal=params["anneal"],
+        )
 
     def initial_data(self, u0: np.ndarray) -> dict[str, Any]:
         return {

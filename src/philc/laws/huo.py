@@ -13,11 +13,15 @@ paper's law differs in linearising at u itself, so it needs two trials, not thre
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .. import _validate as v
 from ..costs import Cost
+from ..params import Param, number
 from ..signals import TimeGrid, reverse
+from . import keys
 from .base import GainSchedule, Law, LawState, Outcome, Request, as_gain
 
 __all__ = ["HuoModelFreeLaw"]
@@ -47,6 +51,23 @@ class HuoModelFreeLaw(Law):
     """
 
     trials_per_update = 3
+    config_kind = "huo"
+    config_params = {
+        "gain": keys.gain_key(120.0, "step size β ≥ 0"),
+        "gain_decay": keys.DECAY,
+        "alpha": Param(1.0, "perturbation size α > 0", number(positive=True), "float"),
+        "bounds": keys.BOUNDS,
+    }
+
+    @classmethod
+    def from_config(cls, params: dict, context: Any) -> HuoModelFreeLaw:
+        return cls(
+            context.cost,
+            context.grid,
+            keys.schedule(params),
+            params["alpha"],
+            bounds=keys.box(params),
+        )
 
     def __init__(
         self,

@@ -93,10 +93,12 @@ from .. import _validate as v
 from ..costs import Cost
 from ..errors import InvalidArgumentError
 from ..noise_level import cost_sd
+from ..params import Param, integer, number, optional, text
 from ..signals import TimeGrid, inner, reverse
+from . import keys
 from .base import Law, LawState, Outcome, Request
 
-__all__ = ["LBFGSLaw"]
+__all__ = ["LBFGSLaw", "BarzilaiBorweinLaw", "QUASI_NEWTON_KEYS"]
 
 #: Signal-to-noise ratio of the probe's answer that ``probe = "snr"`` keeps.
 SNR = 3.0
@@ -104,8 +106,43 @@ SNR = 3.0
 NEAR_FLOOR = 100.0
 
 
+#: The ``[law]`` keys of the quasi-Newton laws on measured gradients (L-BFGS, BB).
+QUASI_NEWTON_KEYS = {
+    "gain": Param(
+        None,
+        "K0 > 0: the first step and the fall-back step; measured from each probe when left out",
+        optional(number(positive=True)),
+        "float",
+    ),
+    "eps": keys.EPS,
+    "max_rejections": Param(
+        3,
+        "rejections in a row before the iteration restarts (the accepted input measured again, "
+        "the memory cleared, the plain step K0 g)",
+        integer(1),
+        "int",
+    ),
+    "noise_tolerance": Param(
+        2.0,
+        "reject a candidate only when its cost rose by more than this many standard deviations "
+        "of what the estimated measurement noise explains; 0 rejects every rise",
+        number(nonnegative=True),
+        "float",
+    ),
+    "probe": Param(
+        "snr",
+        '"snr": ε_k = max(ε, the ε that makes the probe\'s answer 3 × the noise of the '
+        'difference of two trials), against noise; "fixed": every probe as large as the first '
+        '(ε_k = ε‖Γ_y⁽¹⁾‖/‖Γ_y⁽ᵏ⁾‖); "scaled": ε fixed (as in the paper)',
+        text(("snr", "fixed", "scaled")),
+        "str",
+    ),
+    "bounds": keys.BOUNDS,
+}
+
+
 class LBFGSLaw(Law):
-    r"""L-BFGS (or BB) steps on experiment gradients, with rejection of cost increases.
+    r"""L-BFGS steps on measured gradients; a candidate whose cost rises is rejected, the step halved.
 
     Parameters
     ----------
@@ -162,6 +199,35 @@ class LBFGSLaw(Law):
     """
 
     trials_per_update = 2
+    config_kind = "lbfgs"
+    config_params = {
+        **QUASI_NEWTON_KEYS,
+        "memory": Param(10, "number of (s, y) pairs kept", integer(1), "int"),
+        "floor_memory": Param(
+            5,
+            "pairs kept once the accepted cost is within 100x of the noise floor (a long memory "
+            "overshoots there); >= memory keeps memory throughout",
+            integer(1),
+            "int",
+        ),
+    }
+
+    @classmethod
+    def from_config(cls, params: dict, context: Any) -> LBFGSLaw:
+        return cls(
+            context.cost,
+            context.grid,
+            params["gain"],
+            params["eps"],
+            memory=params.get("memory", 1),
+            floor_memory=params.get("floor_memory", 1),
+            method="bb" if cls is BarzilaiBorweinLaw else "lbfgs",
+            max_rejections=params["max_rejections"],
+            noise_tolerance=params["noise_tolerance"],
+            probe=params["probe"],
+            bounds=keys.box(params),
+            support=context.support,
+        )
 
     def __init__(
         self,
@@ -462,3 +528,14 @@ class LBFGSLaw(Law):
                 "alpha0": 1.0,
             },
         )
+
+
+class BarzilaiBorweinLaw(LBFGSLaw):
+    """Barzilai–Borwein steps on measured gradients, with the same rejection as lbfgs.
+
+    :class:`LBFGSLaw` with ``method = "bb"`` (one curvature pair, the step
+    :math:`\\langle s, s\rangle / \\langle s, y\rangle`), as ``[law] kind = "bb"`` builds it.
+    """
+
+    config_kind = "bb"
+    config_params = dict(QUASI_NEWTON_KEYS)

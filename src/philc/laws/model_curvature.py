@@ -77,18 +77,20 @@ Noise, the probe's size, the acceptance test and unsafe trials are L-BFGS's
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as sp
 
 from .. import _validate as v
 from ..costs import Cost
-from ..quadratic_step import minimize_linearized, node_blocks
+from ..params import Param, number, optional
 from ..signals import TimeGrid, reverse
+from . import keys
 from .base import LawState, Outcome
-from .lbfgs import LBFGSLaw
-from .models import LawModel, law_model, support_penalty
+from .lbfgs import QUASI_NEWTON_KEYS, LBFGSLaw
+
+if TYPE_CHECKING:  # JAX and SciPy load when a law is built, not when its kind is validated
+    from .models import LawModel
 
 __all__ = ["ModelCurvatureLaw", "TAU"]
 
@@ -109,7 +111,7 @@ NOISE_SEED = 38
 
 
 class ModelCurvatureLaw(LBFGSLaw):
-    r"""Levenberg–Marquardt steps: the measured gradient, the model's Gauss–Newton curvature.
+    r"""The measured gradient with the model's curvature: Levenberg–Marquardt steps, λ by the run.
 
     Parameters
     ----------
@@ -147,6 +149,38 @@ class ModelCurvatureLaw(LBFGSLaw):
     '0.0234 -> 0.00206 -> 2.41e-05'
     """
 
+    config_kind = "model-curvature"
+    config_params = {
+        "eps": keys.EPS,
+        "damping": Param(
+            None,
+            "a fixed λ > 0 instead of the Levenberg–Marquardt rule (for studies of the rule)",
+            optional(number(positive=True)),
+            "float",
+        ),
+        "max_rejections": QUASI_NEWTON_KEYS["max_rejections"],
+        "noise_tolerance": QUASI_NEWTON_KEYS["noise_tolerance"],
+        "probe": QUASI_NEWTON_KEYS["probe"],
+        "model": keys.MODEL,
+        "bounds": keys.BOUNDS,
+    }
+
+    @classmethod
+    def from_config(cls, params: dict, context: Any) -> ModelCurvatureLaw:
+        return cls(
+            context.cost,
+            context.grid,
+            context.model,
+            context.x0,
+            params["eps"],
+            damping=params["damping"],
+            max_rejections=params["max_rejections"],
+            noise_tolerance=params["noise_tolerance"],
+            probe=params["probe"],
+            bounds=keys.box(params),
+            support=context.support,
+        )
+
     def __init__(
         self,
         cost: Cost,
@@ -173,6 +207,11 @@ class ModelCurvatureLaw(LBFGSLaw):
             bounds=bounds,
             support=support,
         )
+        import scipy.sparse as sp
+
+        from ..quadratic_step import node_blocks
+        from .models import law_model, support_penalty
+
         self.model: LawModel = law_model(model, x0)
         self.damping = None if damping is None else v.positive("damping", damping)
         m = self.model.n_inputs
@@ -247,6 +286,10 @@ class ModelCurvatureLaw(LBFGSLaw):
     def _solve_many(self, jac: Any, gs: np.ndarray, lam: float) -> np.ndarray:
         """δu of the module docstring at λ for each gradient of the stack ``gs`` (one
         factorisation)."""
+        import scipy.sparse as sp
+
+        from ..quadratic_step import minimize_linearized
+
         P, S = self._hessians
         Wg = self.grid.weights[None, :, None] * gs
         zero = np.zeros_like(gs)

@@ -10,21 +10,23 @@ own, so it can differ from the plant (model mismatch).
 
 from __future__ import annotations
 
-from typing import cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from ..costs import Cost
 from ..signals import TimeGrid
-from ..symmetry import model_adjoint
-from ..systems.porthamiltonian import PortHamiltonianSystem
+from . import keys
 from .base import GainSchedule, Law, LawState, Outcome, Request, as_gain
+
+if TYPE_CHECKING:  # JAX loads when a law is built, not when its kind is validated
+    from ..systems.porthamiltonian import PortHamiltonianSystem
 
 __all__ = ["ModelGradientLaw"]
 
 
 class ModelGradientLaw(Law):
-    """Gradient ILC with a model adjoint (nominal trials only).
+    """Law (6) with the adjoint computed from a model (JAX VJP); one trial per update.
 
     Parameters
     ----------
@@ -50,6 +52,24 @@ class ModelGradientLaw(Law):
     """
 
     trials_per_update = 1
+    config_kind = "model-gradient"
+    config_params = {
+        "gain": keys.gain_key(120.0),
+        "gain_decay": keys.DECAY,
+        "model": keys.MODEL,
+        "bounds": keys.BOUNDS,
+    }
+
+    @classmethod
+    def from_config(cls, params: dict, context: Any) -> ModelGradientLaw:
+        return cls(
+            context.cost,
+            context.grid,
+            context.model,
+            keys.schedule(params),
+            context.x0,
+            bounds=keys.box(params),
+        )
 
     def __init__(
         self,
@@ -85,7 +105,9 @@ class ModelGradientLaw(Law):
             W = self.grid.weights[:, None]
             adjoint = self.law_model.jacobians(self.grid, u, x0).vjp(W * gy) / W
         else:
-            adjoint = model_adjoint(cast(PortHamiltonianSystem, self.model), self.grid, x0, u, gy)
+            from ..symmetry import model_adjoint
+
+            adjoint = model_adjoint(cast("PortHamiltonianSystem", self.model), self.grid, x0, u, gy)
         return self.cost.grad_u(self.grid, u, y) + adjoint
 
     def update(self, state: LawState, trial: object) -> tuple[LawState, Outcome]:

@@ -29,27 +29,26 @@ Two solvers, both on the model's linearisation along the current input:
 
 from __future__ import annotations
 
-from typing import cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.linalg import LinearOperator, cg
 
 from .. import _validate as v
-from .. import linearize
 from ..costs import Cost
 from ..errors import InvalidArgumentError, SimulationError
-from ..quadratic_step import minimize_linearized, node_blocks
+from ..params import Param, integer, number, text
 from ..signals import TimeGrid
-from ..systems.porthamiltonian import PortHamiltonianSystem
+from . import keys
 from .base import Law, LawState, Outcome, Request
-from .models import law_model, support_penalty
+
+if TYPE_CHECKING:  # JAX and SciPy load when a law is built, not when its kind is validated
+    from ..systems.porthamiltonian import PortHamiltonianSystem
 
 __all__ = ["NormOptimalLaw"]
 
 
 class NormOptimalLaw(Law):
-    """Norm-optimal ILC with a model (nominal trials only).
+    """Norm-optimal ILC (Amann–Owens) on the model's linearisation: an exact solve, or CG.
 
     Parameters
     ----------
@@ -86,6 +85,45 @@ class NormOptimalLaw(Law):
     """
 
     trials_per_update = 1
+    config_kind = "norm-optimal"
+    config_params = {
+        "input_weight": Param(
+            1e-4, "r > 0, the weight of the input change", number(positive=True), "float"
+        ),
+        "solver": Param(
+            "direct",
+            '"direct" (the exact minimiser, one sparse factorisation) or "cg" (matrix-free '
+            "conjugate gradients to rtol or maxiter)",
+            text(("direct", "cg")),
+            "str",
+        ),
+        "rtol": Param(
+            1e-8,
+            'relative tolerance of the CG solve (solver = "cg")',
+            number(positive=True),
+            "float",
+        ),
+        "maxiter": Param(
+            200, 'CG iterations at most per update (solver = "cg")', integer(1), "int"
+        ),
+        "model": keys.MODEL,
+        "bounds": keys.BOUNDS,
+    }
+
+    @classmethod
+    def from_config(cls, params: dict, context: Any) -> NormOptimalLaw:
+        return cls(
+            context.cost,
+            context.grid,
+            context.model,
+            params["input_weight"],
+            context.x0,
+            params["rtol"],
+            params["maxiter"],
+            solver=params["solver"],
+            bounds=keys.box(params),
+            support=context.support,
+        )
 
     def __init__(
         self,
@@ -101,6 +139,11 @@ class NormOptimalLaw(Law):
         bounds: tuple | None = None,
         support: int | None = None,
     ) -> None:
+        import scipy.sparse as sp
+
+        from ..quadratic_step import node_blocks
+        from .models import law_model, support_penalty
+
         super().__init__(cost, grid, bounds=bounds, support=support)
         self.law_model = law_model(model, x0)
         self.model, self.x0 = self.law_model.model, self.law_model.x0
@@ -142,6 +185,8 @@ class NormOptimalLaw(Law):
         return self._solve_cg(state.u, y, x0)
 
     def _solve_direct(self, u: np.ndarray, y: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        from ..quadratic_step import minimize_linearized
+
         g, c = self.grid, self.cost
         P, S = self._hessians
         jac = self.law_model.jacobians(g, u, x0)  # along the model's own trajectory from x0
@@ -153,11 +198,15 @@ class NormOptimalLaw(Law):
     def _solve_cg(
         self, u: np.ndarray, y: np.ndarray, x0: np.ndarray
     ) -> tuple[np.ndarray, int, bool]:
+        from scipy.sparse.linalg import LinearOperator, cg
+
+        from .. import linearize
+
         g = self.grid
         shape = u.shape
         W = g.weights[:, None]
         c = self.cost
-        lin = linearize.linearization(cast(PortHamiltonianSystem, self.model), g, x0, u)
+        lin = linearize.linearization(cast("PortHamiltonianSystem", self.model), g, x0, u)
 
         def apply(du: np.ndarray) -> np.ndarray:
             return lin.vjp(W * c.hess_y(lin.jvp(du))) + W * (c.hess_u(du) + self.r * du)

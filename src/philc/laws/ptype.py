@@ -10,18 +10,22 @@ Butterworth low-pass (``scipy.signal.filtfilt``) or the identity. One trial per 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .. import _validate as v
 from ..costs import Cost
+from ..params import Param, integer, number, optional
 from ..signals import TimeGrid
+from . import keys
 from .base import GainSchedule, Law, LawState, Outcome, Request, as_gain
 
 __all__ = ["PTypeLaw"]
 
 
 class PTypeLaw(Law):
-    """P-type ILC behind the stepping interface (nominal trials only).
+    """P-type (Arimoto) ILC u ← Q[u − γ(Γ_y + Γ_u)], optional zero-phase Butterworth Q-filter.
 
     Parameters
     ----------
@@ -47,6 +51,30 @@ class PTypeLaw(Law):
     """
 
     trials_per_update = 1
+    config_kind = "ptype"
+    config_params = {
+        "gain": keys.gain_key(1.0, "γ ≥ 0 (a number, or one per channel)"),
+        "gain_decay": keys.DECAY,
+        "cutoff": Param(
+            None,
+            "Q-filter cut-off [Hz]; no filter when left out",
+            optional(number(positive=True)),
+            "float",
+        ),
+        "order": Param(2, "Butterworth order of the Q-filter", integer(1), "int"),
+        "bounds": keys.BOUNDS,
+    }
+
+    @classmethod
+    def from_config(cls, params: dict, context: Any) -> PTypeLaw:
+        return cls(
+            context.cost,
+            context.grid,
+            keys.schedule(params),
+            params["cutoff"],
+            params["order"],
+            bounds=keys.box(params),
+        )
 
     def __init__(
         self,
