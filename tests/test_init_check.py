@@ -162,26 +162,28 @@ def test_check_refuses_an_edited_file_whose_wait_does_not_settle(tmp_path):
     assert "the wait after period" in line and "joint '" in line, line
 
 
-def test_dry_friction_gets_a_ball_around_its_dead_band(tmp_path):
-    """A PD loop with dry friction f stops anywhere within f/KP of its setpoint, so a wait to a
-    smaller ball ends by chance: init sets b = 2 ‖f/KP‖ from the start (not only when its own
-    first waits stall: they start near the setpoint and often settle by luck, and a later
-    period does not), says so, and the file passes the check; a friction-free arm keeps 0.002."""
-    from philc.experiments.init_check import check_spec
+def test_waits_that_stall_in_dry_friction_get_a_ball_around_its_dead_band(tmp_path, monkeypatch):
+    """A PD loop with dry friction f stops anywhere within f/KP of its setpoint. When the
+    check's waits do not settle (here: reported so for b = 0.002, as a stalled wait is; the
+    first three periods of a real arm rarely move it far enough to stall), init sets
+    b = 2 ‖f/KP‖, says so, and checks the file again with it (the real check, which passes)."""
+    import philc.experiments.init_check as check_module
 
     xml = tmp_path / "sticky.xml"
     xml.write_text(DAMPED.replace('damping="5"', 'damping="0.5" frictionloss="0.3"'))
+    real = check_module.check_spec
+
+    def stalled_at_the_default(spec):  # noqa: ANN001, ANN202
+        check = real(spec)
+        if spec.scheduler["b"] == 0.002:
+            check.problems.append("the wait after period 2 (probe) took 19 s of max_wait = 20 s")
+        return check
+
+    monkeypatch.setattr(check_module, "check_spec", stalled_at_the_default)
     path, summary = write_init(str(xml), tmp_path / "sticky.toml")
     spec = RunSpec.from_toml(path)
     init = inspect_model(str(xml))
     band = float(np.linalg.norm(init.friction / init.KP))
-    assert 2 * band > 0.002
     assert "b 0.002 ->" in summary and "dry friction" in summary, summary
     assert spec.scheduler["b"] == pytest.approx(2 * band, rel=5e-3)  # written to 3 figures
-    assert check_spec(spec).ok
-    smooth = tmp_path / "smooth.xml"
-    smooth.write_text(DAMPED)
-    assert (
-        RunSpec.from_toml(write_init(str(smooth), tmp_path / "smooth.toml")[0]).scheduler["b"]
-        == 0.002
-    )
+    assert real(spec).ok

@@ -222,10 +222,6 @@ def prove(init: RobotInit, name: str | None, path: Path, model_law: bool = False
     """
     from .init_check import FORCE_SHARE, check_spec
 
-    ball, why = wait_ball(init)
-    if ball > init.ball:  # dry friction's dead band: a wait to a smaller ball ends by chance
-        init.ball, init.ball_from = ball, why
-        init.changes.append(f"b {BALL:g} -> {ball:.3g} ({why})")
     first = init.amplitude.copy()
     needed: dict[int, tuple[float, float]] = {}  # the joints shrunk: their first need, range
     for _ in range(ATTEMPTS):
@@ -250,6 +246,12 @@ def prove(init: RobotInit, name: str | None, path: Path, model_law: bool = False
             f"{init.joints[i]}: waypoint {first[i]:.3g} -> {init.amplitude[i]:.3g} (following "
             f"the first took {need:.4g} of force, the actuator gives ±{force:.4g})"
         )
+    if check.problems and "the wait after period" in check.problems[0]:
+        ball, why = wait_ball(init)
+        if ball > init.ball:  # the waits stalled in dry friction's dead band: a ball around it
+            init.ball, init.ball_from = ball, why
+            init.changes.append(f"b {BALL:g} -> {ball:.3g} ({why})")
+            check = check_spec(_spec(init_config(init, name, model=model_law), path))
     if check.problems:
         raise InvalidArgumentError(f"philc init: {check.problems[0]}")
     return check

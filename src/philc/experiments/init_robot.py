@@ -281,17 +281,16 @@ def inspect_model(model: str, joints: list[str] | None = None) -> RobotInit:
 
 
 def wait_ball(init: RobotInit) -> tuple[float, str]:
-    r"""The ball b of the wait: twice the dead band of dry friction, when that is larger than
-    :data:`BALL` (else :data:`BALL`).
+    r"""The ball b of the wait for a file whose waits do not settle: twice the dead band of dry
+    friction, when that is larger than :data:`BALL` (else :data:`BALL`).
 
     A PD loop with dry friction :math:`f_i` stops wherever the spring is weaker than the
     friction, :math:`|q_i - q_{r,i}| \le f_i / K_{P,i}`: every point of that band is a rest
     state of the arm, and a wait aimed at a ball that does not contain it ends only by chance
     (or at ``max_wait``). So :math:`b \ge 2 \|f / K_P\|_2`, the band with a margin of 2. It is
-    applied whatever the check's first waits did: they start near the setpoint and end in
-    the ball by luck or by MuJoCo's slow creep through its soft friction constraint, and a
-    later period, after learning has moved the arm, stalls (a zoo arm, ``f = 0.485``,
-    ``K_P = 14.3``: its first waits settled, the wait after period 12 did not).
+    applied only when the check's waits fail (:func:`prove`): a larger ball is a larger spread
+    of start states, which limits what learning reaches, and arms whose waits end at
+    :data:`BALL` keep it.
     """
     band = float(np.linalg.norm(init.friction / np.maximum(init.KP, 1e-300)))
     if 2 * band <= BALL:
