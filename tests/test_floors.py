@@ -104,3 +104,14 @@ def test_actuator_limits_are_a_condition_named_with_their_samples():
     h = philc.run_repetitive(plant, LBFGSLaw(cost, grid), cost, 12, b=0.05, max_wait=5.0)
     limits = [f for f in floors(h) if f.name == "actuator limits"]
     assert limits and limits[0].value is None and "clipped at the actuators" in limits[0].detail
+    # whether the steps point into the limits: each accepted input's first measurement clipped
+    # more samples than the one before (0, 2200, 2807 by period 10; 2647 at period 12)
+    firsts = {}
+    for r in h.nominal:
+        firsts.setdefault(r.iteration, int(np.sum(r.saturated)))
+    counts = list(firsts.values())
+    growing = philc.History(grid, records=[r for r in h.records if r.iteration <= 2])
+    detail = next(f.detail for f in floors(growing) if f.name == "actuator limits")
+    assert counts[0] < counts[1] < counts[2] and counts[3] < counts[2], counts
+    assert "the last 2 updates each clipped more than the input before" in detail, detail
+    assert "point into the limits" not in limits[0].detail  # the last step clipped less

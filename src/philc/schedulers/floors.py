@@ -10,9 +10,10 @@ improvement smaller than that. Estimated from the run's own trials, each in the 
   (a law's restart, ``repeats``), the median of :math:`|\Gamma_1 - \Gamma_2|` over those pairs,
   less what the noise explains (:math:`\sqrt2` × the noise's spread);
 * **actuator limits**: not a cost but a condition: the share of the last
-  :data:`RECENT` trials whose input was clipped at the actuators (``Trial.saturated``); a
-  clipped input no longer acts as the law meant, and its measured gradient describes the plant
-  at its limit.
+  :data:`RECENT` trials whose input was clipped at the actuators (``Trial.saturated``), and
+  whether the steps point into the limits (each of the last accepted inputs clipped more
+  samples than the one before it); a clipped input no longer acts as the law meant, and its
+  measured gradient describes the plant at its limit.
 
 The binding floor is the largest cost floor within :data:`FACTOR` (3) of the learned cost (a
 law that reaches 3 × a floor has learned what that floor lets it; the noise targets use the
@@ -25,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .history import History
+from .history import History, TrialRecord
 
 __all__ = ["Floor", "floors", "binding_floor", "FACTOR", "RECENT"]
 
@@ -109,17 +110,40 @@ def floors(history: History, b: float | None = None) -> list[Floor]:
     recent = _clipped_samples(history)
     clipped = [n for n in recent if n > 0]
     if clipped:
+        inward = _steps_into_the_limits(history)
         out.append(
             Floor(
                 "actuator limits",
                 None,
                 f"{len(clipped)} of the last {len(recent)} trials were clipped at the actuators "
-                f"({sum(clipped)} samples)",
+                f"({sum(clipped)} samples)"
+                + (
+                    f"; the last {inward} updates each clipped more than the input before "
+                    f"(the steps point into the limits)"
+                    if inward
+                    else ""
+                ),
                 "a smaller reference (waypoints), softer PD gains, or [law] bounds inside the "
                 "force range",
             )
         )
     return out
+
+
+def _steps_into_the_limits(history: History) -> int:
+    """How many of the last accepted inputs in a row each clipped more samples than the one
+    accepted before it (0 when the last did not): learning that walks into the limits."""
+    first: dict[int, TrialRecord] = {}  # each accepted input's first measurement
+    for r in history.nominal:
+        first.setdefault(r.iteration, r)
+    counts = [
+        int(np.sum(np.asarray(r.saturated))) for r in first.values() if r.saturated is not None
+    ]
+    tail = counts[-RECENT - 1 :]
+    run = 0
+    for before, after in zip(tail[:-1], tail[1:], strict=True):
+        run = run + 1 if after > before else 0
+    return run
 
 
 def _clipped_samples(history: History) -> list[int]:
