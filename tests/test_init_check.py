@@ -187,3 +187,21 @@ def test_waits_that_stall_in_dry_friction_get_a_ball_around_its_dead_band(tmp_pa
     assert "b 0.002 ->" in summary and "dry friction" in summary, summary
     assert spec.scheduler["b"] == pytest.approx(2 * band, rel=5e-3)  # written to 3 figures
     assert real(spec).ok
+
+
+def test_dry_friction_writes_the_dead_band_as_b_stalled(tmp_path):
+    """Where the check's waits settle at b = 0.002 (they start near the setpoint) but dry
+    friction's dead band is wider, the file keeps b = 0.002 and adds b_stalled = 2 ‖f/KP‖:
+    the ball a run widens to if a later wait stalls in the band (a zoo arm's run stopped at
+    period 14 without it). A friction-free arm gets no b_stalled."""
+    xml = tmp_path / "sticky.xml"
+    xml.write_text(DAMPED.replace('damping="5"', 'damping="0.5" frictionloss="0.3"'))
+    spec = RunSpec.from_toml(write_init(str(xml), tmp_path / "sticky.toml")[0])
+    init = inspect_model(str(xml))
+    band = float(np.linalg.norm(init.friction / init.KP))
+    assert spec.scheduler["b"] == 0.002
+    assert spec.scheduler["b_stalled"] == pytest.approx(2 * band, rel=5e-3)
+    smooth = tmp_path / "smooth.xml"
+    smooth.write_text(DAMPED)
+    plain = RunSpec.from_toml(write_init(str(smooth), tmp_path / "smooth.toml")[0])
+    assert plain.scheduler.get("b_stalled") is None

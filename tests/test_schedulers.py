@@ -169,3 +169,35 @@ def test_after_an_error_every_completed_period_is_on_disk(tmp_path):
     assert len(info.value.history) == 3 and len(RunStore(out).trial_files()) == 3
     meta = json.loads((out / "run.json").read_text())
     assert meta["status"] == "interrupted" and meta["completed_periods"] == 3
+
+
+def test_a_stalled_wait_widens_the_ball_to_b_stalled_for_the_rest_of_the_run():
+    """b = 1e-9 is out of reach of a 0.2 s wait on the spring: without b_stalled the run stops
+    after 3 such waits; with b_stalled = 1 (always reached) the first wait that ends at
+    max_wait is the only one, the run completes with a warning, and a run continued from its
+    first 3 periods gives the same 6 records (a resumed run widens as it had)."""
+    grid = philc.TimeGrid(L=2.0, dt=0.01)
+    cost = philc.Cost(philc.Tracking(0.25 * np.sin(np.pi * grid.t / 2.0)[:, None] ** 2))
+
+    def run(periods, **kw):
+        plant = philc.SimulatedPlant(philc.mass_spring_damper(1.0, 4.0, 3.0), grid)
+        law = philc.VariationalSymmetryLaw(cost, grid, 20.0)
+        return philc.run_repetitive(plant, law, cost, periods, b=1e-9, max_wait=0.2, **kw), plant
+
+    with pytest.raises(philc.errors.RestNotReachedError):
+        run(6)
+    with pytest.warns(philc.errors.PhilcWarning, match="the ball is b_stalled = 1 from now on"):
+        whole, _ = run(6, b_stalled=1.0)
+    # the first period's zero input leaves the spring at rest; the probe's wait is the stall
+    assert [r.reached for r in whole.records] == [True, False, True, True, True, True]
+    with pytest.warns(philc.errors.PhilcWarning):
+        first, plant = run(3, b_stalled=1.0)
+    law = philc.VariationalSymmetryLaw(cost, grid, 20.0)
+    rest = philc.run_repetitive(
+        plant, law, cost, 3, b=1e-9, max_wait=0.2, b_stalled=1.0, history=first,
+        state=first.final_state,
+    )  # fmt: skip
+    assert [r.cost for r in rest.records] == [r.cost for r in whole.records]
+    assert [r.delta_t for r in rest.records] == [r.delta_t for r in whole.records]
+    with pytest.raises(philc.errors.InvalidArgumentError, match="larger than b"):
+        philc.Repetitive(b=0.1, b_stalled=0.05)

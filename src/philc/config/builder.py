@@ -300,7 +300,9 @@ class Setup:
         """What happens between trials."""
         s = self.spec.scheduler
         if s.kind == "repetitive":
-            return Repetitive(s["b"], s["max_wait"], tuple(self.rest_point.tolist()))
+            return Repetitive(
+                s["b"], s["max_wait"], tuple(self.rest_point.tolist()), s.get("b_stalled")
+            )
         return Reset(None)
 
 

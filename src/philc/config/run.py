@@ -245,6 +245,7 @@ class RunSpec:
             raise w.error("", "scheduler", "must be a table")
         sk = pick_kind(w, SCHEDULERS, "scheduler", sgiven, "repetitive")
         sp = read_params(w, "scheduler", sgiven, sk.params, ctx, skip=("kind",))
+        validate_kind(w, sk, "scheduler", sp)
         if sp.get("rest_point") is not None and len(sp["rest_point"]) != 2 * m:
             raise w.error(
                 "scheduler",

@@ -20,6 +20,11 @@ def _floor_factor(x: Any, ctx: Any) -> float:
     return value
 
 
+def _check_ball(p: dict) -> None:
+    if p.get("b_stalled") is not None and p["b_stalled"] <= p["b"]:
+        raise ValueError(f"`b_stalled` must be larger than b = {p['b']:g}; got {p['b_stalled']!r}")
+
+
 _PERIODS = Param(200, "number of periods (trials) to run", integer(1), "int")
 _DIVERGE = Param(
     1e6,
@@ -57,6 +62,14 @@ SCHEDULERS.register(
         "periods": _PERIODS,
         "divergence_factor": _DIVERGE,
         **_RISE,
+        "b_stalled": Param(
+            None,
+            "a larger ball (> b) for the rest of the run once a wait has ended at max_wait "
+            "without reaching b (rest states outside b: dry friction's dead band); b "
+            "throughout when left out",
+            optional(number(positive=True)),
+            "float",
+        ),
         "stop_unreached": Param(
             3,
             "stop after this many waits in a row end at max_wait without reaching the ball (0: never)",
@@ -64,6 +77,7 @@ SCHEDULERS.register(
             "int",
         ),
     },
+    check=_check_ball,
 )
 SCHEDULERS.register(
     "ilc",

@@ -145,7 +145,11 @@ def check_spec(spec) -> InitCheck:  # noqa: ANN001 - a RunSpec
     if check.problems:  # no trial before the reference fits
         return check
     check.max_wait = float(getattr(setup.schedule(), "max_wait", np.inf))
-    history = run_spec(spec.with_({"scheduler.periods": CHECK_PERIODS}), progress=False)
+    # every wait must reach b itself: the check does not widen the ball (b_stalled)
+    trial_spec = spec.with_({"scheduler.periods": CHECK_PERIODS})
+    if trial_spec.scheduler.get("b_stalled") is not None:
+        trial_spec = trial_spec.with_({"scheduler.b_stalled": None})
+    history = run_spec(trial_spec, progress=False)
     check.waits = [float(r.delta_t) for r in history.records]
     check.reached = [bool(r.reached) for r in history.records]
     check.unsafe = sum(r.kind == "unsafe" for r in history.records)

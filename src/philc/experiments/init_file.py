@@ -114,12 +114,21 @@ def init_config(
         'kind = "repetitive"',
         f"b = {init.ball:.3g}                   # the ball of the wait: every trial starts "
         f"within it; {init.ball_from}",
+        *_stalled_line(init),
         "periods = 150               # ≥ 1000× lower cost on every robot measured (docs/hardware.md)",
         "",
         "[safety]                    # the envelope: joint ranges less 5 % of their width",
         "y_margin = 0.05             # a trial leaving it is unsafe: the law steps back",
     ]
     return "\n".join(out) + "\n"
+
+
+def _stalled_line(init: RobotInit) -> list[str]:
+    """``b_stalled``: the dead band's ball, for the rest of a run once a wait stalls in it."""
+    ball, why = wait_ball(init)
+    if ball <= init.ball:
+        return []
+    return [f"b_stalled = {ball:.3g}           # once a wait ends at max_wait outside b: {why}"]
 
 
 LBFGS_LINES = [

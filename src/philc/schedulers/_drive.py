@@ -202,6 +202,8 @@ def drive(
         if r.reached:
             break
         unreached += 1
+    if isinstance(schedule, Repetitive) and not all(r.reached for r in history.records):
+        schedule = schedule.widened()  # a resumed run: as it was when it stopped
     try:
         if not len(history):
             step_zero(plant, schedule)
@@ -214,6 +216,15 @@ def drive(
             if on_record is not None:
                 on_record(record)
             unreached = 0 if record.reached else unreached + 1
+            if not record.reached and isinstance(schedule, Repetitive) and schedule.b_stalled:
+                warnings.warn(
+                    f"the wait after period {record.index} ended at max_wait = "
+                    f"{schedule.max_wait:g} s without reaching b = {schedule.b:g}: the ball is "
+                    f"b_stalled = {schedule.b_stalled:g} from now on ([scheduler] b_stalled)",
+                    PhilcWarning,
+                    stacklevel=2,
+                )
+                schedule, unreached = schedule.widened(), 0
             if stop_unreached and unreached >= stop_unreached:
                 assert isinstance(schedule, Repetitive)  # a reset's period is always reached
                 center = _center(plant, schedule)

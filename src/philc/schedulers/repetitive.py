@@ -31,6 +31,7 @@ def run_repetitive(
     max_wait: float = 20.0,
     *,
     rest_point: object | None = None,
+    b_stalled: float | None = None,
     state: LawState | None = None,
     on_record: OnRecord | None = None,
     divergence_factor: float = 1e6,
@@ -55,6 +56,9 @@ def run_repetitive(
         Longest wait after a period, in seconds, > 0.
     rest_point : array_like (n,), optional
         The ball's centre :math:`x_*` (the plant's initial state when None).
+    b_stalled : float, optional
+        The ball (> b) for the rest of the run once a wait has ended at ``max_wait`` without
+        reaching b (:class:`Repetitive`); None: b throughout.
     state : LawState, optional
         The law's state to start from (``history``'s last state, else ``law.init(0)``).
     on_record : callable, optional
@@ -90,7 +94,7 @@ def run_repetitive(
     >>> f"{c[0]:.3g} -> {c[-1]:.3g}", [round(float(d), 2) for d in history.delta_t[-2:]]
     ('0.0234 -> 4.32e-05', [2.04, 2.03])
     """
-    schedule = Repetitive(b, max_wait, rest_point)  # type: ignore[arg-type]
+    schedule = Repetitive(b, max_wait, rest_point, b_stalled)  # type: ignore[arg-type]
     return drive(
         plant,
         law,

@@ -42,16 +42,23 @@ class Repetitive:
     rest_point : array_like (n,), optional
         The centre :math:`x_*` of the ball, in the plant's state coordinates. None: the
         plant's own rest point (its initial state ``x0``, stationary by Step 0).
+    b_stalled : float, optional
+        A larger ball (> b) for the rest of the run once a wait has ended at ``max_wait``
+        without reaching b (:meth:`widened`): rest states outside b exist (dry friction's dead
+        band), and a wait to b then ends only by chance. None: b throughout.
 
     Examples
     --------
     >>> Repetitive(b=0.05)
-    Repetitive(b=0.05, max_wait=20.0, rest_point=None)
+    Repetitive(b=0.05, max_wait=20.0, rest_point=None, b_stalled=None)
+    >>> Repetitive(b=0.002, b_stalled=0.07).widened().b
+    0.07
     """
 
     b: float
     max_wait: float = 20.0
     rest_point: tuple[float, ...] | None = None
+    b_stalled: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "b", v.positive("b", self.b))
@@ -59,6 +66,19 @@ class Repetitive:
         if self.rest_point is not None:
             rp = v.finite_array("rest_point", self.rest_point, (None,))
             object.__setattr__(self, "rest_point", tuple(rp.tolist()))
+        if self.b_stalled is not None:
+            stalled = v.positive("b_stalled", self.b_stalled)
+            if stalled <= self.b:
+                raise InvalidArgumentError(
+                    f"`b_stalled` must be larger than b = {self.b:g}; got {self.b_stalled!r}"
+                )
+            object.__setattr__(self, "b_stalled", stalled)
+
+    def widened(self) -> Repetitive:
+        """This scheme with the ball ``b_stalled`` (and no further widening)."""
+        if self.b_stalled is None:
+            return self
+        return Repetitive(self.b_stalled, self.max_wait, self.rest_point)
 
     def after_trial(self, plant: Plant) -> RestResult:
         """Wait with u = 0 until the ball is reached (or ``max_wait``)."""
