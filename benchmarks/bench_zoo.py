@@ -4,7 +4,8 @@ and on any MJCF given: does the file run, what does it learn, at what cost in ex
 Per arm: ``ran`` (or ``refused`` and init's one line), the first and the learned noise-free
 cost, their ratio, the first trial (every experiment counted: nominal, probe, rejected) whose
 nominal input is 1e3x below the first, the share of rejected trials, unsafe trials, saturated
-input samples, and the waits that did not reach the ball. With ``--sigma`` the same again
+input samples, and the waits that did not reach the ball; at ``--sigma``, the noise-free
+learned cost over the noise floor the run estimated. With ``--sigma`` the same again
 with that encoder noise on every joint (the learned cost then is the noise-free cost of the
 learned input, ``true_cost``). Ends with the summary the targets are stated in: the share of
 arms that ran, of those the share that reached 1e3x, the median rejected share.
@@ -62,6 +63,10 @@ def run_one(name: str, model: str, folder: Path, periods: int | None, sigma: flo
         "saturated": h.saturated_samples,
         "not_reached": sum(not r.reached for r in h.records),
         "periods": len(h),
+        # the noise-free learned cost against the noise floor the run estimated
+        "over_floor": cost / h.noise.floor
+        if sigma and h.noise is not None and h.noise.floor > 0
+        else None,
         "seconds": time.perf_counter() - t,
     }
 
@@ -69,16 +74,17 @@ def run_one(name: str, model: str, folder: Path, periods: int | None, sigma: flo
 def table(rows: list[dict], title: str) -> str:
     out = [f"## {title}", ""]
     out.append(
-        "| arm | ran | first -> learned | ratio | trials to 1e3x | rejected | unsafe | saturated "
-        "| waits not reached | s |"
+        "| arm | ran | first -> learned | ratio | learned / floor | trials to 1e3x | rejected "
+        "| unsafe | saturated | waits not reached | s |"
     )
-    out.append("| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    out.append("| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for r in rows:
         if not r["ran"]:
-            out.append(f"| {r['name']} | refused: {r['why']} | | | | | | | | |")
+            out.append(f"| {r['name']} | refused: {r['why']} | | | | | | | | | |")
             continue
         out.append(
             f"| {r['name']} | yes | {r['first']:.3g} -> {r['learned']:.3g} | {r['ratio']:.2g} | "
+            f"{'—' if r['over_floor'] is None else format(r['over_floor'], '.2g')} | "
             f"{r['to_1e3'] if r['to_1e3'] else 'never'} | {100 * r['rejected']:.0f} % | "
             f"{r['unsafe']} | {r['saturated']} | {r['not_reached']} | {r['seconds']:.0f} |"
         )
