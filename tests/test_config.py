@@ -400,3 +400,55 @@ def test_every_built_in_law_declares_its_keys_on_its_class():
         assert kind.tail == ("support" in inspect.signature(cls.__init__).parameters), name
         assert kind.model_based == ("model" in cls.config_params), name
         assert kind.doc == inspect.getdoc(cls).splitlines()[0], name
+
+
+def test_a_law_declaring_keys_without_from_config_gets_its_support_and_box():
+    """Law.from_config, the builder of every law that declares config_params but not how it
+    is built: each key as its keyword, bounds as a box, the tail's support where the
+    constructor takes one, and a clear refusal under [tail] where it does not."""
+    from philc.config import LawContext, Param, register_law
+    from philc.laws import FixedInputLaw
+    from philc.params import number
+
+    class Scaled(FixedInputLaw):
+        """A fixed input that takes a scale, the box and the support."""
+
+        config_params = {"scale": Param(2.0, "a number", number(), "float")}
+
+        def __init__(self, cost, grid, scale=1.0, *, bounds=None, support=None):  # noqa: ANN001
+            super().__init__(cost, grid, bounds=bounds, support=support)
+            self.scale = scale
+
+    class Untailed(FixedInputLaw):
+        """A fixed input without a support."""
+
+        config_params = {"scale": Param(2.0, "a number", number(), "float")}
+
+        def __init__(self, cost, grid, scale=1.0, *, bounds=None):  # noqa: ANN001
+            super().__init__(cost, grid, bounds=bounds)
+
+    setup = build(RunSpec.from_dict({"name": "s", "grid": {"dt": 0.01}, "cost": {"tracking": {}}}))
+    ctx = LawContext(setup.run_cost, setup.run_grid, 50, None, setup.x0, 2)
+    try:
+        register_law("scaled", Scaled)
+        register_law("untailed", Untailed)
+        assert LAWS["scaled"].tail and not LAWS["untailed"].tail
+        law = LAWS["scaled"].make({"scale": 3.0, "bounds": [[-1, -1], [1, 1]]}, ctx)
+        assert law.scale == 3.0 and law.support == 50 and law.bounds is not None
+        with pytest.raises(
+            philc.errors.InvalidArgumentError, match="Untailed does not take `support`"
+        ):
+            LAWS["untailed"].make({"scale": 3.0, "bounds": None}, ctx)
+    finally:
+        LAWS.unregister("scaled")
+        LAWS.unregister("untailed")
+
+
+def test_the_runner_loads_matplotlib_only_to_draw():
+    """`philc run --no-figures` and a sweep's workers import the runner: matplotlib (≈0.4 s of
+    imports) loads only when figures are drawn."""
+    res = subprocess.run(
+        [sys.executable, "-c", "import sys, philc.engine.runner; print('matplotlib' in sys.modules)"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert res.returncode == 0 and res.stdout.strip() == "False", res.stderr

@@ -13,17 +13,17 @@ from .. import laws
 from ..errors import InvalidArgumentError
 from ..laws.gradient import VariationalSymmetryLaw
 from ..laws.huo import HuoModelFreeLaw
-from ..laws.keys import BOUNDS, box
+from ..laws.keys import BOUNDS
 from ..laws.lbfgs import BarzilaiBorweinLaw, LBFGSLaw
 from ..laws.model_curvature import ModelCurvatureLaw
 from ..laws.model_gradient import ModelGradientLaw
 from ..laws.norm_optimal import NormOptimalLaw
 from ..laws.ptype import PTypeLaw
 from ..params import REQUIRED, Param, any_of, integer, number, text, vector
-from .kinds import LAWS, LawContext
+from .kinds import LAWS
 
 if TYPE_CHECKING:
-    from ..laws.base import Law
+    pass
 
 __all__ = ["register_law"]
 
@@ -96,18 +96,9 @@ def register_law(
     sig = inspect.signature(cls.__init__)
     accepted = set(sig.parameters)
     first = (inspect.getdoc(cls) or name).splitlines()[0]
-    if params is None and cls.config_params:  # the law declares its keys and how it is built
-        LAWS.register(
-            name,
-            params=dict(cls.config_params),
-            build=cls.from_config,
-            doc=doc or first,
-            replace=replace,
-            tail="support" in accepted,
-            model_based="model" in cls.config_params,
-        )
-        return
-    if params is None:
+    if params is None and cls.config_params:  # the law declares its keys
+        params = dict(cls.config_params)
+    elif params is None:
         params = {}
         for pname, p in list(sig.parameters.items())[3:]:  # after self, cost, grid
             if pname in _CONTEXT_ARGS or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
@@ -118,28 +109,14 @@ def register_law(
             )
     if "bounds" in accepted and "bounds" not in params:
         params = {**params, "bounds": BOUNDS}
-    keys = [k for k in params if k != "bounds"]
-
-    def build(p: dict, c: LawContext) -> Law:
-        kwargs = {k: p[k] for k in keys}
-        if "bounds" in accepted:
-            kwargs["bounds"] = box(p)
-        if "support" in accepted:
-            kwargs["support"] = c.support
-        elif c.support is not None:
-            raise InvalidArgumentError(
-                f"law {name!r} does not take `support`: it cannot learn with [tail]"
-            )
-        return cls(c.cost, c.grid, **kwargs)
-
     LAWS.register(
         name,
         params=params,
-        build=build,
+        build=cls.from_config,  # the law's own, or Law's: each key as its keyword
         doc=doc or first,
         replace=replace,
         tail="support" in accepted,
-        model_based=False,
+        model_based="model" in params,
     )
 
 

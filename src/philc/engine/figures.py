@@ -9,25 +9,17 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.figure import Figure
 
+from .. import plotting  # its functions load matplotlib on first use, not when a run starts
 from ..config import RunSpec
-from ..plotting.animation import animate_arm, plot_arm_snapshots
-from ..plotting.figures import (
-    plot_against_reference,
-    plot_cost,
-    plot_delta_t,
-    plot_end_state,
-    plot_input,
-    plot_joint_periods,
-    plot_periods,
-    plot_reference,
-    plot_via_points,
-)
 from ..report import is_paper_problem
 from ..store import RunStore, atomic_write_bytes
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["draw_run", "finish", "sweep_figures", "write_figure"]
 
@@ -111,7 +103,7 @@ def _gifs(spec: RunSpec, setup, hist, folder: Path, out: list[Path]) -> None:  #
     lengths, ref, t_period, last = arm
     for label, rec in (("first", hist.nominal[0]), ("last", last)):
         out.append(
-            animate_arm(
+            plotting.animate_arm(
                 t_period,
                 rec.y[: setup.grid.n_nodes],
                 folder / f"arm_{label}_nominal.gif",
@@ -135,35 +127,42 @@ def _static_figures(spec: RunSpec, setup, hist, folder: Path, out: list[Path]) -
     if "tracking" in terms:
         yd = np.asarray(terms["tracking"].reference)
         _save(
-            plot_reference(setup.grid, yd, f"{name}: desired trajectory{fig(4)}", channels=names),
+            plotting.plot_reference(
+                setup.grid, yd, f"{name}: desired trajectory{fig(4)}", channels=names
+            ),
             folder,
             "fig04_reference",
             out,
         )
         _save(
-            plot_periods(hist, range(1, 9), f"{name}: periods 1-8{fig(5)}"),
+            plotting.plot_periods(hist, range(1, 9), f"{name}: periods 1-8{fig(5)}"),
             folder,
             "fig05_periods_1_8",
             out,
         )
         p = min(55, n)
         _save(
-            plot_against_reference(
+            plotting.plot_against_reference(
                 hist, p, yd, f"{name}: period {p} against the reference{fig(6)}"
             ),
             folder,
             "fig06_period_vs_reference",
             out,
         )
-        _save(plot_cost(hist, f"{name}: tracking cost{fig(7)}"), folder, "fig07_cost", out)
-        _save(plot_delta_t(hist, f"{name}: excess time{fig(8)}"), folder, "fig08_delta_t", out)
+        _save(plotting.plot_cost(hist, f"{name}: tracking cost{fig(7)}"), folder, "fig07_cost", out)
+        _save(
+            plotting.plot_delta_t(hist, f"{name}: excess time{fig(8)}"),
+            folder,
+            "fig08_delta_t",
+            out,
+        )
     if "via_points" in terms:
         vp = terms["via_points"]
         vps = spec.term("via_points")
         assert vps is not None  # the cost has the term
         for j, joint in enumerate(names):
             _save(
-                plot_joint_periods(
+                plotting.plot_joint_periods(
                     hist, j, (1, 2, 5, 10, 100), f"{name}: {joint}{fig(9) if j == 0 else ''}"
                 ),
                 folder,
@@ -171,14 +170,19 @@ def _static_figures(spec: RunSpec, setup, hist, folder: Path, out: list[Path]) -
                 out,
             )
         _save(
-            plot_cost(hist, f"{name}: cost{' (10)' if paper else ''}{fig(10)}"),
+            plotting.plot_cost(hist, f"{name}: cost{' (10)' if paper else ''}{fig(10)}"),
             folder,
             "fig10_cost",
             out,
         )
-        _save(plot_delta_t(hist, f"{name}: excess time{fig(11)}"), folder, "fig11_delta_t", out)
         _save(
-            plot_via_points(
+            plotting.plot_delta_t(hist, f"{name}: excess time{fig(11)}"),
+            folder,
+            "fig11_delta_t",
+            out,
+        )
+        _save(
+            plotting.plot_via_points(
                 hist,
                 np.asarray(vp.window),
                 np.asarray(vp.reference),
@@ -192,14 +196,16 @@ def _static_figures(spec: RunSpec, setup, hist, folder: Path, out: list[Path]) -
         )
     if hist.final_input is not None:
         _save(
-            plot_input(setup.run_grid, hist.final_input, f"{name}: learned input"),
+            plotting.plot_input(setup.run_grid, hist.final_input, f"{name}: learned input"),
             folder,
             "learned_input",
             out,
         )
     if spec.scheduler.kind == "repetitive":
         _save(
-            plot_end_state(hist, spec.scheduler["b"], f"{name}: state at the end of each period"),
+            plotting.plot_end_state(
+                hist, spec.scheduler["b"], f"{name}: state at the end of each period"
+            ),
             folder,
             "end_state",
             out,
@@ -208,7 +214,7 @@ def _static_figures(spec: RunSpec, setup, hist, folder: Path, out: list[Path]) -
     if arm is not None:
         lengths, ref, t_period, last = arm
         _save(
-            plot_arm_snapshots(
+            plotting.plot_arm_snapshots(
                 t_period,
                 last.y[: setup.grid.n_nodes],
                 reference=ref,

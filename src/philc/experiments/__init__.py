@@ -7,6 +7,8 @@ The names load on first use, so importing this package imports no JAX.
 
 from __future__ import annotations
 
+import pkgutil
+
 from .._lazy import exports
 
 _EXPORTS = {
@@ -26,18 +28,6 @@ __all__ = [
 ]
 
 #: The modules, loaded when first named (``philc.experiments.reproduce.paper_config_path``).
-_MODULES = (
-    "compare",
-    "examples",
-    "init_check",
-    "init_file",
-    "init_robot",
-    "paper",
-    "reproduce",
-    "status",
-    "study",
-    "theorem3",
-    "zoo",
-)
+_MODULES = tuple(m.name for m in pkgutil.iter_modules(__path__))
 
 __getattr__, __dir__ = exports(__name__, _EXPORTS, _MODULES)

@@ -218,10 +218,31 @@ class Law(metaclass=_Immutable):
     @classmethod
     def from_config(cls, params: dict, context: Any) -> Law:
         """The law of a validated ``[law]`` table ``params`` in ``context`` (a
-        :class:`philc.config.LawContext`: cost, grid, support, model, x0). A law that declares
-        :attr:`config_params` overrides it; this default passes every key as the constructor's
-        keyword of the same name."""
-        return cls(context.cost, context.grid, **params)
+        :class:`philc.config.LawContext`: cost, grid, support, model, x0).
+
+        This default passes every key that names a constructor parameter as that keyword
+        (``bounds`` as a box; the table's ``kind`` and ``model`` are not parameters), and the
+        context's ``support`` where the constructor takes one; a law whose keys differ from
+        its constructor's parameters overrides it.
+
+        Raises
+        ------
+        InvalidArgumentError
+            With the observation tail (a ``support``) for a law that cannot take one.
+        """
+        import inspect
+
+        accepted = inspect.signature(cls.__init__).parameters
+        kwargs = {k: v for k, v in params.items() if k in accepted and k not in ("cost", "grid")}
+        if kwargs.get("bounds") is not None:
+            kwargs["bounds"] = tuple(kwargs["bounds"])
+        if "support" in accepted:
+            kwargs["support"] = context.support
+        elif context.support is not None:
+            raise InvalidArgumentError(
+                f"{cls.__name__} does not take `support`: it cannot learn with [tail]"
+            )
+        return cls(context.cost, context.grid, **kwargs)
 
     def __init__(
         self,

@@ -85,7 +85,7 @@ cannot cycle through the same too-long steps).
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -200,6 +200,8 @@ class LBFGSLaw(Law):
 
     trials_per_update = 2
     config_kind = "lbfgs"
+    #: The ``method`` its ``[law]`` table builds (BB: ``"bb"``).
+    config_method: ClassVar[Literal["lbfgs", "bb"]] = "lbfgs"
     config_params = {
         **QUASI_NEWTON_KEYS,
         "memory": Param(10, "number of (s, y) pairs kept", integer(1), "int"),
@@ -221,7 +223,7 @@ class LBFGSLaw(Law):
             params["eps"],
             memory=params.get("memory", 1),
             floor_memory=params.get("floor_memory", 1),
-            method="bb" if cls is BarzilaiBorweinLaw else "lbfgs",
+            method=cls.config_method,
             max_rejections=params["max_rejections"],
             noise_tolerance=params["noise_tolerance"],
             probe=params["probe"],
@@ -538,4 +540,5 @@ class BarzilaiBorweinLaw(LBFGSLaw):
     """
 
     config_kind = "bb"
+    config_method = "bb"
     config_params = dict(QUASI_NEWTON_KEYS)
