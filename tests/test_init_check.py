@@ -205,3 +205,29 @@ def test_dry_friction_writes_the_dead_band_as_b_stalled(tmp_path):
     smooth.write_text(DAMPED)
     plain = RunSpec.from_toml(write_init(str(smooth), tmp_path / "smooth.toml")[0])
     assert plain.scheduler.get("b_stalled") is None
+
+
+def test_dry_friction_writes_probes_past_the_stiction_band(tmp_path):
+    """The file's ``[law]``: ``scaling = "channels"`` for every robot, and ``probe_min`` =
+    3 × each joint's ``frictionloss`` where the model has dry friction (none without); the
+    same for the model-based law of ``--model``. Where that probe leaves the envelope (the
+    same arm with ranges of ±2°: MJCF angles are degrees by default), the check halves
+    probe_min until it does not, and says so."""
+    sticky = DAMPED.replace('damping="5"', 'damping="0.5" frictionloss="0.3"')
+    xml = tmp_path / "sticky.xml"
+    xml.write_text(sticky.replace("<option", '<compiler angle="radian"/>\n  <option'))
+    for model_law in (False, True):
+        out = tmp_path / f"sticky{int(model_law)}.toml"
+        spec = RunSpec.from_toml(write_init(str(xml), out, model_law=model_law)[0])
+        assert spec.law["probe_min"] == pytest.approx([0.0, 0.9], rel=1e-12)
+        assert spec.law.get("scaling") == (None if model_law else "channels")
+    smooth = tmp_path / "smooth.xml"
+    smooth.write_text(DAMPED)
+    plain = RunSpec.from_toml(write_init(str(smooth), tmp_path / "smooth.toml")[0])
+    assert plain.law["scaling"] == "channels" and plain.law.get("probe_min", 0.0) == 0.0
+    narrow = tmp_path / "narrow.xml"
+    narrow.write_text(sticky)
+    path, summary = write_init(str(narrow), tmp_path / "narrow.toml")
+    lowered = RunSpec.from_toml(path).law["probe_min"][1]
+    assert 0.0 <= lowered < 0.9 and "probe_min 3 f ->" in summary, summary
+    assert check_spec(RunSpec.from_toml(path)).ok

@@ -36,3 +36,99 @@ def test_lbfgs_arguments_are_checked():
     with pytest.raises(InvalidArgumentError, match="`gain` must be positive"):
         LBFGSLaw(P.cost, P.grid, 0.0)
     assert np.all(LBFGSLaw(P.cost, P.grid, 1.0).init(P.grid.zeros(2)).u == 0)
+
+
+def _two_stiffnesses():
+    """Two uncoupled mass-spring-dampers, springs 1 and 100: static gains 1 and 0.01, so the
+    cost's curvature along the two inputs differs by about 1e4."""
+    Q = np.diag([1.0, 1.0, 100.0, 1.0])  # x = (q1, p1, q2, p2), unit masses
+    J = np.array([[0, 1, 0, 0], [-1, 0, 0, 0], [0, 0, 0, 1], [0, 0, -1, 0]], dtype=float)
+    R = np.diag([0.0, 2.0, 0.0, 20.0])
+    G = np.array([[1.0, 0.0], [0.0, 0.0], [0.0, 1.0], [0.0, 0.0]])
+    return philc.linear_port_hamiltonian(Q, J, R, G, name="two stiffnesses")
+
+
+def test_channel_scaling_is_each_channels_rayleigh_quotient():
+    """``scaling = "channels"``: D_c = 1/κ_c with κ_c = ⟨w_c, w_c⟩/⟨p_c, p_c⟩ for a tracking
+    cost, w the plant's answer to the probe p. Reference: each channel's answer simulated on
+    its own, one mass-spring-damper at a time (the plant is linear and uncoupled, so the probe's
+    finite difference is exact to rounding; measured agreement 1e-13, bound 1e-9)."""
+    grid = philc.TimeGrid(L=4.0, dt=0.01)
+    ref = np.stack(
+        [0.3 * np.sin(np.pi * grid.t / 4.0) ** 2, 0.01 * np.sin(np.pi * grid.t / 4.0) ** 2], 1
+    )
+    cost = philc.Cost(philc.Tracking(ref))
+    system = _two_stiffnesses()
+    law = LBFGSLaw(cost, grid, scaling="channels")
+    h = philc.run_ilc(philc.SimulatedPlant(system, grid), law, cost, 2)
+    p = philc.reverse(cost.grad_y(grid, h.records[0].u, h.records[0].y))
+    D = h.final_state["scale"]
+    for c, (k, d) in enumerate([(1.0, 2.0), (100.0, 20.0)]):
+        alone = philc.SimulatedPlant(philc.mass_spring_damper(1.0, k, d), grid)
+        w = alone.run(p[:, [c]]).y[:, 0]  # zero input gives zero output: the answer itself
+        kappa = philc.inner(grid, w, w) / philc.inner(grid, p[:, c], p[:, c])
+        assert D[c] == pytest.approx(1.0 / kappa, rel=1e-9)
+    assert D[1] / D[0] > 1e3  # the stiff channel (k = 100) takes a far larger step
+
+
+def test_channel_scaling_learns_an_ill_scaled_plant_in_fewer_trials():
+    """Same plant, reset ILC: trials to 1e3x below the first cost, one K0 against one per
+    channel (measured 36 and 13 trials; bounds 15 and twice the channels' count)."""
+    grid = philc.TimeGrid(L=4.0, dt=0.01)
+    ref = np.stack(
+        [0.3 * np.sin(np.pi * grid.t / 4.0) ** 2, 0.01 * np.sin(np.pi * grid.t / 4.0) ** 2], 1
+    )
+    cost = philc.Cost(philc.Tracking(ref))
+    trials = {}
+    for scaling in ("scalar", "channels"):
+        law = LBFGSLaw(cost, grid, scaling=scaling)
+        h = philc.run_ilc(philc.SimulatedPlant(_two_stiffnesses(), grid), law, cost, 60)
+        c0 = h.nominal_costs[0]
+        trials[scaling] = next((r.index for r in h.nominal if r.cost <= c0 / 1e3), None)
+    assert trials["channels"] is not None and trials["channels"] <= 15, trials
+    assert trials["scalar"] is None or trials["scalar"] >= 2 * trials["channels"], trials
+
+
+def test_probe_min_holds_the_probes_largest_sample():
+    """``probe_min``: every probe's largest sample (probe input less the accepted input) is at
+    least the largest entry, however small the error (here it falls 1e4x and the plain probe
+    with eps = 1 ends far below)."""
+    grid = philc.TimeGrid(L=4.0, dt=0.01)
+    ref = np.stack(
+        [0.3 * np.sin(np.pi * grid.t / 4.0) ** 2, 0.01 * np.sin(np.pi * grid.t / 4.0) ** 2], 1
+    )
+    cost = philc.Cost(philc.Tracking(ref))
+    peaks = {}
+    for floor in (0.0, [0.05, 0.2]):
+        law = LBFGSLaw(cost, grid, scaling="channels", probe_min=floor)
+        h = philc.run_ilc(philc.SimulatedPlant(_two_stiffnesses(), grid), law, cost, 40)
+        recs = h.records
+        peaks[str(floor)] = [
+            float(np.max(np.abs(r.u - recs[i - 1].u)))
+            for i, r in enumerate(recs)
+            if r.kind == "probe"
+        ]
+        assert h.nominal_costs[-1] <= h.nominal_costs[0] / 1e4
+    assert min(peaks["[0.05, 0.2]"]) >= 0.2 * (1 - 1e-12)
+    assert min(peaks["0.0"]) < 0.02
+    with pytest.raises(InvalidArgumentError, match="`probe_min`"):
+        LBFGSLaw(cost, grid, probe_min=-1.0)
+    with pytest.raises(InvalidArgumentError, match="`scaling`"):
+        LBFGSLaw(cost, grid, scaling="diagonal")
+
+
+def test_a_candidate_does_not_widen_its_own_tolerance():
+    """With a relative spread r̄ (the repeats' samples of r²), the tolerance is z·r̄·√2·Γ_acc,
+    the spread of two measurements of the accepted cost, whatever the candidate's cost: a
+    candidate 200x worse is rejected even where z·r̄ > 1 (r̄ = 0.6, z = 2). (Weighted by
+    Γ_acc² + Γ_cand² instead, it would pass.)"""
+    grid = P.grid
+    law = LBFGSLaw(P.cost, grid, 1.0)
+    state = law.init(grid.zeros(2)).evolve(
+        data={"cost": 1e-3, "y": grid.zeros(2), "repeat_spread": np.array([0.36])}
+    )
+    sigma = np.zeros(2)
+    for value in (1e-3, 0.2):
+        tol = law._tolerance(state, grid.zeros(2), grid.zeros(2), value, sigma)
+        assert tol == pytest.approx(2.0 * 0.6 * np.sqrt(2.0) * 1e-3, rel=1e-12)
+    assert 0.2 > 1e-3 + tol

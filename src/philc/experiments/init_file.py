@@ -15,7 +15,15 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidArgumentError
-from .init_robot import BALL, L_DEFAULT, REACH, RobotInit, inspect_model, wait_ball
+from .init_robot import (
+    BALL,
+    L_DEFAULT,
+    PROBE_FRICTION,
+    REACH,
+    RobotInit,
+    inspect_model,
+    wait_ball,
+)
 
 __all__ = ["init_config", "model_law_lines", "write_init", "prove", "ATTEMPTS", "SMALLEST_REACH"]
 
@@ -108,7 +116,7 @@ def init_config(
         "T = 2.0                     # [s]",
         "w = 1.0                     # the tail term's weight, as the tracking term's",
         "",
-        *(model_law_lines(init, standin) if model else LBFGS_LINES),
+        *(model_law_lines(init, standin) if model else [*LBFGS_LINES, *_probe_lines(init)]),
         "",
         "[scheduler]",
         'kind = "repetitive"',
@@ -131,9 +139,26 @@ def _stalled_line(init: RobotInit) -> list[str]:
     return [f"b_stalled = {ball:.3g}           # once a wait ends at max_wait outside b: {why}"]
 
 
+def _probe_lines(init: RobotInit) -> list[str]:
+    """``probe_min`` = 3 f per joint where the model has dry friction (none without)."""
+    if not init.friction.size or not np.any(init.friction > 0) or init.probe_friction <= 0:
+        return []
+    why = (
+        "the probe crosses the stiction band"
+        if init.probe_friction >= PROBE_FRICTION
+        else f"lowered from {PROBE_FRICTION:g} × by the check: a larger probe left the envelope"
+    )
+    return [
+        f"probe_min = {_fmt(init.probe_friction * init.friction)}   # "
+        f"{init.probe_friction:g} × each joint's frictionloss: {why}"
+    ]
+
+
 LBFGS_LINES = [
     "[law]                       # the recommended law for a new robot: no gain to tune",
     'kind = "lbfgs"',
+    'scaling = "channels"        # each joint\'s step scaled by its own curvature, measured by '
+    "the probe",
 ]
 
 
@@ -145,6 +170,7 @@ def model_law_lines(init: RobotInit, standin: bool = False) -> list[str]:
         "[law]                       # the MJCF is also a model of the plant: the gradient "
         "measured, the curvature from the model (no gain to tune)",
         'kind = "model-curvature"',
+        *_probe_lines(init),
         "",
         "[law.model]                 # the model: this MJCF"
         + ("" if standin else ", with [plant]'s other keys")
@@ -205,6 +231,33 @@ def write_init(
     return path, "; ".join(parts) + f". Run it: philc run {path}"
 
 
+#: How many times the check may halve ``probe_min`` before it leaves it out.
+PROBE_HALVINGS = 5
+
+
+def _soften_probe(init: RobotInit, check, name, path, model_law):  # noqa: ANN001, ANN202
+    """Where the first probe left the envelope and ``probe_min`` made it that large, halve
+    ``probe_min`` (at most :data:`PROBE_HALVINGS` times, then leave it out) until the probe
+    stays inside, and say so; the check of the file as it then is."""
+    from .init_check import check_spec
+
+    def probe_unsafe(c) -> bool:  # noqa: ANN001
+        return any(p.startswith("period 2 left the safety envelope") for p in c.problems)
+
+    if not (probe_unsafe(check) and np.any(init.friction > 0)):
+        return check
+    for k in range(PROBE_HALVINGS + 1):
+        init.probe_friction = PROBE_FRICTION / 2 ** (k + 1) if k < PROBE_HALVINGS else 0.0
+        check = check_spec(_spec(init_config(init, name, model=model_law), path))
+        if not probe_unsafe(check):
+            break
+    init.changes.append(
+        f"probe_min {PROBE_FRICTION:g} f -> {init.probe_friction:g} f (the first probe left "
+        "the safety envelope)"
+    )
+    return check
+
+
 def _spec(text: str, path: Path):  # noqa: ANN202 - a RunSpec of the text as if read from path
     import tomllib
 
@@ -255,6 +308,7 @@ def prove(init: RobotInit, name: str | None, path: Path, model_law: bool = False
             f"{init.joints[i]}: waypoint {first[i]:.3g} -> {init.amplitude[i]:.3g} (following "
             f"the first took {need:.4g} of force, the actuator gives ±{force:.4g})"
         )
+    check = _soften_probe(init, check, name, path, model_law)
     if check.problems and "the wait after period" in check.problems[0]:
         ball, why = wait_ball(init)
         if ball > init.ball:  # the waits stalled in dry friction's dead band: a ball around it

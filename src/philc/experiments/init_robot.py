@@ -31,7 +31,12 @@ What is read from the model, and the rules for what is not there:
   alternating in sign from joint to joint where the range leaves 10 % of its width clear
   beyond the waypoint (the envelope's 5 % and the preflight's 5 %), else towards the other
   side, else shortened to fit.
-* **Law** ``lbfgs`` (no gain to tune), the observation tail (T = 2 s), ``b = 0.002``,
+* **Probe**: where a joint has dry friction (``frictionloss`` f > 0), ``[law] probe_min`` =
+  3 f per joint, so that every probe crosses the stiction band
+  (:class:`philc.laws.LBFGSLaw`'s module docstring).
+* **Law** ``lbfgs`` (no gain to tune) with ``scaling = "channels"`` (each joint's step by its
+  own measured curvature: joints of one robot differ in stiffness by orders of magnitude), the
+  observation tail (T = 2 s), ``b = 0.002``,
   150 periods, and ``[safety]`` with the envelope of the joint ranges less 5 %.
 """
 
@@ -53,6 +58,7 @@ __all__ = [
     "BANDWIDTH",
     "DAMPING_RATIO",
     "REACH",
+    "PROBE_FRICTION",
 ]
 
 #: Closed-loop natural frequency of the rule for KP/KD [rad/s] (1 Hz).
@@ -66,6 +72,9 @@ REACH = 0.10
 L_DEFAULT, DT_DEFAULT = 3.0, 2e-3
 #: The wait's ball where dry friction does not set it.
 BALL = 0.002
+#: ``[law] probe_min`` is this many times each joint's dry friction (as the probe's noise rule:
+#: the stiction band's share of the probe's secant at most a third).
+PROBE_FRICTION = 3.0
 
 
 @dataclass
@@ -93,6 +102,8 @@ class RobotInit:
     damping: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: each joint's dry friction (MuJoCo's frictionloss)
     friction: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: ``probe_min`` as a multiple of each joint's dry friction (the check may lower it)
+    probe_friction: float = PROBE_FRICTION
     #: The wait's ball b, and why
     ball: float = BALL
     ball_from: str = "the default"

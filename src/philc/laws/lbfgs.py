@@ -26,6 +26,46 @@ and the rejected cost, safeguarded to [0.1, 0.5] × the step (Nocedal & Wright, 
 trial, rejected ones included, counts as a period.
 No stability bound on :math:`K_0` is needed: too long a step is simply rejected and shortened.
 
+**Each channel at its own scale** (``scaling = "channels"``; ``philc init`` writes it). A robot's joints
+answer an input very differently: a stiff shoulder servo (:math:`K_P = 1.2\cdot10^4`) and a
+light wrist (:math:`K_P = 73`) differ in static gain by 170 and in the cost's curvature along
+their inputs by :math:`170^2 \approx 3\cdot10^4`, and one scalar :math:`K_0` then takes the step
+one joint needs and crawls on the other. The same probe measures each channel's curvature,
+the Rayleigh quotient restricted to channel c,
+
+.. math:: \kappa_c = \frac{\langle p_c, (\Gamma_{uu} p)_c\rangle + \langle w_c, (\Gamma_{yy} w)_c\rangle
+                         - \nu_c}{\langle p_c, p_c\rangle},
+
+with :math:`\nu_c = 2\hat\sigma_c^2\epsilon^{-2}\sum_k w_k(\Gamma_{yy}\mathbf 1)_{kc}` what the noise
+adds to :math:`\langle w_c, (\Gamma_{yy}w)_c\rangle` (for a cost diagonal in time). It is exact
+for a plant whose channels do not couple, a diagonal estimate otherwise. The law works in the
+variables :math:`v_c = u_c\sqrt{\kappa_c}` (Jacobi preconditioning): the plain step is
+:math:`d = -D g` with :math:`D = \operatorname{diag}(1/\kappa_c)`, and the two-loop recursion
+runs on :math:`D^{1/2}g`, :math:`D^{-1/2}s`, :math:`D^{1/2}y` (an initial matrix
+:math:`\gamma D` in place of :math:`\gamma I`, Nocedal & Wright §7.2). A channel whose
+:math:`\kappa_c` the probe did not resolve (≤ 0) keeps the scalar :math:`K_0`.
+``scaling = "scalar"`` (the default) is the law with :math:`D = I` (one :math:`K_0`). The
+estimate needs probes that start where their nominal trial started: a start elsewhere in the
+b-ball adds its free response to w, channel by channel. With the observation tail and a small
+ball (``philc init``'s files: T = 2 s, b = 0.002) channel scaling is the faster law on every
+arm measured (``benchmarks/bench_zoo.py``, ``docs/hardware.md``); on the paper's tracking
+problem (b = 0.05, no tail) it is slower (1000× at period 15 against 11), so it is not the
+default.
+
+**Probes larger than dry friction** (``probe_min``). A joint with dry (Coulomb) friction f
+sticks while the torque on it is below f, so the plant is not differentiable there and a probe
+smaller than f measures only one side of the kink: the gradient it returns is not a descent
+direction, and the law stalls (on the zoo arms with friction, at 2–200× below the first cost).
+A finite difference wider than the kink measures the secant across it, the gradient of the
+cost smoothed over the probe's size, which does point downhill. With ``probe_min`` = f_min
+(input units, one per channel or one for all) the probe's largest sample is held at least at
+the largest :math:`f_{min,c}`, however small the error becomes:
+:math:`\epsilon_k \ge \max_c f_{min,c}/\max_{t,c}|\Gamma_{y,c}(t)|`. (Holding every channel at its
+own :math:`f_{min,c}` instead lets the channel with the smallest error set ε: measured on a
+7-joint zoo arm, probes then saturated the actuators and cost 100–800× the first trial.)
+``philc init`` writes :math:`f_{min} = 3f` from the MJCF's ``frictionloss`` (3, as the noise
+rule's signal-to-noise ratio: the kink's share of the secant at most a third).
+
 **Under measurement noise** (every real rig) three things change, each from the noise level
 :math:`\hat\sigma` the driver hands the law (:attr:`philc.Trial.noise_std`, estimated by
 :mod:`philc.noise_level` from the waits; the law falls back on the pseudo-residuals of the trial
@@ -57,8 +97,12 @@ itself when it is given none), and a fourth follows the scheme's own variation:
   measures the accepted input a second time; what the noise does not explain of the squared
   difference gives a sample of the relative spread,
   :math:`r^2 = \max(\Delta^2 - \operatorname{var}_{noise}, 0)/(\Gamma_1^2 + \Gamma_2^2)`, and the
-  variance of a candidate's cost difference gains :math:`\bar r^2(\Gamma_{acc}^2 +
-  \Gamma_{cand}^2)` (the mean of the last ``memory`` samples). A relative spread keeps the
+  variance of a candidate's cost difference gains :math:`2\bar r^2\Gamma_{acc}^2` (the mean of
+  the last ``memory`` samples): the spread of two measurements of the accepted cost, which is
+  what the difference has if the candidate is no worse, the hypothesis the test rejects. (With
+  :math:`\bar r^2(\Gamma_{acc}^2 + \Gamma_{cand}^2)` a candidate's own cost widened its
+  tolerance: once ``noise_tolerance`` × r̄ ≥ 1 every candidate passed, and a zoo arm with
+  r̄ ≈ 0.6 accepted 0.47 over 0.0023.) A relative spread keeps the
   tolerance below the cost as the cost falls (a spread growing as :math:`\sqrt\Gamma`, the
   first-order term :math:`\langle\Gamma_y, \Phi\,\delta x_0\rangle` alone, did not: it let
   candidates 13 % worse through and stalled). Before the first restart, and with
@@ -93,7 +137,7 @@ from .. import _validate as v
 from ..costs import Cost
 from ..errors import InvalidArgumentError
 from ..noise_level import cost_sd
-from ..params import Param, integer, number, optional, text
+from ..params import Param, gain, integer, number, optional, text
 from ..signals import TimeGrid, inner, reverse
 from . import keys
 from .base import Law, LawState, Outcome, Request
@@ -137,6 +181,21 @@ QUASI_NEWTON_KEYS = {
         text(("snr", "fixed", "scaled")),
         "str",
     ),
+    "scaling": Param(
+        "scalar",
+        '"channels": each channel\'s step scaled by its own curvature, measured by the probe '
+        '(Jacobi); "scalar": one K0 for all',
+        text(("channels", "scalar")),
+        "str",
+    ),
+    "probe_min": Param(
+        0.0,
+        "the probe's largest sample at least the largest of these (input units; one per "
+        "channel or one for all): philc init writes 3 × each joint's dry friction, so probes "
+        "cross the stiction band",
+        gain(),
+        "float or list",
+    ),
     "bounds": keys.BOUNDS,
 }
 
@@ -169,6 +228,12 @@ class LBFGSLaw(Law):
         How :math:`\epsilon` follows the noise (module docstring): large enough for a
         signal-to-noise ratio of 3 ("snr"), the first probe's size ("fixed"), or fixed
         ("scaled", as in the paper).
+    scaling : {"channels", "scalar"}
+        Each channel's step scaled by its own measured curvature, or one :math:`K_0` for all
+        (the default; module docstring).
+    probe_min : float or array_like (m,)
+        The probe's largest sample is at least the largest of these, in input units (module
+        docstring); 0 (the default) leaves the probe to ``eps`` and ``probe``.
     bounds : (lower, upper), optional
         Box limits; candidates are projected onto the box.
     support : int, optional
@@ -180,7 +245,8 @@ class LBFGSLaw(Law):
     "candidate". State entries: ``y`` and ``cost`` (output and measured cost at the accepted
     input), ``g`` (its measured gradient), ``d`` and ``alpha`` (search direction and step),
     ``rejections`` (in a row), ``rejected`` (in all), ``prev_u`` (the previous accepted input),
-    ``S`` and ``Y`` (the L-BFGS pairs, shape (k, N + 1, m), oldest first), ``probe_size``
+    ``S`` and ``Y`` (the L-BFGS pairs, shape (k, N + 1, m), oldest first), ``scale``
+    (:math:`D`, per channel, or None), ``probe_size``
     (the first probe's size), ``probe_gain`` (:math:`\gamma`), ``eps`` (:math:`\epsilon` of the last probe), ``noise`` (the noise
     level last used, per channel), ``restarts``, ``alpha0`` (the next line search's
     first step), ``repeat_spread`` (the samples of :math:`r^2`).
@@ -227,6 +293,8 @@ class LBFGSLaw(Law):
             max_rejections=params["max_rejections"],
             noise_tolerance=params["noise_tolerance"],
             probe=params["probe"],
+            scaling=params["scaling"],
+            probe_min=params["probe_min"],
             bounds=keys.box(params),
             support=context.support,
         )
@@ -244,6 +312,8 @@ class LBFGSLaw(Law):
         max_rejections: int = 3,
         noise_tolerance: float = 2.0,
         probe: Literal["snr", "fixed", "scaled"] = "snr",
+        scaling: Literal["channels", "scalar"] = "scalar",
+        probe_min: float | np.ndarray = 0.0,
         bounds: tuple | None = None,
         support: int | None = None,
     ) -> None:
@@ -252,6 +322,10 @@ class LBFGSLaw(Law):
         if probe not in ("snr", "fixed", "scaled"):
             raise InvalidArgumentError(f"`probe` must be 'snr', 'fixed' or 'scaled'; got {probe!r}")
         self.probe = probe
+        if scaling not in ("channels", "scalar"):
+            raise InvalidArgumentError(f"`scaling` must be 'channels' or 'scalar'; got {scaling!r}")
+        self.scaling = scaling
+        self.probe_min = _probe_min(probe_min)
         self.gain = None if gain is None else v.positive("gain", gain)
         self.eps = v.positive("eps", eps)
         self.memory = v.positive_int("memory", memory)
@@ -276,6 +350,7 @@ class LBFGSLaw(Law):
             "S": empty,
             "Y": empty,
             "probe_size": None,
+            "scale": None,
             "eps": self.eps,
             "noise": None,
             "restarts": 0,
@@ -307,7 +382,40 @@ class LBFGSLaw(Law):
         gg = self._ip(g, g)
         return value / gg if gg > 0 else 1.0
 
-    def _direction(self, g: np.ndarray, S: np.ndarray, Y: np.ndarray, k0: float) -> np.ndarray:
+    def _channel_scale(
+        self, gy: np.ndarray, dy: np.ndarray, eps: float, sigma: np.ndarray, k0: float
+    ) -> np.ndarray | None:
+        r""":math:`D = \operatorname{diag}(1/\kappa_c)` from the probe (module docstring), the
+        scalar ``k0`` where :math:`\kappa_c \le 0`; None with ``scaling = "scalar"`` or a
+        given gain."""
+        if self.scaling != "channels" or self.gain is not None:
+            return None
+        p = reverse(gy)
+        w = dy / eps
+        wts = self.grid.weights
+        pp = wts @ (p * p)
+        ones = np.ones_like(w)
+        noise = 2.0 * np.asarray(sigma, dtype=float) ** 2 / eps**2 * (wts @ self.cost.hess_y(ones))
+        num = wts @ (p * self.cost.hess_u(p)) + wts @ (w * self.cost.hess_y(w)) - noise
+        kappa = np.divide(num, pp, out=np.zeros(pp.shape), where=pp > 0)
+        ok = np.isfinite(kappa) & (kappa > 0)
+        return np.where(ok, 1.0 / np.where(ok, kappa, 1.0), k0)
+
+    def _direction(
+        self,
+        g: np.ndarray,
+        S: np.ndarray,
+        Y: np.ndarray,
+        k0: float,
+        scale: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """The search direction: the plain step, or L-BFGS's (BB's) on the pairs, in the
+        variables ``scale``:sup:`-1/2` u when a per-channel ``scale`` is given."""
+        if scale is not None:
+            if S.shape[0] == 0:
+                return -scale * g
+            r = np.sqrt(scale)
+            return r * self._direction(r * g, S / r, Y * r, 1.0)
         if S.shape[0] == 0:
             return -k0 * g
         s_last, y_last = S[-1], Y[-1]
@@ -348,6 +456,18 @@ class LBFGSLaw(Law):
         return self._probe_rule(state, gy) * self.probe_scale(state)
 
     def _probe_rule(self, state: LawState, gy: np.ndarray) -> float:
+        eps = self._noise_rule(state, gy)
+        if not np.any(self.probe_min > 0):
+            return eps
+        if self.probe_min.size not in (1, gy.shape[1]):
+            raise InvalidArgumentError(
+                f"`probe_min` must be one number or one per channel ({gy.shape[1]}); got "
+                f"{self.probe_min.size}"
+            )
+        peak = float(np.max(np.abs(gy)))
+        return float(max(eps, np.max(self.probe_min) / peak)) if peak > 0 else eps
+
+    def _noise_rule(self, state: LawState, gy: np.ndarray) -> float:
         norm = np.sqrt(self._ip(gy, gy))
         if self.probe == "snr":
             sigma, gain = state.get("noise"), state.get("probe_gain")
@@ -386,8 +506,10 @@ class LBFGSLaw(Law):
             return 0.0
         var = self._pair_var(state.u, state["y"], candidate, y, sigma)
         r2 = state["repeat_spread"]
-        if r2.size:
-            var += float(np.mean(r2)) * (state["cost"] ** 2 + value**2)
+        if (
+            r2.size
+        ):  # two measurements of the accepted cost: the spread if the candidate is no worse
+            var += float(np.mean(r2)) * 2.0 * state["cost"] ** 2
         return self.noise_tolerance * float(np.sqrt(var))
 
     def _memory(self, state: LawState, sigma: np.ndarray) -> int:
@@ -489,7 +611,8 @@ class LBFGSLaw(Law):
                     Y = np.concatenate([Y, yy[None]])[-keep:]
             k0 = self._first_step(gy, dy, g, state["cost"], eps)
             gain = self._probe_gain(dy, gy, eps, sigma)
-            d = self._direction(g, S, Y, k0)
+            scale = self._channel_scale(gy, dy, eps, sigma, k0)
+            d = self._direction(g, S, Y, k0, scale)
             alpha = state["alpha0"]
             size = float(np.max(np.abs(d))) * alpha
             if size > self.step_limit(state):  # the trust region scales the step, not clips it
@@ -505,6 +628,7 @@ class LBFGSLaw(Law):
                     "S": S,
                     "Y": Y,
                     "k0": k0,
+                    "scale": scale,
                     "eps": eps,
                     "probe_gain": gain if gain > 0 else state["probe_gain"],
                     "noise": sigma,
@@ -530,6 +654,16 @@ class LBFGSLaw(Law):
                 "alpha0": 1.0,
             },
         )
+
+
+def _probe_min(value: object) -> np.ndarray:
+    """``probe_min`` as a 1-D array of numbers >= 0 (one, or one per channel)."""
+    arr = v.finite_array("probe_min", value)
+    if arr.ndim > 1 or np.any(arr < 0):
+        raise InvalidArgumentError(
+            f"`probe_min` must be a number >= 0 or one per channel; got {value!r}"
+        )
+    return arr.reshape(-1)
 
 
 class BarzilaiBorweinLaw(LBFGSLaw):

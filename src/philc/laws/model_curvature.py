@@ -125,7 +125,7 @@ class ModelCurvatureLaw(LBFGSLaw):
         The first probe's scale (later ones: ``probe``, as for L-BFGS).
     damping : float, optional
         A fixed λ > 0 instead of the rule (module docstring); for studies of the rule.
-    max_rejections, noise_tolerance, probe, bounds, support
+    max_rejections, noise_tolerance, probe, probe_min, bounds, support
         As for :class:`~philc.laws.LBFGSLaw`.
 
     Notes
@@ -161,6 +161,7 @@ class ModelCurvatureLaw(LBFGSLaw):
         "max_rejections": QUASI_NEWTON_KEYS["max_rejections"],
         "noise_tolerance": QUASI_NEWTON_KEYS["noise_tolerance"],
         "probe": QUASI_NEWTON_KEYS["probe"],
+        "probe_min": QUASI_NEWTON_KEYS["probe_min"],
         "model": keys.MODEL,
         "bounds": keys.BOUNDS,
     }
@@ -177,6 +178,7 @@ class ModelCurvatureLaw(LBFGSLaw):
             max_rejections=params["max_rejections"],
             noise_tolerance=params["noise_tolerance"],
             probe=params["probe"],
+            probe_min=params["probe_min"],
             bounds=keys.box(params),
             support=context.support,
         )
@@ -193,6 +195,7 @@ class ModelCurvatureLaw(LBFGSLaw):
         max_rejections: int = 3,
         noise_tolerance: float = 2.0,
         probe: str = "snr",
+        probe_min: float | np.ndarray = 0.0,
         bounds: tuple | None = None,
         support: int | None = None,
     ) -> None:
@@ -204,6 +207,7 @@ class ModelCurvatureLaw(LBFGSLaw):
             max_rejections=max_rejections,
             noise_tolerance=noise_tolerance,
             probe=probe,  # type: ignore[arg-type]
+            probe_min=probe_min,
             bounds=bounds,
             support=support,
         )

@@ -140,6 +140,22 @@ def _fmt_std(std: np.ndarray) -> str:
     return ", ".join(f"{s:.3g}" for s in np.asarray(std))
 
 
+def _start_explains(record: TrialRecord, last: TrialRecord | None) -> float:
+    """The part of a cost that where the trial started explains: the law's ``start_effect``,
+    or the whole cost of a nominal trial that measured the last nominal input again (the same
+    input; only the start differs)."""
+    effect = float(record.info.get("start_effect", 0.0))
+    if (
+        record.kind == "nominal"
+        and last is not None
+        and record.u is not None
+        and last.u is not None
+        and np.array_equal(record.u, last.u)
+    ):
+        effect = max(effect, float(record.cost))
+    return effect
+
+
 def drive(
     plant: Plant,
     law: Law,
@@ -162,8 +178,9 @@ def drive(
     exceeds ``divergence_factor`` × the first (:class:`DivergenceError`); when the last
     ``rise_updates`` nominal costs all exceed ``rise_factor`` × the best so far, or × the
     largest change of a cost that the law reports the trial's own start explains (``info``
-    entry ``start_effect``, :class:`philc.laws.ModelCurvatureLaw`), whichever is larger: a cost
-    measured from another start is not a diverging one (:class:`DivergenceError`; 0, the
+    entry ``start_effect``, :class:`philc.laws.ModelCurvatureLaw`), or × the largest cost of
+    an input measured a second time (a restart), whichever is larger: a cost measured from
+    another start is not a diverging one (:class:`DivergenceError`; 0, the
     default here, never: a run from a configuration uses ``[scheduler] rise_factor = 10``); and when ``stop_unreached`` waits in a row end at
     ``max_wait`` (:class:`RestNotReachedError`; 0 never). With ``stop_at_floor`` = f ≥ 1 the
     run ends normally (``history.stopped`` says why) once the last 3 nominal costs are all
@@ -194,8 +211,12 @@ def drive(
     first_nominal: float | None = float(done[0]) if done.size else None
     best = float(np.min(done)) if done.size else math.inf
     rising = 0
-    # what measuring from another start explains of a cost, as the law reports it
-    explained = max((float(r.info.get("start_effect", 0.0)) for r in history.records), default=0.0)
+    # what measuring from another start explains of a cost: as the law reports it, or the
+    # cost of an input measured again
+    explained, last = 0.0, None
+    for r in history.records:
+        explained = max(explained, _start_explains(r, last))
+        last = r if r.kind == "nominal" else last
     unreached = 0
     warned_floor = len(history) > 4
     for r in reversed(history.records):
@@ -255,7 +276,8 @@ def drive(
                     f"{factor:g}); reduce the gain K",
                     trial=record.index,
                 )
-            explained = max(explained, float(record.info.get("start_effect", 0.0)))
+            explained = max(explained, _start_explains(record, last))
+            last = record
             above = record.cost > rise_factor * max(best, explained)
             rising = rising + 1 if rise_factor > 0 and above else 0
             best = min(best, record.cost)
