@@ -11,7 +11,8 @@ model); the plant is then made different from the model, on a copy of the MJCF e
   the waypoint;
 * ``wrong``: masses and inertias x2 and the first joint's damping x10 (a model badly wrong).
 
-Laws, each on the same plant and file: ``lbfgs`` (experiments only), ``model-curvature`` (the
+Laws, each on the same plant and file: ``lbfgs`` (experiments only, as plain ``philc init``
+writes it: ``scaling = "channels"``, init's ``probe_min``), ``model-curvature`` (the
 measured gradient, the model's curvature), ``norm-optimal`` (the model alone), and the lower
 bound ``noilc-exact``: norm-optimal ILC with the plant's own model. Norm-optimal's input weight r
 is τκ, with κ the curvature model-curvature's first probe measured on the same plant (the rule
@@ -124,7 +125,12 @@ def run_one(
     weight: float | None = None,
 ) -> dict:
     d = spec.to_dict()
+    written = d.get("law", {})
     d["law"] = {"kind": "norm-optimal" if law == "noilc-exact" else law}
+    if law in ("lbfgs", "model-curvature") and written.get("probe_min"):
+        d["law"]["probe_min"] = written["probe_min"]  # as philc init writes it
+    if law == "lbfgs":
+        d["law"]["scaling"] = "channels"  # as plain philc init writes it
     if weight is not None and law in ("norm-optimal", "noilc-exact"):
         d["law"]["input_weight"] = weight
     if law != "lbfgs":
