@@ -209,8 +209,9 @@ def test_dry_friction_writes_the_dead_band_as_b_stalled(tmp_path):
 
 def test_dry_friction_writes_probes_past_the_stiction_band(tmp_path):
     """The file's ``[law]``: ``scaling = "channels"`` for every robot, and ``probe_min`` =
-    3 × each joint's ``frictionloss`` where the model has dry friction (none without); the
-    same for the model-based law of ``--model``. Where that probe leaves the envelope (the
+    3 × each joint's ``frictionloss`` where the model has dry friction (none without). With
+    ``--model`` a model with dry friction keeps that L-BFGS (its derivative across the stiction
+    band is not the plant's). Where that probe leaves the envelope (the
     same arm with ranges of ±2°: MJCF angles are degrees by default), the check halves
     probe_min until it does not, and says so."""
     sticky = DAMPED.replace('damping="5"', 'damping="0.5" frictionloss="0.3"')
@@ -220,7 +221,8 @@ def test_dry_friction_writes_probes_past_the_stiction_band(tmp_path):
         out = tmp_path / f"sticky{int(model_law)}.toml"
         spec = RunSpec.from_toml(write_init(str(xml), out, model_law=model_law)[0])
         assert spec.law["probe_min"] == pytest.approx([0.0, 0.9], rel=1e-12)
-        assert spec.law.get("scaling") == (None if model_law else "channels")
+        assert spec.law["kind"] == "lbfgs" and spec.law["scaling"] == "channels"
+        assert ("this MJCF has dry friction" in out.read_text()) == model_law
     smooth = tmp_path / "smooth.xml"
     smooth.write_text(DAMPED)
     plain = RunSpec.from_toml(write_init(str(smooth), tmp_path / "smooth.toml")[0])

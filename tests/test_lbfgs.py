@@ -132,3 +132,22 @@ def test_a_candidate_does_not_widen_its_own_tolerance():
         tol = law._tolerance(state, grid.zeros(2), grid.zeros(2), value, sigma)
         assert tol == pytest.approx(2.0 * 0.6 * np.sqrt(2.0) * 1e-3, rel=1e-12)
     assert 0.2 > 1e-3 + tol
+
+
+def test_a_channel_the_probe_does_not_lift_above_the_noise_keeps_the_scalar_step():
+    """Under noise σ a channel's answer counts only when it is at least 3 × (the probe rule's
+    SNR) the noise it carries, ν_c = 2σ_c²/ε² Σ_k w_k (Γ_yy 1)_kc: here channel 0 answers
+    0.1 × its probe (κ_0 = 0.01 − ν_0/⟨p_0, p_0⟩), channel 1 an answer of twice its noise,
+    so κ_1 = ν_1/⟨p_1, p_1⟩ > 0 would be a step ~1e4 times too long; it keeps K0. (On a zoo
+    servo at σ = 1 mrad such a κ_c sent the arm against its limits.)"""
+    grid = philc.TimeGrid(L=4.0, dt=0.01)
+    cost = philc.Cost(philc.Tracking(np.zeros((grid.n_nodes, 2))))
+    law = LBFGSLaw(cost, grid, scaling="channels")
+    gy = np.stack([np.sin(np.pi * grid.t / 4.0), np.cos(np.pi * grid.t / 2.0)], 1)
+    p = philc.reverse(gy)
+    nu = 2.0 * 1e-6 * float(np.sum(grid.weights))
+    pp = [philc.inner(grid, p[:, c], p[:, c]) for c in (0, 1)]
+    dy = np.stack([0.1 * p[:, 0], np.sqrt(2.0 * nu / pp[1]) * p[:, 1]], 1)
+    D = law._channel_scale(gy, dy, 1.0, np.array([1e-3, 1e-3]), 7.0)
+    assert D[0] == pytest.approx(pp[0] / (0.01 * pp[0] - nu), rel=1e-12)
+    assert D[1] == 7.0

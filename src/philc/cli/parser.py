@@ -107,7 +107,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         dest="model_law",
         help="the MJCF is also a model of the plant: learn with the measured gradient and the "
-        "model's curvature (law model-curvature, [law.model] the MJCF) instead of L-BFGS",
+        "model's curvature (law model-curvature, [law.model] the MJCF) instead of L-BFGS; a "
+        "model with dry friction keeps L-BFGS (its derivative at stiction is not the plant's)",
     )
     ini.add_argument(
         "--stand-in",

@@ -5,7 +5,9 @@ setpoint, grid, reference); this module turns a :class:`~philc.experiments.init_
 into the TOML ``philc run`` learns with (every number commented with where it came from),
 checks it on the model before writing it (:func:`prove`,
 :mod:`philc.experiments.init_check`), and writes it (:func:`write_init`). With
-``model_law``, the MJCF is also the law's model (``model-curvature``, :func:`model_law_lines`).
+``model_law``, the MJCF is also the law's model (``model-curvature``, :func:`model_law_lines`),
+unless it has dry friction: its derivative across the stiction band is not the plant's, and the
+file keeps L-BFGS on measured gradients (measured on the zoo arms with friction in the model).
 """
 
 from __future__ import annotations
@@ -116,7 +118,11 @@ def init_config(
         "T = 2.0                     # [s]",
         "w = 1.0                     # the tail term's weight, as the tracking term's",
         "",
-        *(model_law_lines(init, standin) if model else [*LBFGS_LINES, *_probe_lines(init)]),
+        *(
+            model_law_lines(init, standin)
+            if model and not _has_friction(init)
+            else [*(FRICTION_MODEL_LINES if model else []), *LBFGS_LINES, *_probe_lines(init)]
+        ),
         "",
         "[scheduler]",
         'kind = "repetitive"',
@@ -137,6 +143,20 @@ def _stalled_line(init: RobotInit) -> list[str]:
     if ball <= init.ball:
         return []
     return [f"b_stalled = {ball:.3g}           # once a wait ends at max_wait outside b: {why}"]
+
+
+def _has_friction(init: RobotInit) -> bool:
+    return bool(init.friction.size and np.any(init.friction > 0))
+
+
+#: ``--model`` on an MJCF with dry friction: why the file keeps L-BFGS.
+FRICTION_MODEL_LINES = [
+    "# --model: this MJCF has dry friction (frictionloss), and its derivative across the "
+    "stiction band is",
+    "# not the plant's, so the model's curvature would mislead the law; measured gradients "
+    "alone learn it",
+    "# (benchmarks/bench_trials.py, the zoo arms with friction in the model).",
+]
 
 
 def _probe_lines(init: RobotInit) -> list[str]:

@@ -43,7 +43,10 @@ variables :math:`v_c = u_c\sqrt{\kappa_c}` (Jacobi preconditioning): the plain s
 :math:`d = -D g` with :math:`D = \operatorname{diag}(1/\kappa_c)`, and the two-loop recursion
 runs on :math:`D^{1/2}g`, :math:`D^{-1/2}s`, :math:`D^{1/2}y` (an initial matrix
 :math:`\gamma D` in place of :math:`\gamma I`, Nocedal & Wright §7.2). A channel whose
-:math:`\kappa_c` the probe did not resolve (≤ 0) keeps the scalar :math:`K_0`.
+:math:`\kappa_c` the probe did not resolve keeps the scalar :math:`K_0`: κ_c ≤ 0, or under noise
+an answer :math:`\langle w_c, (\Gamma_{yy}w)_c\rangle` below :data:`SNR`² × :math:`\nu_c` (the probe
+rule's signal-to-noise ratio; at σ = 1 mrad a stiff servo's answer below it gave κ_c near 0,
+a step 1e5 times too long and an arm stuck against its limits).
 ``scaling = "scalar"`` (the default) is the law with :math:`D = I` (one :math:`K_0`). The
 estimate needs probes that start where their nominal trial started: a start elsewhere in the
 b-ball adds its free response to w, channel by channel. With the observation tail and a small
@@ -396,9 +399,11 @@ class LBFGSLaw(Law):
         pp = wts @ (p * p)
         ones = np.ones_like(w)
         noise = 2.0 * np.asarray(sigma, dtype=float) ** 2 / eps**2 * (wts @ self.cost.hess_y(ones))
-        num = wts @ (p * self.cost.hess_u(p)) + wts @ (w * self.cost.hess_y(w)) - noise
+        answer = wts @ (w * self.cost.hess_y(w))
+        num = wts @ (p * self.cost.hess_u(p)) + answer - noise
         kappa = np.divide(num, pp, out=np.zeros(pp.shape), where=pp > 0)
-        ok = np.isfinite(kappa) & (kappa > 0)
+        heard = answer >= SNR**2 * noise  # the channel's answer at least SNR × its noise
+        ok = np.isfinite(kappa) & (kappa > 0) & heard
         return np.where(ok, 1.0 / np.where(ok, kappa, 1.0), k0)
 
     def _direction(
