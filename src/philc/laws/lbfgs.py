@@ -26,8 +26,8 @@ and the rejected cost, safeguarded to [0.1, 0.5] × the step (Nocedal & Wright, 
 trial, rejected ones included, counts as a period.
 No stability bound on :math:`K_0` is needed: too long a step is simply rejected and shortened.
 
-**Each channel at its own scale** (``scaling = "channels"``; ``philc init`` writes it). A robot's joints
-answer an input very differently: a stiff shoulder servo (:math:`K_P = 1.2\cdot10^4`) and a
+**Each channel at its own scale** (``scaling = "channels"``; ``philc init`` writes it). A
+robot's joints answer an input very differently: a stiff shoulder servo (:math:`K_P = 1.2\cdot10^4`) and a
 light wrist (:math:`K_P = 73`) differ in static gain by 170 and in the cost's curvature along
 their inputs by :math:`170^2 \approx 3\cdot10^4`, and one scalar :math:`K_0` then takes the step
 one joint needs and crawls on the other. The same probe measures each channel's curvature,
@@ -389,8 +389,8 @@ class LBFGSLaw(Law):
         self, gy: np.ndarray, dy: np.ndarray, eps: float, sigma: np.ndarray, k0: float
     ) -> np.ndarray | None:
         r""":math:`D = \operatorname{diag}(1/\kappa_c)` from the probe (module docstring), the
-        scalar ``k0`` where :math:`\kappa_c \le 0`; None with ``scaling = "scalar"`` or a
-        given gain."""
+        scalar ``k0`` on a channel the probe did not resolve; None with ``scaling = "scalar"``
+        or a given gain."""
         if self.scaling != "channels" or self.gain is not None:
             return None
         p = reverse(gy)
@@ -511,9 +511,8 @@ class LBFGSLaw(Law):
             return 0.0
         var = self._pair_var(state.u, state["y"], candidate, y, sigma)
         r2 = state["repeat_spread"]
-        if (
-            r2.size
-        ):  # two measurements of the accepted cost: the spread if the candidate is no worse
+        if r2.size:
+            # two measurements of the accepted cost: the spread if the candidate is no worse
             var += float(np.mean(r2)) * 2.0 * state["cost"] ** 2
         return self.noise_tolerance * float(np.sqrt(var))
 
