@@ -52,7 +52,7 @@ def test_channel_scaling_is_each_channels_rayleigh_quotient():
     """``scaling = "channels"``: D_c = 1/κ_c with κ_c = ⟨w_c, w_c⟩/⟨p_c, p_c⟩ for a tracking
     cost, w the plant's answer to the probe p. Reference: each channel's answer simulated on
     its own, one mass-spring-damper at a time (the plant is linear and uncoupled, so the probe's
-    finite difference is exact to rounding; measured agreement 1e-13, bound 1e-9)."""
+    finite difference is exact to rounding; measured agreement 8e-16, bound 1e-9)."""
     grid = philc.TimeGrid(L=4.0, dt=0.01)
     ref = np.stack(
         [0.3 * np.sin(np.pi * grid.t / 4.0) ** 2, 0.01 * np.sin(np.pi * grid.t / 4.0) ** 2], 1
