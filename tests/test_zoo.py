@@ -34,7 +34,7 @@ def test_init_files_of_zoo_arms_run_with_no_edit(tmp_path, seed):
     history = run_spec(path, progress=False)
     assert history.stopped is None and len(history) == 150, history.stopped
     assert all(r.reached for r in history.records), arm.description
-    # measured: 1.1e9, 1.9e10, 5.7e7 below the first cost; 1000x at trials 5, 3, 14
+    # measured: 1.1e9, 1.5e10, 5.7e7 below the first cost; 1000x at trials 5, 3, 14
     c0 = history.nominal_costs[0]
     assert history.learned.cost <= c0 / 1e3, arm.description
     assert _trials_to(history, 1e3) <= 30, arm.description
