@@ -26,48 +26,9 @@ and the rejected cost, safeguarded to [0.1, 0.5] × the step (Nocedal & Wright, 
 trial, rejected ones included, counts as a period.
 No stability bound on :math:`K_0` is needed: too long a step is simply rejected and shortened.
 
-**Each channel at its own scale** (``scaling = "channels"``; ``philc init`` writes it). A
-robot's joints answer an input very differently: a stiff shoulder servo (:math:`K_P = 1.2\cdot10^4`) and a
-light wrist (:math:`K_P = 73`) differ in static gain by 170 and in the cost's curvature along
-their inputs by :math:`170^2 \approx 3\cdot10^4`, and one scalar :math:`K_0` then takes the step
-one joint needs and crawls on the other. The same probe measures each channel's curvature,
-the Rayleigh quotient restricted to channel c,
-
-.. math:: \kappa_c = \frac{\langle p_c, (\Gamma_{uu} p)_c\rangle + \langle w_c, (\Gamma_{yy} w)_c\rangle
-                         - \nu_c}{\langle p_c, p_c\rangle},
-
-with :math:`\nu_c = 2\hat\sigma_c^2\epsilon^{-2}\sum_k w_k(\Gamma_{yy}\mathbf 1)_{kc}` what the noise
-adds to :math:`\langle w_c, (\Gamma_{yy}w)_c\rangle` (for a cost diagonal in time). It is exact
-for a plant whose channels do not couple, a diagonal estimate otherwise. The law works in the
-variables :math:`v_c = u_c\sqrt{\kappa_c}` (Jacobi preconditioning): the plain step is
-:math:`d = -D g` with :math:`D = \operatorname{diag}(1/\kappa_c)`, and the two-loop recursion
-runs on :math:`D^{1/2}g`, :math:`D^{-1/2}s`, :math:`D^{1/2}y` (an initial matrix
-:math:`\gamma D` in place of :math:`\gamma I`, Nocedal & Wright §7.2). A channel whose
-:math:`\kappa_c` the probe did not resolve keeps the scalar :math:`K_0`: κ_c ≤ 0, or under noise
-an answer :math:`\langle w_c, (\Gamma_{yy}w)_c\rangle` below :data:`SNR`² × :math:`\nu_c` (the probe
-rule's signal-to-noise ratio; at σ = 1 mrad a stiff servo's answer below it gave κ_c near 0,
-a step 1e5 times too long and an arm stuck against its limits).
-``scaling = "scalar"`` (the default) is the law with :math:`D = I` (one :math:`K_0`). The
-estimate needs probes that start where their nominal trial started: a start elsewhere in the
-b-ball adds its free response to w, channel by channel. With the observation tail and a small
-ball (``philc init``'s files: T = 2 s, b = 0.002) channel scaling is the faster law on every
-arm measured (``benchmarks/bench_zoo.py``, ``docs/hardware.md``); on the paper's tracking
-problem (b = 0.05, no tail) it is slower (1000× at period 15 against 11), so it is not the
-default.
-
-**Probes larger than dry friction** (``probe_min``). A joint with dry (Coulomb) friction f
-sticks while the torque on it is below f, so the plant is not differentiable there and a probe
-smaller than f measures only one side of the kink: the gradient it returns is not a descent
-direction, and the law stalls (on the zoo arms with friction, at 2–200× below the first cost).
-A finite difference wider than the kink measures the secant across it, the gradient of the
-cost smoothed over the probe's size, which does point downhill. With ``probe_min`` = f_min
-(input units, one per channel or one for all) the probe's largest sample is held at least at
-the largest :math:`f_{min,c}`, however small the error becomes:
-:math:`\epsilon_k \ge \max_c f_{min,c}/\max_{t,c}|\Gamma_{y,c}(t)|`. (Holding every channel at its
-own :math:`f_{min,c}` instead lets the channel with the smallest error set ε: measured on a
-7-joint zoo arm, probes then saturated the actuators and cost 100–800× the first trial.)
-``philc init`` writes :math:`f_{min} = 3f` from the MJCF's ``frictionloss`` (3, as the noise
-rule's signal-to-noise ratio: the kink's share of the secant at most a third).
+Two rules of :mod:`philc.laws.probing` (its docstring has the maths) fit a robot: each channel's
+step by its own curvature (``scaling = "channels"``) and probes held above dry friction
+(``probe_min``); ``philc init`` writes both.
 
 **Under measurement noise** (every real rig) three things change, each from the noise level
 :math:`\hat\sigma` the driver hands the law (:attr:`philc.Trial.noise_std`, estimated by
@@ -102,10 +63,9 @@ itself when it is given none), and a fourth follows the scheme's own variation:
   :math:`r^2 = \max(\Delta^2 - \operatorname{var}_{noise}, 0)/(\Gamma_1^2 + \Gamma_2^2)`, and the
   variance of a candidate's cost difference gains :math:`2\bar r^2\Gamma_{acc}^2` (the mean of
   the last ``memory`` samples): the spread of two measurements of the accepted cost, which is
-  what the difference has if the candidate is no worse, the hypothesis the test rejects. (With
-  :math:`\bar r^2(\Gamma_{acc}^2 + \Gamma_{cand}^2)` a candidate's own cost widened its
-  tolerance: once ``noise_tolerance`` × r̄ ≥ 1 every candidate passed, and a zoo arm with
-  r̄ ≈ 0.6 accepted 0.47 over 0.0023.) A relative spread keeps the
+  what the difference has if the candidate is no worse, the hypothesis the test rejects. (With :math:`\bar r^2(\Gamma_{acc}^2 + \Gamma_{cand}^2)` a candidate's own cost would widen its
+  tolerance: once ``noise_tolerance`` × r̄ ≥ 1 every candidate would pass;
+  ``tests/test_lbfgs.py``.) A relative spread keeps the
   tolerance below the cost as the cost falls (a spread growing as :math:`\sqrt\Gamma`, the
   first-order term :math:`\langle\Gamma_y, \Phi\,\delta x_0\rangle` alone, did not: it let
   candidates 13 % worse through and stalled). Before the first restart, and with
@@ -144,11 +104,10 @@ from ..params import Param, gain, integer, number, optional, text
 from ..signals import TimeGrid, inner, reverse
 from . import keys
 from .base import Law, LawState, Outcome, Request
+from .probing import ProbeRules, probe_min_array
 
 __all__ = ["LBFGSLaw", "BarzilaiBorweinLaw", "QUASI_NEWTON_KEYS"]
 
-#: Signal-to-noise ratio of the probe's answer that ``probe = "snr"`` keeps.
-SNR = 3.0
 #: ``floor_memory`` pairs are kept once the accepted cost is within this factor of the floor.
 NEAR_FLOOR = 100.0
 
@@ -203,7 +162,7 @@ QUASI_NEWTON_KEYS = {
 }
 
 
-class LBFGSLaw(Law):
+class LBFGSLaw(Law, ProbeRules):
     r"""L-BFGS steps on measured gradients; a candidate whose cost rises is rejected, the step halved.
 
     Parameters
@@ -293,14 +252,22 @@ class LBFGSLaw(Law):
             memory=params.get("memory", 1),
             floor_memory=params.get("floor_memory", 1),
             method=cls.config_method,
-            max_rejections=params["max_rejections"],
-            noise_tolerance=params["noise_tolerance"],
-            probe=params["probe"],
             scaling=params["scaling"],
-            probe_min=params["probe_min"],
-            bounds=keys.box(params),
-            support=context.support,
+            **cls.probing_config(params, context),
         )
+
+    @staticmethod
+    def probing_config(params: dict, context: Any) -> dict[str, Any]:
+        """The keyword arguments every law measuring gradients by probes takes from its
+        ``[law]`` table: the rejection and probe keys, the box and the tail's support."""
+        return {
+            "max_rejections": params["max_rejections"],
+            "noise_tolerance": params["noise_tolerance"],
+            "probe": params["probe"],
+            "probe_min": params["probe_min"],
+            "bounds": keys.box(params),
+            "support": context.support,
+        }
 
     def __init__(
         self,
@@ -328,7 +295,7 @@ class LBFGSLaw(Law):
         if scaling not in ("channels", "scalar"):
             raise InvalidArgumentError(f"`scaling` must be 'channels' or 'scalar'; got {scaling!r}")
         self.scaling = scaling
-        self.probe_min = _probe_min(probe_min)
+        self.probe_min = probe_min_array(probe_min)
         self.gain = None if gain is None else v.positive("gain", gain)
         self.eps = v.positive("eps", eps)
         self.memory = v.positive_int("memory", memory)
@@ -364,47 +331,6 @@ class LBFGSLaw(Law):
 
     def _ip(self, a: np.ndarray, b: np.ndarray) -> float:
         return inner(self.grid, a, b)
-
-    def _first_step(
-        self, gy: np.ndarray, dy: np.ndarray, g: np.ndarray, value: float, eps: float
-    ) -> float:
-        """K0 = 1/κ from the probe's response ``dy`` = y_probe − y to ``eps`` R ``gy`` (module
-        docstring); the given gain if any."""
-        if self.gain is not None:
-            return self.gain
-        p = reverse(gy)
-        w = dy / eps
-        pp = self._ip(p, p)
-        kappa = (
-            (self._ip(p, self.cost.hess_u(p)) + self._ip(w, self.cost.hess_y(w))) / pp
-            if pp > 0
-            else 0.0
-        )
-        if np.isfinite(kappa) and kappa > 0:
-            return 1.0 / kappa
-        gg = self._ip(g, g)
-        return value / gg if gg > 0 else 1.0
-
-    def _channel_scale(
-        self, gy: np.ndarray, dy: np.ndarray, eps: float, sigma: np.ndarray, k0: float
-    ) -> np.ndarray | None:
-        r""":math:`D = \operatorname{diag}(1/\kappa_c)` from the probe (module docstring), the
-        scalar ``k0`` on a channel the probe did not resolve; None with ``scaling = "scalar"``
-        or a given gain."""
-        if self.scaling != "channels" or self.gain is not None:
-            return None
-        p = reverse(gy)
-        w = dy / eps
-        wts = self.grid.weights
-        pp = wts @ (p * p)
-        ones = np.ones_like(w)
-        noise = 2.0 * np.asarray(sigma, dtype=float) ** 2 / eps**2 * (wts @ self.cost.hess_y(ones))
-        answer = wts @ (w * self.cost.hess_y(w))
-        num = wts @ (p * self.cost.hess_u(p)) + answer - noise
-        kappa = np.divide(num, pp, out=np.zeros(pp.shape), where=pp > 0)
-        heard = answer >= SNR**2 * noise  # the channel's answer at least SNR × its noise
-        ok = np.isfinite(kappa) & (kappa > 0) & heard
-        return np.where(ok, 1.0 / np.where(ok, kappa, 1.0), k0)
 
     def _direction(
         self,
@@ -455,36 +381,6 @@ class LBFGSLaw(Law):
 
     scales_probe = True
 
-    def _probe_eps(self, state: LawState, gy: np.ndarray) -> float:
-        r""":math:`\epsilon_k` by the ``probe`` rule (module docstring), times the
-        :meth:`~philc.laws.Law.probe_scale` of unsafe probes."""
-        return self._probe_rule(state, gy) * self.probe_scale(state)
-
-    def _probe_rule(self, state: LawState, gy: np.ndarray) -> float:
-        eps = self._noise_rule(state, gy)
-        if not np.any(self.probe_min > 0):
-            return eps
-        if self.probe_min.size not in (1, gy.shape[1]):
-            raise InvalidArgumentError(
-                f"`probe_min` must be one number or one per channel ({gy.shape[1]}); got "
-                f"{self.probe_min.size}"
-            )
-        peak = float(np.max(np.abs(gy)))
-        return float(max(eps, np.max(self.probe_min) / peak)) if peak > 0 else eps
-
-    def _noise_rule(self, state: LawState, gy: np.ndarray) -> float:
-        norm = np.sqrt(self._ip(gy, gy))
-        if self.probe == "snr":
-            sigma, gain = state.get("noise"), state.get("probe_gain")
-            if sigma is None or gain is None or not gain > 0 or norm <= 0:
-                return self.eps
-            noise = np.sqrt(2.0 * np.sum(np.asarray(sigma) ** 2) * self.grid.L)
-            return float(max(self.eps, SNR * noise / (gain * norm)))
-        size = state.get("probe_size")
-        if self.probe == "scaled" or size is None:
-            return self.eps
-        return float(size / norm) if norm > 0 and size > 0 else self.eps
-
     def _pair_var(
         self, u1: np.ndarray, y1: np.ndarray, u2: np.ndarray, y2: np.ndarray, sigma: np.ndarray
     ) -> float:
@@ -493,12 +389,6 @@ class LBFGSLaw(Law):
             cost_sd(self.cost, self.grid, u1, y1, sigma) ** 2
             + cost_sd(self.cost, self.grid, u2, y2, sigma) ** 2
         )
-
-    def _probe_gain(self, dy: np.ndarray, gy: np.ndarray, eps: float, sigma: np.ndarray) -> float:
-        r"""The plant's gain along the probe, its noise removed (for ``probe = "snr"``):
-        :math:`\gamma = \sqrt{\max(\|y_{probe} - y\|^2 - 2\sum_c\sigma_c^2 L, 0)}/\|\epsilon\Gamma_y\|`."""
-        dy2 = self._ip(dy, dy) - 2.0 * float(np.sum(sigma**2)) * self.grid.L
-        return float(np.sqrt(max(dy2, 0.0)) / (eps * np.sqrt(self._ip(gy, gy)) + 1e-300))
 
     def _tolerance(
         self, state: LawState, candidate: np.ndarray, y: np.ndarray, value: float, sigma: np.ndarray
@@ -658,16 +548,6 @@ class LBFGSLaw(Law):
                 "alpha0": 1.0,
             },
         )
-
-
-def _probe_min(value: object) -> np.ndarray:
-    """``probe_min`` as a 1-D array of numbers >= 0 (one, or one per channel)."""
-    arr = v.finite_array("probe_min", value)
-    if arr.ndim > 1 or np.any(arr < 0):
-        raise InvalidArgumentError(
-            f"`probe_min` must be a number >= 0 or one per channel; got {value!r}"
-        )
-    return arr.reshape(-1)
 
 
 class BarzilaiBorweinLaw(LBFGSLaw):

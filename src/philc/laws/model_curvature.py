@@ -175,12 +175,7 @@ class ModelCurvatureLaw(LBFGSLaw):
             context.x0,
             params["eps"],
             damping=params["damping"],
-            max_rejections=params["max_rejections"],
-            noise_tolerance=params["noise_tolerance"],
-            probe=params["probe"],
-            probe_min=params["probe_min"],
-            bounds=keys.box(params),
-            support=context.support,
+            **cls.probing_config(params, context),
         )
 
     def __init__(
